@@ -1,0 +1,104 @@
+"""Errors and warnings raised by the planner.
+
+::
+
+    PlannerError (ValueError)
+    ├── RobotModelError          the URDF or the robot options are unusable
+    │   └── UrdfParseError       the text is not XML, or not a URDF
+    ├── PathError                a path's parameters are malformed
+    ├── TimingError              TOPP-RA could not time a path
+    ├── TransferError            a transfer between two configurations failed
+    └── SequencingError          the sequencer got an unusable cost matrix
+
+    PlannerWarning (UserWarning)
+
+Every error carries what it is about as attributes (``joint``, ``field``, ``index``, ``value``)
+where that is known, and its message names them, so that a caller (the REST layer, the CLI) can
+tell the user exactly what to fix.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = [
+    "PathError",
+    "PlannerError",
+    "PlannerWarning",
+    "RobotModelError",
+    "SequencingError",
+    "TimingError",
+    "TransferError",
+    "UrdfParseError",
+]
+
+
+class PlannerError(ValueError):
+    """Base class of every error the planner raises on bad input or an impossible request.
+
+    Parameters
+    ----------
+    message
+        Human-readable explanation, naming the offending field, index, joint and value.
+    field
+        Dotted name of the offending input field (``"limits.elbow.effort"``), if any.
+    index
+        Index of the offending element (a point, a joint, a gridpoint), if any.
+    joint
+        Name of the offending joint, if any.
+    value
+        The offending value, if any.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        field: str | None = None,
+        index: int | None = None,
+        joint: str | None = None,
+        value: Any = None,
+    ) -> None:
+        super().__init__(message)
+        self.message = message
+        self.field = field
+        self.index = index
+        self.joint = joint
+        self.value = value
+
+    def as_dict(self) -> dict[str, Any]:
+        """Structured form of the error, for APIs: type, message and the known context."""
+        out: dict[str, Any] = {"type": type(self).__name__, "message": self.message}
+        for key in ("field", "index", "joint", "value"):
+            val = getattr(self, key)
+            if val is not None:
+                out[key] = val if isinstance(val, str | int | float | bool) else repr(val)
+        return out
+
+
+class RobotModelError(PlannerError):
+    """The robot description or the robot options cannot be planned with."""
+
+
+class UrdfParseError(RobotModelError):
+    """The text is not well-formed XML, contains a DTD, or is not a URDF ``<robot>``."""
+
+
+class PathError(PlannerError):
+    """A path's endpoints or parameters are malformed (shape, NaN, infinite values)."""
+
+
+class TimingError(PlannerError):
+    """TOPP-RA could not time-parameterize a path (infeasible or numerically failed)."""
+
+
+class TransferError(PlannerError):
+    """A rest-to-rest transfer could not be planned."""
+
+
+class SequencingError(PlannerError):
+    """The sequencer received an unusable matrix or start."""
+
+
+class PlannerWarning(UserWarning):
+    """Something was accepted but deserves the user's attention."""

@@ -1,0 +1,903 @@
+"""Robot models: URDF loading with pinocchio, active/locked joints, limits and friction.
+
+A :class:`Robot` is the planner's view of an arm: the *active* joints that the planner moves (in
+pinocchio's depth-first order), their limits in SI units, their friction, a tool frame, and the
+pinocchio model reduced to those joints (every other movable joint locked at a given value).
+
+Joint coordinates are always one number per active joint: an angle in rad for revolute and
+continuous joints, a displacement in m for prismatic joints. (Pinocchio stores a continuous joint as
+(cos, sin); :meth:`Robot.to_pinocchio_q` converts.)
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import logging
+import math
+import os
+import re
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from planner.exceptions import RobotModelError, UrdfParseError
+from planner.types import BoolArray, FloatArray, IntArray
+
+if TYPE_CHECKING:
+    import pinocchio as pin
+
+__all__ = ["BUILTIN_ROBOTS", "KernelModel", "Robot", "load_builtin_robot", "load_robot"]
+
+logger = logging.getLogger(__name__)
+
+BUILTIN_ROBOTS: tuple[str, ...] = ("arm3",)
+"""Names of the robots shipped with the planner (``planner/robots/<name>.urdf``)."""
+
+MAX_URDF_BYTES = 8 * 1024 * 1024
+"""Hard upper bound of a URDF text the library parses (the service sets a lower one)."""
+
+_MOVABLE = ("revolute", "continuous", "prismatic")
+_ALL_JOINT_TYPES = (*_MOVABLE, "fixed", "floating", "planar")
+_LIMIT_KEYS = ("effort", "velocity", "acceleration", "lower", "upper", "friction", "damping")
+_DTD_RE = re.compile(rb"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
+
+
+@dataclass(frozen=True, slots=True)
+class KernelModel:
+    """Flat arrays describing the reduced kinematic tree, for the compiled dynamics kernel.
+
+    All arrays are indexed by active joint ``j`` (0-based, parents before children).
+
+    Attributes
+    ----------
+    parent
+        (n,) int64: index of the parent joint, -1 for the root.
+    kind
+        (n,) int64: 0 revolute (incl. continuous), 1 prismatic.
+    axis
+        (n, 3): unit joint axis in the joint frame.
+    rotation
+        (n, 3, 3): rotation of the joint frame in the parent joint frame at q = 0.
+    translation
+        (n, 3) m: origin of the joint frame in the parent joint frame.
+    mass
+        (n,) kg: mass of the body carried by the joint (fixed children merged).
+    com
+        (n, 3) m: centre of mass in the joint frame.
+    inertia
+        (n, 3, 3) kg·m²: rotational inertia about the centre of mass, joint-frame axes.
+    armature
+        (n,) kg·m² (or kg): rotor inertia added on the joint's diagonal.
+    gravity
+        (3,) m/s²: gravity in the base frame.
+    """
+
+    parent: IntArray
+    kind: IntArray
+    axis: FloatArray
+    rotation: FloatArray
+    translation: FloatArray
+    mass: FloatArray
+    com: FloatArray
+    inertia: FloatArray
+    armature: FloatArray
+    gravity: FloatArray
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """An arm reduced to its active joints, with limits in SI units.
+
+    Build one with :func:`load_robot` or :func:`load_builtin_robot`; do not call the constructor.
+    Arrays have shape (n_dof,) in the order of :attr:`joint_names`. Limits that are not set are
+    ``-inf`` / ``+inf``. Velocity and effort limits are always finite and straddle zero.
+
+    Attributes
+    ----------
+    name
+        The URDF ``<robot name>``.
+    joint_names, joint_types
+        Active joints and their URDF types (``revolute``, ``continuous``, ``prismatic``).
+    q_lower, q_upper
+        Position limits, rad or m (``∓inf`` for continuous joints).
+    v_lower, v_upper
+        Velocity limits, rad/s or m/s.
+    tau_lower, tau_upper
+        Effort limits, N·m or N.
+    a_lower, a_upper
+        Optional acceleration limits, rad/s² or m/s² (``∓inf`` when not set).
+    coulomb
+        Coulomb (dry) friction, N·m or N, from ``<dynamics friction>``.
+    viscous
+        Viscous friction, N·m·s/rad or N·s/m, from ``<dynamics damping>``.
+    tool_frame
+        Name of the frame whose origin is the tool point (for IK).
+    locked_joints
+        The other movable joints and the values they are locked at.
+    """
+
+    name: str
+    joint_names: tuple[str, ...]
+    joint_types: tuple[str, ...]
+    q_lower: FloatArray
+    q_upper: FloatArray
+    v_lower: FloatArray
+    v_upper: FloatArray
+    tau_lower: FloatArray
+    tau_upper: FloatArray
+    a_lower: FloatArray
+    a_upper: FloatArray
+    coulomb: FloatArray
+    viscous: FloatArray
+    tool_frame: str
+    locked_joints: Mapping[str, float]
+    model: pin.Model = field(repr=False)
+    kernel: KernelModel = field(repr=False)
+    _source: tuple[str, dict[str, Any]] = field(repr=False)
+
+    @property
+    def dof(self) -> int:
+        """Number of active joints."""
+        return len(self.joint_names)
+
+    @property
+    def has_friction(self) -> bool:
+        """True when any active joint has Coulomb or viscous friction."""
+        return bool(np.any(self.coulomb != 0.0) or np.any(self.viscous != 0.0))
+
+    @property
+    def has_acceleration_limits(self) -> bool:
+        """True when any active joint has a finite acceleration limit."""
+        return bool(np.any(np.isfinite(self.a_lower)) or np.any(np.isfinite(self.a_upper)))
+
+    @property
+    def is_time_reversible(self) -> bool:
+        """True when a rest-to-rest trajectory played backwards is feasible with the same times.
+
+        That holds without friction and with velocity, effort and acceleration limits symmetric
+        about zero: then the j→i transfer is the i→j one reversed, and T_ij = T_ji.
+        """
+        symmetric = (
+            np.array_equal(self.v_lower, -self.v_upper)
+            and np.array_equal(self.tau_lower, -self.tau_upper)
+            and np.array_equal(self.a_lower, -self.a_upper)
+        )
+        return bool(symmetric and not self.has_friction)
+
+    @property
+    def continuous(self) -> BoolArray:
+        """(n_dof,) bool mask of continuous (unbounded revolute) joints."""
+        return np.array([t == "continuous" for t in self.joint_types], dtype=bool)
+
+    @property
+    def urdf(self) -> str:
+        """The URDF text this robot was built from."""
+        return self._source[0]
+
+    @property
+    def options(self) -> dict[str, Any]:
+        """The keyword options of :func:`load_robot` this robot was built with."""
+        return dict(self._source[1])
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Pickle by source: workers rebuild the pinocchio model instead of shipping it.
+        return (functools.partial(load_robot, **self._source[1]), (self._source[0],))
+
+    def to_pinocchio_q(self, q: FloatArray) -> FloatArray:
+        """Convert joint coordinates to pinocchio's configuration vector.
+
+        Parameters
+        ----------
+        q
+            (n_dof,) or (m, n_dof) joint coordinates, rad or m.
+
+        Returns
+        -------
+        (nq,) or (m, nq) configuration, with (cos, sin) for continuous joints.
+        """
+        q = np.asarray(q, dtype=float)
+        mask = self.continuous
+        if not mask.any():
+            return q.copy()
+        cols: list[FloatArray] = []
+        for j in range(self.dof):
+            if mask[j]:
+                cols.extend((np.cos(q[..., j]), np.sin(q[..., j])))
+            else:
+                cols.append(q[..., j])
+        return np.stack(cols, axis=-1)
+
+    def check_configuration(self, q: FloatArray, *, field: str = "q") -> FloatArray:
+        """Validate one joint configuration and return it as a float array.
+
+        Raises
+        ------
+        RobotModelError
+            Wrong length, a non-finite value, or a value outside the position limits; the message
+            names the field, the joint index, the joint and the value.
+        """
+        arr = np.asarray(q, dtype=float)
+        if arr.shape != (self.dof,):
+            raise RobotModelError(
+                f"{field}: expected {self.dof} joint values ({', '.join(self.joint_names)}), "
+                f"got shape {arr.shape}",
+                field=field,
+                value=list(np.ravel(arr))[:20],
+            )
+        for j, v in enumerate(arr):
+            name = self.joint_names[j]
+            if not math.isfinite(v):
+                raise RobotModelError(
+                    f"{field}[{j}] ({name}) is not finite: {v!r}",
+                    field=f"{field}[{j}]",
+                    index=j,
+                    joint=name,
+                    value=float(v),
+                )
+            if v < self.q_lower[j] - 1e-9 or v > self.q_upper[j] + 1e-9:
+                raise RobotModelError(
+                    f"{field}[{j}] = {v:.6g} is outside the limits of joint {name!r} "
+                    f"[{self.q_lower[j]:.6g}, {self.q_upper[j]:.6g}]",
+                    field=f"{field}[{j}]",
+                    index=j,
+                    joint=name,
+                    value=float(v),
+                )
+        return arr
+
+
+# --------------------------------------------------------------------------------------------
+# Loading
+
+
+def load_builtin_robot(name: str = "arm3", **options: Any) -> Robot:
+    """Load one of :data:`BUILTIN_ROBOTS` with the options of :func:`load_robot`."""
+    if name not in BUILTIN_ROBOTS:
+        raise RobotModelError(
+            f"unknown built-in robot {name!r}; available: {', '.join(BUILTIN_ROBOTS)}",
+            field="builtin",
+            value=name,
+        )
+    text = resources.files("planner").joinpath(f"robots/{name}.urdf").read_text("utf-8")
+    return load_robot(text, **options)
+
+
+def load_robot(
+    urdf: str | os.PathLike[str],
+    *,
+    active_joints: Sequence[str] | None = None,
+    locked_joints: Mapping[str, float] | None = None,
+    tool_frame: str | None = None,
+    limits: Mapping[str, Mapping[str, Any]] | None = None,
+) -> Robot:
+    """Load a robot from URDF text or a URDF file.
+
+    Parameters
+    ----------
+    urdf
+        URDF XML text, or the path of a URDF file. Meshes are never loaded (planning needs none).
+    active_joints
+        Names of the joints to plan with, default every movable (revolute, continuous, prismatic)
+        joint. They are kept in the model's depth-first order, whatever order is given.
+    locked_joints
+        Values (rad or m) at which the other movable joints are locked; unlisted ones are locked at
+        0 (which must then lie within their limits).
+    tool_frame
+        Frame (link or joint name) whose origin is the tool point; default the last link.
+    limits
+        Per-joint overrides: ``{joint: {"effort": 300.0, "velocity": [-2.0, 3.0],
+        "acceleration": 10.0, "lower": -1.0, "upper": 1.0, "friction": 2.0, "damping": 0.5}}``.
+        A scalar effort/velocity/acceleration ``x`` means ``[-x, x]``.
+
+    Returns
+    -------
+    Robot
+
+    Raises
+    ------
+    UrdfParseError
+        Not XML, contains a DTD or entity declaration, or not a ``<robot>``.
+    RobotModelError
+        No movable joint, unknown joint names, missing/zero/NaN limits with no override, locked
+        values outside the limits, non-physical inertia, a kinematic loop, joints that refer to
+        missing links, an unsupported joint type among the active joints.
+    """
+    text = _read_urdf(urdf)
+    options: dict[str, Any] = {
+        "active_joints": list(active_joints) if active_joints is not None else None,
+        "locked_joints": dict(locked_joints) if locked_joints is not None else None,
+        "tool_frame": tool_frame,
+        "limits": {k: dict(v) for k, v in limits.items()} if limits is not None else None,
+    }
+    root = _parse_xml(text)
+    info = _check_urdf_tree(root)
+    return _build(text, info, options, _pinocchio_text(root, text))
+
+
+def _read_urdf(urdf: str | os.PathLike[str]) -> str:
+    if isinstance(urdf, os.PathLike) or (
+        isinstance(urdf, str)
+        and not urdf.lstrip().startswith("<")
+        and len(urdf) < 4096
+        and "\n" not in urdf
+    ):
+        path = Path(urdf)
+        try:
+            is_file = path.is_file()
+        except (OSError, ValueError):  # e.g. ENAMETOOLONG: not a usable path either
+            is_file = False
+        if not is_file:
+            raise RobotModelError(f"URDF file not found: {str(path)!r}", field="urdf")
+        if path.stat().st_size > MAX_URDF_BYTES:
+            raise UrdfParseError(
+                f"URDF file {str(path)!r} is larger than {MAX_URDF_BYTES} bytes", field="urdf"
+            )
+        return path.read_text("utf-8")
+    if not isinstance(urdf, str):
+        raise UrdfParseError(f"URDF must be text or a path, got {type(urdf).__name__}")
+    return urdf
+
+
+def _parse_xml(text: str) -> ET.Element:
+    raw = text.encode("utf-8", errors="replace")
+    if len(raw) > MAX_URDF_BYTES:
+        raise UrdfParseError(
+            f"URDF text is {len(raw)} bytes, more than {MAX_URDF_BYTES}", field="urdf"
+        )
+    if _DTD_RE.search(raw):
+        raise UrdfParseError(
+            "URDF must not contain a DTD or entity declarations (<!DOCTYPE>/<!ENTITY>)",
+            field="urdf",
+        )
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise UrdfParseError(f"URDF is not well-formed XML: {exc}", field="urdf") from None
+    if root.tag != "robot":
+        raise UrdfParseError(
+            f"not a URDF: the root element is <{root.tag}>, expected <robot>",
+            field="urdf",
+            value=root.tag,
+        )
+    return root
+
+
+@dataclass(slots=True)
+class _JointInfo:
+    name: str
+    type: str
+    parent: str
+    child: str
+    effort: float | None
+    velocity: float | None
+    lower: float | None
+    upper: float | None
+    friction: float
+    damping: float
+    mimic: bool
+
+
+def _attr_float(el: ET.Element | None, attr: str, where: str) -> float | None:
+    if el is None or attr not in el.attrib:
+        return None
+    raw = el.attrib[attr]
+    try:
+        return float(raw)
+    except ValueError:
+        raise RobotModelError(
+            f"{where}: attribute {attr}={raw!r} is not a number", field=where, value=raw
+        ) from None
+
+
+def _vector(el: ET.Element | None, attr: str, where: str, n: int = 3) -> list[float] | None:
+    if el is None or attr not in el.attrib:
+        return None
+    raw = el.attrib[attr].split()
+    try:
+        vals = [float(x) for x in raw]
+    except ValueError:
+        vals = []
+    if len(vals) != n or not all(math.isfinite(v) for v in vals):
+        raise RobotModelError(
+            f"{where}: attribute {attr}={el.attrib[attr]!r} must be {n} finite numbers",
+            field=where,
+            value=el.attrib[attr],
+        )
+    return vals
+
+
+def _check_inertial(link: ET.Element, lname: str) -> None:
+    inertial = link.find("inertial")
+    if inertial is None:
+        return
+    where = f"link {lname!r} inertial"
+    mass = _attr_float(inertial.find("mass"), "value", f"{where} mass")
+    if mass is None or not math.isfinite(mass) or mass < 0.0:
+        raise RobotModelError(
+            f"link {lname!r}: non-physical mass {mass!r} (must be finite and >= 0 kg)",
+            field=f"links.{lname}.mass",
+            value=mass,
+        )
+    _vector(inertial.find("origin"), "xyz", f"{where} origin")
+    _vector(inertial.find("origin"), "rpy", f"{where} origin")
+    iel = inertial.find("inertia")
+    comps = {}
+    for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+        v = _attr_float(iel, key, f"{where} inertia")
+        comps[key] = 0.0 if v is None else v
+    if not all(math.isfinite(v) for v in comps.values()):
+        raise RobotModelError(
+            f"link {lname!r}: inertia has a non-finite entry {comps}",
+            field=f"links.{lname}.inertia",
+            value=str(comps),
+        )
+    mat = np.array(
+        [
+            [comps["ixx"], comps["ixy"], comps["ixz"]],
+            [comps["ixy"], comps["iyy"], comps["iyz"]],
+            [comps["ixz"], comps["iyz"], comps["izz"]],
+        ]
+    )
+    eig = np.linalg.eigvalsh(mat)
+    scale = max(1e-12, float(np.max(np.abs(eig))))
+    tol = 1e-9 * scale
+    if eig[0] < -tol or (mass > 0 and eig[0] < 0):
+        raise RobotModelError(
+            f"link {lname!r}: inertia is not positive semi-definite "
+            f"(principal moments {np.round(eig, 9).tolist()} kg·m²)",
+            field=f"links.{lname}.inertia",
+            value=eig.tolist(),
+        )
+    e1, e2, e3 = eig
+    if e1 + e2 < e3 - tol:
+        raise RobotModelError(
+            f"link {lname!r}: inertia violates the triangle inequality "
+            f"(principal moments {np.round(eig, 9).tolist()} kg·m²: no rigid body has them)",
+            field=f"links.{lname}.inertia",
+            value=eig.tolist(),
+        )
+    if mass == 0.0 and eig[2] > tol:
+        raise RobotModelError(
+            f"link {lname!r}: zero mass with non-zero inertia", field=f"links.{lname}.mass"
+        )
+
+
+def _check_urdf_tree(root: ET.Element) -> dict[str, _JointInfo]:
+    links: dict[str, ET.Element] = {}
+    for link in root.findall("link"):
+        lname = link.attrib.get("name")
+        if not lname:
+            raise RobotModelError("a <link> has no name", field="links")
+        if lname in links:
+            raise RobotModelError(f"duplicate link name {lname!r}", field="links", value=lname)
+        links[lname] = link
+        _check_inertial(link, lname)
+    if not links:
+        raise RobotModelError("URDF has no <link>", field="links")
+    joints: dict[str, _JointInfo] = {}
+    child_of: dict[str, str] = {}
+    for jel in root.findall("joint"):
+        jname = jel.attrib.get("name")
+        if not jname:
+            raise RobotModelError("a <joint> has no name", field="joints")
+        if jname in joints:
+            raise RobotModelError(f"duplicate joint name {jname!r}", joint=jname, value=jname)
+        jtype = jel.attrib.get("type", "")
+        if jtype not in _ALL_JOINT_TYPES:
+            raise RobotModelError(
+                f"joint {jname!r}: unknown type {jtype!r} (expected one of "
+                f"{', '.join(_ALL_JOINT_TYPES)})",
+                joint=jname,
+                value=jtype,
+            )
+        pel, cel = jel.find("parent"), jel.find("child")
+        parent = pel.attrib.get("link", "") if pel is not None else ""
+        child = cel.attrib.get("link", "") if cel is not None else ""
+        for role, lk in (("parent", parent), ("child", child)):
+            if lk not in links:
+                raise RobotModelError(
+                    f"joint {jname!r}: {role} link {lk!r} does not exist",
+                    joint=jname,
+                    field=f"joints.{jname}.{role}",
+                    value=lk,
+                )
+        if child in child_of:
+            raise RobotModelError(
+                f"kinematic loop: link {child!r} is the child of both joint "
+                f"{child_of[child]!r} and joint {jname!r} (URDF describes trees only)",
+                joint=jname,
+                value=child,
+            )
+        child_of[child] = jname
+        _vector(jel.find("origin"), "xyz", f"joint {jname!r} origin")
+        _vector(jel.find("origin"), "rpy", f"joint {jname!r} origin")
+        axis = _vector(jel.find("axis"), "xyz", f"joint {jname!r} axis")
+        if axis is not None and jtype in _MOVABLE and math.hypot(*axis) < 1e-9:
+            raise RobotModelError(f"joint {jname!r}: zero axis", joint=jname, value=axis)
+        lim = jel.find("limit")
+        dyn = jel.find("dynamics")
+        where = f"joint {jname!r}"
+        info = _JointInfo(
+            name=jname,
+            type=jtype,
+            parent=parent,
+            child=child,
+            effort=_attr_float(lim, "effort", f"{where} limit"),
+            velocity=_attr_float(lim, "velocity", f"{where} limit"),
+            lower=_attr_float(lim, "lower", f"{where} limit"),
+            upper=_attr_float(lim, "upper", f"{where} limit"),
+            friction=_attr_float(dyn, "friction", f"{where} dynamics") or 0.0,
+            damping=_attr_float(dyn, "damping", f"{where} dynamics") or 0.0,
+            mimic=jel.find("mimic") is not None,
+        )
+        joints[jname] = info
+    roots = [lk for lk in links if lk not in child_of]
+    if len(roots) != 1:
+        # With unique parents, a tree has exactly one root; zero roots means a cycle.
+        if not roots:
+            raise RobotModelError("kinematic loop: every link has a parent joint", field="joints")
+        raise RobotModelError(
+            f"URDF links do not form one tree: {len(roots)} root links {roots[:10]}",
+            field="links",
+            value=roots[:10],
+        )
+    return joints
+
+
+def _pair(raw: Any, key: str, jname: str, *, positive_scalar: bool = True) -> tuple[float, float]:
+    where = f"limits.{jname}.{key}"
+    if isinstance(raw, int | float):
+        val = float(raw)
+        if not math.isfinite(val) or val <= 0.0:
+            raise RobotModelError(
+                f"{where}: must be a finite number > 0, got {raw!r}",
+                field=where,
+                joint=jname,
+                value=raw,
+            )
+        return -val, val
+    try:
+        lo, hi = (float(x) for x in raw)
+    except (TypeError, ValueError):
+        raise RobotModelError(
+            f"{where}: expected a number or [lower, upper], got {raw!r}",
+            field=where,
+            joint=jname,
+            value=repr(raw),
+        ) from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < 0.0 < hi):
+        raise RobotModelError(
+            f"{where}: [lower, upper] must be finite with lower < 0 < upper, got {[lo, hi]}",
+            field=where,
+            joint=jname,
+            value=[lo, hi],
+        )
+    return lo, hi
+
+
+def _pinocchio_text(root: ET.Element, text: str) -> str:
+    """The URDF text for pinocchio, with unusable limit/dynamics values neutralized.
+
+    urdfdom rejects a movable joint whose ``<limit>`` lacks effort or velocity, or holds a NaN,
+    infinite or negative value (and a revolute/prismatic joint without ``<limit>``) with a message
+    that names nothing. The planner takes limits and friction from its own parse (and the
+    overrides) and reports such values itself, so pinocchio gets harmless placeholders instead.
+    """
+
+    def usable(raw: str | None, *, nonneg: bool) -> bool:
+        try:
+            val = float(raw) if raw is not None else math.nan
+        except ValueError:
+            return False
+        return math.isfinite(val) and (val >= 0.0 or not nonneg)
+
+    root = copy.deepcopy(root)
+    changed = False
+    for jel in root.findall("joint"):
+        jtype = jel.attrib.get("type")
+        if jtype not in _MOVABLE:
+            continue
+        lim = jel.find("limit")
+        if lim is None:
+            if jtype == "continuous":
+                continue
+            lim = ET.SubElement(jel, "limit")
+            changed = True
+        for key in ("effort", "velocity"):
+            if not usable(lim.attrib.get(key), nonneg=True):
+                lim.set(key, "0")
+                changed = True
+        for key in ("lower", "upper"):
+            if key in lim.attrib and not usable(lim.attrib[key], nonneg=False):
+                del lim.attrib[key]
+                changed = True
+        dyn = jel.find("dynamics")
+        for key in ("friction", "damping"):
+            if dyn is not None and key in dyn.attrib and not usable(dyn.attrib[key], nonneg=True):
+                dyn.set(key, "0")
+                changed = True
+    return ET.tostring(root, encoding="unicode") if changed else text
+
+
+def _build(
+    text: str, info: dict[str, _JointInfo], options: dict[str, Any], pin_text: str
+) -> Robot:
+    import pinocchio as pin
+
+    try:
+        full = pin.buildModelFromXML(pin_text)
+    except (RuntimeError, ValueError) as exc:
+        raise UrdfParseError(f"pinocchio could not build the URDF model: {exc}") from None
+
+    movable = [full.names[j] for j in range(1, full.njoints)]
+    for name in movable:
+        if name not in info or info[name].type not in _MOVABLE:
+            raise RobotModelError(
+                f"joint {name!r}: unsupported joint type for planning "
+                f"({info[name].type if name in info else 'unknown'})",
+                joint=name,
+            )
+    if not movable:
+        raise RobotModelError("the URDF has no movable joint", field="joints")
+
+    active_req = options["active_joints"]
+    if active_req is None:
+        active_set = {n for n in movable if not info[n].mimic}
+    else:
+        for i, name in enumerate(active_req):
+            if name not in info:
+                raise RobotModelError(
+                    f"active_joints[{i}]: unknown joint {name!r}; movable joints: "
+                    f"{', '.join(movable)}",
+                    field=f"active_joints[{i}]",
+                    index=i,
+                    joint=name,
+                    value=name,
+                )
+            if name not in movable:
+                raise RobotModelError(
+                    f"active_joints[{i}]: joint {name!r} is {info[name].type}, not movable",
+                    field=f"active_joints[{i}]",
+                    index=i,
+                    joint=name,
+                    value=name,
+                )
+        if len(set(active_req)) != len(active_req):
+            raise RobotModelError("active_joints lists a joint twice", field="active_joints")
+        if not active_req:
+            raise RobotModelError("active_joints is empty", field="active_joints")
+        active_set = set(active_req)
+    active = [n for n in movable if n in active_set]
+    for name in active:
+        if info[name].mimic:
+            raise RobotModelError(
+                f"joint {name!r} is a mimic joint and cannot be active", joint=name
+            )
+
+    overrides: dict[str, dict[str, Any]] = options["limits"] or {}
+    for jname, ov in overrides.items():
+        if jname not in info:
+            raise RobotModelError(
+                f"limits: unknown joint {jname!r}", field=f"limits.{jname}", joint=jname
+            )
+        if not isinstance(ov, Mapping):
+            raise RobotModelError(
+                f"limits.{jname}: expected a mapping of limit names", field=f"limits.{jname}"
+            )
+        for key in ov:
+            if key not in _LIMIT_KEYS:
+                raise RobotModelError(
+                    f"limits.{jname}: unknown key {key!r} (expected {', '.join(_LIMIT_KEYS)})",
+                    field=f"limits.{jname}.{key}",
+                    joint=jname,
+                )
+
+    def pos_limits(name: str) -> tuple[float, float]:
+        ji, ov = info[name], overrides.get(name, {})
+        if ji.type == "continuous":
+            lo, hi = -math.inf, math.inf
+        else:
+            lo = ji.lower if ji.lower is not None else 0.0
+            hi = ji.upper if ji.upper is not None else 0.0
+        if "lower" in ov:
+            lo = float(ov["lower"])
+        if "upper" in ov:
+            hi = float(ov["upper"])
+        if math.isnan(lo) or math.isnan(hi) or not lo < hi:
+            raise RobotModelError(
+                f"joint {name!r}: position limits [{lo}, {hi}] are not an interval "
+                "(set <limit lower upper> or override limits.<joint>.lower/upper)",
+                field=f"limits.{name}",
+                joint=name,
+                value=[lo, hi],
+            )
+        return lo, hi
+
+    # Locked joints.
+    locked_req = options["locked_joints"] or {}
+    for name, value in locked_req.items():
+        if name not in info or name not in movable:
+            raise RobotModelError(
+                f"locked_joints: unknown or non-movable joint {name!r}",
+                field=f"locked_joints.{name}",
+                joint=name,
+                value=name,
+            )
+        if name in active_set:
+            raise RobotModelError(
+                f"locked_joints: joint {name!r} is also active",
+                field=f"locked_joints.{name}",
+                joint=name,
+            )
+    locked: dict[str, float] = {}
+    for name in movable:
+        if name in active_set:
+            continue
+        value = float(locked_req.get(name, 0.0))
+        lo, hi = pos_limits(name)
+        if not math.isfinite(value) or value < lo or value > hi:
+            raise RobotModelError(
+                f"locked_joints.{name} = {value!r} is outside the joint's limits [{lo}, {hi}]",
+                field=f"locked_joints.{name}",
+                joint=name,
+                value=value,
+            )
+        locked[name] = value
+
+    if locked:
+        q_ref = pin.neutral(full)
+        for name, value in locked.items():
+            jid = full.getJointId(name)
+            jm = full.joints[jid]
+            if jm.nq == 2:
+                q_ref[jm.idx_q : jm.idx_q + 2] = (math.cos(value), math.sin(value))
+            else:
+                q_ref[jm.idx_q] = value
+        model = pin.buildReducedModel(full, [full.getJointId(n) for n in locked], q_ref)
+    else:
+        model = full
+
+    n = len(active)
+    arrays = {k: np.empty(n) for k in ("ql", "qu", "vl", "vu", "tl", "tu", "al", "au", "fc", "fv")}
+    types: list[str] = []
+    for j, name in enumerate(active):
+        ji, ov = info[name], overrides.get(name, {})
+        types.append(ji.type)
+        arrays["ql"][j], arrays["qu"][j] = pos_limits(name)
+        for key, urdf_val, lo_key, hi_key in (
+            ("effort", ji.effort, "tl", "tu"),
+            ("velocity", ji.velocity, "vl", "vu"),
+        ):
+            if key in ov:
+                lo, hi = _pair(ov[key], key, name)
+            else:
+                if urdf_val is None or not math.isfinite(urdf_val) or urdf_val <= 0.0:
+                    what = "missing" if urdf_val is None else f"{urdf_val!r}"
+                    raise RobotModelError(
+                        f"joint {name!r}: {key} limit is {what}; a positive <limit {key}=...> "
+                        f"or an override limits.{name}.{key} is required",
+                        field=f"limits.{name}.{key}",
+                        joint=name,
+                        value=urdf_val,
+                    )
+                lo, hi = -urdf_val, urdf_val
+            arrays[lo_key][j], arrays[hi_key][j] = lo, hi
+        if "acceleration" in ov:
+            arrays["al"][j], arrays["au"][j] = _pair(ov["acceleration"], "acceleration", name)
+        else:
+            arrays["al"][j], arrays["au"][j] = -math.inf, math.inf
+        for key, urdf_val, dst in (("friction", ji.friction, "fc"), ("damping", ji.damping, "fv")):
+            val = float(ov.get(key, urdf_val))
+            if not math.isfinite(val) or val < 0.0:
+                raise RobotModelError(
+                    f"joint {name!r}: {key} must be finite and >= 0, got {val!r}",
+                    field=f"limits.{name}.{key}",
+                    joint=name,
+                    value=val,
+                )
+            arrays[dst][j] = val
+        if arrays["fc"][j] >= min(-arrays["tl"][j], arrays["tu"][j]):
+            raise RobotModelError(
+                f"joint {name!r}: Coulomb friction {arrays['fc'][j]} is not below the effort "
+                "limit: the joint cannot move",
+                field=f"limits.{name}.friction",
+                joint=name,
+                value=float(arrays["fc"][j]),
+            )
+
+    tool = options["tool_frame"]
+    if tool is None:
+        bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+        tool = bodies[-1]
+    elif not model.existFrame(tool):
+        raise RobotModelError(
+            f"tool_frame: no frame named {tool!r}", field="tool_frame", value=tool
+        )
+
+    kernel = _kernel_model(model, active)
+    for a in arrays.values():
+        a.setflags(write=False)
+    return Robot(
+        name=model.name or "robot",
+        joint_names=tuple(active),
+        joint_types=tuple(types),
+        q_lower=arrays["ql"],
+        q_upper=arrays["qu"],
+        v_lower=arrays["vl"],
+        v_upper=arrays["vu"],
+        tau_lower=arrays["tl"],
+        tau_upper=arrays["tu"],
+        a_lower=arrays["al"],
+        a_upper=arrays["au"],
+        coulomb=arrays["fc"],
+        viscous=arrays["fv"],
+        tool_frame=tool,
+        locked_joints=locked,
+        model=model,
+        kernel=kernel,
+        _source=(text, options),
+    )
+
+
+def _kernel_model(model: pin.Model, active: list[str]) -> KernelModel:
+    import pinocchio as pin
+
+    n = model.njoints - 1
+    if [model.names[j] for j in range(1, model.njoints)] != active:
+        raise RobotModelError(
+            "internal: reduced model joints do not match the active joints "
+            f"{list(model.names)[1:]} != {active}"
+        )
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    parent = np.empty(n, dtype=np.int64)
+    kind = np.empty(n, dtype=np.int64)
+    axis = np.empty((n, 3))
+    rot = np.empty((n, 3, 3))
+    trans = np.empty((n, 3))
+    mass = np.empty(n)
+    com = np.empty((n, 3))
+    inertia = np.empty((n, 3, 3))
+    armature = np.asarray(model.armature, dtype=float).copy()
+    for j in range(1, model.njoints):
+        k = j - 1
+        jm = model.joints[j]
+        if jm.nv != 1:
+            raise RobotModelError(f"joint {active[k]!r}: only 1-DoF joints are supported")
+        parent[k] = model.parents[j] - 1
+        placement = model.jointPlacements[j]
+        rot[k] = placement.rotation
+        trans[k] = placement.translation
+        s = np.asarray(data.joints[j].S).reshape(6)
+        lin, ang = s[:3], s[3:]
+        if np.linalg.norm(lin) < 1e-12 and np.linalg.norm(ang) > 0.5:
+            kind[k], axis[k] = 0, ang / np.linalg.norm(ang)
+        elif np.linalg.norm(ang) < 1e-12 and np.linalg.norm(lin) > 0.5:
+            kind[k], axis[k] = 1, lin / np.linalg.norm(lin)
+        else:
+            raise RobotModelError(
+                f"joint {active[k]!r}: unsupported motion subspace {s.tolist()}",
+                joint=active[k],
+            )
+        inert = model.inertias[j]
+        mass[k] = inert.mass
+        com[k] = inert.lever
+        inertia[k] = inert.inertia
+    return KernelModel(
+        parent=parent,
+        kind=kind,
+        axis=axis,
+        rotation=rot,
+        translation=trans,
+        mass=mass,
+        com=com,
+        inertia=inertia,
+        armature=armature,
+        gravity=np.asarray(model.gravity.linear, dtype=float).copy(),
+    )

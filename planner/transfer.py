@@ -1,0 +1,335 @@
+"""Fastest rest-to-rest transfer between two joint configurations.
+
+The path is a cubic Hermite curve through K via points (:class:`planner.path.HermitePath`); its
+via-point offsets and knot tangents are optimized with adaptive Nelder-Mead (scipy) to minimize
+the TOPP-RA time, starting from — and never returning anything slower than — the straight joint
+line. The search uses the fast time-only timer on a search grid; the answer is re-timed with
+toppra on the (finer) final grid, verified, and compared with the straight line on that same grid.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from planner.exceptions import TransferError
+from planner.path import HermitePath
+from planner.timing import (
+    PathTimer,
+    TimingParams,
+    TimingResult,
+    TimingStatus,
+    time_path,
+    verify_trajectory,
+)
+from planner.types import FloatArray
+
+if TYPE_CHECKING:
+    from planner.robot import Robot
+
+__all__ = ["TransferParams", "TransferResult", "TransferStatus", "optimize_transfer"]
+
+logger = logging.getLogger(__name__)
+
+_OPTIMIZERS = ("nelder-mead", "none")
+
+
+class TransferStatus(enum.Enum):
+    """Outcome of one transfer."""
+
+    OK = "ok"
+    FAILED = "failed"
+    """Not even the straight line can be timed (e.g. gravity exceeds a torque limit)."""
+
+
+@dataclass(frozen=True, slots=True)
+class TransferParams:
+    """Settings of :func:`optimize_transfer`.
+
+    Attributes
+    ----------
+    n_via
+        K, number of Hermite via points.
+    free_tangents
+        Optimize the knot tangents (end tangents included) besides the via-point offsets.
+    optimizer
+        ``"nelder-mead"`` (adaptive), or ``"none"`` for the straight line only.
+    max_evaluations
+        Budget of path evaluations of the search (the line's included).
+    offset_step_rad
+        Initial simplex step of each via-point offset, rad (or m).
+    tangent_step
+        Initial simplex step of each tangent component, rad per unit path parameter.
+    search_intervals
+        TOPP-RA stages of the search grid (fast evaluations).
+    timing
+        Final timing and verification settings (its ``n_intervals`` is the final grid).
+    """
+
+    n_via: int = 2
+    free_tangents: bool = True
+    optimizer: str = "nelder-mead"
+    max_evaluations: int = 600
+    offset_step_rad: float = 0.1
+    tangent_step: float = 0.3
+    search_intervals: int = 120
+    timing: TimingParams = field(default_factory=lambda: TimingParams(n_intervals=480))
+
+    def __post_init__(self) -> None:
+        def bad(name: str, what: str) -> TransferError:
+            return TransferError(
+                f"{name} {what}, got {getattr(self, name)!r}", field=name,
+                value=getattr(self, name),
+            )
+
+        if not isinstance(self.n_via, int) or not 0 <= self.n_via <= 10:
+            raise bad("n_via", "must be an integer in [0, 10]")
+        if self.optimizer not in _OPTIMIZERS:
+            raise bad("optimizer", f"must be one of {', '.join(_OPTIMIZERS)}")
+        if not isinstance(self.max_evaluations, int) or not 1 <= self.max_evaluations <= 100_000:
+            raise bad("max_evaluations", "must be an integer in [1, 100000]")
+        for name in ("offset_step_rad", "tangent_step"):
+            val = getattr(self, name)
+            if not (isinstance(val, int | float) and math.isfinite(val) and 0 < val <= 10):
+                raise bad(name, "must be in (0, 10]")
+        if not isinstance(self.search_intervals, int) or not 8 <= self.search_intervals <= 5000:
+            raise bad("search_intervals", "must be an integer in [8, 5000]")
+        if not isinstance(self.timing, TimingParams):
+            raise bad("timing", "must be a TimingParams")
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> TransferParams:
+        """Build from a plain mapping (JSON/TOML); ``timing`` may be a nested mapping."""
+        known = set(cls.__dataclass_fields__)
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise TransferError(
+                f"unknown transfer option(s): {', '.join(unknown)}", field=unknown[0]
+            )
+        kw = dict(data)
+        if isinstance(kw.get("timing"), Mapping):
+            tkw = dict(kw["timing"])
+            tunknown = sorted(set(tkw) - set(TimingParams.__dataclass_fields__))
+            if tunknown:
+                raise TransferError(
+                    f"unknown timing option(s): {', '.join(tunknown)}",
+                    field=f"timing.{tunknown[0]}",
+                )
+            kw["timing"] = TimingParams(**tkw)
+        return cls(**kw)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready)."""
+        return asdict(self)
+
+
+@dataclass(frozen=True, eq=False)
+class TransferResult:
+    """The fastest transfer found between two configurations.
+
+    Attributes
+    ----------
+    q_start, q_end
+        (n,) end configurations, rad or m.
+    status
+        :class:`TransferStatus`.
+    duration_s
+        Time of the returned transfer, s (``inf`` when failed).
+    line_duration_s
+        Time of the straight joint line on the same final grid, s.
+    path
+        The returned geometric path (the straight line when nothing faster was found).
+    n_via
+        K of the path.
+    evaluations
+        Path evaluations spent by the search.
+    wall_time_s
+        Wall-clock time of the whole transfer computation, s.
+    timing
+        toppra timing of ``path``: trajectory and verification.
+    message
+        Why it failed (empty when ok).
+    reversed_from
+        True when this result is another direction's transfer played backwards.
+    """
+
+    q_start: FloatArray
+    q_end: FloatArray
+    status: TransferStatus
+    duration_s: float
+    line_duration_s: float
+    path: HermitePath
+    n_via: int
+    evaluations: int
+    wall_time_s: float
+    timing: TimingResult
+    message: str = ""
+    reversed_from: bool = False
+
+    @property
+    def ok(self) -> bool:
+        """True when a trajectory exists."""
+        return self.status is TransferStatus.OK
+
+    @property
+    def params(self) -> FloatArray:
+        """Flat Hermite parameters: offsets then tangent offsets."""
+        return self.path.to_vector(free_tangents=True)
+
+    @property
+    def saving(self) -> float:
+        """Relative time saved over the straight line, (T_line - T) / T_line."""
+        if not (math.isfinite(self.line_duration_s) and self.line_duration_s > 0):
+            return 0.0
+        return (self.line_duration_s - self.duration_s) / self.line_duration_s
+
+    def reversed(self, robot: Robot) -> TransferResult:
+        """The j -> i transfer as this one played backwards (time-reversible robots only).
+
+        The verification of the reversed trajectory is recomputed, not copied.
+        """
+        if not robot.is_time_reversible:
+            raise TransferError(
+                "transfers of a robot with friction or asymmetric limits cannot be reversed; "
+                "compute the other direction",
+            )
+        if not self.ok or self.timing.trajectory is None:
+            return replace(self, q_start=self.q_end, q_end=self.q_start, reversed_from=True,
+                           path=self.path.reversed())
+        traj = self.timing.trajectory.reversed()
+        ver = verify_trajectory(robot, traj, self.timing.verification.dt_s
+                                if self.timing.verification else 1e-3)
+        timing = replace(self.timing, trajectory=traj, verification=ver,
+                         duration_s=traj.duration_s)
+        return replace(
+            self, q_start=self.q_end, q_end=self.q_start, path=traj.path, timing=timing,
+            duration_s=traj.duration_s, reversed_from=True,
+        )
+
+
+def optimize_transfer(
+    robot: Robot,
+    q_start: FloatArray,
+    q_end: FloatArray,
+    params: TransferParams | None = None,
+) -> TransferResult:
+    """Find the fastest rest-to-rest Hermite transfer from ``q_start`` to ``q_end``.
+
+    Deterministic: the same inputs give the same result (the search has no random element).
+
+    Parameters
+    ----------
+    robot
+        The robot.
+    q_start, q_end
+        (n_dof,) configurations within the position limits, rad or m.
+    params
+        Search and timing settings.
+
+    Returns
+    -------
+    TransferResult
+        ``status`` FAILED (not raised) when even the straight line cannot be timed.
+
+    Raises
+    ------
+    RobotModelError
+        A configuration has the wrong length, a non-finite value or is outside the limits.
+    """
+    from scipy.optimize import minimize
+
+    t0 = time.perf_counter()
+    params = params or TransferParams()
+    qa = robot.check_configuration(q_start, field="q_start")
+    qb = robot.check_configuration(q_end, field="q_end")
+    n, k = robot.dof, params.n_via
+    line = HermitePath(qa, qb, n_via=k)
+    if np.array_equal(qa, qb):
+        # Nothing to move: zero time, no trajectory.
+        still = TimingResult(TimingStatus.OK, 0.0, "zero-length transfer")
+        return TransferResult(qa, qb, TransferStatus.OK, 0.0, 0.0, line, k, 0,
+                              time.perf_counter() - t0, still)
+    final_timer = PathTimer(robot, k, params.timing)
+    line_timing = time_path(robot, line, params.timing, timer=final_timer)
+    if not line_timing.ok:
+        return TransferResult(
+            qa, qb, TransferStatus.FAILED, math.inf, math.inf, line, k, 1,
+            time.perf_counter() - t0, line_timing,
+            message=f"the straight line cannot be timed: {line_timing.message}",
+        )
+    if params.optimizer == "none":
+        return TransferResult(
+            qa, qb, TransferStatus.OK, line_timing.duration_s, line_timing.duration_s, line, k,
+            1, time.perf_counter() - t0, line_timing,
+        )
+
+    search_timer = PathTimer(robot, k, TimingParams(n_intervals=params.search_intervals))
+    chord = qb - qa
+    frac = (np.arange(1, k + 1) / (k + 1))[:, None]
+    base_points = np.vstack([qa, qa + frac * chord, qb])
+    n_off = k * n
+    free_t = params.free_tangents
+    dim = n_off + ((k + 2) * n if free_t else 0)
+    t_line_search = search_timer.time_knots(base_points, np.tile(chord, (k + 2, 1)))
+    penalty = 3.0 * t_line_search if math.isfinite(t_line_search) else 1e3
+    points = base_points.copy()
+    tangents = np.tile(chord, (k + 2, 1))
+    evals = 0
+    best = (t_line_search, np.zeros(dim))
+
+    def objective(x: FloatArray) -> float:
+        nonlocal evals, best
+        evals += 1
+        points[1:-1] = base_points[1:-1] + x[:n_off].reshape(k, n)
+        if free_t:
+            tangents[:] = chord + x[n_off:].reshape(k + 2, n)
+        val = search_timer.time_knots(points, tangents)
+        if not math.isfinite(val):
+            return penalty
+        if val < best[0]:
+            best = (val, x.copy())
+        return val
+
+    x0 = np.zeros(dim)
+    steps = np.concatenate([np.full(n_off, params.offset_step_rad),
+                            np.full(dim - n_off, params.tangent_step)])
+    simplex = np.vstack([x0, x0 + np.diag(steps)])
+    if dim > 0 and params.max_evaluations > 1:
+        minimize(
+            objective,
+            x0,
+            method="Nelder-Mead",
+            options={
+                "initial_simplex": simplex,
+                "maxfev": params.max_evaluations - 1,
+                "adaptive": True,
+                "xatol": 1e-6,
+                "fatol": 1e-7,
+            },
+        )
+    x_best = best[1]
+    candidate = HermitePath.from_vector(qa, qb, x_best, k, free_tangents=free_t)
+    if free_t is False:
+        candidate = HermitePath(qa, qb, offsets=candidate.offsets)
+    chosen, chosen_timing = line, line_timing
+    if candidate.to_vector().any():
+        cand_timing = time_path(robot, candidate, params.timing, timer=final_timer)
+        if cand_timing.ok and cand_timing.duration_s < line_timing.duration_s:
+            chosen, chosen_timing = candidate, cand_timing
+    wall = time.perf_counter() - t0
+    logger.debug(
+        "transfer %s -> %s: %.4f s (line %.4f s), %d evaluations, %.3f s",
+        np.round(qa, 3), np.round(qb, 3), chosen_timing.duration_s, line_timing.duration_s,
+        evals + 1, wall,
+    )
+    return TransferResult(
+        qa, qb, TransferStatus.OK, chosen_timing.duration_s, line_timing.duration_s, chosen, k,
+        evals + 1, wall, chosen_timing,
+    )

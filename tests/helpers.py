@@ -1,0 +1,28 @@
+"""Shared test helpers: paths of vendor URDFs shipped by the example-robot-data package."""
+
+from __future__ import annotations
+
+import sys
+from functools import cache
+from pathlib import Path
+
+__all__ = ["vendor_urdf"]
+
+
+@cache
+def _erd_root() -> Path:
+    from importlib import metadata
+
+    dist = metadata.distribution("example-robot-data")
+    for f in dist.files or []:
+        if str(f).endswith("robots/ur_description/urdf/ur5_robot.urdf"):
+            return Path(str(dist.locate_file(f))).parents[2]
+    raise RuntimeError(f"example-robot-data robots not found (python {sys.executable})")
+
+
+def vendor_urdf(relpath: str) -> Path:
+    """Path of a URDF in example-robot-data, e.g. ``ur_description/urdf/ur5_robot.urdf``."""
+    path = _erd_root() / relpath
+    if not path.is_file():
+        raise FileNotFoundError(path)
+    return path
