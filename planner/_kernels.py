@@ -50,7 +50,9 @@ STATUS_POSITION_LIMITS = 4
 
 
 @njit(cache=True, inline="always")
-def _cr(ax: float, ay: float, az: float, bx: float, by: float, bz: float) -> tuple[float, float, float]:
+def _cr(
+    ax: float, ay: float, az: float, bx: float, by: float, bz: float
+) -> tuple[float, float, float]:
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
@@ -76,8 +78,16 @@ def _rm(R: FloatArray, j: int, x: float, y: float, z: float) -> tuple[float, flo
 
 @njit(cache=True, inline="always")
 def _inertia_times(
-    inertia: FloatArray, mass: FloatArray, com: FloatArray, j: int,
-    ax: float, ay: float, az: float, lx: float, ly: float, lz: float,
+    inertia: FloatArray,
+    mass: FloatArray,
+    com: FloatArray,
+    j: int,
+    ax: float,
+    ay: float,
+    az: float,
+    lx: float,
+    ly: float,
+    lz: float,
 ) -> tuple[float, float, float, float, float, float]:
     """Spatial inertia of body j times the motion (angular a, linear l): (angular, linear)."""
     m = mass[j]
@@ -93,10 +103,23 @@ def _inertia_times(
 
 @njit(cache=True)
 def _rnea3(
-    n: int, parent: IntArray, kind: IntArray, axis: FloatArray, R: FloatArray, p: FloatArray,
-    mass: FloatArray, com: FloatArray, inertia: FloatArray, armature: FloatArray,
-    g_up: FloatArray, dq: FloatArray, ddq: FloatArray, st: FloatArray,
-    out_a: FloatArray, out_b: FloatArray, out_c: FloatArray,
+    n: int,
+    parent: IntArray,
+    kind: IntArray,
+    axis: FloatArray,
+    R: FloatArray,
+    p: FloatArray,
+    mass: FloatArray,
+    com: FloatArray,
+    inertia: FloatArray,
+    armature: FloatArray,
+    g_up: FloatArray,
+    dq: FloatArray,
+    ddq: FloatArray,
+    st: FloatArray,
+    out_a: FloatArray,
+    out_b: FloatArray,
+    out_c: FloatArray,
 ) -> None:
     """Three RNEAs sharing one configuration: a = M dq, b = M ddq + C(q, dq) dq, c = g(q).
 
@@ -114,9 +137,30 @@ def _rnea3(
         else:
             pw0, pw1, pw2 = st[pj, 0], st[pj, 1], st[pj, 2]
             pv0, pv1, pv2 = st[pj, 3], st[pj, 4], st[pj, 5]
-            aA0, aA1, aA2, lA0, lA1, lA2 = st[pj, 6], st[pj, 7], st[pj, 8], st[pj, 9], st[pj, 10], st[pj, 11]
-            aB0, aB1, aB2, lB0, lB1, lB2 = st[pj, 12], st[pj, 13], st[pj, 14], st[pj, 15], st[pj, 16], st[pj, 17]
-            aC0, aC1, aC2, lC0, lC1, lC2 = st[pj, 18], st[pj, 19], st[pj, 20], st[pj, 21], st[pj, 22], st[pj, 23]
+            aA0, aA1, aA2, lA0, lA1, lA2 = (
+                st[pj, 6],
+                st[pj, 7],
+                st[pj, 8],
+                st[pj, 9],
+                st[pj, 10],
+                st[pj, 11],
+            )
+            aB0, aB1, aB2, lB0, lB1, lB2 = (
+                st[pj, 12],
+                st[pj, 13],
+                st[pj, 14],
+                st[pj, 15],
+                st[pj, 16],
+                st[pj, 17],
+            )
+            aC0, aC1, aC2, lC0, lC1, lC2 = (
+                st[pj, 18],
+                st[pj, 19],
+                st[pj, 20],
+                st[pj, 21],
+                st[pj, 22],
+                st[pj, 23],
+            )
         px, py, pz = p[j, 0], p[j, 1], p[j, 2]
         # Motion transform parent -> j: (R^T ang, R^T (lin + ang x p)).
         c0, c1, c2 = _cr(pw0, pw1, pw2, px, py, pz)
@@ -164,18 +208,42 @@ def _rnea3(
             v2 += s2
         st[j, 0], st[j, 1], st[j, 2], st[j, 3], st[j, 4], st[j, 5] = w0, w1, w2, v0, v1, v2
         st[j, 6], st[j, 7], st[j, 8], st[j, 9], st[j, 10], st[j, 11] = xA0, xA1, xA2, yA0, yA1, yA2
-        st[j, 12], st[j, 13], st[j, 14], st[j, 15], st[j, 16], st[j, 17] = xB0, xB1, xB2, yB0, yB1, yB2
-        st[j, 18], st[j, 19], st[j, 20], st[j, 21], st[j, 22], st[j, 23] = xC0, xC1, xC2, yC0, yC1, yC2
+        st[j, 12], st[j, 13], st[j, 14], st[j, 15], st[j, 16], st[j, 17] = (
+            xB0,
+            xB1,
+            xB2,
+            yB0,
+            yB1,
+            yB2,
+        )
+        st[j, 18], st[j, 19], st[j, 20], st[j, 21], st[j, 22], st[j, 23] = (
+            xC0,
+            xC1,
+            xC2,
+            yC0,
+            yC1,
+            yC2,
+        )
     # Body forces, stored over the accelerations: A, B (with v x* I v), C.
     for j in range(n):
         for col in (6, 12, 18):
             n0, n1, n2, f0, f1, f2 = _inertia_times(
-                inertia, mass, com, j, st[j, col], st[j, col + 1], st[j, col + 2],
-                st[j, col + 3], st[j, col + 4], st[j, col + 5],
+                inertia,
+                mass,
+                com,
+                j,
+                st[j, col],
+                st[j, col + 1],
+                st[j, col + 2],
+                st[j, col + 3],
+                st[j, col + 4],
+                st[j, col + 5],
             )
             if col == 12:
                 w0, w1, w2, v0, v1, v2 = st[j, 0], st[j, 1], st[j, 2], st[j, 3], st[j, 4], st[j, 5]
-                k0, k1, k2, l0, l1, l2 = _inertia_times(inertia, mass, com, j, w0, w1, w2, v0, v1, v2)
+                k0, k1, k2, l0, l1, l2 = _inertia_times(
+                    inertia, mass, com, j, w0, w1, w2, v0, v1, v2
+                )
                 # v x* h = (w x k + v x l, w x l)
                 t0, t1, t2 = _cr(w0, w1, w2, k0, k1, k2)
                 r0, r1, r2 = _cr(v0, v1, v2, l0, l1, l2)
@@ -192,8 +260,15 @@ def _rnea3(
     for j in range(n - 1, -1, -1):
         u0, u1, u2 = axis[j, 0], axis[j, 1], axis[j, 2]
         off = 0 if kind[j] == 0 else 3
-        out_a[j] = u0 * st[j, 6 + off] + u1 * st[j, 7 + off] + u2 * st[j, 8 + off] + armature[j] * dq[j]
-        out_b[j] = u0 * st[j, 12 + off] + u1 * st[j, 13 + off] + u2 * st[j, 14 + off] + armature[j] * ddq[j]
+        out_a[j] = (
+            u0 * st[j, 6 + off] + u1 * st[j, 7 + off] + u2 * st[j, 8 + off] + armature[j] * dq[j]
+        )
+        out_b[j] = (
+            u0 * st[j, 12 + off]
+            + u1 * st[j, 13 + off]
+            + u2 * st[j, 14 + off]
+            + armature[j] * ddq[j]
+        )
         out_c[j] = u0 * st[j, 18 + off] + u1 * st[j, 19 + off] + u2 * st[j, 20 + off]
         pj = parent[j]
         if pj >= 0:
@@ -212,8 +287,13 @@ def _rnea3(
 
 @njit(cache=True, inline="always")
 def _joint_transforms(
-    q: FloatArray, kind: IntArray, axis: FloatArray, rotation: FloatArray,
-    translation: FloatArray, R: FloatArray, p: FloatArray,
+    q: FloatArray,
+    kind: IntArray,
+    axis: FloatArray,
+    rotation: FloatArray,
+    translation: FloatArray,
+    R: FloatArray,
+    p: FloatArray,
 ) -> None:
     """Fill R[j], p[j]: joint j's frame in its parent's frame at configuration q."""
     n = q.shape[0]
@@ -282,8 +362,25 @@ def path_coefficients(
     g_up = -gravity
     for i in range(M):
         _joint_transforms(q[i], kind, axis, rotation, translation, R, p)
-        _rnea3(n, parent, kind, axis, R, p, mass, com, inertia, armature, g_up, dq[i], ddq[i],
-               st, a[i], b[i], c[i])
+        _rnea3(
+            n,
+            parent,
+            kind,
+            axis,
+            R,
+            p,
+            mass,
+            com,
+            inertia,
+            armature,
+            g_up,
+            dq[i],
+            ddq[i],
+            st,
+            a[i],
+            b[i],
+            c[i],
+        )
     return a, b, c
 
 
@@ -381,8 +478,13 @@ def stage_rows(
 
 @njit(cache=True)
 def _x_range(
-    alpha: FloatArray, beta: FloatArray, gamma: FloatArray, d2: float,
-    k_lo: float, k_hi: float, x_hi: float,
+    alpha: FloatArray,
+    beta: FloatArray,
+    gamma: FloatArray,
+    d2: float,
+    k_lo: float,
+    k_hi: float,
+    x_hi: float,
 ) -> tuple[float, float]:
     """Range of x such that some u satisfies the rows and k_lo <= x + d2 u <= k_hi, 0 <= x <= x_hi.
 
@@ -445,8 +547,13 @@ def _x_range(
 
 @njit(cache=True)
 def _u_max(
-    alpha: FloatArray, beta: FloatArray, gamma: FloatArray, d2: float,
-    x: float, k_lo: float, k_hi: float,
+    alpha: FloatArray,
+    beta: FloatArray,
+    gamma: FloatArray,
+    d2: float,
+    x: float,
+    k_lo: float,
+    k_hi: float,
 ) -> float:
     """Largest u feasible at fixed x with k_lo <= x + d2 u <= k_hi; nan when none."""
     R = alpha.shape[0]
@@ -501,13 +608,14 @@ def toppra_time(
     K[N, 0] = 0.0
     K[N, 1] = 0.0
     for i in range(N - 1, -1, -1):
-        lo, hi = _x_range(alpha[i], beta[i], gamma[i], 2.0 * delta[i],
-                          K[i + 1, 0], K[i + 1, 1], x_max[i])
+        lo, hi = _x_range(
+            alpha[i], beta[i], gamma[i], 2.0 * delta[i], K[i + 1, 0], K[i + 1, 1], x_max[i]
+        )
         if math.isnan(lo):
             return math.inf, STATUS_UNCONTROLLABLE, xs
         K[i, 0] = max(lo, 0.0)
         K[i, 1] = hi
-    if _SMALL < K[0, 0] or K[0, 1] + _SMALL < 0.0:
+    if K[0, 0] > _SMALL or K[0, 1] + _SMALL < 0.0:
         return math.inf, STATUS_START_UNCONTROLLABLE, xs
     xs[0] = 0.0
     tries = 0
@@ -682,15 +790,48 @@ def hermite_time(
                 M0 = h * tangents[k, j]
                 P1 = points[k + 1, j]
                 M1 = h * tangents[k + 1, j]
-                qv[j] = basis[0, t, 0] * P0 + basis[0, t, 1] * M0 + basis[0, t, 2] * P1 \
+                qv[j] = (
+                    basis[0, t, 0] * P0
+                    + basis[0, t, 1] * M0
+                    + basis[0, t, 2] * P1
                     + basis[0, t, 3] * M1
-                d1[j] = (basis[1, t, 0] * P0 + basis[1, t, 1] * M0 + basis[1, t, 2] * P1
-                         + basis[1, t, 3] * M1) * inv_h
-                d2[j] = (basis[2, t, 0] * P0 + basis[2, t, 1] * M0 + basis[2, t, 2] * P1
-                         + basis[2, t, 3] * M1) * inv_h * inv_h
+                )
+                d1[j] = (
+                    basis[1, t, 0] * P0
+                    + basis[1, t, 1] * M0
+                    + basis[1, t, 2] * P1
+                    + basis[1, t, 3] * M1
+                ) * inv_h
+                d2[j] = (
+                    (
+                        basis[2, t, 0] * P0
+                        + basis[2, t, 1] * M0
+                        + basis[2, t, 2] * P1
+                        + basis[2, t, 3] * M1
+                    )
+                    * inv_h
+                    * inv_h
+                )
             _joint_transforms(qv, kind, axis, rotation, translation, R, p)
-            _rnea3(n, parent, kind, axis, R, p, mass, com, inertia, armature, g_up, d1, d2,
-                   st, ca[k, t, :n], cb[k, t, :n], cc[k, t, :n])
+            _rnea3(
+                n,
+                parent,
+                kind,
+                axis,
+                R,
+                p,
+                mass,
+                com,
+                inertia,
+                armature,
+                g_up,
+                d1,
+                d2,
+                st,
+                ca[k, t, :n],
+                cb[k, t, :n],
+                cc[k, t, :n],
+            )
             for j in range(n):
                 if coulomb[j] != 0.0:
                     if d1[j] > 0.0:

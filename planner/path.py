@@ -15,7 +15,7 @@ Hermite interpolation reproduces linear data exactly.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Protocol, cast, runtime_checkable
 
 import numpy as np
 
@@ -68,7 +68,9 @@ def _as_vector(x: FloatArray, name: str, n: int | None = None) -> FloatArray:
     if bad.size:
         i = int(bad[0])
         raise PathError(
-            f"{name}[{i}] is not finite: {arr[i]!r}", field=f"{name}[{i}]", index=i,
+            f"{name}[{i}] is not finite: {arr[i]!r}",
+            field=f"{name}[{i}]",
+            index=i,
             value=float(arr[i]),
         )
     return arr
@@ -92,8 +94,8 @@ class HermitePath:
 
     q_start: FloatArray
     q_end: FloatArray
-    offsets: FloatArray = field(default=None)  # type: ignore[assignment]
-    tangent_offsets: FloatArray = field(default=None)  # type: ignore[assignment]
+    offsets: FloatArray | None = None
+    tangent_offsets: FloatArray | None = None
     n_via: int = 0
     _points: FloatArray = field(init=False, repr=False)
     _tangents: FloatArray = field(init=False, repr=False)
@@ -130,17 +132,35 @@ class HermitePath:
         points = np.vstack([qa, qa + frac * chord + off, qb])
         tangents = chord + tan
         for name, val in (
-            ("q_start", qa), ("q_end", qb), ("offsets", off), ("tangent_offsets", tan),
-            ("n_via", k), ("_points", points), ("_tangents", tangents),
+            ("q_start", qa),
+            ("q_end", qb),
+            ("offsets", off),
+            ("tangent_offsets", tan),
+            ("n_via", k),
+            ("_points", points),
+            ("_tangents", tangents),
         ):
             object.__setattr__(self, name, val)
+
+    @property
+    def _off(self) -> FloatArray:
+        return cast(FloatArray, self.offsets)
+
+    @property
+    def _tan(self) -> FloatArray:
+        return cast(FloatArray, self.tangent_offsets)
 
     # -- construction -----------------------------------------------------------------------
 
     @classmethod
     def from_vector(
-        cls, q_start: FloatArray, q_end: FloatArray, x: FloatArray, n_via: int,
-        *, free_tangents: bool = True,
+        cls,
+        q_start: FloatArray,
+        q_end: FloatArray,
+        x: FloatArray,
+        n_via: int,
+        *,
+        free_tangents: bool = True,
     ) -> HermitePath:
         """Build a path from a flat parameter vector (see :meth:`to_vector`)."""
         n = np.asarray(q_start).shape[0]
@@ -153,14 +173,15 @@ class HermitePath:
                 field="params",
             )
         off = x[:n_off].reshape(n_via, n)
-        tan = x[n_off:].reshape(n_via + 2, n) if free_tangents else None
-        return cls(q_start, q_end, offsets=off, tangent_offsets=tan)
+        if not free_tangents:
+            return cls(q_start, q_end, offsets=off)
+        return cls(q_start, q_end, offsets=off, tangent_offsets=x[n_off:].reshape(n_via + 2, n))
 
     def to_vector(self, *, free_tangents: bool = True) -> FloatArray:
         """Flat parameters: offsets (K n values) then, if free, tangent offsets ((K+2) n)."""
-        parts = [self.offsets.ravel()]
+        parts = [self._off.ravel()]
         if free_tangents:
-            parts.append(self.tangent_offsets.ravel())
+            parts.append(self._tan.ravel())
         return np.concatenate(parts)
 
     # -- geometry ---------------------------------------------------------------------------
@@ -197,7 +218,7 @@ class HermitePath:
 
     def is_straight(self) -> bool:
         """True when every parameter is zero (the straight joint line)."""
-        return not (np.any(self.offsets) or np.any(self.tangent_offsets))
+        return not (np.any(self._off) or np.any(self._tan))
 
     def _segment_coefficients(self) -> FloatArray:
         """(K + 1, 4, n) Hermite control data [P_k, h M_k, P_k+1, h M_k+1] per segment."""
@@ -218,7 +239,7 @@ class HermitePath:
         basis = hermite_basis(t, order)  # (m, 4)
         coef = self._segment_coefficients()[idx]  # (m, 4, n)
         out = np.einsum("mk,mkn->mn", basis, coef) * float(nseg) ** order
-        return out[0] if scalar else out
+        return np.asarray(out[0] if scalar else out, dtype=float)
 
     def eval(self, s: FloatArray | float) -> FloatArray:
         """q(s)."""
@@ -290,12 +311,11 @@ class HermitePath:
         return HermitePath(
             self.q_end,
             self.q_start,
-            offsets=self.offsets[::-1].copy(),
-            tangent_offsets=-self.tangent_offsets[::-1].copy(),
+            offsets=self._off[::-1].copy(),
+            tangent_offsets=-self._tan[::-1].copy(),
         )
 
     def length(self, samples: int = 64) -> float:
         """Approximate Euclidean joint-space arc length."""
         q = self(np.linspace(0.0, 1.0, samples * self.n_segments + 1))
         return float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1)))
-

@@ -17,8 +17,8 @@ percent of the limits (the default grid is chosen by benchmark; the verification
 figure for every result).
 
 Torque along the path is ``tau = a(s) sdd + b(s) sd^2 + c(s) + tau_f``: Coulomb friction
-``F_c sign(q')`` enters c; viscous friction ``F_v q' sd`` is not linear in (sdd, sd^2) and is bounded
-conservatively (tangent and chord bounds of sd around a first solution) in a second pass.
+``F_c sign(q')`` enters c; viscous friction ``F_v q' sd`` is not linear in (sdd, sd^2) and is
+bounded conservatively (tangent and chord bounds of sd around a first solution) in a second pass.
 """
 
 from __future__ import annotations
@@ -54,11 +54,12 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 
-def _K() -> Any:
+def _kernels() -> Any:
     """The compiled kernels, imported on first use (numba is not loaded by ``import planner``)."""
-    from planner import _kernels
+    from planner import _kernels as kernels
 
-    return _kernels
+    return kernels
+
 
 VERIFY_TOLERANCE = 0.005
 """Relative limit excess (0.5 %) up to which a sampled trajectory counts as verified."""
@@ -191,8 +192,8 @@ class Trajectory:
         if not (math.isfinite(dt_s) and dt_s > 0):
             raise TimingError(f"dt must be > 0 s, got {dt_s!r}", field="dt", value=dt_s)
         T = self.duration_s
-        n = int(math.floor(T / dt_s + 1e-9))
-        t = np.arange(n + 1) * dt_s
+        n = math.floor(T / dt_s + 1e-9)
+        t: FloatArray = np.arange(n + 1, dtype=np.float64) * dt_s
         if T - t[-1] > 1e-12:
             t = np.append(t, T)
         else:
@@ -201,7 +202,7 @@ class Trajectory:
 
     def at(self, t: FloatArray) -> TrajectorySamples:
         """Evaluate at times ``t`` (s, within [0, duration])."""
-        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration_s)
+        t = np.clip(np.asarray(t, dtype=np.float64), 0.0, self.duration_s).astype(np.float64)
         q = np.asarray(self._param(t, 0), dtype=float)
         qd = np.asarray(self._param(t, 1), dtype=float)
         qdd = np.asarray(self._param(t, 2), dtype=float)
@@ -367,14 +368,24 @@ class PathTimer:
         self.delta = np.diff(self.gridpoints)
         km = robot.kernel
         self._model_args = (
-            km.parent, km.kind, km.axis, km.rotation, km.translation, km.mass, km.com,
-            km.inertia, km.armature, km.gravity,
+            km.parent,
+            km.kind,
+            km.axis,
+            km.rotation,
+            km.translation,
+            km.mass,
+            km.com,
+            km.inertia,
+            km.armature,
+            km.gravity,
         )
         accel = robot.has_acceleration_limits
-        self._lower = np.concatenate([robot.tau_lower, robot.a_lower] if accel
-                                     else [robot.tau_lower])
-        self._upper = np.concatenate([robot.tau_upper, robot.a_upper] if accel
-                                     else [robot.tau_upper])
+        self._lower = np.concatenate(
+            [robot.tau_lower, robot.a_lower] if accel else [robot.tau_lower]
+        )
+        self._upper = np.concatenate(
+            [robot.tau_upper, robot.a_upper] if accel else [robot.tau_upper]
+        )
         self._accel = accel
         self._coulomb = robot.coulomb.copy()
         self._viscous = robot.viscous.copy()
@@ -383,10 +394,17 @@ class PathTimer:
         self._basis = np.ascontiguousarray(
             np.stack([hermite_basis(t_local, order) for order in (0, 1, 2)])
         )
-        self._hermite_time = _K().hermite_time
+        self._hermite_time = _kernels().hermite_time
         self._limit_args = (
-            self._coulomb, robot.tau_lower, robot.tau_upper, robot.a_lower, robot.a_upper,
-            robot.v_lower, robot.v_upper, robot.q_lower, robot.q_upper,
+            self._coulomb,
+            robot.tau_lower,
+            robot.tau_upper,
+            robot.a_lower,
+            robot.a_upper,
+            robot.v_lower,
+            robot.v_upper,
+            robot.q_lower,
+            robot.q_upper,
         )
 
     # -- discretization ----------------------------------------------------------------------
@@ -402,7 +420,7 @@ class PathTimer:
         S, m, n = self.n_segments, self.per_segment, path.dof
         q, dq, ddq = path.sample_segments(m)  # (S, m + 1, n)
         flat = (S * (m + 1), n)
-        a, b, c = _K().path_coefficients(
+        a, b, c = _kernels().path_coefficients(
             q.reshape(flat), dq.reshape(flat), ddq.reshape(flat), *self._model_args
         )
         a = a.reshape(S, m + 1, n)
@@ -425,8 +443,8 @@ class PathTimer:
         else:
             a_e, b_e, c_e = (x[:, 1:].reshape(-1, w) for x in (a, b, c))
         dq_grid = np.vstack([dqr[:, :-1].reshape(-1, n), dqr[-1, -1:]])
-        x_max = _K().velocity_xmax(dq_grid, self.robot.v_lower, self.robot.v_upper)
-        alpha, beta, gamma = _K().stage_rows(
+        x_max = _kernels().velocity_xmax(dq_grid, self.robot.v_lower, self.robot.v_upper)
+        alpha, beta, gamma = _kernels().stage_rows(
             a_s, b_s, c_s, a_e, b_e, c_e, self._lower, self._upper, self.delta
         )
         return _Discretized(alpha, beta, gamma, x_max, self.delta, self.gridpoints)
@@ -440,7 +458,7 @@ class PathTimer:
         reference x0, valid for all x); with d < 0, sd >= x / sqrt(X) for x <= X (the chord to
         the velocity bound X). Both make the linear row imply the true one.
         """
-        S, m, n = self.n_segments, self.per_segment, path.dof
+        m, n = self.per_segment, path.dof
         _, dq, _ = path.sample_segments(m)
         visc = self._viscous * dq  # (S, m + 1, n): torque per unit sd
         d_s = visc[:, :-1].reshape(-1, n)
@@ -486,19 +504,26 @@ class PathTimer:
     def solve(self, path: HermitePath) -> tuple[float, TimingStatus, FloatArray, _Discretized]:
         """Time ``path``: (duration s, status, x = sd² profile, the stage rows used)."""
         disc = self.discretize(path)
-        duration, code, xs = _K().toppra_time(disc.alpha, disc.beta, disc.gamma, disc.x_max,
-                                           disc.delta)
-        if code == _K().STATUS_OK and self._has_viscous:
+        duration, code, xs = _kernels().toppra_time(
+            disc.alpha, disc.beta, disc.gamma, disc.x_max, disc.delta
+        )
+        if code == _kernels().STATUS_OK and self._has_viscous:
             for _ in range(max(1, self.params.viscous_passes)):
                 disc_v = self._viscous_rows(path, disc, xs)
-                duration, code, xs = _K().toppra_time(
+                duration, code, xs = _kernels().toppra_time(
                     disc_v.alpha, disc_v.beta, disc_v.gamma, disc_v.x_max, disc_v.delta
                 )
-                if code != _K().STATUS_OK:
+                if code != _kernels().STATUS_OK:
                     break
             disc = disc_v
-        status = TimingStatus.OK if code == _K().STATUS_OK else (
-            TimingStatus.FAILED if code == _K().STATUS_FORWARD_FAILED else TimingStatus.UNCONTROLLABLE
+        status = (
+            TimingStatus.OK
+            if code == _kernels().STATUS_OK
+            else (
+                TimingStatus.FAILED
+                if code == _kernels().STATUS_FORWARD_FAILED
+                else TimingStatus.UNCONTROLLABLE
+            )
         )
         return duration, status, xs, disc
 
@@ -613,7 +638,7 @@ def time_path(
             f"the path leaves the joint position limits by up to {excess:.4g} rad",
             n_intervals=timer.n_intervals,
         )
-    fast_duration, status, xs, disc = timer.solve(path)
+    fast_duration, status, _, disc = timer.solve(path)
     if status is not TimingStatus.OK:
         return TimingResult(
             status,
@@ -655,7 +680,10 @@ def time_path(
 
 
 def joint_torques(
-    robot: Robot, q: FloatArray, qd: FloatArray, qdd: FloatArray,
+    robot: Robot,
+    q: FloatArray,
+    qd: FloatArray,
+    qdd: FloatArray,
     direction: FloatArray | None = None,
 ) -> FloatArray:
     """Joint torques (N·m) with ``pinocchio.rnea`` plus friction, for (m, n) samples.
@@ -667,9 +695,13 @@ def joint_torques(
 
     qp = np.ascontiguousarray(robot.to_pinocchio_q(q).T)
     pool = pin.ModelPool(robot.model, 1)
-    tau = np.asarray(
-        pin.rneaInParallel(1, pool, qp, np.ascontiguousarray(qd.T), np.ascontiguousarray(qdd.T))
-    ).reshape(robot.dof, -1).T
+    tau = (
+        np.asarray(
+            pin.rneaInParallel(1, pool, qp, np.ascontiguousarray(qd.T), np.ascontiguousarray(qdd.T))
+        )
+        .reshape(robot.dof, -1)
+        .T
+    )
     if robot.has_friction:
         sgn = np.sign(qd) if direction is None else direction
         tau = tau + robot.coulomb * sgn + robot.viscous * qd
@@ -699,9 +731,7 @@ def verify_trajectory(robot: Robot, traj: Trajectory, dt_s: float = 1e-3) -> Ver
     tr = _ratio(tau, robot.tau_lower, robot.tau_upper)
     vr = _ratio(smp.qd, robot.v_lower, robot.v_upper)
     ar = _ratio(smp.qdd, robot.a_lower, robot.a_upper) if robot.has_acceleration_limits else 0.0
-    excess = float(
-        max(0.0, np.max(robot.q_lower - smp.q), np.max(smp.q - robot.q_upper))
-    )
+    excess = float(max(0.0, np.max(robot.q_lower - smp.q), np.max(smp.q - robot.q_upper)))
     ok = max(tr, vr, ar) <= 1.0 + VERIFY_TOLERANCE and excess <= 1e-9
     logger.debug("verified %d samples in %.1f ms", len(smp.t), 1e3 * (time.perf_counter() - t0))
     return Verification(

@@ -85,7 +85,8 @@ class TransferParams:
     def __post_init__(self) -> None:
         def bad(name: str, what: str) -> TransferError:
             return TransferError(
-                f"{name} {what}, got {getattr(self, name)!r}", field=name,
+                f"{name} {what}, got {getattr(self, name)!r}",
+                field=name,
                 value=getattr(self, name),
             )
 
@@ -201,16 +202,26 @@ class TransferResult:
                 "compute the other direction",
             )
         if not self.ok or self.timing.trajectory is None:
-            return replace(self, q_start=self.q_end, q_end=self.q_start, reversed_from=True,
-                           path=self.path.reversed())
+            return replace(
+                self,
+                q_start=self.q_end,
+                q_end=self.q_start,
+                reversed_from=True,
+                path=self.path.reversed(),
+            )
         traj = self.timing.trajectory.reversed()
-        ver = verify_trajectory(robot, traj, self.timing.verification.dt_s
-                                if self.timing.verification else 1e-3)
-        timing = replace(self.timing, trajectory=traj, verification=ver,
-                         duration_s=traj.duration_s)
+        ver = verify_trajectory(
+            robot, traj, self.timing.verification.dt_s if self.timing.verification else 1e-3
+        )
+        timing = replace(self.timing, trajectory=traj, verification=ver, duration_s=traj.duration_s)
         return replace(
-            self, q_start=self.q_end, q_end=self.q_start, path=traj.path, timing=timing,
-            duration_s=traj.duration_s, reversed_from=True,
+            self,
+            q_start=self.q_end,
+            q_end=self.q_start,
+            path=traj.path,
+            timing=timing,
+            duration_s=traj.duration_s,
+            reversed_from=True,
         )
 
 
@@ -254,20 +265,37 @@ def optimize_transfer(
     if np.array_equal(qa, qb):
         # Nothing to move: zero time, no trajectory.
         still = TimingResult(TimingStatus.OK, 0.0, "zero-length transfer")
-        return TransferResult(qa, qb, TransferStatus.OK, 0.0, 0.0, line, k, 0,
-                              time.perf_counter() - t0, still)
+        return TransferResult(
+            qa, qb, TransferStatus.OK, 0.0, 0.0, line, k, 0, time.perf_counter() - t0, still
+        )
     final_timer = PathTimer(robot, k, params.timing)
     line_timing = time_path(robot, line, params.timing, timer=final_timer)
     if not line_timing.ok:
         return TransferResult(
-            qa, qb, TransferStatus.FAILED, math.inf, math.inf, line, k, 1,
-            time.perf_counter() - t0, line_timing,
+            qa,
+            qb,
+            TransferStatus.FAILED,
+            math.inf,
+            math.inf,
+            line,
+            k,
+            1,
+            time.perf_counter() - t0,
+            line_timing,
             message=f"the straight line cannot be timed: {line_timing.message}",
         )
     if params.optimizer == "none":
         return TransferResult(
-            qa, qb, TransferStatus.OK, line_timing.duration_s, line_timing.duration_s, line, k,
-            1, time.perf_counter() - t0, line_timing,
+            qa,
+            qb,
+            TransferStatus.OK,
+            line_timing.duration_s,
+            line_timing.duration_s,
+            line,
+            k,
+            1,
+            time.perf_counter() - t0,
+            line_timing,
         )
 
     search_timer = PathTimer(robot, k, TimingParams(n_intervals=params.search_intervals))
@@ -298,8 +326,9 @@ def optimize_transfer(
         return val
 
     x0 = np.zeros(dim)
-    steps = np.concatenate([np.full(n_off, params.offset_step_rad),
-                            np.full(dim - n_off, params.tangent_step)])
+    steps = np.concatenate(
+        [np.full(n_off, params.offset_step_rad), np.full(dim - n_off, params.tangent_step)]
+    )
     simplex = np.vstack([x0, x0 + np.diag(steps)])
     if dim > 0 and params.max_evaluations > 1:
         minimize(
@@ -316,8 +345,6 @@ def optimize_transfer(
         )
     x_best = best[1]
     candidate = HermitePath.from_vector(qa, qb, x_best, k, free_tangents=free_t)
-    if free_t is False:
-        candidate = HermitePath(qa, qb, offsets=candidate.offsets)
     chosen, chosen_timing = line, line_timing
     if candidate.to_vector().any():
         cand_timing = time_path(robot, candidate, params.timing, timer=final_timer)
@@ -326,10 +353,22 @@ def optimize_transfer(
     wall = time.perf_counter() - t0
     logger.debug(
         "transfer %s -> %s: %.4f s (line %.4f s), %d evaluations, %.3f s",
-        np.round(qa, 3), np.round(qb, 3), chosen_timing.duration_s, line_timing.duration_s,
-        evals + 1, wall,
+        np.round(qa, 3),
+        np.round(qb, 3),
+        chosen_timing.duration_s,
+        line_timing.duration_s,
+        evals + 1,
+        wall,
     )
     return TransferResult(
-        qa, qb, TransferStatus.OK, chosen_timing.duration_s, line_timing.duration_s, chosen, k,
-        evals + 1, wall, chosen_timing,
+        qa,
+        qb,
+        TransferStatus.OK,
+        chosen_timing.duration_s,
+        line_timing.duration_s,
+        chosen,
+        k,
+        evals + 1,
+        wall,
+        chosen_timing,
     )

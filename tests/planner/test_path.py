@@ -11,8 +11,9 @@ from planner import HermitePath, PathError
 
 def _random_path(rng: np.random.Generator, k: int = 3, n: int = 3) -> HermitePath:
     qa, qb = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n)
-    return HermitePath(qa, qb, offsets=rng.normal(0, 0.1, (k, n)),
-                       tangent_offsets=rng.normal(0, 0.3, (k + 2, n)))
+    return HermitePath(
+        qa, qb, offsets=rng.normal(0, 0.1, (k, n)), tangent_offsets=rng.normal(0, 0.3, (k + 2, n))
+    )
 
 
 def test_zero_parameters_are_the_straight_line(rng: np.random.Generator) -> None:
@@ -99,8 +100,10 @@ def test_vector_round_trip(rng: np.random.Generator) -> None:
         ({"q_start": [0.0, np.nan], "q_end": [0.0, 1.0]}, "q_start[1]"),
         ({"q_start": [0.0, 1.0], "q_end": [0.0]}, "q_end"),
         ({"q_start": [0.0], "q_end": [1.0], "offsets": np.zeros((2, 3))}, "offsets"),
-        ({"q_start": [0.0], "q_end": [1.0], "n_via": 1,
-          "tangent_offsets": np.zeros((2, 1))}, "tangent_offsets"),
+        (
+            {"q_start": [0.0], "q_end": [1.0], "n_via": 1, "tangent_offsets": np.zeros((2, 1))},
+            "tangent_offsets",
+        ),
     ],
 )
 def test_bad_paths_raise_path_error(kwargs: dict[str, object], field: str) -> None:

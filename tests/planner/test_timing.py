@@ -25,21 +25,35 @@ from planner.timing import _ToppraPath
 DATA = Path(__file__).resolve().parents[1] / "data"
 
 
-def one_joint(effort: float, velocity: float, izz: float = 2.0, friction: float = 0.0,
-              damping: float = 0.0, **kw: object) -> Robot:
+def one_joint(
+    effort: float,
+    velocity: float,
+    izz: float = 2.0,
+    friction: float = 0.0,
+    damping: float = 0.0,
+    **kw: object,
+) -> Robot:
     """A single revolute joint about the vertical axis (gravity does no work)."""
-    text = (DATA / "one_joint.urdf.in").read_text().format(
-        effort=effort, velocity=velocity, izz=izz, friction=friction, damping=damping)
+    text = (
+        (DATA / "one_joint.urdf.in")
+        .read_text()
+        .format(effort=effort, velocity=velocity, izz=izz, friction=friction, damping=damping)
+    )
     return load_robot(text, **kw)  # type: ignore[arg-type]
 
 
-def random_path(robot: Robot, rng: np.random.Generator, k: int = 2, scale: float = 1.0
-                ) -> HermitePath:
+def random_path(
+    robot: Robot, rng: np.random.Generator, k: int = 2, scale: float = 1.0
+) -> HermitePath:
     """A random Hermite path well inside the limits of ``robot``."""
     lo, hi = robot.q_lower * 0.6, robot.q_upper * 0.6
     qa, qb = rng.uniform(lo, hi), rng.uniform(lo, hi)
-    return HermitePath(qa, qb, offsets=rng.normal(0, 0.05 * scale, (k, robot.dof)),
-                       tangent_offsets=rng.normal(0, 0.15 * scale, (k + 2, robot.dof)))
+    return HermitePath(
+        qa,
+        qb,
+        offsets=rng.normal(0, 0.05 * scale, (k, robot.dof)),
+        tangent_offsets=rng.normal(0, 0.15 * scale, (k + 2, robot.dof)),
+    )
 
 
 def test_bang_bang_time_of_one_inertia() -> None:
@@ -95,13 +109,19 @@ def test_time_only_pass_matches_stock_toppra(arm3: Robot, rng: np.random.Generat
         cons = [
             tc.JointTorqueConstraint(
                 lambda q, v, a: pin.rnea(model, data, q, v, a),
-                np.column_stack([arm3.tau_lower, arm3.tau_upper]), np.zeros(3),
-                discretization_scheme=tc.DiscretizationType.Interpolation),
+                np.column_stack([arm3.tau_lower, arm3.tau_upper]),
+                np.zeros(3),
+                discretization_scheme=tc.DiscretizationType.Interpolation,
+            ),
             tc.JointVelocityConstraint(np.column_stack([arm3.v_lower, arm3.v_upper])),
         ]
-        algo = toppra.algorithm.TOPPRA(cons, _ToppraPath(path), gridpoints=timer.gridpoints,
-                                       solver_wrapper="seidel",
-                                       parametrizer="ParametrizeConstAccel")
+        algo = toppra.algorithm.TOPPRA(
+            cons,
+            _ToppraPath(path),
+            gridpoints=timer.gridpoints,
+            solver_wrapper="seidel",
+            parametrizer="ParametrizeConstAccel",
+        )
         traj = algo.compute_trajectory(0, 0)
         assert traj is not None
         assert ours == pytest.approx(traj.duration, rel=1e-6)
@@ -111,9 +131,15 @@ def test_time_only_pass_matches_stock_toppra(arm3: Robot, rng: np.random.Generat
 def test_trajectories_are_verified_within_half_a_percent(arm3: Robot, seed: int) -> None:
     """Re-checked with pinocchio.rnea every 1 ms, torques and velocities stay within 0.5 %."""
     rng = np.random.default_rng(seed)
-    path = random_path(arm3, rng) if seed % 2 else HermitePath(
-        rng.uniform(arm3.q_lower * 0.8, arm3.q_upper * 0.8),
-        rng.uniform(arm3.q_lower * 0.8, arm3.q_upper * 0.8), n_via=2)
+    path = (
+        random_path(arm3, rng)
+        if seed % 2
+        else HermitePath(
+            rng.uniform(arm3.q_lower * 0.8, arm3.q_upper * 0.8),
+            rng.uniform(arm3.q_lower * 0.8, arm3.q_upper * 0.8),
+            n_via=2,
+        )
+    )
     res = time_path(arm3, path, TimingParams(n_intervals=480))
     ver = res.verification
     assert res.ok and ver is not None
@@ -183,8 +209,9 @@ def test_coulomb_and_viscous_friction_are_respected() -> None:
     assert res.ok and res.verification is not None
     assert res.verification.max_torque_ratio <= 1.005
     # Friction costs time compared with the frictionless joint.
-    bare = time_path(one_joint(effort=40.0, velocity=2.0),
-                     HermitePath(np.array([-1.0]), np.array([1.2])))
+    bare = time_path(
+        one_joint(effort=40.0, velocity=2.0), HermitePath(np.array([-1.0]), np.array([1.2]))
+    )
     assert res.duration_s > bare.duration_s * 1.001
 
 

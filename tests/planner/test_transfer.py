@@ -72,7 +72,8 @@ def test_reversal_symmetry(arm3: Robot) -> None:
     # The same torques, time-reversed.
     ver_f = verify_trajectory(arm3, traj_f)
     assert back.timing.verification.max_torque_ratio == pytest.approx(
-        ver_f.max_torque_ratio, rel=1e-3)
+        ver_f.max_torque_ratio, rel=1e-3
+    )
     direct = optimize_transfer(arm3, QB, QA, TransferParams(optimizer="none"))
     assert direct.line_duration_s == pytest.approx(fwd.line_duration_s, rel=3e-3)
 
@@ -125,5 +126,7 @@ def test_params_are_validated() -> None:
         TransferParams(optimizer="magic")
     with pytest.raises(TransferError, match="unknown"):
         TransferParams.from_dict({"budget": 3})
-    assert TransferParams.from_dict({"n_via": 1, "timing": {"n_intervals": 200}}).timing \
-        .n_intervals == 200
+    assert (
+        TransferParams.from_dict({"n_via": 1, "timing": {"n_intervals": 200}}).timing.n_intervals
+        == 200
+    )
