@@ -73,7 +73,7 @@ class TransferParams:
         Final timing and verification settings (its ``n_intervals`` is the final grid).
     """
 
-    n_via: int = 2
+    n_via: int = 1
     free_tangents: bool = True
     optimizer: str = "nelder-mead"
     max_evaluations: int = 600
