@@ -11,8 +11,22 @@ from app.cli import main
 
 def test_transfer_json(capsys: pytest.CaptureFixture[str]) -> None:
     """`transfer --json` prints one object with times, params, verification and trajectory."""
-    rc = main(["transfer", "--robot", "arm3", "--from", "-0.5,0.1,0.2", "--to", "0.4,0.5,-0.3",
-               "--evaluations", "80", "--dt", "0.01", "--json"])
+    rc = main(
+        [
+            "transfer",
+            "--robot",
+            "arm3",
+            "--from",
+            "-0.5,0.1,0.2",
+            "--to",
+            "0.4,0.5,-0.3",
+            "--evaluations",
+            "80",
+            "--dt",
+            "0.01",
+            "--json",
+        ]
+    )
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     assert out["duration_s"] <= out["line_duration_s"]

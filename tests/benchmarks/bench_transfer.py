@@ -93,8 +93,9 @@ Pair = tuple[FloatArray, FloatArray]
 
 def print_table(title: str, headers: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
     """Print a right-aligned text table under ``title``."""
-    widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h)
-              for i, h in enumerate(headers)]
+    widths = [
+        max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(headers)
+    ]
     print(f"\n{title}")
     print("  ".join(h.rjust(w) for h, w in zip(headers, widths, strict=True)))
     print("  ".join("-" * w for w in widths))
@@ -112,8 +113,10 @@ def sample_pairs(robot: Robot, n_pairs: int, rng: np.random.Generator) -> list[P
     mid = 0.5 * (robot.q_lower + robot.q_upper)
     half = 0.5 * LIMIT_FRACTION * (robot.q_upper - robot.q_lower)
     return [
-        (mid + half * rng.uniform(-1.0, 1.0, robot.dof),
-         mid + half * rng.uniform(-1.0, 1.0, robot.dof))
+        (
+            mid + half * rng.uniform(-1.0, 1.0, robot.dof),
+            mid + half * rng.uniform(-1.0, 1.0, robot.dof),
+        )
         for _ in range(n_pairs)
     ]
 
@@ -126,7 +129,8 @@ def perturbed_paths(
     out: list[HermitePath] = []
     while len(out) < count:
         path = HermitePath(
-            qa, qb,
+            qa,
+            qb,
             offsets=rng.normal(0.0, OFFSET_SCALE_RAD, (k, n)),
             tangent_offsets=rng.normal(0.0, TANGENT_SCALE, (k + 2, n)),
         )
@@ -194,8 +198,7 @@ def one_sided_duration(timer: PathTimer, path: HermitePath) -> float:
     from planner import _kernels
 
     disc = timer.discretize(path, one_sided=True)
-    return float(_kernels.toppra_time(disc.alpha, disc.beta, disc.gamma, disc.x_max,
-                                      disc.delta)[0])
+    return float(_kernels.toppra_time(disc.alpha, disc.beta, disc.gamma, disc.x_max, disc.delta)[0])
 
 
 def bench_speed(robot: Robot, pairs: Sequence[Pair], seed: int, repeats: int) -> None:
@@ -225,8 +228,9 @@ def bench_speed(robot: Robot, pairs: Sequence[Pair], seed: int, repeats: int) ->
             if not (math.isfinite(ours) and math.isfinite(ref) and math.isfinite(rows_ref)):
                 n_fail += 1
                 continue
-            to = median_call_time(partial(timer.time_knots, points, tangents), repeats,
-                                  OURS_INNER_CALLS)
+            to = median_call_time(
+                partial(timer.time_knots, points, tangents), repeats, OURS_INNER_CALLS
+            )
             ts = median_call_time(partial(stock.duration, path, timer.gridpoints), repeats)
             t_ours.append(to)
             t_stock.append(ts)
@@ -234,27 +238,46 @@ def bench_speed(robot: Robot, pairs: Sequence[Pair], seed: int, repeats: int) ->
             d_one.append(abs(rel_diff(one_sided_duration(timer, path), ref)))
             d_two_stock.append(abs(rel_diff(ours, ref)))
             d_two_rows.append(abs(rel_diff(ours, rows_ref)))
-        rows.append([
-            str(n_int), str(timer.n_intervals), f"{len(t_ours)}/{len(paths)}",
-            f"{1e6 * np.median(t_ours):.1f}", f"{1e3 * np.median(t_stock):.2f}",
-            f"{np.median(ratio):.0f}", f"{np.min(ratio):.0f}",
-            f"{np.max(d_one):.1e}", f"{np.max(d_two_rows):.1e}", f"{np.max(d_two_stock):.1e}",
-        ])
+        rows.append(
+            [
+                str(n_int),
+                str(timer.n_intervals),
+                f"{len(t_ours)}/{len(paths)}",
+                f"{1e6 * np.median(t_ours):.1f}",
+                f"{1e3 * np.median(t_stock):.2f}",
+                f"{np.median(ratio):.0f}",
+                f"{np.min(ratio):.0f}",
+                f"{np.max(d_one):.1e}",
+                f"{np.max(d_two_rows):.1e}",
+                f"{np.max(d_two_stock):.1e}",
+            ]
+        )
         if n_fail:
             print(f"  N={n_int}: {n_fail} path(s) could not be timed by one of the methods")
     print_table(
         f"1. Evaluation speed per path (K={SPEED_N_VIA}; per pair the straight line and "
         f"{SPEED_PERTURBED} perturbed paths, offsets ~{OFFSET_SCALE_RAD} rad, tangent offsets "
         f"~{TANGENT_SCALE}; median of {repeats} repeats per path, medians over paths)",
-        ["N", "stages", "paths", "ours [us]", "stock [ms]", "stock/ours [-]",
-         "min ratio [-]", "max|d| 1-sided vs stock [-]", "max|d| ours vs time_path [-]",
-         "max|d| 2-sided vs stock [-]"],
+        [
+            "N",
+            "stages",
+            "paths",
+            "ours [us]",
+            "stock [ms]",
+            "stock/ours [-]",
+            "min ratio [-]",
+            "max|d| 1-sided vs stock [-]",
+            "max|d| ours vs time_path [-]",
+            "max|d| 2-sided vs stock [-]",
+        ],
         rows,
     )
-    print("  ours = PathTimer.time_knots (two-sided rows); stock = toppra TOPPRA with "
-          "JointTorqueConstraint (Interpolation, pinocchio.rnea) + JointVelocityConstraint, "
-          "seidel, ParametrizeConstAccel, same gridpoints; 1-sided = our pass on "
-          "discretize(one_sided=True); the last column is the effect of the two-sided knot rows.")
+    print(
+        "  ours = PathTimer.time_knots (two-sided rows); stock = toppra TOPPRA with "
+        "JointTorqueConstraint (Interpolation, pinocchio.rnea) + JointVelocityConstraint, "
+        "seidel, ParametrizeConstAccel, same gridpoints; 1-sided = our pass on "
+        "discretize(one_sided=True); the last column is the effect of the two-sided knot rows."
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -291,11 +314,21 @@ def free_times(robot: Robot, pairs: Sequence[Pair], cache_path: Path | None) -> 
         if key not in cache:
             t0 = time.perf_counter()
             res = free_path_time(
-                robot.model, qa, qb, tau_max=robot.tau_upper, v_max=robot.v_upper,
-                q_lower=robot.q_lower, q_upper=robot.q_upper, n_intervals=FREE_INTERVALS,
+                robot.model,
+                qa,
+                qb,
+                tau_max=robot.tau_upper,
+                v_max=robot.v_upper,
+                q_lower=robot.q_lower,
+                q_upper=robot.q_upper,
+                n_intervals=FREE_INTERVALS,
             )
-            cache[key] = {"duration_s": float(res.duration_s), "success": bool(res.success),
-                          "status": res.status, "wall_s": time.perf_counter() - t0}
+            cache[key] = {
+                "duration_s": float(res.duration_s),
+                "success": bool(res.success),
+                "status": res.status,
+                "wall_s": time.perf_counter() - t0,
+            }
             dirty = True
         out.append(FreeEntry(**cache[key]))
     if dirty and cache_path is not None:
@@ -305,14 +338,21 @@ def free_times(robot: Robot, pairs: Sequence[Pair], cache_path: Path | None) -> 
 
 
 def bench_capture(
-    robot: Robot, pairs: Sequence[Pair], free: Sequence[FreeEntry], n_vias: Sequence[int],
+    robot: Robot,
+    pairs: Sequence[Pair],
+    free: Sequence[FreeEntry],
+    n_vias: Sequence[int],
     budgets: Sequence[int],
 ) -> dict[tuple[int, int], list[TransferResult]]:
     """Table 2: capture of the free-path gain per (K, budget); returns the results."""
-    t_line = [optimize_transfer(robot, qa, qb, TransferParams(optimizer="none")).duration_s
-              for qa, qb in pairs]
-    gains = [(tl - f.duration_s) / tl if f.success else math.nan
-             for tl, f in zip(t_line, free, strict=True)]
+    t_line = [
+        optimize_transfer(robot, qa, qb, TransferParams(optimizer="none")).duration_s
+        for qa, qb in pairs
+    ]
+    gains = [
+        (tl - f.duration_s) / tl if f.success else math.nan
+        for tl, f in zip(t_line, free, strict=True)
+    ]
     usable = [i for i, g in enumerate(gains) if math.isfinite(g) and g >= MIN_GAIN]
     n_failed = sum(not f.success for f in free)
     n_no_gain = len(pairs) - len(usable) - n_failed
@@ -333,49 +373,80 @@ def bench_capture(
                 if ver is not None:
                     max_tau = max(max_tau, ver.max_torque_ratio)
                     max_vel = max(max_vel, ver.max_velocity_ratio)
-            cap = np.array([(t_line[i] - res[i].duration_s) / (t_line[i] - free[i].duration_s)
-                            for i in usable])
+            cap = np.array(
+                [(t_line[i] - res[i].duration_s) / (t_line[i] - free[i].duration_s) for i in usable]
+            )
             wall = np.array([r.wall_time_s for r in res])
-            rows.append([
-                str(k), str(budget),
-                *((f"{np.median(cap):.3f}", f"{np.percentile(cap, 25):.3f}",
-                   f"{np.min(cap):.3f}") if cap.size else ("-", "-", "-")),
-                f"{np.median(wall):.3f}", f"{np.max(wall):.3f}",
-            ])
+            rows.append(
+                [
+                    str(k),
+                    str(budget),
+                    *(
+                        (
+                            f"{np.median(cap):.3f}",
+                            f"{np.percentile(cap, 25):.3f}",
+                            f"{np.min(cap):.3f}",
+                        )
+                        if cap.size
+                        else ("-", "-", "-")
+                    ),
+                    f"{np.median(wall):.3f}",
+                    f"{np.max(wall):.3f}",
+                ]
+            )
 
     g = np.array([gains[i] for i in range(len(pairs)) if math.isfinite(gains[i])])
     free_wall = np.array([f.wall_s for f in free])
-    print(f"\n2. Capture = (T_line - T_opt) / (T_line - T_free) over {len(usable)} of "
-          f"{len(pairs)} pairs: {n_no_gain} skipped with gain < {100 * MIN_GAIN:.1f} % "
-          f"(no gain to capture), {n_failed} skipped with a failed free-path solve")
-    print(f"  T_line: straight line on the final grid (optimizer='none'); T_free: "
-          f"free_path_time, {FREE_INTERVALS} intervals; its call wall time when first computed: "
-          f"median {np.median(free_wall):.2f} s, max {np.max(free_wall):.2f} s")
+    print(
+        f"\n2. Capture = (T_line - T_opt) / (T_line - T_free) over {len(usable)} of "
+        f"{len(pairs)} pairs: {n_no_gain} skipped with gain < {100 * MIN_GAIN:.1f} % "
+        f"(no gain to capture), {n_failed} skipped with a failed free-path solve"
+    )
+    print(
+        f"  T_line: straight line on the final grid (optimizer='none'); T_free: "
+        f"free_path_time, {FREE_INTERVALS} intervals; its call wall time when first computed: "
+        f"median {np.median(free_wall):.2f} s, max {np.max(free_wall):.2f} s"
+    )
     if g.size:
-        print(f"  gain (T_line - T_free) / T_line: median {100 * np.median(g):.2f} %, "
-              f"max {100 * np.max(g):.2f} %, min {100 * np.min(g):.2f} %")
+        print(
+            f"  gain (T_line - T_free) / T_line: median {100 * np.median(g):.2f} %, "
+            f"max {100 * np.max(g):.2f} %, min {100 * np.min(g):.2f} %"
+        )
     print_table(
         "  capture per configuration (capture over usable pairs; wall over all pairs)",
-        ["K", "budget [evals]", "median capture [-]", "p25 capture [-]", "min capture [-]",
-         "median wall [s]", "max wall [s]"],
+        [
+            "K",
+            "budget [evals]",
+            "median capture [-]",
+            "p25 capture [-]",
+            "min capture [-]",
+            "median wall [s]",
+            "max wall [s]",
+        ],
         rows,
     )
     n_res = sum(len(v) for v in results.values())
     status = "all ok" if not bad else f"{len(bad)} FAILED: {', '.join(bad[:10])}"
     print(f"  checks over {n_res} results (verification.ok and T_opt <= T_line): {status}")
-    print(f"  max torque ratio {max_tau:.6f} [-], max velocity ratio {max_vel:.6f} [-] "
-          f"(verification at 1 ms)")
+    print(
+        f"  max torque ratio {max_tau:.6f} [-], max velocity ratio {max_vel:.6f} [-] "
+        f"(verification at 1 ms)"
+    )
 
     key = CONVERGENCE_CONFIG if CONVERGENCE_CONFIG in results else next(iter(results))
     per_pair = []
     for i, (tl, f) in enumerate(zip(t_line, free, strict=True)):
         t_opt = results[key][i].duration_s
-        per_pair.append([
-            str(i), f"{tl:.4f}", f"{f.duration_s:.4f}" if f.success else f"({f.status})",
-            f"{100 * gains[i]:.2f}" if math.isfinite(gains[i]) else "-",
-            f"{t_opt:.4f}",
-            f"{(tl - t_opt) / (tl - f.duration_s):.3f}" if i in usable else "skipped",
-        ])
+        per_pair.append(
+            [
+                str(i),
+                f"{tl:.4f}",
+                f"{f.duration_s:.4f}" if f.success else f"({f.status})",
+                f"{100 * gains[i]:.2f}" if math.isfinite(gains[i]) else "-",
+                f"{t_opt:.4f}",
+                f"{(tl - t_opt) / (tl - f.duration_s):.3f}" if i in usable else "skipped",
+            ]
+        )
     print_table(
         f"  per pair (T_opt at K={key[0]}, budget {key[1]})",
         ["pair", "T_line [s]", "T_free [s]", "gain [%]", "T_opt [s]", "capture [-]"],
@@ -388,8 +459,7 @@ def bench_capture(
 # 3. Convergence
 
 
-def bench_convergence(robot: Robot, results: Sequence[TransferResult], k: int,
-                      budget: int) -> None:
+def bench_convergence(robot: Robot, results: Sequence[TransferResult], k: int, budget: int) -> None:
     """Table 3: reported duration against the same path on a 4000-stage grid."""
     params = TimingParams(n_intervals=CONVERGENCE_INTERVALS)
     timer = PathTimer(robot, k, params)
@@ -403,8 +473,14 @@ def bench_convergence(robot: Robot, results: Sequence[TransferResult], k: int,
         f"T_fine = time_path at n_intervals={CONVERGENCE_INTERVALS} ({timer.n_intervals} "
         f"stages), {len(d)} pairs",
         ["median [-]", "max [-]", "min [-]", "max |.| [-]"],
-        [[f"{np.median(d):.2e}", f"{np.max(d):.2e}", f"{np.min(d):.2e}",
-          f"{np.max(np.abs(d)):.2e}"]],
+        [
+            [
+                f"{np.median(d):.2e}",
+                f"{np.max(d):.2e}",
+                f"{np.min(d):.2e}",
+                f"{np.max(np.abs(d)):.2e}",
+            ]
+        ],
     )
 
 
@@ -416,11 +492,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--pairs", type=int, default=20, help="number of random pairs")
     parser.add_argument("--seed", type=int, default=0, help="random seed of the pairs")
-    parser.add_argument("--quick", action="store_true",
-                        help=f"K in {N_VIA_GRID_QUICK}, budgets {BUDGET_GRID_QUICK}, "
-                             "fewer timing repeats")
-    parser.add_argument("--free-cache", type=Path, default=DEFAULT_FREE_CACHE,
-                        help="JSON cache of T_free results ('' to disable)")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"K in {N_VIA_GRID_QUICK}, budgets {BUDGET_GRID_QUICK}, fewer timing repeats",
+    )
+    parser.add_argument(
+        "--free-cache",
+        type=Path,
+        default=DEFAULT_FREE_CACHE,
+        help="JSON cache of T_free results ('' to disable)",
+    )
     args = parser.parse_args(argv)
     if args.pairs < 1:
         parser.error("--pairs must be >= 1")
@@ -432,12 +514,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     pairs = sample_pairs(robot, args.pairs, np.random.default_rng(args.seed))
     n_vias = N_VIA_GRID_QUICK if args.quick else N_VIA_GRID
     budgets = BUDGET_GRID_QUICK if args.quick else BUDGET_GRID
-    print(f"robot {robot.name} ({robot.dof} dof), {args.pairs} pairs within "
-          f"{100 * LIMIT_FRACTION:.0f} % of the position limits, seed {args.seed}"
-          f"{', quick' if args.quick else ''}")
+    print(
+        f"robot {robot.name} ({robot.dof} dof), {args.pairs} pairs within "
+        f"{100 * LIMIT_FRACTION:.0f} % of the position limits, seed {args.seed}"
+        f"{', quick' if args.quick else ''}"
+    )
 
-    bench_speed(robot, pairs, args.seed,
-                SPEED_REPEATS_QUICK if args.quick else SPEED_REPEATS)
+    bench_speed(robot, pairs, args.seed, SPEED_REPEATS_QUICK if args.quick else SPEED_REPEATS)
 
     cache = args.free_cache if str(args.free_cache) else None
     free = free_times(robot, pairs, cache)
@@ -452,8 +535,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         conv = [optimize_transfer(robot, a, b, params) for a, b in pairs]
     bench_convergence(robot, conv, k, budget)
     print(f"\ntotal wall time {time.perf_counter() - t_start:.1f} s")
-    ok = all(r.timing.verification is not None and r.timing.verification.ok
-             and r.duration_s <= r.line_duration_s for v in results.values() for r in v)
+    ok = all(
+        r.timing.verification is not None
+        and r.timing.verification.ok
+        and r.duration_s <= r.line_duration_s
+        for v in results.values()
+        for r in v
+    )
     return 0 if ok else 1
 
 
