@@ -625,9 +625,7 @@ def _pinocchio_text(root: ET.Element, text: str) -> str:
     return ET.tostring(root, encoding="unicode") if changed else text
 
 
-def _build(
-    text: str, info: dict[str, _JointInfo], options: dict[str, Any], pin_text: str
-) -> Robot:
+def _build(text: str, info: dict[str, _JointInfo], options: dict[str, Any], pin_text: str) -> Robot:
     import pinocchio as pin
 
     try:
@@ -721,7 +719,7 @@ def _build(
 
     # Locked joints.
     locked_req = options["locked_joints"] or {}
-    for name, value in locked_req.items():
+    for name in locked_req:
         if name not in info or name not in movable:
             raise RobotModelError(
                 f"locked_joints: unknown or non-movable joint {name!r}",
