@@ -725,7 +725,10 @@ def hermite_time(
 
     Equivalent to sampling the path, :func:`path_coefficients`, :func:`stage_rows` (torque rows
     plus, when ``a_lower``/``a_upper`` are finite, acceleration rows) and :func:`toppra_time`, with
-    one compiled call and no temporaries per gridpoint.
+    one compiled call and no temporaries per gridpoint. The velocity bound and the row writing of
+    :func:`velocity_xmax` / :func:`stage_rows` are repeated inline on purpose: factoring them into
+    shared helpers measured ~15 % slower per evaluation (96 vs 83 us at 120 stages). The tests pin
+    the two routes to each other (``test_time_only_pass_equals_toppra``).
 
     Parameters
     ----------
