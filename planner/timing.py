@@ -28,7 +28,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -726,9 +726,8 @@ def _direction(traj: Trajectory, smp: TrajectorySamples) -> FloatArray:
 def verify_trajectory(robot: Robot, traj: Trajectory, dt_s: float = 1e-3) -> Verification:
     """Re-check ``traj`` against ``robot``'s limits with ``pinocchio.rnea`` every ``dt_s`` s."""
     t0 = time.perf_counter()
-    smp = traj.sample(dt_s)
-    tau = joint_torques(robot, smp.q, smp.qd, smp.qdd, _direction(traj, smp))
-    tr = _ratio(tau, robot.tau_lower, robot.tau_upper)
+    smp = sample_with_torques(robot, traj, dt_s)
+    tr = _ratio(cast(FloatArray, smp.tau), robot.tau_lower, robot.tau_upper)
     vr = _ratio(smp.qd, robot.v_lower, robot.v_upper)
     ar = _ratio(smp.qdd, robot.a_lower, robot.a_upper) if robot.has_acceleration_limits else 0.0
     excess = float(max(0.0, np.max(robot.q_lower - smp.q), np.max(smp.q - robot.q_upper)))

@@ -300,15 +300,14 @@ def optimize_transfer(
 
     search_timer = PathTimer(robot, k, TimingParams(n_intervals=params.search_intervals))
     chord = qb - qa
-    frac = (np.arange(1, k + 1) / (k + 1))[:, None]
-    base_points = np.vstack([qa, qa + frac * chord, qb])
+    base_points = line.points  # the straight line's knots: zero offsets
     n_off = k * n
     free_t = params.free_tangents
     dim = n_off + ((k + 2) * n if free_t else 0)
-    t_line_search = search_timer.time_knots(base_points, np.tile(chord, (k + 2, 1)))
+    t_line_search = search_timer.time_knots(base_points, line.tangents)
     penalty = 3.0 * t_line_search if math.isfinite(t_line_search) else 1e3
     points = base_points.copy()
-    tangents = np.tile(chord, (k + 2, 1))
+    tangents = line.tangents.copy()
     evals = 0
     best = (t_line_search, np.zeros(dim))
 
