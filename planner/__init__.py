@@ -13,6 +13,9 @@ from __future__ import annotations
 import logging
 
 from planner.exceptions import (
+    IKError as IKError,
+)
+from planner.exceptions import (
     PathError as PathError,
 )
 from planner.exceptions import (
@@ -26,6 +29,9 @@ from planner.exceptions import (
 )
 from planner.exceptions import (
     SequencingError as SequencingError,
+)
+from planner.exceptions import (
+    TaskError as TaskError,
 )
 from planner.exceptions import (
     TimingError as TimingError,
@@ -60,6 +66,7 @@ from planner.transfer import optimize_transfer as optimize_transfer
 __all__ = [
     "BUILTIN_ROBOTS",
     "HermitePath",
+    "IKError",
     "PathError",
     "PathLike",
     "PathTimer",
@@ -68,6 +75,7 @@ __all__ = [
     "Robot",
     "RobotModelError",
     "SequencingError",
+    "TaskError",
     "TimingError",
     "TimingParams",
     "TimingResult",

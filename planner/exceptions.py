@@ -7,8 +7,10 @@
     │   └── UrdfParseError       the text is not XML, or not a URDF
     ├── PathError                a path's parameters are malformed
     ├── TimingError              TOPP-RA could not time a path
+    ├── IKError                  a task point has no inverse-kinematics solution
     ├── TransferError            a transfer between two configurations failed
-    └── SequencingError          the sequencer got an unusable cost matrix
+    ├── SequencingError          the sequencer got an unusable cost matrix
+    └── TaskError                a task document is malformed or inconsistent
 
     PlannerWarning (UserWarning)
 
@@ -22,11 +24,13 @@ from __future__ import annotations
 from typing import Any
 
 __all__ = [
+    "IKError",
     "PathError",
     "PlannerError",
     "PlannerWarning",
     "RobotModelError",
     "SequencingError",
+    "TaskError",
     "TimingError",
     "TransferError",
     "UrdfParseError",
@@ -92,12 +96,42 @@ class TimingError(PlannerError):
     """TOPP-RA could not time-parameterize a path (infeasible or numerically failed)."""
 
 
+class IKError(PlannerError):
+    """One or more task points cannot be reached within the joint limits.
+
+    ``unreachable`` lists every such point as ``{"id": ..., "index": ..., "gap_m": ...}``, where
+    ``gap_m`` is the smallest tool-position error the solver reached (how far out of reach).
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        unreachable: list[dict[str, Any]] | None = None,
+        field: str | None = None,
+        index: int | None = None,
+        value: Any = None,
+    ) -> None:
+        super().__init__(message, field=field, index=index, value=value)
+        self.unreachable = list(unreachable or [])
+
+    def as_dict(self) -> dict[str, Any]:
+        out = super().as_dict()
+        if self.unreachable:
+            out["unreachable"] = self.unreachable
+        return out
+
+
 class TransferError(PlannerError):
     """A rest-to-rest transfer could not be planned."""
 
 
 class SequencingError(PlannerError):
     """The sequencer received an unusable matrix or start."""
+
+
+class TaskError(PlannerError):
+    """A task document is malformed: a missing or mistyped field, a duplicate id, a bad start."""
 
 
 class PlannerWarning(UserWarning):
