@@ -12,7 +12,8 @@ continuous joints, a displacement in m for prismatic joints. (Pinocchio stores a
 from __future__ import annotations
 
 import copy
-import functools
+import hashlib
+import json
 import logging
 import math
 import os
@@ -185,9 +186,19 @@ class Robot:
         """The keyword options of :func:`load_robot` this robot was built with."""
         return dict(self._source[1])
 
+    @property
+    def fingerprint(self) -> str:
+        """SHA-256 hex digest of the URDF text and the load options: equal for equal models.
+
+        Two robots with the same fingerprint give the same transfers (it keys cached results).
+        """
+        blob = json.dumps([self._source[0], self._source[1]], sort_keys=True, default=repr)
+        return hashlib.sha256(blob.encode("utf-8")).hexdigest()
+
     def __reduce__(self) -> tuple[Any, ...]:
-        # Pickle by source: workers rebuild the pinocchio model instead of shipping it.
-        return (functools.partial(load_robot, **self._source[1]), (self._source[0],))
+        # Pickle by source: workers rebuild the pinocchio model instead of shipping it, and
+        # rebuild it only once per process (a worker unpickles the same robot for every pair).
+        return (_load_cached, (self.fingerprint, self._source[0], self._source[1]))
 
     def to_pinocchio_q(self, q: FloatArray) -> FloatArray:
         """Convert joint coordinates to pinocchio's configuration vector.
@@ -254,6 +265,21 @@ class Robot:
 
 # --------------------------------------------------------------------------------------------
 # Loading
+
+
+_ROBOT_CACHE: dict[str, Robot] = {}
+_ROBOT_CACHE_SIZE = 8
+
+
+def _load_cached(fingerprint: str, urdf: str, options: dict[str, Any]) -> Robot:
+    """Unpickle target: the process's robot with this fingerprint, loaded on first use."""
+    robot = _ROBOT_CACHE.get(fingerprint)
+    if robot is None:
+        robot = load_robot(urdf, **options)
+        if len(_ROBOT_CACHE) >= _ROBOT_CACHE_SIZE:
+            _ROBOT_CACHE.pop(next(iter(_ROBOT_CACHE)))
+        _ROBOT_CACHE[fingerprint] = robot
+    return robot
 
 
 def load_builtin_robot(name: str = "arm3", **options: Any) -> Robot:

@@ -1,0 +1,436 @@
+"""The transfer-time matrix T_ij: one optimized transfer per ordered pair of configurations.
+
+:func:`fill_transfer_matrix` runs :func:`planner.transfer.optimize_transfer` for every needed pair
+through any :class:`concurrent.futures.Executor`. Each pair is a top-level, picklable call
+(:func:`compute_pair`) returning a compact :class:`PairOutcome` — durations and the Hermite
+parameters, not the trajectory: a leg used by the final plan is re-timed from its parameters,
+which gives the same duration bit for bit. For a time-reversible robot only one direction of each
+unordered pair is computed and T_ji = T_ij (the j→i transfer is the i→j one played backwards).
+
+A pair that fails (or whose worker raises) is recorded as ``inf`` with its reason; the fill goes
+on. The fill reports progress, can be cancelled between pairs, reuses outcomes it is given
+(``known``) and hands every new outcome to ``on_pair`` as soon as it is in, so that a caller can
+store it durably.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import hashlib
+import json
+import logging
+import math
+import time
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from planner.exceptions import PlannerError
+from planner.executors import SerialExecutor, default_workers
+from planner.path import HermitePath
+from planner.transfer import TransferParams, optimize_transfer
+from planner.types import FloatArray
+
+if TYPE_CHECKING:
+    from planner.robot import Robot
+
+__all__ = [
+    "PairOutcome",
+    "TransferMatrix",
+    "compute_pair",
+    "fill_transfer_matrix",
+    "pair_key",
+]
+
+logger = logging.getLogger(__name__)
+
+Pair = tuple[int, int]
+ProgressCallback = Callable[[int, int], None]
+"""``progress(pairs_done, pairs_total)``; called from the thread running the fill."""
+
+
+@dataclass(frozen=True, slots=True)
+class PairOutcome:
+    """What one transfer computation yields, in the direction it was computed.
+
+    Attributes
+    ----------
+    status
+        ``"ok"`` or ``"failed"``.
+    duration_s
+        Time of the optimized transfer, s (``inf`` when failed).
+    line_duration_s
+        Time of the straight joint line on the same grid, s (``inf`` when it cannot be timed).
+    params
+        Flat Hermite parameters of the path (:meth:`HermitePath.to_vector`), rad.
+    n_via
+        K of the path.
+    evaluations
+        Path evaluations spent.
+    wall_time_s
+        Wall-clock time of the computation, s.
+    message
+        Why it failed (empty when ok).
+    """
+
+    status: str
+    duration_s: float
+    line_duration_s: float
+    params: tuple[float, ...]
+    n_via: int
+    evaluations: int
+    wall_time_s: float
+    message: str = ""
+
+    @property
+    def ok(self) -> bool:
+        """True when the transfer has a finite time."""
+        return self.status == "ok" and math.isfinite(self.duration_s)
+
+    def path(self, q_start: FloatArray, q_end: FloatArray) -> HermitePath:
+        """The geometric path this outcome describes between the two configurations."""
+        return HermitePath.from_vector(
+            np.asarray(q_start, dtype=float),
+            np.asarray(q_end, dtype=float),
+            np.asarray(self.params, dtype=float),
+            self.n_via,
+            free_tangents=True,
+        )
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (infinite durations become ``None``)."""
+        return {
+            "status": self.status,
+            "duration_s": _finite_or_none(self.duration_s),
+            "line_duration_s": _finite_or_none(self.line_duration_s),
+            "params": list(self.params),
+            "n_via": self.n_via,
+            "evaluations": self.evaluations,
+            "wall_time_s": self.wall_time_s,
+            "message": self.message,
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> PairOutcome:
+        """Inverse of :meth:`as_dict`."""
+
+        def dur(v: Any) -> float:
+            return math.inf if v is None else float(v)
+
+        return cls(
+            status=str(data["status"]),
+            duration_s=dur(data["duration_s"]),
+            line_duration_s=dur(data["line_duration_s"]),
+            params=tuple(float(x) for x in data["params"]),
+            n_via=int(data["n_via"]),
+            evaluations=int(data["evaluations"]),
+            wall_time_s=float(data["wall_time_s"]),
+            message=str(data.get("message", "")),
+        )
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def compute_pair(
+    robot: Robot, q_start: FloatArray, q_end: FloatArray, params: TransferParams
+) -> PairOutcome:
+    """Optimize one transfer; never raises for a planning failure (the outcome says why).
+
+    Top-level and picklable, so that any executor can run it. The robot pickles by its source
+    and is rebuilt once per worker process.
+    """
+    t0 = time.perf_counter()
+    try:
+        res = optimize_transfer(robot, q_start, q_end, params)
+    except PlannerError as exc:
+        return PairOutcome(
+            "failed", math.inf, math.inf, (), params.n_via, 0, time.perf_counter() - t0, str(exc)
+        )
+    return PairOutcome(
+        status="ok" if res.ok else "failed",
+        duration_s=float(res.duration_s),
+        line_duration_s=float(res.line_duration_s),
+        params=tuple(float(x) for x in res.params),
+        n_via=res.n_via,
+        evaluations=res.evaluations,
+        wall_time_s=res.wall_time_s,
+        message=res.message,
+    )
+
+
+def pair_key(robot: Robot, q_start: FloatArray, q_end: FloatArray, params: TransferParams) -> str:
+    """Content key of one transfer computation: robot model and limits, endpoints, options.
+
+    Equal keys give equal outcomes (the computation is deterministic), so an outcome stored under
+    its key can be reused across jobs.
+    """
+    blob = json.dumps(
+        {
+            "robot": robot.fingerprint,
+            "from": [float(x).hex() for x in np.asarray(q_start, dtype=float)],
+            "to": [float(x).hex() for x in np.asarray(q_end, dtype=float)],
+            "params": params.as_dict(),
+        },
+        sort_keys=True,
+    )
+    return hashlib.sha256(blob.encode("utf-8")).hexdigest()
+
+
+@dataclass(frozen=True, eq=False)
+class TransferMatrix:
+    """T_ij over n configurations, row = from.
+
+    Attributes
+    ----------
+    configurations
+        (n, n_dof) joint configurations, rad.
+    duration_s
+        (n, n) transfer times, s: 0 on the diagonal, ``inf`` for a failed pair, ``nan`` for a
+        pair that was not needed (or not reached before a cancel).
+    line_duration_s
+        (n, n) straight-line times, same conventions.
+    outcomes
+        Computed outcomes by the pair in the direction they were computed.
+    source
+        For every filled off-diagonal cell (i, j): the computed pair it comes from and whether it
+        is that pair reversed — ``((i, j), False)`` or ``((j, i), True)``.
+    failures
+        ``(i, j, reason)`` of every failed cell.
+    pairs_total
+        Distinct computations the fill needed.
+    pairs_computed, pairs_reused
+        Of those, how many were computed now and how many came from ``known``.
+    wall_time_s
+        Wall-clock time of the fill, s.
+    cancelled
+        True when the fill stopped early on request.
+    """
+
+    configurations: FloatArray
+    duration_s: FloatArray
+    line_duration_s: FloatArray
+    outcomes: dict[Pair, PairOutcome]
+    source: dict[Pair, tuple[Pair, bool]]
+    failures: list[tuple[int, int, str]] = field(default_factory=list)
+    pairs_total: int = 0
+    pairs_computed: int = 0
+    pairs_reused: int = 0
+    wall_time_s: float = 0.0
+    cancelled: bool = False
+
+    @property
+    def n(self) -> int:
+        """Number of configurations."""
+        return int(self.duration_s.shape[0])
+
+    def cost_matrix(self) -> FloatArray:
+        """(n, n) copy of :attr:`duration_s` with unfilled cells as ``inf`` (for the sequencer)."""
+        out = self.duration_s.copy()
+        out[np.isnan(out)] = math.inf
+        return out
+
+    def outcome(self, i: int, j: int) -> tuple[PairOutcome, bool]:
+        """The outcome behind cell (i, j) and whether it is the computed pair played backwards."""
+        src, rev = self.source[(i, j)]
+        return self.outcomes[src], rev
+
+
+def fill_transfer_matrix(
+    robot: Robot,
+    configurations: FloatArray,
+    params: TransferParams | None = None,
+    *,
+    pairs: Iterable[Pair] | None = None,
+    executor: cf.Executor | None = None,
+    progress: ProgressCallback | None = None,
+    cancel: Callable[[], bool] | None = None,
+    known: Mapping[Pair, PairOutcome] | None = None,
+    on_pair: Callable[[int, int, PairOutcome], None] | None = None,
+    reversible: bool | None = None,
+    max_in_flight: int | None = None,
+) -> TransferMatrix:
+    """Compute T_ij for the needed ordered pairs of ``configurations``.
+
+    Parameters
+    ----------
+    robot
+        The robot.
+    configurations
+        (n, n_dof) joint configurations, rad.
+    params
+        Transfer settings, the same for every pair.
+    pairs
+        Ordered pairs (i, j) that are needed, default every i != j.
+    executor
+        Where the pairs run; default in this thread (:class:`SerialExecutor`). The caller owns it
+        (it is not shut down here).
+    progress
+        ``progress(done, total)`` after each finished computation (and once at the start).
+    cancel
+        Polled between pairs; when it returns True no new pair is started, pending ones are
+        cancelled, the ones in flight are waited for and kept, and the result has
+        ``cancelled=True``.
+    known
+        Outcomes already computed, by pair in the computed direction (for a reversible robot:
+        (min, max)); they are reused, not recomputed.
+    on_pair
+        ``on_pair(i, j, outcome)`` for every newly computed pair, as it arrives.
+    reversible
+        Compute one direction per unordered pair; default ``robot.is_time_reversible``.
+    max_in_flight
+        Pairs submitted ahead of completion; default twice the executor's workers.
+
+    Returns
+    -------
+    TransferMatrix
+
+    Raises
+    ------
+    PlannerError
+        ``configurations`` has the wrong shape, or a pair index is out of range.
+    """
+    t0 = time.perf_counter()
+    params = params or TransferParams()
+    q = np.asarray(configurations, dtype=float)
+    if q.ndim != 2 or q.shape[1] != robot.dof or q.shape[0] < 1:
+        raise PlannerError(
+            f"configurations must have shape (n, {robot.dof}), got {q.shape}",
+            field="configurations",
+            value=list(q.shape),
+        )
+    n = q.shape[0]
+    for k in range(n):
+        robot.check_configuration(q[k], field=f"configurations[{k}]")
+    rev = robot.is_time_reversible if reversible is None else bool(reversible)
+    needed = _needed_pairs(n, pairs)
+    # The computations: for a reversible robot, each unordered pair once, as (min, max).
+    jobs: list[Pair] = []
+    seen: set[Pair] = set()
+    for i, j in needed:
+        key = (min(i, j), max(i, j)) if rev else (i, j)
+        if key not in seen:
+            seen.add(key)
+            jobs.append(key)
+    known = known or {}
+    outcomes: dict[Pair, PairOutcome] = {p: known[p] for p in jobs if p in known}
+    todo = [p for p in jobs if p not in outcomes]
+    total = len(jobs)
+    reused = len(outcomes)
+    done = reused
+    if progress:
+        progress(done, total)
+    ex = executor or SerialExecutor()
+    window = max_in_flight or max(2, 2 * int(getattr(ex, "_max_workers", default_workers())))
+    in_flight: dict[cf.Future[PairOutcome], Pair] = {}
+    next_job = 0
+    cancelled = False
+
+    def record(fut: cf.Future[PairOutcome], pair: Pair) -> None:
+        nonlocal done
+        try:
+            out = fut.result()
+        except Exception as exc:  # a worker that died or raised: the pair fails, the fill goes on
+            logger.warning("pair %s failed in its worker: %r", pair, exc)
+            out = PairOutcome(
+                "failed", math.inf, math.inf, (), params.n_via, 0, 0.0, f"worker error: {exc!r}"
+            )
+        outcomes[pair] = out
+        done += 1
+        if on_pair:
+            on_pair(pair[0], pair[1], out)
+        if progress:
+            progress(done, total)
+
+    while next_job < len(todo) or in_flight:
+        if cancel is not None and not cancelled and cancel():
+            cancelled = True
+            for fut in list(in_flight):
+                if fut.cancel():
+                    del in_flight[fut]
+        while not cancelled and next_job < len(todo) and len(in_flight) < window:
+            i, j = todo[next_job]
+            next_job += 1
+            try:
+                fut = ex.submit(compute_pair, robot, q[i], q[j], params)
+            except RuntimeError as exc:  # executor shut down under us
+                fut = cf.Future()
+                fut.set_exception(exc)
+            in_flight[fut] = (i, j)
+            if fut.done():  # serial executors finish on submit: poll cancel between pairs
+                record(fut, in_flight.pop(fut))
+                if cancel is not None and cancel():
+                    cancelled = True
+        if cancelled and not in_flight:
+            break
+        if not in_flight:
+            continue
+        finished, _ = cf.wait(list(in_flight), return_when=cf.FIRST_COMPLETED, timeout=0.25)
+        for fut in finished:
+            pair = in_flight.pop(fut)
+            if fut.cancelled():
+                continue
+            record(fut, pair)
+
+    dur = np.full((n, n), math.nan)
+    line = np.full((n, n), math.nan)
+    np.fill_diagonal(dur, 0.0)
+    np.fill_diagonal(line, 0.0)
+    source: dict[Pair, tuple[Pair, bool]] = {}
+    failures: list[tuple[int, int, str]] = []
+    for i, j in needed:
+        key = (min(i, j), max(i, j)) if rev else (i, j)
+        if key not in outcomes:
+            continue
+        out = outcomes[key]
+        source[(i, j)] = (key, key != (i, j))
+        dur[i, j] = out.duration_s if out.ok else math.inf
+        line[i, j] = out.line_duration_s
+        if not out.ok:
+            failures.append((i, j, out.message or "failed"))
+    wall = time.perf_counter() - t0
+    logger.info(
+        "T_ij fill: %d computations (%d reused), %d failed, %.2f s%s",
+        total,
+        reused,
+        len(failures),
+        wall,
+        " (cancelled)" if cancelled else "",
+    )
+    return TransferMatrix(
+        configurations=q,
+        duration_s=dur,
+        line_duration_s=line,
+        outcomes=outcomes,
+        source=source,
+        failures=failures,
+        pairs_total=total,
+        pairs_computed=len(outcomes) - reused,
+        pairs_reused=reused,
+        wall_time_s=wall,
+        cancelled=cancelled,
+    )
+
+
+def _needed_pairs(n: int, pairs: Iterable[Pair] | None) -> list[Pair]:
+    if pairs is None:
+        return [(i, j) for i in range(n) for j in range(n) if i != j]
+    out: list[Pair] = []
+    seen: set[Pair] = set()
+    for k, (i, j) in enumerate(pairs):
+        for v in (i, j):
+            if not (isinstance(v, int | np.integer) and 0 <= v < n):
+                raise PlannerError(
+                    f"pairs[{k}] = ({i}, {j}): index out of range for {n} configurations",
+                    field=f"pairs[{k}]",
+                    index=k,
+                    value=[int(i), int(j)],
+                )
+        p = (int(i), int(j))
+        if p[0] != p[1] and p not in seen:
+            seen.add(p)
+            out.append(p)
+    return out
