@@ -21,9 +21,9 @@ import json
 import logging
 import math
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -38,6 +38,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "PairOutcome",
+    "PairStore",
     "TransferMatrix",
     "compute_pair",
     "fill_transfer_matrix",
@@ -58,7 +59,8 @@ class PairOutcome:
     Attributes
     ----------
     status
-        ``"ok"`` or ``"failed"``.
+        ``"ok"``; ``"failed"`` (the transfer is impossible: deterministic, worth storing); or
+        ``"error"`` (the computation itself broke, e.g. its worker died: worth retrying).
     duration_s
         Time of the optimized transfer, s (``inf`` when failed).
     line_duration_s
@@ -180,6 +182,22 @@ def pair_key(robot: Robot, q_start: FloatArray, q_end: FloatArray, params: Trans
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()
 
 
+class PairStore(Protocol):
+    """Durable storage of pair outcomes by :func:`pair_key` (e.g. the service's job store).
+
+    :func:`fill_transfer_matrix` reads the outcomes it needs before computing anything and puts
+    every new deterministic outcome (``ok`` or ``failed``, not ``error``) as soon as it is in.
+    """
+
+    def get_many(self, keys: Sequence[str]) -> Mapping[str, PairOutcome]:
+        """The stored outcomes among ``keys`` (missing keys are simply absent)."""
+        ...
+
+    def put(self, key: str, outcome: PairOutcome) -> None:
+        """Store one outcome (idempotent: the same key always gets the same outcome)."""
+        ...
+
+
 @dataclass(frozen=True, eq=False)
 class TransferMatrix:
     """T_ij over n configurations, row = from.
@@ -250,6 +268,7 @@ def fill_transfer_matrix(
     cancel: Callable[[], bool] | None = None,
     known: Mapping[Pair, PairOutcome] | None = None,
     on_pair: Callable[[int, int, PairOutcome], None] | None = None,
+    store: PairStore | None = None,
     reversible: bool | None = None,
     max_in_flight: int | None = None,
 ) -> TransferMatrix:
@@ -279,6 +298,9 @@ def fill_transfer_matrix(
         (min, max)); they are reused, not recomputed.
     on_pair
         ``on_pair(i, j, outcome)`` for every newly computed pair, as it arrives.
+    store
+        A :class:`PairStore`: outcomes found there by :func:`pair_key` are reused like ``known``,
+        and every new ``ok`` / ``failed`` outcome is put there as it arrives.
     reversible
         Compute one direction per unordered pair; default ``robot.is_time_reversible``.
     max_in_flight
@@ -315,7 +337,14 @@ def fill_transfer_matrix(
         if key not in seen:
             seen.add(key)
             jobs.append(key)
-    known = known or {}
+    known = dict(known or {})
+    keys: dict[Pair, str] = {}
+    if store is not None:
+        keys = {p: pair_key(robot, q[p[0]], q[p[1]], params) for p in jobs}
+        stored = store.get_many([keys[p] for p in jobs if p not in known])
+        for p in jobs:
+            if p not in known and keys[p] in stored:
+                known[p] = stored[keys[p]]
     outcomes: dict[Pair, PairOutcome] = {p: known[p] for p in jobs if p in known}
     todo = [p for p in jobs if p not in outcomes]
     total = len(jobs)
@@ -336,10 +365,12 @@ def fill_transfer_matrix(
         except Exception as exc:  # a worker that died or raised: the pair fails, the fill goes on
             logger.warning("pair %s failed in its worker: %r", pair, exc)
             out = PairOutcome(
-                "failed", math.inf, math.inf, (), params.n_via, 0, 0.0, f"worker error: {exc!r}"
+                "error", math.inf, math.inf, (), params.n_via, 0, 0.0, f"worker error: {exc!r}"
             )
         outcomes[pair] = out
         done += 1
+        if store is not None and out.status != "error":
+            store.put(keys[pair], out)
         if on_pair:
             on_pair(pair[0], pair[1], out)
         if progress:

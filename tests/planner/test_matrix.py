@@ -216,3 +216,37 @@ def test_pair_key_and_outcome_round_trip(arm3: Robot, serial_matrix: Any) -> Non
     failed = PairOutcome("failed", math.inf, math.inf, (), 1, 0, 0.0, "why")
     assert failed.as_dict()["duration_s"] is None
     assert PairOutcome.from_dict(failed.as_dict()) == failed
+
+
+class _DictStore:
+    """An in-memory PairStore."""
+
+    def __init__(self) -> None:
+        self.data: dict[str, PairOutcome] = {}
+        self.gets = 0
+
+    def get_many(self, keys: Any) -> dict[str, PairOutcome]:
+        self.gets += 1
+        return {k: self.data[k] for k in keys if k in self.data}
+
+    def put(self, key: str, outcome: PairOutcome) -> None:
+        self.data[key] = outcome
+
+
+def test_a_pair_store_serves_repeated_and_grown_fills(arm3: Robot, serial_matrix: Any) -> None:
+    """Stored outcomes are reused by content: the same fill recomputes nothing, one more
+    configuration computes only its new pairs."""
+    store = _DictStore()
+    m1 = fill_transfer_matrix(arm3, Q4[:3], FAST, store=store)
+    assert m1.pairs_computed == 3 and len(store.data) == 3
+    m2 = fill_transfer_matrix(arm3, Q4[:3], FAST, store=store)
+    assert m2.pairs_computed == 0 and m2.pairs_reused == 3
+    assert np.array_equal(m1.duration_s, m2.duration_s)
+    m3 = fill_transfer_matrix(arm3, Q4, FAST, store=store)
+    assert m3.pairs_computed == 3 and m3.pairs_reused == 3
+    assert np.array_equal(m3.duration_s, serial_matrix.duration_s)
+    # Worker errors are not stored (they are worth retrying).
+    fresh = _DictStore()
+    errs = fill_transfer_matrix(arm3, Q4[1:], FAST, store=fresh, executor=_BrokenExecutor())
+    n_err = sum(o.status == "error" for o in errs.outcomes.values())
+    assert n_err == 1 and len(fresh.data) == len(errs.outcomes) - n_err
