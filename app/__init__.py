@@ -1,1 +1,1 @@
-"""cycletime's service and command line (the REST API arrives with the service issue)."""
+"""cycletime's REST service (FastAPI app, durable job queue) and its command line."""

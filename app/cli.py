@@ -3,6 +3,10 @@
 Subcommands:
 
 * ``transfer`` — the fastest rest-to-rest transfer between two joint configurations.
+* ``plan`` — plan a whole task document: the minimum-cycle-time order and its verified legs.
+* ``example`` — print a built-in example task (``plate``, ``door``).
+* ``plot`` — draw a plan result: points and orders in 3-D, limit usage over the cycle.
+* ``serve`` — run the REST service (settings from ``CYCLETIME_*`` environment variables).
 
 Bad input exits with status 2 and a one-line message on stderr, never a traceback.
 """
@@ -14,6 +18,7 @@ import json
 import logging
 import math
 import sys
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -91,6 +96,46 @@ def _parser() -> argparse.ArgumentParser:
     tr.add_argument("--n-via", type=int, default=None, help="number of Hermite via points")
     tr.add_argument("--evaluations", type=int, default=None, help="search budget")
     tr.add_argument("--json", action="store_true", help="print one JSON object")
+
+    pl = sub.add_parser(
+        "plan",
+        help="plan a task (JSON task document) for minimum cycle time",
+        description="Plan a task: IK of the points, the T_ij matrix of optimized transfers, "
+        "the GA / Held-Karp sequence, the baselines and the verified legs. Prints a summary "
+        "(cycle times [s], savings [%%], stage timings) on stderr and writes the result.",
+    )
+    pl.add_argument("task", help="task JSON file, or example:NAME for a built-in example")
+    pl.add_argument("-o", "--output", help="write the result JSON here (default: stdout)")
+    pl.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="worker processes for the T_ij fill (default: one per core; 1 = serial)",
+    )
+    pl.add_argument(
+        "--trajectories", action="store_true", help="include every leg's sampled trajectory"
+    )
+    pl.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+    ex = sub.add_parser("example", help="print a built-in example task document")
+    ex.add_argument("name", help="example name: plate or door")
+
+    pt = sub.add_parser(
+        "plot", help="draw a plan result to a PNG", description="Draw a result JSON of `plan`."
+    )
+    pt.add_argument("result", help="result JSON file written by `cycletime plan`")
+    pt.add_argument("-o", "--output", default="plan.png", help="PNG file [plan.png]")
+    pt.add_argument("--dpi", type=int, default=110, help="resolution [dots per inch]")
+
+    sv = sub.add_parser(
+        "serve",
+        help="run the REST service",
+        description="Serve the REST API (OpenAPI docs at /docs) with uvicorn. Settings come from "
+        "CYCLETIME_* environment variables (CYCLETIME_DATA_DIR, CYCLETIME_WORKERS, "
+        "CYCLETIME_API_KEY, ...).",
+    )
+    sv.add_argument("--host", default="127.0.0.1", help="interface to listen on [127.0.0.1]")
+    sv.add_argument("--port", type=int, default=8000, help="TCP port [8000]")
     return parser
 
 
@@ -192,6 +237,129 @@ def _transfer(args: argparse.Namespace) -> int:
     return 0
 
 
+class _ProgressBar:
+    """A one-line progress bar on stderr (only when stderr is a terminal, else sparse lines)."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled
+        self.tty = sys.stderr.isatty()
+        self.t0 = time.perf_counter()
+        self.last = -1.0
+        self.stage = ""
+
+    def on_stage(self, name: str) -> None:
+        self.stage = name
+        if self.enabled and name != "matrix":
+            print(f"cycletime: {name} ...", file=sys.stderr, flush=True)
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if done < total and now - self.last < (0.2 if self.tty else 5.0):
+            return
+        self.last = now
+        frac = done / total if total else 1.0
+        width = 30
+        filled = round(width * frac)
+        bar = "#" * filled + "-" * (width - filled)
+        line = f"cycletime: T_ij [{bar}] {done}/{total} pairs, {now - self.t0:.0f} s"
+        if self.tty:
+            print("\r" + line, end="", file=sys.stderr, flush=True)
+            if done >= total:
+                print(file=sys.stderr, flush=True)
+        else:
+            print(line, file=sys.stderr, flush=True)
+
+
+def _load_task(arg: str) -> Any:
+    from planner.examples import example_task
+
+    if arg.startswith("example:"):
+        return example_task(arg.split(":", 1)[1])
+    with open(arg, encoding="utf-8") as fh:
+        try:
+            return json.load(fh)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{arg}: not valid JSON: {exc}") from None
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from planner import Task, make_executor, plan
+
+    doc = _load_task(args.task)
+    task = Task.from_dict(doc)
+    if args.trajectories:
+        doc = task.as_dict()
+        doc["options"]["output"]["trajectories"] = True
+        task = Task.from_dict(doc)
+    if args.workers is not None and args.workers < 1:
+        return _fail(f"--workers must be >= 1, got {args.workers}")
+    bar = _ProgressBar(not args.no_progress)
+    executor = make_executor(args.workers)
+    try:
+        result = plan(task, executor=executor, progress=bar, on_stage=bar.on_stage)
+    finally:
+        executor.shutdown(wait=True, cancel_futures=True)
+    text = json.dumps(result.as_dict(), allow_nan=False)
+    if args.output:
+        with open(args.output, "w", encoding="utf-8") as fh:
+            fh.write(text + "\n")
+    else:
+        sys.stdout.write(text + "\n")
+    print(result.summary(), file=sys.stderr)
+    order = " ".join(result.as_dict()["order"])
+    print(f"  order: {order}", file=sys.stderr)
+    if args.output:
+        print(f"  result written to {args.output}", file=sys.stderr)
+    return 0
+
+
+def _example(args: argparse.Namespace) -> int:
+    from planner.examples import example_task
+
+    json.dump(example_task(args.name), sys.stdout, indent=2)
+    sys.stdout.write("\n")
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from planner.plot import save_plan_plot
+
+    with open(args.result, encoding="utf-8") as fh:
+        try:
+            result = json.load(fh)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{args.result}: not valid JSON: {exc}") from None
+    save_plan_plot(result, args.output, dpi=args.dpi)
+    print(f"cycletime: plan picture written to {args.output}", file=sys.stderr)
+    return 0
+
+
+def _serve(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    if not 0 < args.port < 65536:
+        return _fail(f"--port must be in 1..65535, got {args.port}")
+    try:
+        from app.serve import serve
+
+        return serve(args.host, args.port)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(x) for x in first.get("loc", ())) or "settings"
+        return _fail(f"bad setting CYCLETIME_{where.upper()}: {first.get('msg')}")
+
+
+_COMMANDS = {
+    "transfer": _transfer,
+    "plan": _plan,
+    "example": _example,
+    "plot": _plot,
+    "serve": _serve,
+}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cycletime`` console script; returns the exit status."""
     from planner import PlannerError
@@ -208,14 +376,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         stream=sys.stderr,
     )
     try:
-        if args.command == "transfer":
-            return _transfer(args)
+        command = _COMMANDS.get(args.command)
+        if command is not None:
+            return command(args)
     except argparse.ArgumentTypeError as exc:
         return _fail(str(exc))
     except PlannerError as exc:
         return _fail(str(exc))
     except (OSError, ValueError) as exc:
         return _fail(str(exc))
+    except KeyboardInterrupt:
+        return _fail("interrupted")
     return _fail(f"unknown command {args.command!r}")
 
 

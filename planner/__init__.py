@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import logging
 
+from planner.examples import EXAMPLES as EXAMPLES
+from planner.examples import example_task as example_task
 from planner.exceptions import (
     IKError as IKError,
 )
@@ -42,12 +44,38 @@ from planner.exceptions import (
 from planner.exceptions import (
     UrdfParseError as UrdfParseError,
 )
+from planner.executors import SerialExecutor as SerialExecutor
+from planner.executors import default_workers as default_workers
+from planner.executors import make_executor as make_executor
+from planner.ik import IKChoice as IKChoice
+from planner.ik import IKParams as IKParams
+from planner.ik import IKResult as IKResult
+from planner.ik import IKSolution as IKSolution
+from planner.ik import forward_position as forward_position
+from planner.ik import solve_points as solve_points
+from planner.ik import solve_position_ik as solve_position_ik
+from planner.matrix import PairOutcome as PairOutcome
+from planner.matrix import PairStore as PairStore
+from planner.matrix import TransferMatrix as TransferMatrix
+from planner.matrix import compute_pair as compute_pair
+from planner.matrix import fill_transfer_matrix as fill_transfer_matrix
+from planner.matrix import pair_key as pair_key
 from planner.path import HermitePath as HermitePath
 from planner.path import PathLike as PathLike
+from planner.plot import plot_plan as plot_plan
+from planner.plot import save_plan_plot as save_plan_plot
 from planner.robot import BUILTIN_ROBOTS as BUILTIN_ROBOTS
 from planner.robot import Robot as Robot
 from planner.robot import load_builtin_robot as load_builtin_robot
 from planner.robot import load_robot as load_robot
+from planner.task import START_ID as START_ID
+from planner.task import PlanOptions as PlanOptions
+from planner.task import PlanResult as PlanResult
+from planner.task import Task as Task
+from planner.task import TaskPoint as TaskPoint
+from planner.task import leg_trajectory as leg_trajectory
+from planner.task import plan as plan
+from planner.task import robot_from_spec as robot_from_spec
 from planner.timing import PathTimer as PathTimer
 from planner.timing import TimingParams as TimingParams
 from planner.timing import TimingResult as TimingResult
@@ -65,17 +93,30 @@ from planner.transfer import optimize_transfer as optimize_transfer
 
 __all__ = [
     "BUILTIN_ROBOTS",
+    "EXAMPLES",
+    "START_ID",
     "HermitePath",
+    "IKChoice",
     "IKError",
+    "IKParams",
+    "IKResult",
+    "IKSolution",
+    "PairOutcome",
+    "PairStore",
     "PathError",
     "PathLike",
     "PathTimer",
+    "PlanOptions",
+    "PlanResult",
     "PlannerError",
     "PlannerWarning",
     "Robot",
     "RobotModelError",
     "SequencingError",
+    "SerialExecutor",
+    "Task",
     "TaskError",
+    "TaskPoint",
     "TimingError",
     "TimingParams",
     "TimingResult",
@@ -83,15 +124,30 @@ __all__ = [
     "Trajectory",
     "TrajectorySamples",
     "TransferError",
+    "TransferMatrix",
     "TransferParams",
     "TransferResult",
     "TransferStatus",
     "UrdfParseError",
     "Verification",
+    "compute_pair",
+    "default_workers",
+    "example_task",
+    "fill_transfer_matrix",
+    "forward_position",
+    "leg_trajectory",
     "load_builtin_robot",
     "load_robot",
+    "make_executor",
     "optimize_transfer",
+    "pair_key",
+    "plan",
+    "plot_plan",
+    "robot_from_spec",
     "sample_with_torques",
+    "save_plan_plot",
+    "solve_points",
+    "solve_position_ik",
     "time_path",
     "verify_trajectory",
 ]

@@ -45,6 +45,7 @@ if TYPE_CHECKING:
     from planner.matrix import PairOutcome, PairStore, TransferMatrix
     from planner.robot import Robot
     from planner.sequencer import GAParams, SequenceResult
+    from planner.timing import Trajectory
 
 __all__ = [
     "START_ID",
@@ -52,6 +53,7 @@ __all__ = [
     "PlanResult",
     "Task",
     "TaskPoint",
+    "leg_trajectory",
     "plan",
     "robot_from_spec",
 ]
@@ -259,6 +261,7 @@ class Task:
         ids: dict[str, int] = {}
         positions: dict[tuple[float, ...], int] = {}
         configs: dict[tuple[float, ...], int] = {}
+        q_len: tuple[int, str] | None = None  # every q has the robot's dof: the first one's
         for k, raw in enumerate(raw_points):
             where = f"points[{k}]"
             p = _mapping(raw, where)
@@ -304,6 +307,8 @@ class Task:
                 points.append(TaskPoint(pid, (pos[0], pos[1], pos[2]), None))
             else:
                 q = _vector(p["q"], f"{where}.q", k)
+                _same_length(q, q_len, f"{where}.q", k)
+                q_len = q_len or (len(q), f"{where}.q")
                 if q in configs:
                     j = configs[q]
                     raise TaskError(
@@ -345,6 +350,7 @@ class Task:
                     )
                 start_kind = "q"
                 start_q = _vector(start["q"], "start.q", None)
+                _same_length(start_q, q_len, "start.q", None)
         closed = doc.get("return_to_start", False)
         if not isinstance(closed, bool):
             raise TaskError(
@@ -790,6 +796,8 @@ def _leg(
     leg: dict[str, Any] = {
         "from": nodes[i],
         "to": nodes[j],
+        "q_from": matrix.configurations[i].tolist(),
+        "q_to": matrix.configurations[j].tolist(),
         "duration_s": duration,
         "line_duration_s": out.line_duration_s,
         "saving_pct": _saving(out.line_duration_s, duration),
@@ -836,6 +844,47 @@ def _leg(
     if opts.trajectories:
         leg["trajectory"] = sample_with_torques(robot, traj, opts.trajectory_dt_s).as_dict()
     return leg
+
+
+def leg_trajectory(robot: Robot, result: Mapping[str, Any], k: int) -> Trajectory | None:
+    """Rebuild the trajectory of leg ``k`` of a result document (``None`` for a zero-length leg).
+
+    The leg is re-timed from its stored Hermite parameters with the result's own timing options,
+    exactly as :func:`plan` timed it: the same duration, the same samples.
+
+    Raises
+    ------
+    PlannerError
+        ``k`` is not a leg index of the result, or the leg cannot be re-timed.
+    """
+    from planner.path import HermitePath
+    from planner.timing import TimingParams, time_path
+
+    legs = result.get("legs") or []
+    if isinstance(k, bool) or not isinstance(k, int) or not 0 <= k < len(legs):
+        raise PlannerError(
+            f"leg {k!r} does not exist: the plan has {len(legs)} leg(s), 0 to {len(legs) - 1}",
+            field="k",
+            index=k if isinstance(k, int) else None,
+            value=k,
+        )
+    leg = legs[k]
+    if leg["duration_s"] == 0.0:
+        return None
+    timing_doc = dict(result.get("options", {}).get("transfer", {}).get("timing", {}))
+    timing = TimingParams(**timing_doc) if timing_doc else TimingParams()
+    path = HermitePath.from_vector(
+        np.asarray(leg["q_from"], dtype=float),
+        np.asarray(leg["q_to"], dtype=float),
+        np.asarray(leg["params"], dtype=float),
+        int(leg["n_via"]),
+        free_tangents=True,
+    )
+    rev = leg.get("reversed_from") is not None
+    res = time_path(robot, path.reversed() if rev else path, timing, verify=False)
+    if res.trajectory is None:
+        raise PlannerError(f"leg {k} cannot be re-timed: {res.message}", field="k", index=k)
+    return res.trajectory.reversed() if rev else res.trajectory
 
 
 def _usage(x: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
@@ -915,6 +964,18 @@ def _vector(x: Any, where: str, index: int | None, length: int | None = None) ->
             )
         out.append(float(v))
     return tuple(out)
+
+
+def _same_length(
+    q: tuple[float, ...], first: tuple[int, str] | None, where: str, index: int | None
+) -> None:
+    if first is not None and len(q) != first[0]:
+        raise TaskError(
+            f"{where} has {len(q)} joint values but {first[1]} has {first[0]}",
+            field=where,
+            index=index,
+            value=len(q),
+        )
 
 
 def _sub(

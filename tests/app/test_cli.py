@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from typing import Any
 
 import pytest
 
@@ -69,3 +70,70 @@ def test_bad_input_exits_with_one_line(
     last = err.splitlines()[-1]
     assert needle in last and "error" in last  # the message is one line (after any usage)
     assert "Traceback" not in err
+
+
+SMALL_TASK = {
+    "robot": {"builtin": "arm3"},
+    "points": [
+        {"id": "a", "position": [0.95, -0.2, 0.45]},
+        {"id": "b", "position": [0.95, 0.2, 0.45]},
+        {"id": "c", "position": [0.95, 0.0, 0.65]},
+        {"id": "d", "q": [0.3, 0.4, -0.9]},
+    ],
+    "start": {"q": [0.0, 0.3, -1.2]},
+    "dwell_s": 0.1,
+    "options": {"transfer": {"max_evaluations": 40}},
+}
+
+
+def test_plan_example_and_plot(tmp_path: Any, capsys: pytest.CaptureFixture[str]) -> None:
+    """`plan` writes a result and a summary; `plot` draws it; `example` prints a valid task."""
+    task = tmp_path / "task.json"
+    task.write_text(json.dumps(SMALL_TASK))
+    out = tmp_path / "result.json"
+    rc = main(["plan", str(task), "-o", str(out), "--workers", "1"])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    doc = json.loads(out.read_text())
+    assert doc["order"][0] == "start" and len(doc["legs"]) == 4
+    assert doc["cycle_time_s"] == pytest.approx(
+        sum(leg["duration_s"] for leg in doc["legs"]) + 0.4, rel=1e-12
+    )
+    assert "minimum-time plan" in err and "saving" in err and "order: start" in err
+    assert "T_ij [" in err  # the progress bar
+    png = tmp_path / "plan.png"
+    assert main(["plot", str(out), "-o", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    capsys.readouterr()
+    assert main(["example", "plate"]) == 0
+    example = json.loads(capsys.readouterr().out)
+    assert len(example["points"]) == 20 and example["robot"] == {"builtin": "arm3"}
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["plan", "/no/such/task.json"], "No such file"),
+        (["plan", "example:nope"], "unknown example"),
+        (["example", "nope"], "unknown example"),
+        (["plot", "/no/such/result.json"], "No such file"),
+    ],
+)
+def test_plan_bad_input(capsys: pytest.CaptureFixture[str], args: list[str], needle: str) -> None:
+    """Missing files and unknown examples exit 2 with one line."""
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert needle in err[-1] and "Traceback" not in "\n".join(err)
+
+
+def test_plan_reports_bad_task_fields(tmp_path: Any, capsys: pytest.CaptureFixture[str]) -> None:
+    """A malformed task names the field; an unreachable point names its id."""
+    bad = dict(SMALL_TASK, points=[*SMALL_TASK["points"], {"id": "a", "q": [0, 0, 0]}])
+    f = tmp_path / "bad.json"
+    f.write_text(json.dumps(bad))
+    assert main(["plan", str(f), "--workers", "1"]) == 2
+    assert "points[4].id" in capsys.readouterr().err
+    far = dict(SMALL_TASK, points=[*SMALL_TASK["points"], {"id": "far", "position": [3, 0, 0]}])
+    f.write_text(json.dumps(far))
+    assert main(["plan", str(f), "--workers", "1"]) == 2
+    assert "far" in capsys.readouterr().err

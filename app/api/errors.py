@@ -1,0 +1,90 @@
+"""Error handlers: every error is ``{"detail": ...}`` (see :mod:`app.schemas.errors`).
+
+* request-schema errors -> 422 with the field path of every issue;
+* planner errors -> 422 with the planner's structured detail (field, point index, joint, value);
+* service bounds -> 422 (or 413 for sizes) naming the bound and its setting;
+* a helper process that crashed or timed out -> 503;
+* anything else -> 500 ``internal server error`` (logged with its traceback; never for bad input).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+import planner
+from app.schemas.errors import ErrorResponse
+from app.services.convert import validation_issues
+from app.services.limits import LimitError
+from app.services.offload import HelperError
+
+__all__ = ["ERROR_RESPONSES", "AsciiJSONResponse", "install_error_handlers"]
+
+logger = logging.getLogger(__name__)
+
+ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
+    401: {"model": ErrorResponse, "description": "Missing or wrong X-API-Key."},
+    422: {
+        "model": ErrorResponse,
+        "description": "Invalid request: the field path of each issue, or the planner's "
+        "structured error (field, index, joint, value), or a service bound.",
+    },
+}
+"""Error responses every /v1 route documents."""
+
+
+class AsciiJSONResponse(JSONResponse):
+    """JSON with non-ASCII characters escaped: an error that quotes bad input (a lone
+    surrogate in a joint name, say) must still encode."""
+
+    def render(self, content: Any) -> bytes:
+        return json.dumps(
+            content, ensure_ascii=True, allow_nan=False, separators=(",", ":")
+        ).encode("ascii")
+
+
+async def _http(request: Request, exc: Exception) -> AsciiJSONResponse:
+    assert isinstance(exc, StarletteHTTPException)
+    return AsciiJSONResponse(
+        {"detail": exc.detail}, status_code=exc.status_code, headers=getattr(exc, "headers", None)
+    )
+
+
+async def _validation(request: Request, exc: Exception) -> AsciiJSONResponse:
+    assert isinstance(exc, RequestValidationError)
+    return AsciiJSONResponse({"detail": validation_issues(exc.errors())}, status_code=422)
+
+
+async def _planner(request: Request, exc: Exception) -> AsciiJSONResponse:
+    assert isinstance(exc, planner.PlannerError)
+    return AsciiJSONResponse({"detail": exc.as_dict()}, status_code=422)
+
+
+async def _limit(request: Request, exc: Exception) -> AsciiJSONResponse:
+    assert isinstance(exc, LimitError)
+    return AsciiJSONResponse({"detail": exc.as_dict()}, status_code=exc.status)
+
+
+async def _helper(request: Request, exc: Exception) -> AsciiJSONResponse:
+    return AsciiJSONResponse({"detail": f"the service could not finish the request: {exc}"}, 503)
+
+
+async def _unexpected(request: Request, exc: Exception) -> AsciiJSONResponse:
+    logger.error("unhandled error on %s %s", request.method, request.url.path, exc_info=exc)
+    return AsciiJSONResponse({"detail": "internal server error"}, status_code=500)
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    """Register the handlers above on ``app``."""
+    app.add_exception_handler(StarletteHTTPException, _http)
+    app.add_exception_handler(RequestValidationError, _validation)
+    app.add_exception_handler(planner.PlannerError, _planner)
+    app.add_exception_handler(LimitError, _limit)
+    app.add_exception_handler(HelperError, _helper)
+    app.add_exception_handler(Exception, _unexpected)

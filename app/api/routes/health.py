@@ -1,0 +1,49 @@
+"""Liveness and readiness (open even when an API key is configured)."""
+
+from __future__ import annotations
+
+import sqlite3
+
+from fastapi import APIRouter, Response
+
+from app.api.deps import HelpersDep, ManagerDep, SettingsDep, StoreDep
+from app.jobs.models import JobState
+from app.schemas.health import Health, Readiness
+
+__all__ = ["router"]
+
+router = APIRouter(tags=["health"])
+
+
+@router.get("/healthz", response_model=Health)
+def healthz() -> Health:
+    """Liveness: the process answers."""
+    return Health(status="ok")
+
+
+@router.get("/readyz", response_model=Readiness, responses={503: {"model": Readiness}})
+def readyz(
+    response: Response,
+    settings: SettingsDep,
+    store: StoreDep,
+    manager: ManagerDep,
+    helpers: HelpersDep,
+) -> Readiness:
+    """Readiness: the store answers, the job manager and the helpers run (503 otherwise)."""
+    checks: dict[str, str] = {}
+    queued = running = 0
+    try:
+        store.ping()
+        queued, running = store.count_jobs(JobState.QUEUED), store.count_jobs(JobState.RUNNING)
+        checks["store"] = "ok"
+    except sqlite3.Error as exc:
+        checks["store"] = f"error: {exc}"
+    checks["jobs"] = "ok" if manager.alive else "error: the job manager is not running"
+    checks["helpers"] = "ok" if helpers.running else "error: the helper processes are stopped"
+    checks["executor"] = f"ok: {settings.executor}, {settings.workers} worker(s) per job"
+    ready = all(v.startswith("ok") for v in checks.values())
+    if not ready:
+        response.status_code = 503
+    return Readiness(
+        status="ready" if ready else "not ready", checks=checks, queued=queued, running=running
+    )

@@ -1,0 +1,235 @@
+"""``/v1/jobs``: submit a task, follow it, fetch its result, legs and picture, cancel it."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Body, HTTPException, Path, Query, Request, Response, status
+
+import planner
+from app.api.deps import HelpersDep, ManagerDep, SettingsDep, StoreDep
+from app.jobs.models import JobRecord, JobState
+from app.schemas.errors import ErrorResponse
+from app.schemas.jobs import JobList, JobStatus, LegTrajectory
+from app.schemas.planning import CHEAP_OPTIONS, EXAMPLE_TASK, PlanResultDoc, TaskIn
+from app.services import convert
+from app.services.limits import check_task_limits
+from app.services.offload import check_task, leg_document, render_plot
+from app.services.robots import resolve_robot
+
+__all__ = ["router"]
+
+router = APIRouter(prefix="/jobs", tags=["jobs"])
+
+_NOT_FOUND: dict[int | str, dict[str, Any]] = {
+    404: {"model": ErrorResponse, "description": "No job with this id."}
+}
+_NOT_READY: dict[int | str, dict[str, Any]] = {
+    **_NOT_FOUND,
+    409: {"model": ErrorResponse, "description": "The job has not succeeded (yet)."},
+}
+
+JOB_EXAMPLES: dict[str, Any] = {
+    "holes": {
+        "summary": "Four holes on the built-in arm (cheap options: a few seconds)",
+        "value": EXAMPLE_TASK,
+    },
+    "joint_space": {
+        "summary": "Joint-space points, a closed tour with dwell, the robot named by id",
+        "value": {
+            "name": "joint-space tour",
+            "robot": {"id": "builtin:arm3"},
+            "points": [
+                {"id": "p1", "q": [-0.5, 0.3, -1.0]},
+                {"id": "p2", "q": [0.0, 0.5, -1.2]},
+                {"id": "p3", "q": [0.5, 0.2, -0.8]},
+            ],
+            "return_to_start": True,
+            "dwell_s": 0.5,
+            "options": CHEAP_OPTIONS,
+        },
+    },
+    "plate": {
+        "summary": "The built-in 'plate' example: 20 holes, default options (about a minute)",
+        "value": planner.example_task("plate"),
+    },
+}
+
+
+def _job_or_404(store: StoreDep, job_id: str) -> JobRecord:
+    job = store.get_job(job_id)
+    if job is None:
+        raise HTTPException(404, detail=f"no job with id {job_id!r}")
+    return job
+
+
+def _succeeded(store: StoreDep, job_id: str) -> tuple[JobRecord, str]:
+    job = _job_or_404(store, job_id)
+    result = store.get_result(job_id) if job.state is JobState.SUCCEEDED else None
+    if result is None:
+        if job.state is JobState.RUNNING:
+            where = f"running (stage {job.stage or 'starting'}"
+            if job.pairs_total:
+                where += f", {job.pairs_done}/{job.pairs_total} pairs"
+            where += ")"
+        else:
+            where = job.state.value
+        raise HTTPException(409, detail=f"job {job_id} is {where}: it has no result")
+    return job, result
+
+
+@router.post(
+    "",
+    status_code=status.HTTP_202_ACCEPTED,
+    response_model=JobStatus,
+    responses={413: {"model": ErrorResponse, "description": "The body or URDF is too large."}},
+)
+def submit_job(
+    body: Annotated[TaskIn, Body(openapi_examples=JOB_EXAMPLES)],
+    response: Response,
+    settings: SettingsDep,
+    store: StoreDep,
+    helpers: HelpersDep,
+    manager: ManagerDep,
+) -> JobStatus:
+    """Queue a task for planning; poll the Location for its state."""
+    robot = resolve_robot(body.robot, store=store, settings=settings)
+    task = planner.Task.from_dict(convert.task_document(body, robot.spec))
+    check_task_limits(task, settings)
+    doc = task.as_dict()
+    checked = helpers.call(check_task, doc)
+    if "error" in checked:
+        raise HTTPException(422, detail=checked["error"])
+    job = store.create_job(
+        task=doc,
+        n_points=task.n_points,
+        name=task.name,
+        robot_id=robot.robot_id,
+        robot_name=robot.name or checked["ok"]["name"],
+    )
+    manager.wake()
+    response.headers["Location"] = f"/v1/jobs/{job.id}"
+    return convert.job_status(job)
+
+
+@router.get("", response_model=JobList)
+def list_jobs(
+    store: StoreDep,
+    limit: Annotated[int, Query(ge=1, le=500, description="Most jobs to list.")] = 50,
+    state: Annotated[JobState | None, Query(description="Only jobs in this state.")] = None,
+) -> JobList:
+    """List recent jobs, most recent first."""
+    return JobList(jobs=[convert.job_status(j) for j in store.list_jobs(limit=limit, state=state)])
+
+
+@router.get("/{job_id}", response_model=JobStatus, responses=_NOT_FOUND)
+def get_job(job_id: str, store: StoreDep) -> JobStatus:
+    """A job's state, stage, progress, timestamps and error."""
+    return convert.job_status(_job_or_404(store, job_id))
+
+
+@router.get(
+    "/{job_id}/result",
+    response_model=None,
+    responses={200: {"model": PlanResultDoc, "description": "The result document."}, **_NOT_READY},
+)
+def get_result(job_id: str, store: StoreDep) -> Response:
+    """The result document of a succeeded job (409 until then)."""
+    _, result = _succeeded(store, job_id)
+    return Response(content=result, media_type="application/json")
+
+
+@router.get(
+    "/{job_id}/legs/{k}/trajectory",
+    response_model=None,
+    responses={
+        200: {
+            "model": LegTrajectory,
+            "description": "Leg k of the order, as JSON, or as CSV with `Accept: text/csv`.",
+            "content": {"text/csv": {"schema": {"type": "string"}}},
+        },
+        **_NOT_READY,
+    },
+)
+def get_leg_trajectory(
+    job_id: str,
+    k: Annotated[int, Path(ge=0, le=1_000_000, description="Leg index in the order, from 0.")],
+    request: Request,
+    settings: SettingsDep,
+    store: StoreDep,
+    helpers: HelpersDep,
+    dt: Annotated[float, Query(ge=1e-4, le=1.0, description="Sampling step, s.")] = 0.004,
+    format: Annotated[
+        Literal["json", "csv"] | None,
+        Query(description="json or csv (default: from the Accept header)."),
+    ] = None,
+) -> Response:
+    """Leg k re-timed exactly and sampled every dt: t, q, qd, qdd, tau (JSON or CSV)."""
+    _, result = _succeeded(store, job_id)
+    fmt = format or ("csv" if "text/csv" in request.headers.get("accept", "") else "json")
+    task = store.get_task_text(job_id)
+    assert task is not None
+    out = helpers.call(
+        leg_document,
+        task,
+        result,
+        job_id,
+        k,
+        dt,
+        settings.max_trajectory_samples,
+        fmt,
+    )
+    if "error" in out:
+        raise HTTPException(out.get("status", 422), detail=out["error"])
+    if fmt == "csv":
+        return Response(
+            content=out["ok"],
+            media_type="text/csv",
+            headers={"Content-Disposition": f'inline; filename="{job_id}-leg{k}.csv"'},
+        )
+    return Response(content=out["ok"], media_type="application/json")
+
+
+@router.get(
+    "/{job_id}/plot.png",
+    response_model=None,
+    responses={
+        200: {"content": {"image/png": {}}, "description": "The plan picture."},
+        **_NOT_READY,
+    },
+)
+def get_plot(job_id: str, store: StoreDep, helpers: HelpersDep) -> Response:
+    """The plan picture: both orders in 3-D and the limit usage over the cycle (PNG)."""
+    _, result = _succeeded(store, job_id)
+    png = store.get_plot(job_id)
+    if png is None:
+        out = helpers.call(render_plot, result)
+        if "error" in out:
+            raise HTTPException(422, detail=out["error"])
+        png = out["ok"]
+        store.set_plot(job_id, png)
+    return Response(content=png, media_type="image/png")
+
+
+@router.delete(
+    "/{job_id}",
+    response_model=JobStatus,
+    responses={
+        202: {"model": JobStatus, "description": "Running: it stops after the pairs in flight."},
+        **_NOT_FOUND,
+        409: {"model": ErrorResponse, "description": "The job already succeeded or failed."},
+    },
+)
+def cancel_job(job_id: str, response: Response, store: StoreDep, manager: ManagerDep) -> JobStatus:
+    """Cancel a job: a queued one at once, a running one after the pairs in flight."""
+    job = _job_or_404(store, job_id)
+    if job.state in (JobState.SUCCEEDED, JobState.FAILED):
+        raise HTTPException(409, detail=f"job {job_id} already {job.state.value}")
+    after = store.request_cancel(job_id)
+    assert after is not None
+    if after.state is JobState.RUNNING:
+        response.status_code = status.HTTP_202_ACCEPTED
+        manager.wake()
+    elif after.state in (JobState.SUCCEEDED, JobState.FAILED):  # it ended meanwhile
+        raise HTTPException(409, detail=f"job {job_id} already {after.state.value}")
+    return convert.job_status(after)

@@ -1,0 +1,140 @@
+"""``/v1/robots``: store URDF robots with their load options; list them with the built-in ones."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Body, HTTPException, Query, Response, status
+
+from app.api.deps import BuiltinsDep, HelpersDep, SettingsDep, StoreDep
+from app.jobs.models import RobotRecord
+from app.schemas.errors import ErrorResponse
+from app.schemas.planning import EXAMPLE_URDF, RobotIn
+from app.schemas.robots import RobotList, RobotOut
+from app.services import convert
+from app.services.convert import BUILTIN_PREFIX
+from app.services.offload import inspect_robot
+from app.services.robots import check_urdf_size
+
+__all__ = ["router"]
+
+router = APIRouter(prefix="/robots", tags=["robots"])
+
+_NOT_FOUND: dict[int | str, dict[str, Any]] = {
+    404: {"model": ErrorResponse, "description": "No robot with this id."}
+}
+
+ROBOT_EXAMPLES: dict[str, Any] = {
+    "demo2": {
+        "summary": "A two-joint arm",
+        "value": {"name": "demo2", "urdf": EXAMPLE_URDF},
+    },
+    "demo2_limits": {
+        "summary": "The same arm with a tool frame and reduced limits on j2",
+        "value": {
+            "name": "demo2 (slow wrist)",
+            "urdf": EXAMPLE_URDF,
+            "active_joints": ["j1", "j2"],
+            "tool_frame": "tool0",
+            "limits": {"j2": {"effort": 40.0, "velocity": [-2.0, 2.5]}},
+        },
+    },
+}
+
+
+def _stored(rec: RobotRecord, include_urdf: bool = False) -> RobotOut:
+    return convert.robot_out(
+        rec.summary,
+        robot_id=rec.id,
+        name=rec.name,
+        builtin=False,
+        options=rec.options,
+        urdf=rec.urdf,
+        created_at=rec.created_at,
+        include_urdf=include_urdf,
+    )
+
+
+def _builtin(name: str, out: dict[str, Any], include_urdf: bool = False) -> RobotOut:
+    return convert.robot_out(
+        out["ok"],
+        robot_id=BUILTIN_PREFIX + name,
+        name=name,
+        builtin=True,
+        options={},
+        urdf=out["urdf"],
+        created_at=None,
+        include_urdf=include_urdf,
+    )
+
+
+@router.post(
+    "",
+    status_code=status.HTTP_201_CREATED,
+    response_model=RobotOut,
+    responses={413: {"model": ErrorResponse, "description": "The URDF is too large."}},
+)
+def create_robot(
+    body: Annotated[RobotIn, Body(openapi_examples=ROBOT_EXAMPLES)],
+    response: Response,
+    settings: SettingsDep,
+    store: StoreDep,
+    helpers: HelpersDep,
+) -> RobotOut:
+    """Store a robot: load its URDF with the options and answer its joints and limits."""
+    check_urdf_size(body.urdf, settings, "urdf")
+    options = convert.robot_options(body)
+    out = helpers.call(inspect_robot, {"urdf": body.urdf, **options})
+    if "error" in out:
+        raise HTTPException(422, detail=out["error"])
+    summary = out["ok"]
+    rec = store.create_robot(
+        name=body.name or summary["name"], urdf=body.urdf, options=options, summary=summary
+    )
+    response.headers["Location"] = f"/v1/robots/{rec.id}"
+    return _stored(rec)
+
+
+@router.get("", response_model=RobotList)
+def list_robots(store: StoreDep, helpers: HelpersDep, builtins: BuiltinsDep) -> RobotList:
+    """List the built-in robots, then the stored ones."""
+    robots = [_builtin(n, builtins.get(n, helpers)) for n in builtins.names]
+    robots += [_stored(r) for r in store.list_robots()]
+    return RobotList(robots=robots)
+
+
+@router.get("/{robot_id}", response_model=RobotOut, responses=_NOT_FOUND)
+def get_robot(
+    robot_id: str,
+    store: StoreDep,
+    helpers: HelpersDep,
+    builtins: BuiltinsDep,
+    include_urdf: Annotated[bool, Query(description="Include the URDF text.")] = False,
+) -> RobotOut:
+    """One robot, by id (``builtin:<name>`` for the built-in ones)."""
+    if robot_id.startswith(BUILTIN_PREFIX):
+        name = robot_id[len(BUILTIN_PREFIX) :]
+        if name in builtins.names:
+            return _builtin(name, builtins.get(name, helpers), include_urdf)
+    else:
+        rec = store.get_robot(robot_id)
+        if rec is not None:
+            return _stored(rec, include_urdf)
+    raise HTTPException(404, detail=f"no robot with id {robot_id!r}")
+
+
+@router.delete(
+    "/{robot_id}",
+    status_code=status.HTTP_204_NO_CONTENT,
+    responses={
+        **_NOT_FOUND,
+        409: {"model": ErrorResponse, "description": "Built-in robots cannot be deleted."},
+    },
+)
+def delete_robot(robot_id: str, store: StoreDep) -> Response:
+    """Delete a stored robot (jobs that used it keep their own copy)."""
+    if robot_id.startswith(BUILTIN_PREFIX):
+        raise HTTPException(409, detail=f"{robot_id!r} is a built-in robot and cannot be deleted")
+    if not store.delete_robot(robot_id):
+        raise HTTPException(404, detail=f"no robot with id {robot_id!r}")
+    return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -1,0 +1,189 @@
+"""One run of a job: task -> robot -> IK -> T_ij (through the pair store) -> sequence -> result.
+
+:func:`run_job` is the entry point of the job process the manager starts for every run
+(:mod:`app.jobs.worker`); :func:`run` does the work and can be called in-process as well.
+Everything a run writes is fenced by its attempt number (see :mod:`app.jobs.store`), and every
+pair outcome goes to the shared pair store as it arrives, so a run that is killed at any point
+is resumed by the next one without recomputing a stored pair.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import logging
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import planner
+from app.core.logging import configure_logging
+from app.jobs.models import JobState
+from app.jobs.procs import die_with_parent, make_pair_executor, watch_parent
+from app.jobs.store import JobStore, SqlitePairStore, dumps_result
+
+__all__ = ["RunContext", "run", "run_job"]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True)
+class RunContext:
+    """What a job process needs to know (picklable; no secrets).
+
+    Attributes
+    ----------
+    db_path
+        The job store's SQLite file.
+    job_id, attempt
+        The job and the number of this run.
+    workers
+        Pair worker processes.
+    executor
+        The ``CYCLETIME_EXECUTOR`` setting.
+    parent_pid
+        The server process (the job process dies with it).
+    progress_interval_s
+        Least time between two progress writes, s.
+    log_level
+        Log level name.
+    nice
+        Niceness to add to the job process (its pair workers inherit it).
+    """
+
+    db_path: str
+    job_id: str
+    attempt: int
+    workers: int
+    executor: str
+    parent_pid: int
+    progress_interval_s: float = 0.2
+    log_level: str = "INFO"
+    nice: int = 0
+
+
+class _Reporter:
+    """The plan's callbacks: stage and throttled progress writes, a throttled cancel poll."""
+
+    def __init__(self, store: JobStore, job_id: str, attempt: int, interval_s: float) -> None:
+        self.store, self.job_id, self.attempt = store, job_id, attempt
+        self.interval_s = interval_s
+        self._last_write = 0.0
+        self._last_poll = 0.0
+        self._pending: tuple[int, int] | None = None
+        self._stop = False
+
+    def stage(self, name: str) -> None:
+        self.flush()
+        if not self.store.set_stage(self.job_id, self.attempt, name):
+            self._stop = True
+        logger.info("job %s (run %d): %s", self.job_id, self.attempt, name)
+
+    def progress(self, done: int, total: int) -> None:
+        self._pending = (done, total)
+        now = time.monotonic()
+        if done >= total or now - self._last_write >= self.interval_s:
+            self.flush()
+
+    def flush(self) -> None:
+        if self._pending is not None:
+            done, total = self._pending
+            self._pending = None
+            self._last_write = time.monotonic()
+            if not self.store.set_progress(self.job_id, self.attempt, done, total):
+                self._stop = True
+
+    def cancel(self) -> bool:
+        now = time.monotonic()
+        if not self._stop and now - self._last_poll >= min(self.interval_s, 0.25):
+            self._last_poll = now
+            self._stop = self.store.run_should_stop(self.job_id, self.attempt)
+        return self._stop
+
+
+def run(
+    store: JobStore,
+    job_id: str,
+    attempt: int,
+    *,
+    workers: int = 1,
+    executor: str = "local",
+    progress_interval_s: float = 0.2,
+) -> JobState | None:
+    """Run a claimed job to its end and record that end.
+
+    Returns the state written (``succeeded``, ``failed`` or ``cancelled``), or ``None`` when the
+    run was fenced off (the job is no longer this run's) and wrote nothing final.
+    """
+    task = store.get_task(job_id)
+    if task is None:
+        logger.error("job %s does not exist", job_id)
+        return None
+    rep = _Reporter(store, job_id, attempt, progress_interval_s)
+    pool: cf.Executor | None = None
+    t0 = time.perf_counter()
+    try:
+        pool = make_pair_executor(workers, executor)
+        result = planner.plan(
+            task,
+            executor=pool,
+            progress=rep.progress,
+            cancel=rep.cancel,
+            store=SqlitePairStore(store),
+            on_stage=rep.stage,
+        )
+        rep.flush()
+        doc = result.as_dict()
+        ok = store.finish(job_id, attempt, dumps_result(doc))
+        logger.info(
+            "job %s (run %d) %s in %.2f s: cycle %.4f s, %d pairs computed, %d reused",
+            job_id,
+            attempt,
+            "succeeded" if ok else "finished but was fenced off",
+            time.perf_counter() - t0,
+            doc["cycle_time_s"],
+            doc["matrix"]["pairs_computed"],
+            doc["matrix"]["pairs_reused"],
+        )
+        return JobState.SUCCEEDED if ok else None
+    except cf.CancelledError:
+        rep.flush()
+        ok = store.mark_cancelled(job_id, attempt)
+        logger.info("job %s (run %d) stopped on request", job_id, attempt)
+        return JobState.CANCELLED if ok else None
+    except planner.PlannerError as exc:
+        logger.info("job %s (run %d) failed: %s", job_id, attempt, exc)
+        ok = store.fail(job_id, attempt, exc.as_dict())
+        return JobState.FAILED if ok else None
+    except Exception as exc:  # a bug, not bad input: fail the job, keep the traceback in the log
+        logger.exception("job %s (run %d) raised", job_id, attempt)
+        error = {
+            "type": "InternalError",
+            "message": f"the planner failed unexpectedly: {type(exc).__name__}: {exc}"[:2000],
+        }
+        ok = store.fail(job_id, attempt, error)
+        return JobState.FAILED if ok else None
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def run_job(ctx: RunContext) -> None:
+    """Entry point of a job process: die with the server, run the job, close the store."""
+    die_with_parent(ctx.parent_pid)
+    watch_parent(ctx.parent_pid)
+    if ctx.nice:
+        os.nice(ctx.nice)
+    configure_logging(ctx.log_level)
+    store = JobStore(Path(ctx.db_path))
+    try:
+        run(
+            store,
+            ctx.job_id,
+            ctx.attempt,
+            workers=ctx.workers,
+            executor=ctx.executor,
+            progress_interval_s=ctx.progress_interval_s,
+        )
+    finally:
+        store.close()

@@ -1,0 +1,563 @@
+"""The durable store of the service: robots, jobs, results and T_ij pair outcomes, in SQLite.
+
+One file in the data directory, in WAL mode, so that the server's request threads read while a
+job process writes. Every thread and every process opens its own connection (a
+:class:`JobStore` hands each thread one). Writes of a job run are *fenced*: they apply only while
+the job is ``running`` with that run's attempt number, so a run that was given up on (time limit,
+cancel, restart) can never overwrite what came after it.
+
+Tables: ``robots``; ``jobs`` (state, stage, progress, attempt, task document, error);
+``results`` (result document and the cached plot); ``pairs`` (:func:`planner.pair_key` ->
+:meth:`planner.PairOutcome.as_dict` JSON, shared by all jobs: :class:`SqlitePairStore`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import math
+import secrets
+import sqlite3
+import threading
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from app.jobs.models import ClaimedJob, JobRecord, JobState, RobotRecord
+from planner import PairOutcome
+
+__all__ = ["JobStore", "SqlitePairStore", "dumps_result", "new_id"]
+
+logger = logging.getLogger(__name__)
+
+SCHEMA_VERSION = 1
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS robots (
+    id TEXT PRIMARY KEY,
+    name TEXT NOT NULL,
+    urdf TEXT NOT NULL,
+    options TEXT NOT NULL,
+    summary TEXT NOT NULL,
+    created_at REAL NOT NULL
+);
+CREATE TABLE IF NOT EXISTS jobs (
+    seq INTEGER PRIMARY KEY AUTOINCREMENT,
+    id TEXT NOT NULL UNIQUE,
+    state TEXT NOT NULL,
+    stage TEXT,
+    pairs_done INTEGER NOT NULL DEFAULT 0,
+    pairs_total INTEGER NOT NULL DEFAULT 0,
+    attempt INTEGER NOT NULL DEFAULT 0,
+    cancel_requested INTEGER NOT NULL DEFAULT 0,
+    error TEXT,
+    name TEXT NOT NULL DEFAULT '',
+    n_points INTEGER NOT NULL,
+    robot_id TEXT,
+    robot_name TEXT NOT NULL DEFAULT '',
+    task TEXT NOT NULL,
+    created_at REAL NOT NULL,
+    started_at REAL,
+    finished_at REAL,
+    updated_at REAL NOT NULL,
+    pid INTEGER
+);
+CREATE INDEX IF NOT EXISTS jobs_by_state ON jobs (state, seq);
+CREATE TABLE IF NOT EXISTS results (
+    job_id TEXT PRIMARY KEY REFERENCES jobs (id),
+    doc TEXT NOT NULL,
+    plot BLOB
+);
+CREATE TABLE IF NOT EXISTS pairs (
+    key TEXT PRIMARY KEY,
+    outcome TEXT NOT NULL,
+    created_at REAL NOT NULL
+) WITHOUT ROWID;
+"""
+_JOB_COLUMNS = (
+    "id, seq, state, stage, pairs_done, pairs_total, attempt, cancel_requested, error, name, "
+    "n_points, robot_id, robot_name, created_at, started_at, finished_at, updated_at, pid"
+)
+_IN_CHUNK = 500  # keys per SELECT ... IN (...): well below SQLite's variable limit
+
+
+def new_id() -> str:
+    """A random, unguessable id: 128 bits as 32 hex digits."""
+    return secrets.token_hex(16)
+
+
+def _states(states: Sequence[JobState]) -> str:
+    return ", ".join(f"'{s.value}'" for s in states)
+
+
+class JobStore:
+    """The SQLite store in one file; safe to share between threads (one connection per thread).
+
+    Parameters
+    ----------
+    path
+        The database file; its directory is created if missing.
+    timeout_s
+        How long a write waits for another writer's lock, s.
+    """
+
+    def __init__(self, path: str | Path, *, timeout_s: float = 30.0) -> None:
+        self.path = Path(path)
+        self.timeout_s = timeout_s
+        self._local = threading.local()
+        self._lock = threading.Lock()
+        self._connections: list[sqlite3.Connection] = []
+        self._closed = False
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._con.executescript(
+            f"BEGIN IMMEDIATE; {_SCHEMA} INSERT OR IGNORE INTO meta (key, value) "
+            f"VALUES ('schema_version', '{SCHEMA_VERSION}'); COMMIT;"
+        )
+
+    # ---------------------------------------------------------------------------- connections
+
+    @property
+    def _con(self) -> sqlite3.Connection:
+        con: sqlite3.Connection | None = getattr(self._local, "con", None)
+        if con is None:
+            if self._closed:
+                raise RuntimeError("the job store is closed")
+            con = sqlite3.connect(
+                self.path,
+                timeout=self.timeout_s,
+                isolation_level=None,  # autocommit; transactions are explicit
+                check_same_thread=False,  # used by one thread only; closed by close()
+            )
+            con.execute("PRAGMA journal_mode=WAL")
+            con.execute("PRAGMA synchronous=NORMAL")
+            con.execute("PRAGMA foreign_keys=ON")
+            con.row_factory = sqlite3.Row
+            self._local.con = con
+            with self._lock:
+                self._connections.append(con)
+        return con
+
+    @contextmanager
+    def _write(self) -> Iterator[sqlite3.Connection]:
+        """A write transaction, holding the write lock from its start (BEGIN IMMEDIATE)."""
+        con = self._con
+        con.execute("BEGIN IMMEDIATE")
+        try:
+            yield con
+        except BaseException:
+            con.execute("ROLLBACK")
+            raise
+        con.execute("COMMIT")
+
+    def close(self) -> None:
+        """Close every connection this store opened (in any thread)."""
+        with self._lock:
+            self._closed = True
+            for con in self._connections:
+                with contextlib.suppress(sqlite3.Error):  # closing is best effort
+                    con.close()
+            self._connections.clear()
+        self._local = threading.local()
+
+    def ping(self) -> None:
+        """Raise :class:`sqlite3.Error` unless the database answers."""
+        self._con.execute("SELECT 1 FROM meta LIMIT 1").fetchall()
+
+    def integrity_check(self) -> str:
+        """SQLite's ``PRAGMA integrity_check`` verdict (``"ok"`` when sound)."""
+        return str(self._con.execute("PRAGMA integrity_check").fetchone()[0])
+
+    # ---------------------------------------------------------------------------- robots
+
+    def create_robot(
+        self, *, name: str, urdf: str, options: Mapping[str, Any], summary: Mapping[str, Any]
+    ) -> RobotRecord:
+        """Store a robot; returns it with its new id."""
+        rid, now = new_id(), time.time()
+        with self._write() as con:
+            con.execute(
+                "INSERT INTO robots (id, name, urdf, options, summary, created_at) "
+                "VALUES (?, ?, ?, ?, ?, ?)",
+                (rid, name, urdf, json.dumps(options), json.dumps(summary), now),
+            )
+        return RobotRecord(rid, name, urdf, dict(options), dict(summary), now)
+
+    def get_robot(self, robot_id: str) -> RobotRecord | None:
+        """The stored robot, or ``None``."""
+        row = self._con.execute("SELECT * FROM robots WHERE id = ?", (robot_id,)).fetchone()
+        return None if row is None else _robot(row)
+
+    def list_robots(self) -> list[RobotRecord]:
+        """Every stored robot, oldest first."""
+        rows = self._con.execute("SELECT * FROM robots ORDER BY created_at, id").fetchall()
+        return [_robot(r) for r in rows]
+
+    def delete_robot(self, robot_id: str) -> bool:
+        """Delete a stored robot; False when there is none with that id."""
+        with self._write() as con:
+            return con.execute("DELETE FROM robots WHERE id = ?", (robot_id,)).rowcount == 1
+
+    # ---------------------------------------------------------------------------- jobs
+
+    def create_job(
+        self,
+        *,
+        task: Mapping[str, Any],
+        n_points: int,
+        name: str = "",
+        robot_id: str | None = None,
+        robot_name: str = "",
+    ) -> JobRecord:
+        """Queue a job for ``task`` (its robot already resolved); returns the new record."""
+        jid, now = new_id(), time.time()
+        with self._write() as con:
+            con.execute(
+                "INSERT INTO jobs (id, state, n_points, name, robot_id, robot_name, task, "
+                "created_at, updated_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (
+                    jid,
+                    JobState.QUEUED.value,
+                    n_points,
+                    name,
+                    robot_id,
+                    robot_name,
+                    json.dumps(task),
+                    now,
+                    now,
+                ),
+            )
+        job = self.get_job(jid)
+        assert job is not None
+        return job
+
+    def get_job(self, job_id: str) -> JobRecord | None:
+        """The job, or ``None``."""
+        row = self._con.execute(
+            f"SELECT {_JOB_COLUMNS} FROM jobs WHERE id = ?", (job_id,)
+        ).fetchone()
+        return None if row is None else _job(row)
+
+    def list_jobs(self, *, limit: int = 50, state: JobState | None = None) -> list[JobRecord]:
+        """The most recent jobs first, optionally only those in ``state``."""
+        if state is None:
+            rows = self._con.execute(
+                f"SELECT {_JOB_COLUMNS} FROM jobs ORDER BY seq DESC LIMIT ?", (limit,)
+            ).fetchall()
+        else:
+            rows = self._con.execute(
+                f"SELECT {_JOB_COLUMNS} FROM jobs WHERE state = ? ORDER BY seq DESC LIMIT ?",
+                (state.value, limit),
+            ).fetchall()
+        return [_job(r) for r in rows]
+
+    def get_task(self, job_id: str) -> dict[str, Any] | None:
+        """The job's task document (robot resolved), or ``None``."""
+        text = self.get_task_text(job_id)
+        return None if text is None else dict(json.loads(text))
+
+    def get_task_text(self, job_id: str) -> str | None:
+        """The job's task document as JSON text, or ``None``."""
+        row = self._con.execute("SELECT task FROM jobs WHERE id = ?", (job_id,)).fetchone()
+        return None if row is None else str(row["task"])
+
+    def count_jobs(self, state: JobState) -> int:
+        """Number of jobs in ``state``."""
+        row = self._con.execute("SELECT COUNT(*) FROM jobs WHERE state = ?", (state.value,))
+        return int(row.fetchone()[0])
+
+    def claim_next(self) -> ClaimedJob | None:
+        """Atomically move the oldest queued job to ``running`` (attempt + 1) and return it."""
+        # A read first: an idle manager polling the queue should not take the write lock.
+        queued = self._con.execute("SELECT 1 FROM jobs WHERE state = 'queued' LIMIT 1")
+        if queued.fetchone() is None:
+            return None
+        now = time.time()
+        with self._write() as con:
+            row = con.execute(
+                "UPDATE jobs SET state = 'running', attempt = attempt + 1, stage = NULL, "
+                "pid = NULL, started_at = ?, updated_at = ? "
+                "WHERE seq = (SELECT seq FROM jobs WHERE state = 'queued' ORDER BY seq LIMIT 1) "
+                "AND state = 'queued' RETURNING id, attempt, task",
+                (now, now),
+            ).fetchone()
+        if row is None:
+            return None
+        return ClaimedJob(row["id"], int(row["attempt"]), dict(json.loads(row["task"])))
+
+    def _move(
+        self,
+        con: sqlite3.Connection,
+        job_id: str,
+        new: JobState,
+        *,
+        attempt: int | None = None,
+        sets: str = "",
+        args: Sequence[Any] = (),
+        sources: Sequence[JobState] | None = None,
+        final: bool = False,
+    ) -> bool:
+        """One guarded state change inside a transaction; True when it applied."""
+        allowed = JobState.sources(new)
+        sources = allowed if sources is None else [s for s in sources if s in allowed]
+        fence = " AND attempt = ?" if attempt is not None else ""
+        now = time.time()
+        cols = "state = ?, updated_at = ?" + (", finished_at = ?" if final else "")
+        vals: list[Any] = [new.value, now] + ([now] if final else [])
+        sql = (
+            f"UPDATE jobs SET {cols}{', ' + sets if sets else ''} "
+            f"WHERE id = ? AND state IN ({_states(sources)}){fence}"
+        )
+        params = [*vals, *args, job_id, *([attempt] if attempt is not None else [])]
+        return con.execute(sql, params).rowcount == 1
+
+    def finish(self, job_id: str, attempt: int, result_json: str) -> bool:
+        """Store the result document and mark the run ``succeeded`` (fenced)."""
+        with self._write() as con:
+            if not self._move(con, job_id, JobState.SUCCEEDED, attempt=attempt, final=True):
+                return False
+            con.execute(
+                "INSERT OR REPLACE INTO results (job_id, doc, plot) VALUES (?, ?, NULL)",
+                (job_id, result_json),
+            )
+        return True
+
+    def fail(self, job_id: str, attempt: int, error: Mapping[str, Any]) -> bool:
+        """Mark a run ``failed`` with a structured error (fenced)."""
+        with self._write() as con:
+            return self._move(
+                con,
+                job_id,
+                JobState.FAILED,
+                attempt=attempt,
+                sets="error = ?",
+                args=(json.dumps(error),),
+                final=True,
+            )
+
+    def mark_cancelled(self, job_id: str, attempt: int) -> bool:
+        """Mark a run ``cancelled`` (fenced: the job must be running with ``attempt``)."""
+        with self._write() as con:
+            return self._move(
+                con,
+                job_id,
+                JobState.CANCELLED,
+                attempt=attempt,
+                sources=(JobState.RUNNING,),
+                final=True,
+            )
+
+    def request_cancel(self, job_id: str) -> JobRecord | None:
+        """Cancel a job: a queued one at once, a running one by flagging it for its process.
+
+        Returns the job afterwards (``None`` if unknown). Final jobs are left as they are.
+        """
+        with self._write() as con:
+            row = con.execute("SELECT state FROM jobs WHERE id = ?", (job_id,)).fetchone()
+            if row is None:
+                return None
+            state = JobState(row["state"])
+            if state is JobState.QUEUED:
+                self._move(con, job_id, JobState.CANCELLED, sources=(JobState.QUEUED,), final=True)
+            elif state is JobState.RUNNING:
+                con.execute(
+                    "UPDATE jobs SET cancel_requested = 1, updated_at = ? "
+                    "WHERE id = ? AND state = 'running'",
+                    (time.time(), job_id),
+                )
+        return self.get_job(job_id)
+
+    def requeue(self, job_id: str, attempt: int) -> bool:
+        """Put a running job back in the queue (its next run resumes from the stored pairs).
+
+        A job whose cancel was requested is cancelled instead. True when the job was requeued.
+        """
+        with self._write() as con:
+            if con.execute(
+                "UPDATE jobs SET state = 'cancelled', updated_at = ?1, finished_at = ?1 "
+                "WHERE id = ?2 AND attempt = ?3 AND state = 'running' AND cancel_requested = 1",
+                (time.time(), job_id, attempt),
+            ).rowcount:
+                return False
+            return self._move(
+                con, job_id, JobState.QUEUED, attempt=attempt, sets="stage = NULL, pid = NULL"
+            )
+
+    def requeue_running(self) -> list[str]:
+        """Requeue every job left ``running`` (at start-up: their server is gone).
+
+        Jobs whose cancel was requested are cancelled instead. Returns the requeued ids.
+        """
+        now = time.time()
+        with self._write() as con:
+            con.execute(
+                "UPDATE jobs SET state = 'cancelled', updated_at = ?1, finished_at = ?1 "
+                "WHERE state = 'running' AND cancel_requested = 1",
+                (now,),
+            )
+            rows = con.execute(
+                "UPDATE jobs SET state = 'queued', stage = NULL, pid = NULL, updated_at = ? "
+                "WHERE state = 'running' RETURNING id",
+                (now,),
+            ).fetchall()
+        return [r["id"] for r in rows]
+
+    def running_jobs(self) -> list[JobRecord]:
+        """Jobs in ``running``, oldest first."""
+        rows = self._con.execute(
+            f"SELECT {_JOB_COLUMNS} FROM jobs WHERE state = 'running' ORDER BY seq"
+        ).fetchall()
+        return [_job(r) for r in rows]
+
+    # ---------------------------------------------------------------------------- a run's writes
+
+    def set_pid(self, job_id: str, attempt: int, pid: int | None) -> bool:
+        """Record the process of a run (fenced)."""
+        return self._update_run(job_id, attempt, "pid = ?", (pid,))
+
+    def set_stage(self, job_id: str, attempt: int, stage: str) -> bool:
+        """Record the stage a run entered (fenced); False when the run was given up on."""
+        return self._update_run(job_id, attempt, "stage = ?", (stage,))
+
+    def set_progress(self, job_id: str, attempt: int, done: int, total: int) -> bool:
+        """Record the fill's progress (fenced); False when the run was given up on."""
+        return self._update_run(job_id, attempt, "pairs_done = ?, pairs_total = ?", (done, total))
+
+    def _update_run(self, job_id: str, attempt: int, sets: str, args: Sequence[Any]) -> bool:
+        with self._write() as con:
+            cur = con.execute(
+                f"UPDATE jobs SET {sets}, updated_at = ? "
+                "WHERE id = ? AND attempt = ? AND state = 'running'",
+                (*args, time.time(), job_id, attempt),
+            )
+            return cur.rowcount == 1
+
+    def run_should_stop(self, job_id: str, attempt: int) -> bool:
+        """True when a run should stop: cancel requested, or the job is no longer this run's."""
+        row = self._con.execute(
+            "SELECT state, attempt, cancel_requested FROM jobs WHERE id = ?", (job_id,)
+        ).fetchone()
+        return (
+            row is None
+            or row["state"] != JobState.RUNNING.value
+            or int(row["attempt"]) != attempt
+            or bool(row["cancel_requested"])
+        )
+
+    # ---------------------------------------------------------------------------- results
+
+    def get_result(self, job_id: str) -> str | None:
+        """The result document of a succeeded job, as JSON text, or ``None``."""
+        row = self._con.execute("SELECT doc FROM results WHERE job_id = ?", (job_id,)).fetchone()
+        return None if row is None else str(row["doc"])
+
+    def get_plot(self, job_id: str) -> bytes | None:
+        """The cached plan picture (PNG), or ``None``."""
+        row = self._con.execute("SELECT plot FROM results WHERE job_id = ?", (job_id,)).fetchone()
+        return None if row is None or row["plot"] is None else bytes(row["plot"])
+
+    def set_plot(self, job_id: str, png: bytes) -> None:
+        """Cache the plan picture of a succeeded job."""
+        with self._write() as con:
+            con.execute("UPDATE results SET plot = ? WHERE job_id = ?", (png, job_id))
+
+    # ---------------------------------------------------------------------------- pairs
+
+    def get_pairs(self, keys: Sequence[str]) -> dict[str, str]:
+        """Stored outcome JSON by pair key, for the keys that are stored."""
+        out: dict[str, str] = {}
+        con = self._con
+        for k in range(0, len(keys), _IN_CHUNK):
+            chunk = list(keys[k : k + _IN_CHUNK])
+            marks = ", ".join("?" * len(chunk))
+            rows = con.execute(
+                f"SELECT key, outcome FROM pairs WHERE key IN ({marks})", chunk
+            ).fetchall()
+            out.update((r["key"], r["outcome"]) for r in rows)
+        return out
+
+    def put_pair(self, key: str, outcome_json: str) -> None:
+        """Store one pair outcome (the first one stored under a key stays)."""
+        with self._write() as con:
+            con.execute(
+                "INSERT OR IGNORE INTO pairs (key, outcome, created_at) VALUES (?, ?, ?)",
+                (key, outcome_json, time.time()),
+            )
+
+    def count_pairs(self) -> int:
+        """Number of stored pair outcomes."""
+        return int(self._con.execute("SELECT COUNT(*) FROM pairs").fetchone()[0])
+
+
+class SqlitePairStore:
+    """:class:`planner.PairStore` on a :class:`JobStore`'s ``pairs`` table."""
+
+    def __init__(self, store: JobStore) -> None:
+        self.store = store
+
+    def get_many(self, keys: Sequence[str]) -> Mapping[str, PairOutcome]:
+        """The stored outcomes among ``keys``."""
+        raw = self.store.get_pairs(keys)
+        return {k: PairOutcome.from_dict(json.loads(v)) for k, v in raw.items()}
+
+    def put(self, key: str, outcome: PairOutcome) -> None:
+        """Store one outcome (idempotent)."""
+        self.store.put_pair(key, json.dumps(outcome.as_dict(), allow_nan=False))
+
+
+def _robot(row: sqlite3.Row) -> RobotRecord:
+    return RobotRecord(
+        id=row["id"],
+        name=row["name"],
+        urdf=row["urdf"],
+        options=dict(json.loads(row["options"])),
+        summary=dict(json.loads(row["summary"])),
+        created_at=float(row["created_at"]),
+    )
+
+
+def _job(row: sqlite3.Row) -> JobRecord:
+    return JobRecord(
+        id=row["id"],
+        seq=int(row["seq"]),
+        state=JobState(row["state"]),
+        stage=row["stage"],
+        pairs_done=int(row["pairs_done"]),
+        pairs_total=int(row["pairs_total"]),
+        attempt=int(row["attempt"]),
+        cancel_requested=bool(row["cancel_requested"]),
+        error=json.loads(row["error"]) if row["error"] else None,
+        name=row["name"],
+        n_points=int(row["n_points"]),
+        robot_id=row["robot_id"],
+        robot_name=row["robot_name"],
+        created_at=float(row["created_at"]),
+        started_at=_opt_float(row["started_at"]),
+        finished_at=_opt_float(row["finished_at"]),
+        updated_at=float(row["updated_at"]),
+        pid=None if row["pid"] is None else int(row["pid"]),
+    )
+
+
+def _opt_float(x: Any) -> float | None:
+    return None if x is None else float(x)
+
+
+def dumps_result(doc: Mapping[str, Any]) -> str:
+    """JSON text of a result document; non-finite numbers (if any slipped in) become null."""
+    try:
+        return json.dumps(doc, allow_nan=False, separators=(",", ":"))
+    except ValueError:
+        return json.dumps(_finite(doc), allow_nan=False, separators=(",", ":"))
+
+
+def _finite(x: Any) -> Any:
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, Mapping):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_finite(v) for v in x]
+    return x

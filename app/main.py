@@ -1,0 +1,114 @@
+"""The FastAPI application: :func:`create_app` builds it, its lifespan owns the job machinery.
+
+The lifespan opens the job store, starts the helper processes and the job manager (which
+requeues jobs a previous server left running), and stops them in reverse order at shutdown.
+``uvicorn --factory app.main:create_app`` or :func:`app.serve.serve` run it.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from importlib import metadata
+
+from fastapi import FastAPI
+
+from app.api.body_limit import BodyLimitMiddleware
+from app.api.errors import install_error_handlers
+from app.api.main import api_router
+from app.api.routes import health
+from app.core.config import Settings, get_settings
+from app.core.logging import configure_logging
+from app.jobs.store import JobStore
+from app.jobs.worker import JobManager
+from app.services.offload import HelperPool
+from app.services.robots import BuiltinRobots
+
+__all__ = ["create_app"]
+
+logger = logging.getLogger(__name__)
+
+API_PREFIX = "/v1"
+
+DESCRIPTION = """
+Minimum cycle time planning for drilling and spot-welding robots.
+
+Submit a task (a robot and its points) to `POST /v1/jobs`; the service finds, for every ordered
+pair of points, the fastest rest-to-rest transfer under the joint torque and velocity limits,
+then the visiting order of minimum cycle time. Follow the job at `GET /v1/jobs/{id}` and fetch
+the result, each leg's trajectory and a picture when it has succeeded.
+
+Units are SI: rad, rad/s, rad/s², N·m, m, s. When the service has an API key, send it in the
+`X-API-Key` header (the **Authorize** button) on every `/v1` route.
+"""
+
+TAGS = [
+    {"name": "jobs", "description": "Plan tasks: submit, follow, fetch results, cancel."},
+    {"name": "robots", "description": "Robots from URDF, stored for jobs to name by id."},
+    {"name": "health", "description": "Liveness and readiness probes (never need a key)."},
+]
+
+
+def _version() -> str:
+    try:
+        return metadata.version("cycletime")
+    except metadata.PackageNotFoundError:  # pragma: no cover - not installed
+        return "0.0.0"
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """Build the application.
+
+    Parameters
+    ----------
+    settings
+        The configuration; default :func:`app.core.config.get_settings` (the environment).
+    """
+    settings = settings or get_settings()
+    configure_logging(settings.log_level)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        store = JobStore(settings.db_path)
+        manager = JobManager(settings, store)
+        helpers = HelperPool(
+            settings.helper_processes, settings.helper_timeout_s, settings.log_level
+        )
+        try:
+            manager.start()
+        except BaseException:
+            store.close()
+            raise
+        helpers.start()
+        app.state.store, app.state.manager, app.state.helpers = store, manager, helpers
+        app.state.builtins = BuiltinRobots()
+        logger.info(
+            "cycletime %s: data in %s, %d worker(s) per job, API key %s",
+            _version(),
+            settings.data_dir,
+            settings.workers,
+            "required" if settings.api_key else "not required",
+        )
+        try:
+            yield
+        finally:
+            manager.stop()
+            helpers.close()
+            store.close()
+            logger.info("cycletime stopped")
+
+    app = FastAPI(
+        title="cycletime",
+        version=_version(),
+        summary="Minimum cycle time planning for drilling and spot-welding robots.",
+        description=DESCRIPTION,
+        openapi_tags=TAGS,
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    install_error_handlers(app)
+    app.include_router(health.router)
+    app.include_router(api_router, prefix=API_PREFIX)
+    return app

@@ -1,0 +1,22 @@
+"""Response models of the health routes."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel
+
+__all__ = ["Health", "Readiness"]
+
+
+class Health(BaseModel):
+    """The process answers."""
+
+    status: str
+
+
+class Readiness(BaseModel):
+    """Whether the service can take and run jobs, and each check's verdict."""
+
+    status: str
+    checks: dict[str, str]
+    queued: int = 0
+    running: int = 0

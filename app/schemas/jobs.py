@@ -1,0 +1,70 @@
+"""Response models of the job routes."""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from pydantic import BaseModel, Field
+
+from app.jobs.models import JobState
+from app.schemas.errors import PlannerErrorDetail
+
+__all__ = ["JobList", "JobProgress", "JobStatus", "LegTrajectory"]
+
+
+class JobProgress(BaseModel):
+    """Progress of the T_ij fill (pairs_total is 0 until the fill starts)."""
+
+    pairs_done: int
+    pairs_total: int
+
+
+class JobStatus(BaseModel):
+    """Where a job is: state, planner stage, fill progress, timestamps, and the error if any."""
+
+    id: str = Field(description="Random job id (32 hex digits).")
+    name: str
+    state: JobState
+    stage: str | None = Field(
+        description="Planner stage of the current run: ik, matrix, sequencing, baselines, legs."
+    )
+    progress: JobProgress
+    n_points: int
+    robot: str = Field(description="Robot name.")
+    robot_id: str | None = Field(description="The stored robot the task named, if any.")
+    attempt: int = Field(description="Runs started so far (a restart resumes with the next).")
+    cancel_requested: bool
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+    updated_at: datetime
+    error: str | None = Field(description="What went wrong, when failed.")
+    error_detail: PlannerErrorDetail | None = Field(
+        description="The same, structured: type, message, field, index, joint, value."
+    )
+
+
+class JobList(BaseModel):
+    """Jobs, most recent first."""
+
+    jobs: list[JobStatus]
+
+
+class LegTrajectory(BaseModel):
+    """Leg k of the plan, sampled every dt (both ends included): arrays (m,) and (m, n_dof)."""
+
+    job_id: str
+    leg: int
+    from_: str = Field(alias="from")
+    to: str
+    duration_s: float
+    dt_s: float
+    joint_names: list[str]
+    t: list[float] = Field(description="Time, s.")
+    q: list[list[float]] = Field(description="Joint positions, rad or m.")
+    qd: list[list[float]] = Field(description="Velocities, rad/s or m/s.")
+    qdd: list[list[float]] = Field(description="Accelerations, rad/s² or m/s².")
+    tau: list[list[float]] | None = Field(
+        description="Joint torques (inverse dynamics plus friction), N·m or N; null for a "
+        "zero-length leg."
+    )

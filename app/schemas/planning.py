@@ -1,0 +1,369 @@
+"""Request schemas of planning: robots, task points, the task document and its options.
+
+They mirror the planner's task document (:mod:`planner.task`). The option models are generated
+from the planner's own parameter dataclasses, taking their fields, types, defaults and
+descriptions from ``planner.PlanOptions.from_dict({})``, so that a default changed in the planner
+is the API's default too. The schemas check shapes and types; the planner then checks meaning
+(its errors become 422 responses naming the field and index).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import typing
+from typing import TYPE_CHECKING, Annotated, Any
+
+from pydantic import BaseModel, ConfigDict, Field, create_model, field_validator, model_validator
+
+import planner
+
+__all__ = [
+    "CHEAP_OPTIONS",
+    "EXAMPLE_TASK",
+    "EXAMPLE_URDF",
+    "JointLimitsIn",
+    "OptionsIn",
+    "PlanResultDoc",
+    "RobotIn",
+    "RobotOptions",
+    "RobotSpec",
+    "StartIn",
+    "TaskIn",
+    "TaskPointIn",
+]
+
+STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+"""Unknown fields, mistyped values ("1" for 1, 1.5 for an int) and NaN/inf are rejected."""
+
+Name = Annotated[str, Field(min_length=1, max_length=128)]
+Vector = Annotated[list[float], Field(min_length=1, max_length=64)]
+Pair = Annotated[list[float], Field(min_length=2, max_length=2)]
+Bound = Annotated[float, Field(gt=0)] | Pair
+
+
+def _check_urdf_text(v: str | None) -> str | None:
+    if v is not None and not v.lstrip().startswith("<"):
+        raise ValueError("must be the URDF XML text, starting with '<' (file paths are not read)")
+    return v
+
+
+class JointLimitsIn(BaseModel):
+    """Overrides of one joint's limits and friction (SI units; a scalar bound x means [-x, x])."""
+
+    model_config = STRICT
+
+    effort: Bound | None = Field(
+        None, description="Torque (N·m) or force (N) limit: x > 0, or [lower < 0, upper > 0]."
+    )
+    velocity: Bound | None = Field(None, description="Velocity limit, rad/s or m/s.")
+    acceleration: Bound | None = Field(None, description="Acceleration limit, rad/s² or m/s².")
+    lower: float | None = Field(None, description="Lower position limit, rad or m.")
+    upper: float | None = Field(None, description="Upper position limit, rad or m.")
+    friction: float | None = Field(None, ge=0, description="Coulomb friction, N·m or N.")
+    damping: float | None = Field(None, ge=0, description="Viscous friction, N·m·s/rad.")
+
+
+class RobotOptions(BaseModel):
+    """Load options of a URDF robot: active and locked joints, tool frame, limit overrides."""
+
+    model_config = STRICT
+
+    active_joints: list[Name] | None = Field(
+        None, max_length=64, description="Joints to plan with (default: every movable joint)."
+    )
+    locked_joints: dict[Name, float] | None = Field(
+        None, description="Values (rad or m) at which the other movable joints are held."
+    )
+    tool_frame: Name | None = Field(
+        None, description="Frame whose origin is the tool point (default: the last link)."
+    )
+    limits: dict[Name, JointLimitsIn] | None = Field(
+        None, description="Per-joint limit overrides, by joint name."
+    )
+
+
+class RobotIn(RobotOptions):
+    """A robot to store: URDF text, load options and an optional name."""
+
+    name: Name | None = Field(None, description="A name for the robot (default: the URDF's).")
+    urdf: str = Field(min_length=1, description="The URDF XML text (meshes are never loaded).")
+
+    _urdf = field_validator("urdf")(_check_urdf_text)
+
+
+class RobotSpec(RobotOptions):
+    """The task's robot: exactly one of ``builtin``, ``urdf`` (with load options) or ``id``."""
+
+    builtin: Name | None = Field(None, description="A built-in robot, e.g. 'arm3'.")
+    urdf: str | None = Field(None, min_length=1, description="URDF XML text.")
+    id: Name | None = Field(
+        None, description="A stored robot (from POST /v1/robots) or 'builtin:<name>'."
+    )
+    name: Name | None = Field(None, description="Display name.")
+
+    _urdf = field_validator("urdf")(_check_urdf_text)
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> RobotSpec:
+        kinds = [k for k in ("builtin", "urdf", "id") if getattr(self, k) is not None]
+        if len(kinds) != 1:
+            raise ValueError("give exactly one of 'builtin', 'urdf' or 'id'")
+        if self.id is not None and any(
+            getattr(self, k) is not None
+            for k in ("active_joints", "locked_joints", "tool_frame", "limits")
+        ):
+            raise ValueError("a stored robot ('id') brings its own load options; omit them")
+        return self
+
+
+class TaskPointIn(BaseModel):
+    """One task point: a tool position (m, base frame) or a joint configuration (rad)."""
+
+    model_config = STRICT
+
+    id: Name
+    position: Annotated[list[float], Field(min_length=3, max_length=3)] | None = Field(
+        None, description="Tool-frame origin [x, y, z] in the base frame, m."
+    )
+    q: Vector | None = Field(None, description="Joint configuration, rad (m for prismatic).")
+
+    @model_validator(mode="after")
+    def _one_of(self) -> TaskPointIn:
+        if (self.position is None) == (self.q is None):
+            raise ValueError("give exactly one of 'position' (m) or 'q' (rad)")
+        return self
+
+
+class StartIn(BaseModel):
+    """Where the robot starts: a joint configuration, or one of the points (by id)."""
+
+    model_config = STRICT
+
+    q: Vector | None = Field(None, description="Start configuration, rad.")
+    point: Name | None = Field(None, description="Id of the point the robot starts at.")
+
+    @model_validator(mode="after")
+    def _one_of(self) -> StartIn:
+        if (self.q is None) == (self.point is None):
+            raise ValueError("give exactly one of 'q' or 'point'")
+        return self
+
+
+# --------------------------------------------------------------------------------------------
+# Option models, generated from the planner's dataclasses
+
+
+def _attribute_docs(doc: str | None) -> dict[str, str]:
+    """Descriptions of a numpydoc ``Attributes`` section, by attribute name."""
+    out: dict[str, str] = {}
+    if not doc or "Attributes\n" not in doc:
+        return out
+    lines = doc.split("Attributes\n", 1)[1].splitlines()[1:]  # skip the ---- line
+    names: list[str] = []
+    text: list[str] = []
+    base: int | None = None
+
+    def flush() -> None:
+        for n in names:
+            out[n] = " ".join(text).strip()
+
+    for line in lines:
+        if not line.strip():
+            continue
+        indent = len(line) - len(line.lstrip())
+        if base is None:
+            base = indent
+        if indent < base or re.match(r"^\s*-{3,}\s*$", line):
+            break
+        if indent == base:
+            flush()
+            names, text = [n.strip() for n in line.split(",")], []
+        else:
+            text.append(line.strip())
+    flush()
+    return out
+
+
+def _option_model(
+    name: str,
+    instance: Any,
+    *,
+    nested: dict[str, type[BaseModel]] | None = None,
+    extra: dict[str, tuple[Any, str]] | None = None,
+) -> type[BaseModel]:
+    """A strict model with the fields of the dataclass ``instance`` (its values as defaults)."""
+    cls = type(instance)
+    hints = typing.get_type_hints(cls)
+    docs = _attribute_docs(cls.__doc__)
+    fields: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        if f.name.startswith("_"):
+            continue
+        if nested and f.name in nested:
+            sub = nested[f.name]
+            fields[f.name] = (sub, Field(default_factory=sub, description=docs.get(f.name)))
+        else:
+            value = getattr(instance, f.name)
+            fields[f.name] = (hints[f.name], Field(default=value, description=docs.get(f.name)))
+    for key, (value, description) in (extra or {}).items():
+        fields[key] = (type(value), Field(default=value, description=description))
+    model: type[BaseModel] = create_model(name, __config__=STRICT, **fields)
+    model.__doc__ = (cls.__doc__ or name).strip().splitlines()[0]
+    return model
+
+
+def _build_options_model() -> type[BaseModel]:
+    defaults = planner.PlanOptions.from_dict({})
+    plan_docs = _attribute_docs(planner.PlanOptions.__doc__)
+    filled = defaults.as_dict()
+    timing = _option_model("TimingOptions", defaults.transfer.timing)
+    transfer = _option_model("TransferOptions", defaults.transfer, nested={"timing": timing})
+    sequencer = _option_model(
+        "SequencerOptions",
+        defaults.sequencer,
+        extra={"exact_max_n": (filled["sequencer"]["exact_max_n"], plan_docs["exact_max_n"])},
+    )
+    ik = _option_model(
+        "IKOptions", defaults.ik, extra={"policy": (defaults.ik_policy, plan_docs["ik_policy"])}
+    )
+    output_fields: dict[str, Any] = {
+        key: (type(value), Field(default=value, description=plan_docs.get(key)))
+        for key, value in filled["output"].items()
+    }
+    output = create_model("OutputOptions", __config__=STRICT, **output_fields)
+    output.__doc__ = "What the result document includes besides the plan."
+    model: type[BaseModel] = create_model(
+        "OptionsIn",
+        __config__=STRICT,
+        transfer=(transfer, Field(default_factory=transfer, description="Every transfer.")),
+        sequencer=(sequencer, Field(default_factory=sequencer, description="The sequencer.")),
+        ik=(ik, Field(default_factory=ik, description="Inverse kinematics of the points.")),
+        output=(output, Field(default_factory=output, description="Result contents.")),
+    )
+    model.__doc__ = "Planner options; every field is optional (defaults shown)."
+    return model
+
+
+if TYPE_CHECKING:
+    OptionsIn = BaseModel
+else:
+    OptionsIn = _build_options_model()
+
+
+# --------------------------------------------------------------------------------------------
+# The task document
+
+EXAMPLE_URDF = """<?xml version="1.0"?>
+<robot name="demo2">
+  <link name="base_link"/>
+  <joint name="j1" type="revolute">
+    <parent link="base_link"/><child link="arm1"/>
+    <origin xyz="0 0 0.3"/><axis xyz="0 0 1"/>
+    <limit lower="-2.5" upper="2.5" effort="120" velocity="2.5"/>
+  </joint>
+  <link name="arm1">
+    <inertial><origin xyz="0.25 0 0"/><mass value="8"/>
+      <inertia ixx="0.02" ixy="0" ixz="0" iyy="0.2" iyz="0" izz="0.2"/></inertial>
+  </link>
+  <joint name="j2" type="revolute">
+    <parent link="arm1"/><child link="arm2"/>
+    <origin xyz="0.5 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-2.0" upper="2.0" effort="60" velocity="3.0"/>
+  </joint>
+  <link name="arm2">
+    <inertial><origin xyz="0.2 0 0"/><mass value="4"/>
+      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.06" iyz="0" izz="0.06"/></inertial>
+  </link>
+  <joint name="tool_joint" type="fixed">
+    <parent link="arm2"/><child link="tool0"/><origin xyz="0.4 0 0"/>
+  </joint>
+  <link name="tool0"/>
+</robot>
+"""
+"""A small valid URDF (two revolute joints): the example of ``POST /v1/robots``."""
+
+CHEAP_OPTIONS: dict[str, Any] = {
+    "transfer": {"max_evaluations": 40, "search_intervals": 60, "timing": {"n_intervals": 120}}
+}
+
+EXAMPLE_TASK: dict[str, Any] = {
+    "name": "four holes",
+    "robot": {"builtin": "arm3"},
+    "points": [
+        {"id": "h1", "position": [0.95, -0.2, 0.45]},
+        {"id": "h2", "position": [0.95, 0.2, 0.45]},
+        {"id": "h3", "position": [0.95, 0.0, 0.65]},
+        {"id": "h4", "position": [0.95, 0.2, 0.65]},
+    ],
+    "start": {"q": [0.0, 0.3, -1.2]},
+    "return_to_start": False,
+    "dwell_s": 0.0,
+    "options": CHEAP_OPTIONS,
+}
+"""A small, fast, valid task on the built-in arm (the example of ``POST /v1/jobs``)."""
+
+
+class TaskIn(BaseModel):
+    """A task document (see the planner): robot, points, start, tour kind, dwell, options."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        strict=True,
+        allow_inf_nan=False,
+        json_schema_extra={"examples": [EXAMPLE_TASK]},
+    )
+
+    name: str = Field("", max_length=200, description="A name for the task.")
+    robot: RobotSpec
+    points: list[TaskPointIn] = Field(
+        min_length=1, description="The points to visit (at most CYCLETIME_MAX_POINTS)."
+    )
+    start: StartIn | None = Field(None, description="Start pose (default: the first point).")
+    return_to_start: bool = Field(False, description="Closed tour (true) or open path.")
+    dwell_s: float = Field(0.0, ge=0.0, le=3600.0, description="Process time per point, s.")
+    options: OptionsIn | None = Field(None, description="Planner options.")
+
+
+# --------------------------------------------------------------------------------------------
+# The result document (typed where clients rely on it; the rest passes through)
+
+
+class _Open(BaseModel):
+    model_config = ConfigDict(extra="allow")
+
+
+class PlanLeg(_Open):
+    """One leg of the plan (see the planner's result document for every field)."""
+
+    from_: str = Field(alias="from")
+    to: str
+    duration_s: float
+    line_duration_s: float | None = None
+    q_from: list[float]
+    q_to: list[float]
+
+
+class MatrixStats(_Open):
+    """How the T_ij fill went: pairs needed, computed now, served from the pair store."""
+
+    pairs_total: int
+    pairs_computed: int
+    pairs_reused: int
+    failures: list[dict[str, Any]]
+
+
+class PlanResultDoc(_Open):
+    """The planner's result document: the order, its cycle time, legs, T_ij and baselines."""
+
+    name: str = ""
+    order: list[str]
+    cycle_time_s: float
+    verified: bool
+    legs: list[PlanLeg]
+    nodes: list[str]
+    matrix_s: list[list[float | None]]
+    matrix: MatrixStats
+    baselines: dict[str, Any]
+    timings_s: dict[str, float]
+    options: dict[str, Any]

@@ -1,0 +1,42 @@
+"""Response models of the robot routes."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import BaseModel, Field
+
+__all__ = ["RobotList", "RobotOut"]
+
+
+class RobotOut(BaseModel):
+    """A robot as the planner sees it: active joints and their limits (SI units; null = none)."""
+
+    id: str = Field(description="Stored robots: 32 hex digits; built-in ones: 'builtin:<name>'.")
+    name: str
+    builtin: bool
+    dof: int
+    joint_names: list[str]
+    joint_types: list[str]
+    q_lower: list[float | None] = Field(description="rad or m; null for continuous joints.")
+    q_upper: list[float | None]
+    v_lower: list[float] = Field(description="rad/s or m/s.")
+    v_upper: list[float]
+    tau_lower: list[float] = Field(description="N·m or N.")
+    tau_upper: list[float]
+    a_lower: list[float | None] = Field(description="rad/s² or m/s²; null when not limited.")
+    a_upper: list[float | None]
+    tool_frame: str
+    locked_joints: dict[str, float]
+    time_reversible: bool = Field(description="T_ij = T_ji (no friction, symmetric limits).")
+    fingerprint: str = Field(description="Equal for equal models and limits.")
+    options: dict[str, Any] = Field(description="The load options it was built with.")
+    urdf_bytes: int
+    created_at: float | None = Field(None, description="Unix time, s (null for built-ins).")
+    urdf: str | None = Field(None, description="The URDF text (with ?include_urdf=true).")
+
+
+class RobotList(BaseModel):
+    """Built-in robots first, then the stored ones, oldest first."""
+
+    robots: list[RobotOut]

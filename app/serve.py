@@ -1,0 +1,29 @@
+"""``cycletime serve``: run the service with uvicorn (one process; jobs run in children)."""
+
+from __future__ import annotations
+
+import uvicorn
+
+from app.core.config import get_settings
+from app.core.logging import configure_logging
+from app.main import create_app
+
+__all__ = ["serve"]
+
+
+def serve(host: str = "127.0.0.1", port: int = 8000) -> int:
+    """Serve the API on ``host:port`` until interrupted; returns the exit status (0).
+
+    Settings come from the ``CYCLETIME_*`` environment. A single server process per data
+    directory: the job manager locks it.
+    """
+    settings = get_settings()
+    configure_logging(settings.log_level)
+    uvicorn.run(
+        create_app(settings),
+        host=host,
+        port=port,
+        log_level=settings.log_level.lower(),
+        timeout_graceful_shutdown=10,
+    )
+    return 0

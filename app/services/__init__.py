@@ -1,0 +1,1 @@
+"""What the routes do besides HTTP: conversions, service limits, work offloaded to helpers."""
