@@ -1,0 +1,1285 @@
+"""Sequencing of the task points: the visiting order of minimum summed transfer time.
+
+Given the asymmetric transfer-time matrix ``T`` (s) of a robot's task points — ``T[i, j]`` the
+fastest transfer from point i to point j, the diagonal ignored, ``+inf`` for a pair whose
+transfer failed — :func:`solve_sequence` finds the order that minimizes ``sum(T)`` along it,
+starting at a fixed node, either as an **open path** (visit every node once, end anywhere; the
+default, as in Zhang & Zhao 2016) or as a **closed tour** (back to the start).
+
+Three methods, chosen by size:
+
+* n <= 2: ``"trivial"``;
+* n <= ``exact_max_n`` (12): ``"held-karp"``, the exact dynamic program of :mod:`planner.exact`;
+* larger: ``"memetic-ga"``, the paper's classical genetic algorithm over permutations of the
+  non-start nodes — tournament selection, order crossover (OX), mutation (two random adjacent
+  segments exchange places), elitism — made *memetic*: every individual is improved by a
+  compiled local search and a short iterated local search (ILS) before it competes.
+
+The local search (numba, first improvement, neighbour lists and don't-look bits) uses only moves
+that are exact on asymmetric costs: segment exchange (or-3opt: two adjacent segments swap
+places, orientation kept; it contains or-opt, a segment of 1..3 nodes moved elsewhere), or-opt
+with the moved segment reversed, node swap, and segment reversal priced exactly from prefix sums
+of the arcs in both directions (no symmetric 2-opt shortcut). The ILS kicks a copy locally
+(three consecutive segments put back in reverse order, a move the local search cannot undo in
+one step), repairs it and keeps it when it is no longer.
+
+Two ideas from the asymmetric TSP literature make it strong on any matrix: the assignment
+relaxation (scipy) seeds the population with its tour, subtours patched (Karp-Steele), and the
+local search works on its *reduced costs*, which rank every tour exactly as the times do (they
+differ by a constant) but point the candidate lists and gain tests at the arcs the relaxation
+likes. On the benchmark this reaches the proven optimum or OR-Tools' best for n <= 100 and stays
+within about 1 % of the optimum at n = 200 (see ``tests/benchmarks/bench_sequencer.py``).
+
+The open path is solved as a closed tour on a copy of the matrix whose arcs into the start cost
+zero. Infinite entries become a finite penalty larger than any finite tour
+(:func:`planner.exact.penalized_matrix`); an order that still needs one is returned with
+``cost_s = inf`` rather than an error. All randomness is drawn from one seeded
+:class:`numpy.random.Generator` and handed to the kernels, so a seed fixes the result (unless
+the wall-time budget ``max_runtime_s`` fires first).
+
+Numba is imported on the first GA solve, not by ``import planner``; the kernels are cached on
+disk (compiling them takes about 15 s, once).
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import math
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from planner.exact import (
+    HELD_KARP_MAX_N,
+    check_cost_matrix,
+    check_start,
+    held_karp,
+    order_cost,
+    penalized_matrix,
+)
+from planner.exceptions import SequencingError
+from planner.stop import FirstOf, MaxIterations, MaxRuntime, NoImprovement, StopCriterion
+from planner.types import FloatArray, IntArray
+
+__all__ = [
+    "METHODS",
+    "GAParams",
+    "SequenceResult",
+    "SequencerCallbacks",
+    "solve_sequence",
+    "tour_cost",
+]
+
+logger = logging.getLogger(__name__)
+
+METHODS = ("trivial", "held-karp", "memetic-ga")
+"""Values of :attr:`SequenceResult.method`."""
+
+
+@dataclass(frozen=True, slots=True)
+class GAParams:
+    """Settings of the memetic genetic algorithm.
+
+    The defaults are tuned on the benchmark (``tests/benchmarks/bench_sequencer.py``): robot-like
+    and random asymmetric matrices of 50 to 200 nodes, open and closed.
+
+    Attributes
+    ----------
+    population_size
+        Individuals per generation, >= 2.
+    generations
+        Most generations to run, >= 0.
+    tournament_size
+        Individuals drawn (with replacement) per tournament; the cheapest becomes a parent.
+    crossover_rate
+        Probability that an offspring is the order crossover (OX) of its two parents rather than
+        a copy of the first.
+    mutation_rate
+        Probability that an offspring is mutated: two random adjacent segments of any length
+        exchange places.
+    elite_count
+        Best individuals that survive each generation unchanged, < ``population_size``; each
+        generation breeds ``population_size - elite_count`` offspring. Survivors are the best
+        distinct orders among the old population and the offspring (elitist, no copies).
+    local_search
+        Improve every individual with the compiled local search and iterated local search (the
+        memetic part). Off, this is the paper's classical GA.
+    neighbours
+        Candidate successors (and predecessors) per node considered by the local search.
+    greedy_starts
+        Nearest-neighbour tours (from the start and other first nodes) in the initial
+        population; the rest are random.
+    assignment_relaxation
+        Use the assignment relaxation (scipy): seed the population with its tour, subtours
+        patched, and let the local search rank moves by its reduced costs (the same objective up
+        to a constant; much better tours on matrices of independent entries).
+    ils_iterations
+        Iterated-local-search rounds on each offspring after its local search: a local kick
+        (three consecutive segments put back in reverse order), repaired by the local search and
+        kept when not longer (0: local search only).
+    kick_length
+        Longest segment of a kick, nodes.
+    max_runtime_s
+        Wall-time budget of the GA, s (``None``: unbounded). When it fires, the result depends
+        on the machine's speed; the other criteria do not.
+    no_improvement_generations
+        Stop after this many generations without a better best order.
+    seed
+        Seed of the random generator; the same seed gives the same order.
+    """
+
+    population_size: int = 6
+    generations: int = 1000
+    tournament_size: int = 2
+    crossover_rate: float = 0.9
+    mutation_rate: float = 0.5
+    elite_count: int = 2
+    local_search: bool = True
+    neighbours: int = 10
+    greedy_starts: int = 2
+    assignment_relaxation: bool = True
+    ils_iterations: int = 600
+    kick_length: int = 30
+    max_runtime_s: float | None = 30.0
+    no_improvement_generations: int = 30
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        def bad(name: str, what: str) -> SequencingError:
+            val = getattr(self, name)
+            return SequencingError(f"{name} {what}, got {val!r}", field=name, value=val)
+
+        def is_int(val: Any) -> bool:
+            return isinstance(val, int) and not isinstance(val, bool)
+
+        def is_real(val: Any) -> bool:
+            return isinstance(val, int | float) and not isinstance(val, bool) and math.isfinite(val)
+
+        if not is_int(self.population_size) or not 2 <= self.population_size <= 10_000:
+            raise bad("population_size", "must be an integer in [2, 10000]")
+        if not is_int(self.generations) or not 0 <= self.generations <= 10_000_000:
+            raise bad("generations", "must be an integer in [0, 10000000]")
+        if not is_int(self.tournament_size) or not 1 <= self.tournament_size <= 100:
+            raise bad("tournament_size", "must be an integer in [1, 100]")
+        for name in ("crossover_rate", "mutation_rate"):
+            val = getattr(self, name)
+            if not is_real(val) or not 0.0 <= val <= 1.0:
+                raise bad(name, "must be a probability in [0, 1]")
+        if not is_int(self.elite_count) or not 0 <= self.elite_count < self.population_size:
+            raise bad("elite_count", f"must be an integer in [0, {self.population_size - 1}]")
+        if not isinstance(self.local_search, bool):
+            raise bad("local_search", "must be true or false")
+        if not is_int(self.neighbours) or not 1 <= self.neighbours <= 1000:
+            raise bad("neighbours", "must be an integer in [1, 1000]")
+        if not isinstance(self.assignment_relaxation, bool):
+            raise bad("assignment_relaxation", "must be true or false")
+        if not is_int(self.ils_iterations) or not 0 <= self.ils_iterations <= 1_000_000:
+            raise bad("ils_iterations", "must be an integer in [0, 1000000]")
+        if not is_int(self.kick_length) or not 1 <= self.kick_length <= 100_000:
+            raise bad("kick_length", "must be an integer in [1, 100000]")
+        if not is_int(self.greedy_starts) or not 0 <= self.greedy_starts <= self.population_size:
+            raise bad("greedy_starts", f"must be an integer in [0, {self.population_size}]")
+        if self.max_runtime_s is not None and (
+            not is_real(self.max_runtime_s) or self.max_runtime_s <= 0
+        ):
+            raise bad("max_runtime_s", "must be a number > 0 s or None")
+        if not is_int(self.no_improvement_generations) or self.no_improvement_generations < 1:
+            raise bad("no_improvement_generations", "must be an integer >= 1")
+        if not is_int(self.seed) or self.seed < 0:
+            raise bad("seed", "must be an integer >= 0")
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> GAParams:
+        """Build from a plain mapping (JSON/TOML); unknown keys are an error.
+
+        Raises
+        ------
+        SequencingError
+            Naming the first unknown key, or the first invalid field and its value.
+        """
+        if not isinstance(data, Mapping):
+            raise SequencingError(
+                f"GA options must be a mapping, got {type(data).__name__}", field="params"
+            )
+        unknown = sorted(str(k) for k in set(data) - set(cls.__dataclass_fields__))
+        if unknown:
+            raise SequencingError(
+                f"unknown GA option(s): {', '.join(unknown)} "
+                f"(known: {', '.join(cls.__dataclass_fields__)})",
+                field=unknown[0],
+            )
+        return cls(**dict(data))
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready)."""
+        return asdict(self)
+
+    def stop_criterion(self) -> StopCriterion:
+        """A fresh criterion: ``generations``, ``no_improvement_generations``, ``max_runtime_s``."""
+        crits: list[StopCriterion] = [
+            MaxIterations(self.generations),
+            NoImprovement(self.no_improvement_generations),
+        ]
+        if self.max_runtime_s is not None:
+            crits.append(MaxRuntime(self.max_runtime_s))
+        return FirstOf(*crits)
+
+
+@dataclass(frozen=True, slots=True)
+class SequenceResult:
+    """The best visiting order found.
+
+    Attributes
+    ----------
+    order
+        (n,) node indices in visiting order; ``order[0]`` is the start and a closed tour does not
+        repeat it at the end.
+    cost_s
+        Summed transfer time along the order, s (the return arc included for a closed tour);
+        ``inf`` if the order needs a failed pair (no order avoids one).
+    method
+        ``"trivial"``, ``"held-karp"`` or ``"memetic-ga"``.
+    optimal
+        ``True`` when the order is proven optimal (trivial and exact methods).
+    closed
+        Whether the order is a closed tour.
+    generations
+        Generations the GA ran (0 otherwise).
+    runtime_s
+        Wall time of the solve, s.
+    history
+        Best cost after each generation, s, starting with the initial population's (empty for
+        the exact methods). Failed pairs count as their finite penalty here.
+    seed
+        Seed of the GA's random generator.
+    """
+
+    order: tuple[int, ...]
+    cost_s: float
+    method: str
+    optimal: bool
+    closed: bool = False
+    generations: int = 0
+    runtime_s: float = 0.0
+    history: tuple[float, ...] = ()
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise SequencingError(
+                f"method must be one of {', '.join(METHODS)}, got {self.method!r}",
+                field="method",
+                value=self.method,
+            )
+        if not self.order or len(set(self.order)) != len(self.order):
+            raise SequencingError(
+                "order must list distinct node indices", field="order", value=self.order
+            )
+        if math.isnan(self.cost_s) or self.cost_s < 0:
+            raise SequencingError(
+                f"cost_s must be >= 0 or inf, got {self.cost_s!r}",
+                field="cost_s",
+                value=self.cost_s,
+            )
+
+    @property
+    def feasible(self) -> bool:
+        """``True`` when the order uses no failed pair (finite cost)."""
+        return math.isfinite(self.cost_s)
+
+    def summary(self) -> str:
+        """One line: method, cost, size, generations and runtime."""
+        kind = "closed tour" if self.closed else "open path"
+        opt = ", optimal" if self.optimal else ""
+        return (
+            f"{self.method}{opt}: {kind} of {len(self.order)} nodes, {self.cost_s:.6g} s "
+            f"({self.generations} generations, {self.runtime_s:.3f} s)"
+        )
+
+    def __str__(self) -> str:
+        return self.summary()
+
+
+class SequencerCallbacks:
+    """Hooks of the GA; the defaults do nothing. Subclass and override what you need."""
+
+    def on_generation(self, generation: int, best_cost: float) -> None:
+        """Called after each generation (1, 2, ...) with the best cost so far, s."""
+
+
+def tour_cost(
+    cost_s: npt.ArrayLike, order: Sequence[int] | IntArray, *, closed: bool = False
+) -> float:
+    """Summed transfer time of a visiting order.
+
+    Parameters
+    ----------
+    cost_s
+        (n, n) transfer times, s (validated like :func:`solve_sequence`'s).
+    order
+        (n,) every node index exactly once, in visiting order.
+    closed
+        Add the return arc from the last node to the first.
+
+    Returns
+    -------
+    float
+        ``sum(cost_s[order[k], order[k + 1]])`` (plus the return arc), s; ``inf`` if the order
+        uses a failed pair. A single node costs 0.
+
+    Raises
+    ------
+    SequencingError
+        On an invalid matrix, or if ``order`` is not a permutation of ``range(n)``.
+    """
+    cost = check_cost_matrix(cost_s)
+    n = cost.shape[0]
+    idx = _check_order(order, n)
+    return order_cost(cost, idx, closed=closed)
+
+
+def _check_order(order: Sequence[int] | IntArray, n: int) -> IntArray:
+    try:
+        arr = np.asarray(order)
+    except (TypeError, ValueError):
+        arr = np.empty(0)
+    if arr.ndim != 1 or arr.size != n or not np.issubdtype(arr.dtype, np.integer):
+        raise SequencingError(
+            f"order must list each of the {n} node indices once, got {order!r}",
+            field="order",
+            value=order,
+        )
+    idx = arr.astype(np.int64)
+    if idx.min() < 0 or idx.max() >= n or np.unique(idx).size != n:
+        raise SequencingError(
+            f"order must be a permutation of range({n}), got {order!r}", field="order", value=order
+        )
+    return idx
+
+
+def solve_sequence(
+    cost_s: npt.ArrayLike,
+    *,
+    start: int = 0,
+    closed: bool = False,
+    params: GAParams | None = None,
+    exact_max_n: int = 12,
+    stop: StopCriterion | None = None,
+    callbacks: SequencerCallbacks | None = None,
+) -> SequenceResult:
+    """Best visiting order of the nodes of a transfer-time matrix.
+
+    Parameters
+    ----------
+    cost_s
+        (n, n) transfer times, s: ``cost_s[i, j]`` from node i to node j, >= 0, ``+inf`` for a
+        failed pair; the diagonal is ignored.
+    start
+        Index of the first node.
+    closed
+        Minimize the closed tour (back to ``start``) instead of the open path.
+    params
+        GA settings (default :class:`GAParams`).
+    exact_max_n
+        Largest n solved exactly by Held-Karp (at most 16); 0 forces the GA for n >= 3.
+    stop
+        Stopping criterion of the GA, called once per generation; replaces the criteria of
+        ``params`` (``generations``, ``no_improvement_generations``, ``max_runtime_s``).
+    callbacks
+        GA hooks (:class:`SequencerCallbacks`).
+
+    Returns
+    -------
+    SequenceResult
+        The order (starting with ``start``), its cost on ``cost_s`` (``inf`` if it needs a failed
+        pair), the method and the GA statistics.
+
+    Raises
+    ------
+    SequencingError
+        If the matrix is not square 2-D with n >= 1, holds NaN, a negative value or ``-inf`` off
+        the diagonal (the message names ``(i, j)`` and the value), ``start`` is out of range, or
+        ``exact_max_n`` is not an integer in [0, 16].
+    """
+    t0 = time.perf_counter()
+    cost = check_cost_matrix(cost_s)
+    n = cost.shape[0]
+    start = check_start(start, n)
+    params = GAParams() if params is None else params
+    if not isinstance(params, GAParams):
+        raise SequencingError(
+            f"params must be a GAParams, got {type(params).__name__}", field="params"
+        )
+    if (
+        isinstance(exact_max_n, bool)
+        or not isinstance(exact_max_n, int)
+        or not 0 <= exact_max_n <= HELD_KARP_MAX_N
+    ):
+        raise SequencingError(
+            f"exact_max_n must be an integer in [0, {HELD_KARP_MAX_N}], got {exact_max_n!r}",
+            field="exact_max_n",
+            value=exact_max_n,
+        )
+    closed = bool(closed)
+
+    if n <= 2:
+        order: tuple[int, ...] = (start,) if n == 1 else (start, 1 - start)
+        return SequenceResult(
+            order=order,
+            cost_s=order_cost(cost, order, closed=closed),
+            method="trivial",
+            optimal=True,
+            closed=closed,
+            runtime_s=time.perf_counter() - t0,
+            seed=params.seed,
+        )
+    if n <= exact_max_n:
+        order, total = held_karp(cost, start=start, closed=closed)
+        return SequenceResult(
+            order=order,
+            cost_s=total,
+            method="held-karp",
+            optimal=True,
+            closed=closed,
+            runtime_s=time.perf_counter() - t0,
+            seed=params.seed,
+        )
+    crit = params.stop_criterion() if stop is None else stop
+    hooks = SequencerCallbacks() if callbacks is None else callbacks
+    best, generations, history = _memetic_ga(cost, start, closed, params, crit, hooks)
+    result = SequenceResult(
+        order=tuple(int(k) for k in best),
+        cost_s=order_cost(cost, best, closed=closed),
+        method="memetic-ga",
+        optimal=False,
+        closed=closed,
+        generations=generations,
+        runtime_s=time.perf_counter() - t0,
+        history=tuple(history),
+        seed=params.seed,
+    )
+    logger.debug("sequence: %s", result.summary())
+    return result
+
+
+def _memetic_ga(
+    cost: FloatArray,
+    start: int,
+    closed: bool,
+    params: GAParams,
+    stop: StopCriterion,
+    callbacks: SequencerCallbacks,
+) -> tuple[IntArray, int, list[float]]:
+    """Run the GA; returns the best order (start first), the generations run and the history."""
+    kern = _kernels()
+    n = cost.shape[0]
+    work = penalized_matrix(cost)
+    if not closed:
+        work[:, start] = 0.0  # the open path: a closed tour whose return arc is free
+    np.fill_diagonal(work, 0.0)
+    # The search runs on `search`, which ranks every tour as `work` does (equal up to a constant).
+    if params.assignment_relaxation:
+        succ, search = _assignment_relaxation(work)
+    else:
+        succ, search = None, work
+    ranked = search.copy()
+    np.fill_diagonal(ranked, np.inf)
+    neigh = _neighbour_lists(ranked, min(params.neighbours, n - 1))
+    eps = 1e-12 * n * max(1.0, float(search.max()))
+    rng = np.random.default_rng(params.seed)
+    size = params.population_size
+    use_ls = params.local_search
+
+    # Initial population: the patched assignment tour, nearest-neighbour tours from the start
+    # and from other first nodes, then random permutations of the non-start nodes.
+    others = np.array([k for k in range(n) if k != start], dtype=np.int64)
+    pop = np.empty((size, n), dtype=np.int64)
+    seeds: list[IntArray] = []
+    if succ is not None:
+        seeds.append(_patched_tour(work, succ))
+    n_greedy = min(params.greedy_starts, n)
+    firsts = [start, *rng.choice(others, size=max(0, n_greedy - 1), replace=False).tolist()]
+    seeds += [kern.nearest_neighbour(work, first, start) for first in firsts[:n_greedy]]
+    buf = np.empty(n, dtype=np.int64)
+    for k in range(size):
+        if k < len(seeds):
+            pop[k] = seeds[k]
+            kern.rotate(pop[k], start, buf)
+        else:
+            pop[k, 0] = start
+            pop[k, 1:] = rng.permutation(others)
+    steps = params.ils_iterations if use_ls else 0
+    costs = kern.improve_all(
+        search,
+        neigh,
+        pop,
+        start,
+        eps,
+        use_ls,
+        _draw_kicks(rng, size, steps, n, params.kick_length),
+    )
+
+    best_k = int(np.argmin(costs))
+    best_search = float(costs[best_k])
+    best = pop[best_k].copy()
+    best_cost = float(kern.tour_length(work, best))
+    history = [best_cost]
+    m = n - 1
+    n_off = size - params.elite_count
+    generation = 0
+    while not stop(best_cost):
+        generation += 1
+        draws = rng.integers(0, size, size=(n_off, 2, params.tournament_size))
+        winners = np.take_along_axis(draws, costs[draws].argmin(axis=2)[:, :, None], axis=2)
+        parents = np.ascontiguousarray(winners[:, :, 0])
+        cuts = np.sort(rng.integers(0, m, size=(n_off, 2)), axis=1)
+        do_cx = rng.random(n_off) < params.crossover_rate
+        do_mut = rng.random(n_off) < params.mutation_rate
+        mutations = np.sort(rng.integers(0, m + 1, size=(n_off, 3)), axis=1)
+        kicks = _draw_kicks(rng, n_off, steps, n, params.kick_length)
+        off = np.empty((n_off, n), dtype=np.int64)
+        off_cost = kern.breed(
+            search,
+            neigh,
+            pop,
+            parents,
+            cuts,
+            do_cx,
+            do_mut,
+            mutations,
+            kicks,
+            start,
+            eps,
+            use_ls,
+            off,
+        )
+        pop, costs = _survivors(pop, costs, off, off_cost)
+        k = int(np.argmin(costs))
+        if costs[k] < best_search:
+            best_search = float(costs[k])
+            best = pop[k].copy()
+            best_cost = float(kern.tour_length(work, best))
+        history.append(best_cost)
+        callbacks.on_generation(generation, best_cost)
+    return best, generation, history
+
+
+def _assignment_relaxation(work: FloatArray) -> tuple[IntArray, FloatArray]:
+    """The assignment relaxation of the tour: its solution and the reduced-cost matrix.
+
+    The assignment problem (every node one successor and one predecessor, subtours allowed) is
+    solved exactly with scipy; dual potentials ``u``, ``v`` are recovered by Bellman-Ford on its
+    residual graph, so that ``reduced = work - u[:, None] - v[None, :]`` is >= 0 and zero on
+    the assigned arcs. Every tour uses each row and column once, so its cost on ``reduced`` is
+    its cost on ``work`` minus the constant ``u.sum() + v.sum()``: the local search can work on
+    ``reduced`` unchanged, and its candidate lists and gain tests then favour the arcs the
+    relaxation likes (markedly better tours on matrices of independent entries).
+
+    Parameters
+    ----------
+    work
+        (n, n) finite working matrix; the diagonal is ignored.
+
+    Returns
+    -------
+    succ
+        (n,) the assigned successor of each node.
+    reduced
+        (n, n) reduced costs, >= 0, zero diagonal.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    n = work.shape[0]
+    cost = work.copy()
+    big = 2.0 * float(np.abs(cost).max()) * n + 1.0
+    np.fill_diagonal(cost, big)
+    _, succ = linear_sum_assignment(cost)
+    succ = succ.astype(np.int64)
+    rows = np.arange(n)
+    # v_j - v_succ(i) <= cost[i, j] - cost[i, succ(i)]: shortest paths over the columns.
+    slack = np.empty((n, n))
+    slack[succ, :] = cost - cost[rows, succ][:, None]
+    v = np.zeros(n)
+    tol = 1e-12 * big
+    for _ in range(n):
+        nxt = np.minimum(v, (v[:, None] + slack).min(axis=0))
+        if np.all(v - nxt <= tol):
+            break
+        v = nxt
+    u = cost[rows, succ] - v[succ]
+    reduced = np.maximum(work - u[:, None] - v[None, :], 0.0)
+    np.fill_diagonal(reduced, 0.0)
+    return succ, reduced
+
+
+def _patched_tour(cost: FloatArray, succ: IntArray) -> IntArray:
+    """A tour from an assignment's cycles, merged greedily (Karp-Steele patching).
+
+    While there are several cycles, the smallest is merged into another by the cheapest exchange
+    of two successors. For matrices of independent entries the result is typically within a few
+    percent of the optimum.
+
+    Parameters
+    ----------
+    cost
+        (n, n) matrix the patches are priced on.
+    succ
+        (n,) successor of each node (a permutation).
+
+    Returns
+    -------
+    IntArray
+        (n,) the tour, starting at node 0.
+    """
+    n = cost.shape[0]
+    succ = succ.copy()
+    while True:
+        cycle = np.full(n, -1, dtype=np.int64)
+        n_cycles = 0
+        for s in range(n):
+            if cycle[s] >= 0:
+                continue
+            x = s
+            while cycle[x] < 0:
+                cycle[x] = n_cycles
+                x = int(succ[x])
+            n_cycles += 1
+        if n_cycles == 1:
+            break
+        sizes = np.bincount(cycle, minlength=n_cycles)
+        small = int(np.argmin(sizes))
+        inside = np.nonzero(cycle == small)[0]
+        outside = np.nonzero(cycle != small)[0]
+        delta = (
+            cost[inside[:, None], succ[outside][None, :]]
+            + cost[outside[None, :], succ[inside][:, None]]
+            - cost[inside, succ[inside]][:, None]
+            - cost[outside, succ[outside]][None, :]
+        )
+        i, j = np.unravel_index(int(np.argmin(delta)), delta.shape)
+        a, b = int(inside[i]), int(outside[j])
+        succ[a], succ[b] = succ[b], succ[a]
+    tour = np.empty(n, dtype=np.int64)
+    tour[0] = 0
+    for k in range(1, n):
+        tour[k] = succ[tour[k - 1]]
+    return tour
+
+
+def _neighbour_lists(ranked: FloatArray, count: int) -> IntArray:
+    """(2, n, count): each node's cheapest successors and cheapest predecessors, cheapest first.
+
+    ``ranked`` is the (n, n) working matrix with ``inf`` on the diagonal.
+    """
+    succ = np.argsort(ranked, axis=1, kind="stable")[:, :count]
+    pred = np.argsort(ranked.T, axis=1, kind="stable")[:, :count]
+    return np.ascontiguousarray(np.stack([succ, pred]), dtype=np.int64)
+
+
+def _draw_kicks(
+    rng: np.random.Generator, count: int, steps: int, n: int, max_length: int, segments: int = 3
+) -> IntArray:
+    """(count, steps, segments + 1) increasing cut positions in ``(0, n]`` of local kicks.
+
+    Each of the ``segments`` consecutive segments is 1..``max_length`` nodes long (fewer near
+    the end of the tour), so a kick perturbs the tour locally and the local search repairs it.
+    """
+    need = segments + 1
+    if steps == 0 or n < need + 1:
+        return np.zeros((count, 0, need), dtype=np.int64)
+    cuts = np.empty((count, steps, need), dtype=np.int64)
+    cuts[..., 0] = rng.integers(1, n - segments + 1, size=(count, steps))
+    u = rng.random((count, steps, segments))
+    for k in range(1, need):
+        room = n - cuts[..., k - 1] - (segments - k)  # leave one node per later segment
+        cuts[..., k] = (
+            cuts[..., k - 1] + 1 + (u[..., k - 1] * np.minimum(max_length, room)).astype(np.int64)
+        )
+    return cuts
+
+
+def _survivors(
+    pop: IntArray, costs: FloatArray, off: IntArray, off_cost: FloatArray
+) -> tuple[IntArray, FloatArray]:
+    """The next population: the best distinct orders among the old population and the offspring.
+
+    This (mu + lambda) replacement is elitist (the best orders always survive, the
+    ``elite_count`` best of the old population among them) and drops copies, so that one order
+    cannot crowd the population out. If too few distinct orders exist, the best is repeated.
+    """
+    size = pop.shape[0]
+    pool = np.concatenate([pop, off])
+    vals = np.concatenate([costs, off_cost])
+    keep: list[int] = []
+    seen: set[bytes] = set()
+    for k in np.argsort(vals, kind="stable"):
+        key = pool[k].tobytes()
+        if key in seen:
+            continue
+        seen.add(key)
+        keep.append(int(k))
+        if len(keep) == size:
+            break
+    keep += [keep[0]] * (size - len(keep))
+    return pool[keep], vals[keep]
+
+
+# --------------------------------------------------------------------------------------------
+# Kernels. Plain Python here; :func:`_kernels` compiles them with numba on first use and rebinds
+# these module attributes to the compiled dispatchers, so the kernels call each other natively
+# and stay cacheable on disk (a closure over a dispatcher would not be).
+
+_KERNEL_NAMES = (
+    "_nb_tour_length",
+    "_nb_rebuild",
+    "_nb_refresh",
+    "_nb_seg",
+    "_nb_descend",
+    "_nb_local_search",
+    "_nb_rotate",
+    "_nb_nearest_neighbour",
+    "_nb_order_crossover",
+    "_nb_exchange",
+    "_nb_improve",
+    "_nb_improve_all",
+    "_nb_breed",
+)
+
+
+_KERNEL_LOCK = threading.Lock()
+
+
+@functools.cache
+def _kernels() -> SimpleNamespace:
+    """The compiled GA kernels (numba is imported here, on the first GA solve)."""
+    import numba
+
+    space = globals()
+    with _KERNEL_LOCK:
+        for name in _KERNEL_NAMES:
+            func = space[name]
+            if not hasattr(func, "py_func"):
+                space[name] = numba.njit(cache=True)(func)
+    return SimpleNamespace(**{name[len("_nb_") :]: space[name] for name in _KERNEL_NAMES})
+
+
+# A tour is a cyclic array ``t`` (n,) of node indices with its companions: ``pos`` (n,), the
+# position of each node, and the prefix sums ``F`` and ``R`` (n + 1,) of its arcs forward and
+# reversed: ``F[k]`` sums ``C[t[m], t[m + 1]]`` for m < k (``F[n]`` includes the closing arc and is
+# the tour length), ``R[k]`` the same arcs reversed, ``C[t[m + 1], t[m]]``.
+
+
+def _nb_tour_length(C: FloatArray, t: IntArray) -> float:
+    n = t.size
+    total = 0.0
+    for k in range(n - 1):
+        total += C[t[k], t[k + 1]]
+    return float(total + C[t[n - 1], t[0]])
+
+
+def _nb_rebuild(C: FloatArray, t: IntArray, pos: IntArray, F: FloatArray, R: FloatArray) -> None:
+    n = t.size
+    F[0] = 0.0
+    R[0] = 0.0
+    for k in range(n):
+        x = t[k]
+        y = t[k + 1] if k + 1 < n else t[0]
+        pos[x] = k
+        F[k + 1] = F[k] + C[x, y]
+        R[k + 1] = R[k] + C[y, x]
+
+
+def _nb_refresh(
+    C: FloatArray, t: IntArray, pos: IntArray, F: FloatArray, R: FloatArray, lo: int, length: int
+) -> None:
+    """Update pos, F and R after positions ``lo .. lo + length - 1`` of ``t`` changed."""
+    n = t.size
+    hi = lo + length - 1
+    if lo == 0 or hi >= n - 1:  # the closing arc changed, or the region wraps around
+        _nb_rebuild(C, t, pos, F, R)
+        return
+    for k in range(lo, hi + 1):
+        pos[t[k]] = k
+    old_f = F[hi + 1]
+    old_r = R[hi + 1]
+    for k in range(lo - 1, hi + 1):
+        x = t[k]
+        y = t[k + 1]
+        F[k + 1] = F[k] + C[x, y]
+        R[k + 1] = R[k] + C[y, x]
+    df = F[hi + 1] - old_f
+    dr = R[hi + 1] - old_r
+    if df != 0.0 or dr != 0.0:
+        for k in range(hi + 2, n + 1):
+            F[k] += df
+            R[k] += dr
+
+
+def _nb_seg(P: FloatArray, i: int, j: int, n: int) -> float:
+    # Sum of the arcs from position i to position j going forward (cyclic).
+    if i <= j:
+        return float(P[j] - P[i])
+    return float(P[n] - P[i] + P[j])
+
+
+def _nb_descend(
+    C: FloatArray,
+    neigh: IntArray,
+    t: IntArray,
+    pos: IntArray,
+    F: FloatArray,
+    R: FloatArray,
+    eps: float,
+    active: IntArray,
+    sweep: bool,
+    queue: IntArray,
+    inq: npt.NDArray[np.bool_],
+    buf: IntArray,
+) -> None:
+    """First-improvement local search on a tour and its companions, in place.
+
+    Starts from the nodes in ``active`` (every node if it is empty) and re-activates the ends of
+    every changed arc (don't-look bits). With ``sweep``, whenever the queue runs dry after a
+    move every node is checked again, until a full sweep finds nothing: the result is then a
+    true local optimum of the move set. ``queue`` (n,), ``inq`` (n,) all False and ``buf``
+    (n,) are scratch; ``inq`` is all False again on return.
+
+    The moves, for a node ``a`` followed by ``sa`` and a candidate successor ``c`` of ``a``
+    (the cheapest arcs out of ``a`` first, only while ``C[a, c] < C[a, sa]``), all exact on
+    asymmetric costs: (1) segment exchange ``a [sa..pc] [c..e] -> a [c..e] [sa..pc]`` (includes
+    or-opt), (2) reversal of ``[sa..c]`` with its internal arcs summed exactly from ``F`` and
+    ``R``, (3) or-opt of 2..3 nodes ending at ``c``, inserted reversed between ``a`` and
+    ``sa``, (4) swap of ``sa`` and ``c``. A move rewrites only the positions between ``sa`` and
+    its far end.
+    """
+    n = t.size
+    count = 0
+    if active.size == 0:
+        for k in range(n):
+            queue[k] = t[k]
+            inq[t[k]] = True
+        count = n
+    else:
+        for k in range(active.size):
+            x = active[k]
+            if not inq[x]:
+                queue[count] = x
+                inq[x] = True
+                count += 1
+    head = 0
+    nout = neigh[0]
+    nin = neigh[1]
+    n_neigh = neigh.shape[2]
+    touched = np.empty(8, dtype=np.int64)
+    moved = active.size == 0
+    while True:
+        if count == 0:
+            # Don't-look bits can miss a move whose anchor kept its arcs.
+            if not (sweep and moved):
+                break
+            moved = False
+            for k in range(n):
+                queue[k] = t[k]
+                inq[t[k]] = True
+            head = 0
+            count = n
+        a = queue[head]
+        head = head + 1 if head + 1 < n else 0
+        count -= 1
+        inq[a] = False
+        p = pos[a]
+        p1 = p + 1 if p + 1 < n else 0
+        sa = t[p1]
+        c_as = C[a, sa]
+        kind = 0
+        c = -1
+        q = -1
+        r = -1
+        s1p = -1
+        for kk in range(n_neigh):
+            c = nout[a, kk]
+            if c_as - C[a, c] <= eps:
+                break  # sorted: no later candidate shortens the arc out of a
+            if c == sa:
+                continue
+            q = pos[c]
+            qm = q - 1 if q > 0 else n - 1
+            qp = q + 1 if q + 1 < n else 0
+            pc = t[qm]
+            sc = t[qp]
+            # (1) Segment exchange: a [sa..pc] [c..e] se  ->  a [c..e] [sa..pc] se.
+            #     [c..e] of 1..3 nodes (or-opt: it moves between a and sa), or any length when
+            #     the new arc e -> sa is a short one (e among the cheapest predecessors of sa).
+            base = C[a, c] - c_as - C[pc, c]
+            span = p - q if p > q else p - q + n  # positions q .. p-1
+            r = q
+            for _ in range(min(3, span)):
+                rp = r + 1 if r + 1 < n else 0
+                e = t[r]
+                se = t[rp]
+                if base + C[e, sa] + C[pc, se] - C[e, se] < -eps:
+                    kind = 1
+                    break
+                r = rp
+            if kind:
+                break
+            if span > 3:
+                for ke in range(n_neigh):
+                    e = nin[sa, ke]
+                    r = pos[e]
+                    off = r - q if r >= q else r - q + n
+                    if off < 3 or off >= span:
+                        continue
+                    rp = r + 1 if r + 1 < n else 0
+                    se = t[rp]
+                    if base + C[e, sa] + C[pc, se] - C[e, se] < -eps:
+                        kind = 1
+                        break
+                if kind:
+                    break
+            # (2) Reversal of [sa..c], its internal arcs recomputed exactly.
+            d = C[a, c] + C[sa, sc] - c_as - C[c, sc] + _nb_seg(R, p1, q, n) - _nb_seg(F, p1, q, n)
+            if d < -eps:
+                kind = 2
+                break
+            # (3) Or-opt reversed: the segment of 2..3 nodes ending at c between a and sa.
+            for length in range(2, 4):
+                if length > n - 3:
+                    break
+                s1p = q - length + 1
+                if s1p < 0:
+                    s1p += n
+                if (p - s1p) % n < length or (p1 - s1p) % n < length:
+                    continue
+                s1 = t[s1p]
+                pr = t[s1p - 1 if s1p > 0 else n - 1]
+                d = (
+                    C[a, c]
+                    + C[s1, sa]
+                    + C[pr, sc]
+                    - c_as
+                    - C[pr, s1]
+                    - C[c, sc]
+                    + _nb_seg(R, s1p, q, n)
+                    - _nb_seg(F, s1p, q, n)
+                )
+                if d < -eps:
+                    kind = 3
+                    break
+            if kind:
+                break
+            # (4) Swap sa and c.
+            if n >= 4:
+                p2 = p1 + 1 if p1 + 1 < n else 0
+                ssa = t[p2]
+                if ssa == c:
+                    d = C[a, c] + C[c, sa] + C[sa, sc] - c_as - C[sa, c] - C[c, sc]
+                else:
+                    d = (
+                        C[a, c]
+                        + C[c, ssa]
+                        + C[pc, sa]
+                        + C[sa, sc]
+                        - c_as
+                        - C[sa, ssa]
+                        - C[pc, c]
+                        - C[c, sc]
+                    )
+                if d < -eps:
+                    kind = 4
+                    break
+        if kind == 0:
+            continue
+        moved = True
+        qm = q - 1 if q > 0 else n - 1
+        qp = q + 1 if q + 1 < n else 0
+        n_touched = 5
+        touched[0] = a
+        touched[1] = sa
+        touched[2] = c
+        touched[3] = t[qm]
+        touched[4] = t[qp]
+        if kind == 4:
+            p2 = p1 + 1 if p1 + 1 < n else 0
+            touched[5] = t[p2]
+            n_touched = 6
+            t[p1] = c
+            t[q] = sa
+            w = q - p1 + 1 if q >= p1 else q - p1 + 1 + n
+        else:
+            w = 0
+            if kind == 1:  # positions sa .. e become [c..e] [sa..pc]
+                rp = r + 1 if r + 1 < n else 0
+                touched[5] = t[r]
+                touched[6] = t[rp]
+                n_touched = 7
+                k = q
+                while True:
+                    buf[w] = t[k]
+                    w += 1
+                    if k == r:
+                        break
+                    k = k + 1 if k + 1 < n else 0
+                k = p1
+                while k != q:
+                    buf[w] = t[k]
+                    w += 1
+                    k = k + 1 if k + 1 < n else 0
+            elif kind == 2:  # positions sa .. c reversed
+                k = q
+                while True:
+                    buf[w] = t[k]
+                    w += 1
+                    if k == p1:
+                        break
+                    k = k - 1 if k > 0 else n - 1
+            else:  # positions sa .. c become [c .. s1] [sa .. pr]
+                touched[5] = t[s1p]
+                touched[6] = t[s1p - 1 if s1p > 0 else n - 1]
+                n_touched = 7
+                k = q
+                while True:
+                    buf[w] = t[k]
+                    w += 1
+                    if k == s1p:
+                        break
+                    k = k - 1 if k > 0 else n - 1
+                k = p1
+                while k != s1p:
+                    buf[w] = t[k]
+                    w += 1
+                    k = k + 1 if k + 1 < n else 0
+            k = p1
+            for i in range(w):
+                t[k] = buf[i]
+                k = k + 1 if k + 1 < n else 0
+        _nb_refresh(C, t, pos, F, R, p1, w)
+        for k in range(n_touched):
+            x = touched[k]
+            if not inq[x]:
+                tail = head + count
+                if tail >= n:
+                    tail -= n
+                queue[tail] = x
+                count += 1
+                inq[x] = True
+
+
+def _nb_local_search(C: FloatArray, neigh: IntArray, t: IntArray, eps: float) -> float:
+    """Improve the cyclic tour ``t`` in place to a local optimum; returns its length."""
+    n = t.size
+    if n < 3:
+        return _nb_tour_length(C, t)
+    pos = np.empty(n, dtype=np.int64)
+    F = np.empty(n + 1)
+    R = np.empty(n + 1)
+    _nb_rebuild(C, t, pos, F, R)
+    queue = np.empty(n, dtype=np.int64)
+    buf = np.empty(n, dtype=np.int64)
+    inq = np.zeros(n, dtype=np.bool_)
+    _nb_descend(C, neigh, t, pos, F, R, eps, np.empty(0, dtype=np.int64), True, queue, inq, buf)
+    return _nb_tour_length(C, t)
+
+
+def _nb_rotate(t: IntArray, first: int, buf: IntArray) -> None:
+    n = t.size
+    p = 0
+    while t[p] != first:
+        p += 1
+    for k in range(n):
+        j = p + k
+        buf[k] = t[j if j < n else j - n]
+    t[:] = buf
+
+
+def _nb_nearest_neighbour(C: FloatArray, first: int, start: int) -> IntArray:
+    n = C.shape[0]
+    t = np.empty(n, dtype=np.int64)
+    used = np.zeros(n, dtype=np.bool_)
+    t[0] = first
+    used[first] = True
+    for k in range(1, n):
+        x = t[k - 1]
+        best = -1
+        best_c = np.inf
+        for y in range(n):
+            if not used[y] and (best < 0 or C[x, y] < best_c):
+                best = y
+                best_c = C[x, y]
+        t[k] = best
+        used[best] = True
+    _nb_rotate(t, start, np.empty(n, dtype=np.int64))
+    return t
+
+
+def _nb_order_crossover(
+    p1: IntArray, p2: IntArray, i: int, j: int, child: IntArray, used: IntArray
+) -> None:
+    # OX on the genes 1..n-1 (position 0 holds the start in both parents).
+    n = p1.size
+    m = n - 1
+    used[:] = 0
+    child[0] = p1[0]
+    for k in range(i, j + 1):
+        child[1 + k] = p1[1 + k]
+        used[p1[1 + k]] = 1
+    w = j + 1 if j + 1 < m else 0
+    r = w
+    for _ in range(m):
+        g = p2[1 + r]
+        r = r + 1 if r + 1 < m else 0
+        if used[g] == 0:
+            child[1 + w] = g
+            w = w + 1 if w + 1 < m else 0
+
+
+def _nb_exchange(child: IntArray, x: int, y: int, z: int, buf: IntArray) -> None:
+    # Genes g[x:y] and g[y:z] (g = child[1:]) swap places.
+    if x == y or y == z:
+        return
+    w = 0
+    for k in range(y, z):
+        buf[w] = child[1 + k]
+        w += 1
+    for k in range(x, y):
+        buf[w] = child[1 + k]
+        w += 1
+    for k in range(z - x):
+        child[1 + x + k] = buf[k]
+
+
+def _nb_improve(
+    C: FloatArray, neigh: IntArray, t: IntArray, start: int, eps: float, kicks: IntArray
+) -> float:
+    """Local search to a local optimum, then iterated local search; in place.
+
+    Each row ``(c_0, ..., c_k)`` of ``kicks`` (increasing, ``0 < c_0``, ``c_k <= n``) cuts a
+    trial copy into the segments ``t[c_0:c_1], ..., t[c_{k-1}:c_k]`` and puts them back in
+    reverse order (k = 3: ``B C D -> D C B``, which no single local-search move undoes); the
+    local search repairs the trial from the nodes at the cuts, and the trial replaces the tour
+    when it is no longer. The tour is finally rotated to begin with ``start``; returns its
+    length.
+    """
+    n = t.size
+    buf = np.empty(n, dtype=np.int64)
+    if n < 3:
+        _nb_rotate(t, start, buf)
+        return _nb_tour_length(C, t)
+    pos = np.empty(n, dtype=np.int64)
+    F = np.empty(n + 1)
+    R = np.empty(n + 1)
+    queue = np.empty(n, dtype=np.int64)
+    inq = np.zeros(n, dtype=np.bool_)
+    _nb_rebuild(C, t, pos, F, R)
+    _nb_descend(C, neigh, t, pos, F, R, eps, np.empty(0, dtype=np.int64), True, queue, inq, buf)
+    n_cut = kicks.shape[1]
+    if kicks.shape[0] > 0 and n_cut >= 3:
+        cur_t, cur_pos, cur_F, cur_R = t, pos, F, R
+        try_t = np.empty(n, dtype=np.int64)
+        try_pos = np.empty(n, dtype=np.int64)
+        try_F = np.empty(n + 1)
+        try_R = np.empty(n + 1)
+        active = np.empty(2 * n_cut, dtype=np.int64)
+        swapped = False
+        cost = cur_F[n]
+        for s in range(kicks.shape[0]):
+            lo = kicks[s, 0]
+            hi = kicks[s, n_cut - 1]
+            ok = lo > 0 and hi <= n
+            for k in range(n_cut - 1):
+                ok = ok and kicks[s, k] < kicks[s, k + 1]
+            if not ok:
+                continue
+            try_t[:] = cur_t
+            try_pos[:] = cur_pos
+            try_F[:] = cur_F
+            try_R[:] = cur_R
+            for k in range(n_cut):
+                x = kicks[s, k]
+                active[2 * k] = cur_t[x - 1]
+                active[2 * k + 1] = cur_t[x if x < n else 0]
+            w = 0
+            for k in range(n_cut - 1, 0, -1):
+                for i in range(kicks[s, k - 1], kicks[s, k]):
+                    buf[w] = cur_t[i]
+                    w += 1
+            for i in range(w):
+                try_t[lo + i] = buf[i]
+            _nb_refresh(C, try_t, try_pos, try_F, try_R, lo, w)
+            _nb_descend(C, neigh, try_t, try_pos, try_F, try_R, eps, active, False, queue, inq, buf)
+            if try_F[n] <= cost:
+                cost = try_F[n]
+                cur_t, try_t = try_t, cur_t
+                cur_pos, try_pos = try_pos, cur_pos
+                cur_F, try_F = try_F, cur_F
+                cur_R, try_R = try_R, cur_R
+                swapped = not swapped
+        if swapped:
+            t[:] = cur_t
+    _nb_rotate(t, start, buf)
+    return _nb_tour_length(C, t)
+
+
+def _nb_improve_all(
+    C: FloatArray,
+    neigh: IntArray,
+    pop: IntArray,
+    start: int,
+    eps: float,
+    use_ls: bool,
+    kicks: IntArray,
+) -> FloatArray:
+    size = pop.shape[0]
+    costs = np.empty(size)
+    for k in range(size):
+        row = pop[k]
+        if use_ls:
+            costs[k] = _nb_improve(C, neigh, row, start, eps, kicks[k])
+        else:
+            costs[k] = _nb_tour_length(C, row)
+    return costs
+
+
+def _nb_breed(
+    C: FloatArray,
+    neigh: IntArray,
+    pop: IntArray,
+    parents: IntArray,
+    cuts: IntArray,
+    do_cx: npt.NDArray[np.bool_],
+    do_mut: npt.NDArray[np.bool_],
+    mutations: IntArray,
+    kicks: IntArray,
+    start: int,
+    eps: float,
+    use_ls: bool,
+    off: IntArray,
+) -> FloatArray:
+    """Offspring into ``off`` (crossover, mutation, improvement); returns their lengths."""
+    n_off = parents.shape[0]
+    n = pop.shape[1]
+    costs = np.empty(n_off)
+    used = np.zeros(n, dtype=np.int64)
+    buf = np.empty(n, dtype=np.int64)
+    for o in range(n_off):
+        child = off[o]
+        if do_cx[o]:
+            _nb_order_crossover(
+                pop[parents[o, 0]], pop[parents[o, 1]], cuts[o, 0], cuts[o, 1], child, used
+            )
+        else:
+            child[:] = pop[parents[o, 0]]
+        if do_mut[o]:
+            _nb_exchange(child, mutations[o, 0], mutations[o, 1], mutations[o, 2], buf)
+        if use_ls:
+            costs[o] = _nb_improve(C, neigh, child, start, eps, kicks[o])
+        else:
+            costs[o] = _nb_tour_length(C, child)
+    return costs

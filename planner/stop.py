@@ -1,0 +1,139 @@
+"""Stopping criteria of the genetic sequencer, after PyVRP's ``pyvrp/stop/``.
+
+A criterion is any callable ``(best_cost: float) -> bool`` (:class:`StopCriterion`). The
+sequencer calls it once per generation, before running the generation, with the best cost found
+so far (s); it returns ``True`` to stop. Criteria are stateful (they count calls or start a
+clock on their first call), so use a fresh instance per solve.
+
+* :class:`MaxIterations` — at most n generations.
+* :class:`MaxRuntime` — stop once the wall time since the first call exceeds a budget.
+* :class:`NoImprovement` — stop after n generations without a strictly better best cost.
+* :class:`FirstOf` — stop as soon as any of several criteria says so.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Protocol, runtime_checkable
+
+from planner.exceptions import SequencingError
+
+__all__ = ["FirstOf", "MaxIterations", "MaxRuntime", "NoImprovement", "StopCriterion"]
+
+
+@runtime_checkable
+class StopCriterion(Protocol):
+    """Decides, once per generation, whether the search should stop."""
+
+    def __call__(self, best_cost: float) -> bool:
+        """Return ``True`` to stop, given the best cost found so far, s."""
+        ...
+
+
+def _check_count(name: str, value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise SequencingError(
+            f"{name} must be an integer >= 0, got {value!r}", field=name, value=value
+        )
+    return value
+
+
+class MaxIterations:
+    """Stop after ``max_iterations`` generations (0: before the first).
+
+    Parameters
+    ----------
+    max_iterations
+        Number of generations allowed, >= 0.
+    """
+
+    def __init__(self, max_iterations: int) -> None:
+        self.max_iterations = _check_count("max_iterations", max_iterations)
+        self._calls = 0
+
+    def __call__(self, best_cost: float) -> bool:
+        self._calls += 1
+        return self._calls > self.max_iterations
+
+
+class MaxRuntime:
+    """Stop once more than ``max_runtime_s`` s of wall time passed since the first call.
+
+    Parameters
+    ----------
+    max_runtime_s
+        Wall-time budget, s, >= 0.
+    """
+
+    def __init__(self, max_runtime_s: float) -> None:
+        if (
+            isinstance(max_runtime_s, bool)
+            or not isinstance(max_runtime_s, int | float)
+            or not math.isfinite(max_runtime_s)
+            or max_runtime_s < 0
+        ):
+            raise SequencingError(
+                f"max_runtime_s must be a finite number >= 0 s, got {max_runtime_s!r}",
+                field="max_runtime_s",
+                value=max_runtime_s,
+            )
+        self.max_runtime_s = float(max_runtime_s)
+        self._start: float | None = None
+
+    def __call__(self, best_cost: float) -> bool:
+        now = time.perf_counter()
+        if self._start is None:
+            self._start = now
+        return now - self._start > self.max_runtime_s
+
+
+class NoImprovement:
+    """Stop after ``max_generations`` consecutive generations without a better best cost.
+
+    The first call only records the cost; each later call without a strictly lower cost counts
+    one stale generation, and the criterion fires when ``max_generations`` are counted (0: at
+    the first call).
+
+    Parameters
+    ----------
+    max_generations
+        Generations allowed without a strict improvement, >= 0.
+    """
+
+    def __init__(self, max_generations: int) -> None:
+        self.max_generations = _check_count("max_generations", max_generations)
+        self._best = math.inf
+        self._stale = 0
+
+    def __call__(self, best_cost: float) -> bool:
+        if best_cost < self._best:
+            self._best = best_cost
+            self._stale = 0
+        else:
+            self._stale += 1
+        return self._stale >= self.max_generations
+
+
+class FirstOf:
+    """Stop as soon as any of the criteria says so; every criterion sees every call.
+
+    Parameters
+    ----------
+    *criteria
+        At least one :class:`StopCriterion`.
+    """
+
+    def __init__(self, *criteria: StopCriterion) -> None:
+        if not criteria:
+            raise SequencingError("FirstOf needs at least one criterion", field="criteria")
+        for k, crit in enumerate(criteria):
+            if not callable(crit):
+                raise SequencingError(
+                    f"criteria[{k}] is not callable: {crit!r}", field="criteria", index=k
+                )
+        self.criteria = tuple(criteria)
+
+    def __call__(self, best_cost: float) -> bool:
+        # Evaluate all (no short-circuit) so that counting criteria stay in step.
+        return any([crit(best_cost) for crit in self.criteria])
