@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 
+from planner.exact import held_karp as held_karp
 from planner.examples import EXAMPLES as EXAMPLES
 from planner.examples import example_task as example_task
 from planner.exceptions import (
@@ -68,6 +69,16 @@ from planner.robot import BUILTIN_ROBOTS as BUILTIN_ROBOTS
 from planner.robot import Robot as Robot
 from planner.robot import load_builtin_robot as load_builtin_robot
 from planner.robot import load_robot as load_robot
+from planner.sequencer import GAParams as GAParams
+from planner.sequencer import SequencerCallbacks as SequencerCallbacks
+from planner.sequencer import SequenceResult as SequenceResult
+from planner.sequencer import solve_sequence as solve_sequence
+from planner.sequencer import tour_cost as tour_cost
+from planner.stop import FirstOf as FirstOf
+from planner.stop import MaxIterations as MaxIterations
+from planner.stop import MaxRuntime as MaxRuntime
+from planner.stop import NoImprovement as NoImprovement
+from planner.stop import StopCriterion as StopCriterion
 from planner.task import START_ID as START_ID
 from planner.task import PlanOptions as PlanOptions
 from planner.task import PlanResult as PlanResult
@@ -95,12 +106,17 @@ __all__ = [
     "BUILTIN_ROBOTS",
     "EXAMPLES",
     "START_ID",
+    "FirstOf",
+    "GAParams",
     "HermitePath",
     "IKChoice",
     "IKError",
     "IKParams",
     "IKResult",
     "IKSolution",
+    "MaxIterations",
+    "MaxRuntime",
+    "NoImprovement",
     "PairOutcome",
     "PairStore",
     "PathError",
@@ -112,8 +128,11 @@ __all__ = [
     "PlannerWarning",
     "Robot",
     "RobotModelError",
+    "SequenceResult",
+    "SequencerCallbacks",
     "SequencingError",
     "SerialExecutor",
+    "StopCriterion",
     "Task",
     "TaskError",
     "TaskPoint",
@@ -135,6 +154,7 @@ __all__ = [
     "example_task",
     "fill_transfer_matrix",
     "forward_position",
+    "held_karp",
     "leg_trajectory",
     "load_builtin_robot",
     "load_robot",
@@ -148,7 +168,9 @@ __all__ = [
     "save_plan_plot",
     "solve_points",
     "solve_position_ik",
+    "solve_sequence",
     "time_path",
+    "tour_cost",
     "verify_trajectory",
 ]
 
