@@ -134,10 +134,10 @@ class PlanOptions:
         if (
             not isinstance(exact_max_n, int)
             or isinstance(exact_max_n, bool)
-            or not (0 <= exact_max_n <= 13)
+            or not (0 <= exact_max_n <= 16)
         ):
             raise TaskError(
-                f"options.sequencer.exact_max_n must be an integer in [0, 13], got {exact_max_n!r}",
+                f"options.sequencer.exact_max_n must be an integer in [0, 16], got {exact_max_n!r}",
                 field="options.sequencer.exact_max_n",
                 value=exact_max_n,
             )
