@@ -15,11 +15,12 @@ from importlib import metadata
 from fastapi import FastAPI
 
 from app.api.body_limit import BodyLimitMiddleware
+from app.api.deps import ApiKeyMiddleware
 from app.api.errors import install_error_handlers
 from app.api.main import api_router
 from app.api.routes import health
 from app.core.config import Settings, get_settings
-from app.core.logging import configure_logging
+from app.core.logging import configure_logging, log_in_background
 from app.jobs.store import JobStore
 from app.jobs.worker import JobManager
 from app.services.offload import HelperPool
@@ -90,6 +91,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             settings.workers,
             "required" if settings.api_key else "not required",
         )
+        stop_logging = log_in_background()  # no request waits for a write to stderr
         try:
             yield
         finally:
@@ -97,6 +99,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             helpers.close()
             store.close()
             logger.info("cycletime stopped")
+            stop_logging()
 
     app = FastAPI(
         title="cycletime",
@@ -108,6 +111,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    # Added last, so outermost: a /v1 request without the key never gets its body read.
+    app.add_middleware(ApiKeyMiddleware, settings=settings, prefix=API_PREFIX)
     install_error_handlers(app)
     app.include_router(health.router)
     app.include_router(api_router, prefix=API_PREFIX)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import gc
+
 import uvicorn
 
 from app.core.config import get_settings
@@ -19,8 +21,13 @@ def serve(host: str = "127.0.0.1", port: int = 8000) -> int:
     """
     settings = get_settings()
     configure_logging(settings.log_level)
+    app = create_app(settings)
+    # Everything loaded by now (FastAPI, pydantic, the planner's modules) lives as long as the
+    # process: keep it out of the cyclic garbage collector's full passes, which would otherwise
+    # walk those objects in the middle of requests (pauses of tens of ms).
+    gc.freeze()
     uvicorn.run(
-        create_app(settings),
+        app,
         host=host,
         port=port,
         log_level=settings.log_level.lower(),

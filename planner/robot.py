@@ -43,6 +43,10 @@ BUILTIN_ROBOTS: tuple[str, ...] = ("arm3",)
 MAX_URDF_BYTES = 8 * 1024 * 1024
 """Hard upper bound of a URDF text the library parses (the service sets a lower one)."""
 
+MAX_XML_DEPTH = 100
+"""Deepest element nesting accepted (a URDF needs about six levels; deeper trees would overflow
+recursive XML code, and pinocchio's own parser stops at 500 with a message naming nothing)."""
+
 _MOVABLE = ("revolute", "continuous", "prismatic")
 _ALL_JOINT_TYPES = (*_MOVABLE, "fixed", "floating", "planar")
 _LIMIT_KEYS = ("effort", "velocity", "acceleration", "lower", "upper", "friction", "damping")
@@ -391,6 +395,16 @@ def _parse_xml(text: str) -> ET.Element:
             field="urdf",
             value=root.tag,
         )
+    stack = [(root, 1)]
+    while stack:
+        el, depth = stack.pop()
+        if depth > MAX_XML_DEPTH:
+            raise UrdfParseError(
+                f"URDF elements are nested more than {MAX_XML_DEPTH} levels deep (at <{el.tag}>)",
+                field="urdf",
+                value=depth,
+            )
+        stack.extend((child, depth + 1) for child in el)
     return root
 
 
@@ -572,6 +586,31 @@ def _check_urdf_tree(root: ET.Element) -> dict[str, _JointInfo]:
             f"URDF links do not form one tree: {len(roots)} root links {roots[:10]}",
             field="links",
             value=roots[:10],
+        )
+    # One root and unique parents still allow a cycle apart from the root: its links all have
+    # a parent. Every link must be reached from the root.
+    children: dict[str, list[str]] = {}
+    for info in joints.values():
+        children.setdefault(info.parent, []).append(info.child)
+    reached, frontier = {roots[0]}, [roots[0]]
+    while frontier:
+        for child in children.get(frontier.pop(), ()):
+            if child not in reached:
+                reached.add(child)
+                frontier.append(child)
+    if len(reached) != len(links):
+        lk, path = next(lk for lk in links if lk not in reached), []
+        while lk not in path:  # up the parents: an unreached link hangs from a cycle
+            path.append(lk)
+            lk = joints[child_of[lk]].parent
+        cycle = path[path.index(lk) :][::-1]
+        raise RobotModelError(
+            f"kinematic loop: the joints {[child_of[c] for c in cycle]} connect the links "
+            f"{cycle} in a cycle, apart from the root link {roots[0]!r} (URDF describes trees "
+            "only)",
+            joint=child_of[cycle[0]],
+            field="joints",
+            value=cycle,
         )
     return joints
 

@@ -1,9 +1,15 @@
-"""Dependencies of the routes, as ``Annotated`` aliases.
+"""Dependencies of the routes, as ``Annotated`` aliases, and the API-key guard.
 
 The objects live on ``app.state`` (created by the application's lifespan); tests replace any of
 them with ``app.dependency_overrides[get_x] = ...``. The dependencies are ``async``: they only
 read attributes, and FastAPI would run a plain ``def`` dependency in a worker thread, a thread
 hop per dependency per request.
+
+The API key is checked twice: by :class:`ApiKeyMiddleware` before anything else happens to a
+``/v1`` request (FastAPI reads and parses a body before it runs the dependencies, so a malformed
+body would otherwise get its 400/422 without the key), and by :func:`require_api_key` on the
+``/v1`` router, which documents the header in the OpenAPI schema and follows
+``dependency_overrides``.
 """
 
 from __future__ import annotations
@@ -13,6 +19,9 @@ from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request, Security
 from fastapi.security import APIKeyHeader
+from starlette.datastructures import Headers
+from starlette.responses import JSONResponse
+from starlette.types import ASGIApp, Receive, Scope, Send
 
 from app.core.config import Settings
 from app.jobs.store import JobStore
@@ -21,7 +30,9 @@ from app.services.offload import HelperPool
 from app.services.robots import BuiltinRobots
 
 __all__ = [
+    "API_KEY_HEADER",
     "ApiKeyDep",
+    "ApiKeyMiddleware",
     "BuiltinsDep",
     "HelpersDep",
     "ManagerDep",
@@ -35,8 +46,11 @@ __all__ = [
     "require_api_key",
 ]
 
+API_KEY_HEADER = "X-API-Key"
+_UNAUTHORIZED = "missing or wrong API key: send it in the X-API-Key header"
+
 api_key_header = APIKeyHeader(
-    name="X-API-Key",
+    name=API_KEY_HEADER,
     auto_error=False,
     description="Required on every /v1 route when the service has CYCLETIME_API_KEY set.",
 )
@@ -79,19 +93,56 @@ HelpersDep = Annotated[HelperPool, Depends(get_helpers)]
 BuiltinsDep = Annotated[BuiltinRobots, Depends(get_builtins)]
 
 
+def _key_ok(settings: Settings, key: str | None) -> bool:
+    if settings.api_key is None:
+        return True
+    expected = settings.api_key.get_secret_value().encode("utf-8")
+    # surrogateescape: a header is bytes; any of them compare, none raise.
+    given = None if key is None else key.encode("utf-8", "surrogateescape")
+    return given is not None and hmac.compare_digest(given, expected)
+
+
 async def require_api_key(
     settings: SettingsDep, key: Annotated[str | None, Security(api_key_header)] = None
 ) -> None:
     """401 unless the request carries the configured API key (no key configured: open)."""
-    if settings.api_key is None:
-        return
-    expected = settings.api_key.get_secret_value().encode("utf-8")
-    if key is None or not hmac.compare_digest(key.encode("utf-8"), expected):
-        raise HTTPException(
-            401,
-            detail="missing or wrong API key: send it in the X-API-Key header",
-            headers={"WWW-Authenticate": "ApiKey"},
-        )
+    if not _key_ok(settings, key):
+        raise HTTPException(401, detail=_UNAUTHORIZED, headers={"WWW-Authenticate": "ApiKey"})
+
+
+class ApiKeyMiddleware:
+    """Pure ASGI middleware: a request under ``prefix`` without the configured key gets the 401
+    at once, before its body is read, its route looked up or its parameters parsed.
+
+    Parameters
+    ----------
+    app
+        The application inside.
+    settings
+        Where the key is configured (``CYCLETIME_API_KEY``; none: every request passes).
+    prefix
+        The guarded path prefix.
+    """
+
+    def __init__(self, app: ASGIApp, settings: Settings, prefix: str = "/v1") -> None:
+        self.app, self.settings, self.prefix = app, settings, prefix
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if (
+            scope["type"] == "http"
+            and self.settings.api_key is not None
+            and (scope["path"] == self.prefix or scope["path"].startswith(self.prefix + "/"))
+        ):
+            raw = Headers(scope=scope).get(API_KEY_HEADER)
+            if not _key_ok(self.settings, raw):
+                response = JSONResponse(
+                    {"detail": _UNAUTHORIZED},
+                    status_code=401,
+                    headers={"WWW-Authenticate": "ApiKey"},
+                )
+                await response(scope, receive, send)
+                return
+        await self.app(scope, receive, send)
 
 
 ApiKeyDep = Annotated[None, Depends(require_api_key)]

@@ -19,6 +19,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 import planner
+from app.jobs.store import json_safe
 from app.schemas.errors import ErrorResponse
 from app.services.convert import validation_issues
 from app.services.limits import LimitError
@@ -29,6 +30,10 @@ __all__ = ["ERROR_RESPONSES", "AsciiJSONResponse", "install_error_handlers"]
 logger = logging.getLogger(__name__)
 
 ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
+    400: {
+        "model": ErrorResponse,
+        "description": "The body is JSON too deeply nested or with too long a number to parse.",
+    },
     401: {"model": ErrorResponse, "description": "Missing or wrong X-API-Key."},
     422: {
         "model": ErrorResponse,
@@ -41,18 +46,33 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
 
 class AsciiJSONResponse(JSONResponse):
     """JSON with non-ASCII characters escaped: an error that quotes bad input (a lone
-    surrogate in a joint name, say) must still encode."""
+    surrogate in a joint name, say) must still encode; non-finite numbers become their names
+    (:func:`json_safe`)."""
 
     def render(self, content: Any) -> bytes:
-        return json.dumps(
-            content, ensure_ascii=True, allow_nan=False, separators=(",", ":")
-        ).encode("ascii")
+        try:
+            text = json.dumps(content, ensure_ascii=True, allow_nan=False, separators=(",", ":"))
+        except ValueError:
+            text = json.dumps(
+                json_safe(content), ensure_ascii=True, allow_nan=False, separators=(",", ":")
+            )
+        return text.encode("ascii")
+
+
+_BODY_PARSE_ERROR = "There was an error parsing the body"  # FastAPI's 400 detail
 
 
 async def _http(request: Request, exc: Exception) -> AsciiJSONResponse:
     assert isinstance(exc, StarletteHTTPException)
+    detail = exc.detail
+    if exc.status_code == 400 and detail == _BODY_PARSE_ERROR:
+        # JSON that the decoder gives up on: nested too deeply, or an integer too long.
+        detail = (
+            "the request body could not be parsed as JSON (nested too deeply, or a number with "
+            "too many digits)"
+        )
     return AsciiJSONResponse(
-        {"detail": exc.detail}, status_code=exc.status_code, headers=getattr(exc, "headers", None)
+        {"detail": detail}, status_code=exc.status_code, headers=getattr(exc, "headers", None)
     )
 
 

@@ -43,7 +43,8 @@ class Settings(BaseSettings):
     api_key: SecretStr | None = None
     """When set, every ``/v1`` route requires it in the ``X-API-Key`` header."""
     executor: str = "local"
-    """Where pair computations run: ``local`` (a process pool per job)."""
+    """Where pair computations run: ``local`` (a process pool per job) or the address of a Dask
+    scheduler (``tcp://host:8786``), whose workers then run them."""
 
     max_points: int = Field(default=500, ge=1, le=100_000)
     """Most task points per job."""
@@ -106,10 +107,11 @@ class Settings(BaseSettings):
         if v == "local":
             return v
         if _DASK_ADDRESS.match(v):
-            raise ValueError(
-                f"CYCLETIME_EXECUTOR={v!r}: Dask schedulers are not supported yet; use 'local'"
-            )
-        raise ValueError(f"CYCLETIME_EXECUTOR must be 'local', got {v!r}")
+            return v
+        raise ValueError(
+            "CYCLETIME_EXECUTOR must be 'local' or a Dask scheduler address "
+            f"(tcp://host:8786), got {v!r}"
+        )
 
     @field_validator("log_level")
     @classmethod

@@ -5,6 +5,15 @@
 Everything a run writes is fenced by its attempt number (see :mod:`app.jobs.store`), and every
 pair outcome goes to the shared pair store as it arrives, so a run that is killed at any point
 is resumed by the next one without recomputing a stored pair.
+
+Test hook (never set it in production): ``CYCLETIME_TEST_PAUSE_AT`` makes a job process stop
+and sleep (``CYCLETIME_TEST_PAUSE_S`` seconds, default 600) at given points of a run, so that a
+test can kill the server exactly there. It is a comma-separated list of ``POINT`` or
+``POINT@RUN`` (only on that attempt), where ``POINT`` is a stage (``ik``, ``matrix``,
+``sequencing``, ``baselines``, ``legs``: as the stage begins, once it is recorded),
+``matrix:N`` (once N pairs of the fill are done) or ``finish`` (inside the transaction that
+stores the result, before it commits). Each pause logs a warning with the pairs this run took
+from the store and the ones it computed.
 """
 
 from __future__ import annotations
@@ -21,10 +30,14 @@ from app.core.logging import configure_logging
 from app.jobs.models import JobState
 from app.jobs.procs import die_with_parent, make_pair_executor, watch_parent
 from app.jobs.store import JobStore, SqlitePairStore, dumps_result
+from app.services.convert import planner_error_detail
 
-__all__ = ["RunContext", "run", "run_job"]
+__all__ = ["TEST_PAUSE_ENV", "RunContext", "run", "run_job"]
 
 logger = logging.getLogger(__name__)
+
+TEST_PAUSE_ENV = "CYCLETIME_TEST_PAUSE_AT"
+"""The test hook's variable (see the module docstring)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,12 +75,60 @@ class RunContext:
     nice: int = 0
 
 
+class _TestPause:
+    """The ``CYCLETIME_TEST_PAUSE_AT`` hook of one run (a no-op when the variable is unset)."""
+
+    def __init__(self, spec: str, job_id: str, attempt: int, pairs: SqlitePairStore) -> None:
+        self.job_id, self.attempt, self.pairs = job_id, attempt, pairs
+        self.points: set[str] = set()
+        self.after_pairs: int | None = None
+        for item in filter(None, (x.strip() for x in spec.split(","))):
+            point, _, run = item.partition("@")
+            if run and int(run) != attempt:
+                continue
+            if point.startswith("matrix:"):
+                self.after_pairs = int(point[len("matrix:") :])
+            else:
+                self.points.add(point)
+
+    def at(self, point: str) -> None:
+        if point in self.points:
+            self._pause(point)
+
+    def due(self, done: int) -> bool:
+        return self.after_pairs is not None and done >= self.after_pairs
+
+    def progress(self, done: int) -> None:
+        if self.due(done):
+            self.after_pairs = None
+            self._pause(f"matrix:{done}")
+
+    def _pause(self, point: str) -> None:
+        logger.warning(
+            "TEST PAUSE of job %s at %s (run %d): %d pair(s) reused from the store, %d computed",
+            self.job_id,
+            point,
+            self.attempt,
+            self.pairs.found,
+            self.pairs.stored,
+        )
+        time.sleep(float(os.environ.get("CYCLETIME_TEST_PAUSE_S", "600")))
+
+
 class _Reporter:
     """The plan's callbacks: stage and throttled progress writes, a throttled cancel poll."""
 
-    def __init__(self, store: JobStore, job_id: str, attempt: int, interval_s: float) -> None:
+    def __init__(
+        self,
+        store: JobStore,
+        job_id: str,
+        attempt: int,
+        interval_s: float,
+        pause: _TestPause | None = None,
+    ) -> None:
         self.store, self.job_id, self.attempt = store, job_id, attempt
         self.interval_s = interval_s
+        self.pause = pause
         self._last_write = 0.0
         self._last_poll = 0.0
         self._pending: tuple[int, int] | None = None
@@ -78,12 +139,17 @@ class _Reporter:
         if not self.store.set_stage(self.job_id, self.attempt, name):
             self._stop = True
         logger.info("job %s (run %d): %s", self.job_id, self.attempt, name)
+        if self.pause is not None:
+            self.pause.at(name)
 
     def progress(self, done: int, total: int) -> None:
         self._pending = (done, total)
         now = time.monotonic()
         if done >= total or now - self._last_write >= self.interval_s:
             self.flush()
+        if self.pause is not None and self.pause.due(done):
+            self.flush()  # the pause shows in the job's status
+            self.pause.progress(done)
 
     def flush(self) -> None:
         if self._pending is not None:
@@ -119,7 +185,10 @@ def run(
     if task is None:
         logger.error("job %s does not exist", job_id)
         return None
-    rep = _Reporter(store, job_id, attempt, progress_interval_s)
+    pairs = SqlitePairStore(store)
+    spec = os.environ.get(TEST_PAUSE_ENV, "")
+    pause = _TestPause(spec, job_id, attempt, pairs) if spec else None
+    rep = _Reporter(store, job_id, attempt, progress_interval_s, pause)
     pool: cf.Executor | None = None
     t0 = time.perf_counter()
     try:
@@ -129,12 +198,13 @@ def run(
             executor=pool,
             progress=rep.progress,
             cancel=rep.cancel,
-            store=SqlitePairStore(store),
+            store=pairs,
             on_stage=rep.stage,
         )
         rep.flush()
         doc = result.as_dict()
-        ok = store.finish(job_id, attempt, dumps_result(doc))
+        before_commit = None if pause is None else (lambda: pause.at("finish"))
+        ok = store.finish(job_id, attempt, dumps_result(doc), before_commit=before_commit)
         logger.info(
             "job %s (run %d) %s in %.2f s: cycle %.4f s, %d pairs computed, %d reused",
             job_id,
@@ -153,7 +223,7 @@ def run(
         return JobState.CANCELLED if ok else None
     except planner.PlannerError as exc:
         logger.info("job %s (run %d) failed: %s", job_id, attempt, exc)
-        ok = store.fail(job_id, attempt, exc.as_dict())
+        ok = store.fail(job_id, attempt, planner_error_detail(exc))
         return JobState.FAILED if ok else None
     except Exception as exc:  # a bug, not bad input: fail the job, keep the traceback in the log
         logger.exception("job %s (run %d) raised", job_id, attempt)

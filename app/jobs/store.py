@@ -21,7 +21,7 @@ import secrets
 import sqlite3
 import threading
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -29,7 +29,7 @@ from typing import Any
 from app.jobs.models import ClaimedJob, JobRecord, JobState, RobotRecord
 from planner import PairOutcome
 
-__all__ = ["JobStore", "SqlitePairStore", "dumps_result", "new_id"]
+__all__ = ["JobStore", "SqlitePairStore", "dumps_result", "json_safe", "new_id"]
 
 logger = logging.getLogger(__name__)
 
@@ -104,9 +104,12 @@ class JobStore:
         How long a write waits for another writer's lock, s.
     """
 
-    def __init__(self, path: str | Path, *, timeout_s: float = 30.0) -> None:
+    def __init__(
+        self, path: str | Path, *, timeout_s: float = 30.0, read_timeout_s: float = 2.0
+    ) -> None:
         self.path = Path(path)
         self.timeout_s = timeout_s
+        self.read_timeout_s = read_timeout_s
         self._local = threading.local()
         self._lock = threading.Lock()
         self._connections: list[sqlite3.Connection] = []
@@ -136,6 +139,31 @@ class JobStore:
             con.execute("PRAGMA foreign_keys=ON")
             con.row_factory = sqlite3.Row
             self._local.con = con
+            with self._lock:
+                self._connections.append(con)
+        return con
+
+    @property
+    def _reader(self) -> sqlite3.Connection:
+        """This thread's read-only connection (``query_only``, short busy timeout).
+
+        For reads on the server's event loop: in WAL mode a read never waits for a writer, and
+        should SQLite ever report the database busy (recovery after a crash, say) the wait is
+        bounded by ``read_timeout_s``, not by the writers' ``timeout_s``.
+        """
+        con: sqlite3.Connection | None = getattr(self._local, "reader", None)
+        if con is None:
+            if self._closed:
+                raise RuntimeError("the job store is closed")
+            con = sqlite3.connect(
+                self.path,
+                timeout=self.read_timeout_s,
+                isolation_level=None,
+                check_same_thread=False,
+            )
+            con.execute("PRAGMA query_only=1")
+            con.row_factory = sqlite3.Row
+            self._local.reader = con
             with self._lock:
                 self._connections.append(con)
         return con
@@ -233,21 +261,24 @@ class JobStore:
         assert job is not None
         return job
 
-    def get_job(self, job_id: str) -> JobRecord | None:
-        """The job, or ``None``."""
-        row = self._con.execute(
-            f"SELECT {_JOB_COLUMNS} FROM jobs WHERE id = ?", (job_id,)
-        ).fetchone()
+    def get_job(self, job_id: str, *, reader: bool = False) -> JobRecord | None:
+        """The job, or ``None`` (``reader``: on this thread's read-only connection)."""
+        con = self._reader if reader else self._con
+        row = con.execute(f"SELECT {_JOB_COLUMNS} FROM jobs WHERE id = ?", (job_id,)).fetchone()
         return None if row is None else _job(row)
 
-    def list_jobs(self, *, limit: int = 50, state: JobState | None = None) -> list[JobRecord]:
-        """The most recent jobs first, optionally only those in ``state``."""
+    def list_jobs(
+        self, *, limit: int = 50, state: JobState | None = None, reader: bool = False
+    ) -> list[JobRecord]:
+        """The most recent jobs first, optionally only those in ``state`` (``reader``: see
+        :meth:`get_job`)."""
+        con = self._reader if reader else self._con
         if state is None:
-            rows = self._con.execute(
+            rows = con.execute(
                 f"SELECT {_JOB_COLUMNS} FROM jobs ORDER BY seq DESC LIMIT ?", (limit,)
             ).fetchall()
         else:
-            rows = self._con.execute(
+            rows = con.execute(
                 f"SELECT {_JOB_COLUMNS} FROM jobs WHERE state = ? ORDER BY seq DESC LIMIT ?",
                 (state.value, limit),
             ).fetchall()
@@ -313,8 +344,19 @@ class JobStore:
         params = [*vals, *args, job_id, *([attempt] if attempt is not None else [])]
         return con.execute(sql, params).rowcount == 1
 
-    def finish(self, job_id: str, attempt: int, result_json: str) -> bool:
-        """Store the result document and mark the run ``succeeded`` (fenced)."""
+    def finish(
+        self,
+        job_id: str,
+        attempt: int,
+        result_json: str,
+        *,
+        before_commit: Callable[[], None] | None = None,
+    ) -> bool:
+        """Store the result document and mark the run ``succeeded`` (fenced), in one transaction.
+
+        ``before_commit`` runs inside the transaction, after both writes (a test hook: a process
+        killed there must leave the job ``running`` and no result).
+        """
         with self._write() as con:
             if not self._move(con, job_id, JobState.SUCCEEDED, attempt=attempt, final=True):
                 return False
@@ -322,10 +364,13 @@ class JobStore:
                 "INSERT OR REPLACE INTO results (job_id, doc, plot) VALUES (?, ?, NULL)",
                 (job_id, result_json),
             )
+            if before_commit is not None:
+                before_commit()
         return True
 
     def fail(self, job_id: str, attempt: int, error: Mapping[str, Any]) -> bool:
-        """Mark a run ``failed`` with a structured error (fenced)."""
+        """Mark a run ``failed`` with a structured error (fenced; non-finite numbers in it are
+        stored as their names, see :func:`json_safe`)."""
         with self._write() as con:
             return self._move(
                 con,
@@ -333,7 +378,7 @@ class JobStore:
                 JobState.FAILED,
                 attempt=attempt,
                 sets="error = ?",
-                args=(json.dumps(error),),
+                args=(json.dumps(json_safe(dict(error)), allow_nan=False),),
                 final=True,
             )
 
@@ -492,19 +537,26 @@ class JobStore:
 
 
 class SqlitePairStore:
-    """:class:`planner.PairStore` on a :class:`JobStore`'s ``pairs`` table."""
+    """:class:`planner.PairStore` on a :class:`JobStore`'s ``pairs`` table.
+
+    ``found`` and ``stored`` count the outcomes it served and the ones it was given.
+    """
 
     def __init__(self, store: JobStore) -> None:
         self.store = store
+        self.found = 0
+        self.stored = 0
 
     def get_many(self, keys: Sequence[str]) -> Mapping[str, PairOutcome]:
         """The stored outcomes among ``keys``."""
         raw = self.store.get_pairs(keys)
+        self.found += len(raw)
         return {k: PairOutcome.from_dict(json.loads(v)) for k, v in raw.items()}
 
     def put(self, key: str, outcome: PairOutcome) -> None:
         """Store one outcome (idempotent)."""
         self.store.put_pair(key, json.dumps(outcome.as_dict(), allow_nan=False))
+        self.stored += 1
 
 
 def _robot(row: sqlite3.Row) -> RobotRecord:
@@ -518,27 +570,46 @@ def _robot(row: sqlite3.Row) -> RobotRecord:
     )
 
 
-def _job(row: sqlite3.Row) -> JobRecord:
+def _job(row: Sequence[Any]) -> JobRecord:
+    """A job from a row of ``_JOB_COLUMNS``, read by position (the hot read path: a status poll
+    reads one row, a listing up to 500, and lookups by name cost more than the rest)."""
+    (
+        jid, seq, state, stage, done, total, attempt, cancel, error, name,
+        n_points, robot_id, robot_name, created, started, finished, updated, pid,
+    ) = row  # fmt: skip
     return JobRecord(
-        id=row["id"],
-        seq=int(row["seq"]),
-        state=JobState(row["state"]),
-        stage=row["stage"],
-        pairs_done=int(row["pairs_done"]),
-        pairs_total=int(row["pairs_total"]),
-        attempt=int(row["attempt"]),
-        cancel_requested=bool(row["cancel_requested"]),
-        error=json.loads(row["error"]) if row["error"] else None,
-        name=row["name"],
-        n_points=int(row["n_points"]),
-        robot_id=row["robot_id"],
-        robot_name=row["robot_name"],
-        created_at=float(row["created_at"]),
-        started_at=_opt_float(row["started_at"]),
-        finished_at=_opt_float(row["finished_at"]),
-        updated_at=float(row["updated_at"]),
-        pid=None if row["pid"] is None else int(row["pid"]),
+        id=jid,
+        seq=int(seq),
+        state=JobState(state),
+        stage=stage,
+        pairs_done=int(done),
+        pairs_total=int(total),
+        attempt=int(attempt),
+        cancel_requested=bool(cancel),
+        error=json_safe(json.loads(error)) if error else None,
+        name=name,
+        n_points=int(n_points),
+        robot_id=robot_id,
+        robot_name=robot_name,
+        created_at=float(created),
+        started_at=_opt_float(started),
+        finished_at=_opt_float(finished),
+        updated_at=float(updated),
+        pid=None if pid is None else int(pid),
     )
+
+
+def json_safe(x: Any) -> Any:
+    """``x`` with every NaN or infinite float replaced by its name (``"nan"``, ``"inf"``,
+    ``"-inf"``): JSON has no such numbers, and an error about one (a NaN mass in a URDF, a point
+    infinitely far out of reach) must still be stored and sent."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else repr(x)
+    if isinstance(x, Mapping):
+        return {k: json_safe(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [json_safe(v) for v in x]
+    return x
 
 
 def _opt_float(x: Any) -> float | None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import re
 from collections.abc import Iterable, Mapping, Sequence
@@ -23,6 +24,10 @@ __all__ = [
     "BUILTIN_PREFIX",
     "field_path",
     "job_status",
+    "job_status_doc",
+    "job_status_json",
+    "jobs_list_json",
+    "planner_error_detail",
     "robot_object",
     "robot_options",
     "robot_out",
@@ -125,6 +130,13 @@ def _iso(t: float | None) -> datetime | None:
     return None if t is None else datetime.fromtimestamp(t, tz=UTC)
 
 
+def _iso_z(t: float | None) -> str | None:
+    """A Unix time as :class:`JobStatus` serializes it: ISO 8601 in UTC with a ``Z``."""
+    if t is None:
+        return None
+    return datetime.fromtimestamp(t, tz=UTC).isoformat().replace("+00:00", "Z")
+
+
 def job_status(job: JobRecord) -> JobStatus:
     """The API view of a job."""
     err = job.error
@@ -148,6 +160,48 @@ def job_status(job: JobRecord) -> JobStatus:
     )
 
 
+def job_status_doc(job: JobRecord) -> dict[str, Any]:
+    """:func:`job_status` as a JSON-ready dict, built without pydantic (the hot read path).
+
+    Equal to ``job_status(job).model_dump(mode="json")`` (a test checks it): status polls are
+    the service's most frequent request, and validating a model per poll costs more than the
+    database read.
+    """
+    err = job.error
+    return {
+        "id": job.id,
+        "name": job.name,
+        "state": job.state.value,
+        "stage": job.stage,
+        "progress": {"pairs_done": job.pairs_done, "pairs_total": job.pairs_total},
+        "n_points": job.n_points,
+        "robot": job.robot_name,
+        "robot_id": job.robot_id,
+        "attempt": job.attempt,
+        "cancel_requested": job.cancel_requested,
+        "created_at": _iso_z(job.created_at),
+        "started_at": _iso_z(job.started_at),
+        "finished_at": _iso_z(job.finished_at),
+        "updated_at": _iso_z(job.updated_at),
+        "error": None if err is None else str(err.get("message", "")),
+        "error_detail": None if err is None else _error_detail(err).model_dump(mode="json"),
+    }
+
+
+def _dumps(doc: Any) -> bytes:
+    return json.dumps(doc, ensure_ascii=True, allow_nan=False, separators=(",", ":")).encode()
+
+
+def job_status_json(job: JobRecord) -> bytes:
+    """The ``JobStatus`` JSON body of a job."""
+    return _dumps(job_status_doc(job))
+
+
+def jobs_list_json(jobs: Iterable[JobRecord]) -> bytes:
+    """The ``JobList`` JSON body of some jobs."""
+    return _dumps({"jobs": [job_status_doc(j) for j in jobs]})
+
+
 def _error_detail(err: Mapping[str, Any]) -> PlannerErrorDetail:
     try:
         return PlannerErrorDetail.model_validate(err)
@@ -155,6 +209,18 @@ def _error_detail(err: Mapping[str, Any]) -> PlannerErrorDetail:
         return PlannerErrorDetail(
             type=str(err.get("type", "Error")), message=str(err.get("message", ""))
         )
+
+
+def planner_error_detail(exc: planner.PlannerError) -> dict[str, Any]:
+    """A planner error's structured detail in the API's terms: an IK error names the task's
+    ``points[k].position`` (not the solver's ``positions``) and ``options.ik.policy``."""
+    detail = exc.as_dict()
+    if detail.get("type") == "IKError":
+        if detail.get("field") == "positions" and isinstance(detail.get("index"), int):
+            detail["field"] = f"points[{detail['index']}].position"
+        elif detail.get("field") == "policy":
+            detail["field"] = "options.ik.policy"
+    return detail
 
 
 def samples_csv(joint_names: Sequence[str], samples: Mapping[str, Any]) -> str:
@@ -194,6 +260,13 @@ def validation_issues(errors: Sequence[Mapping[str, Any]]) -> list[dict[str, Any
     for e in errors:
         loc = [p if isinstance(p, int) else str(p) for p in e.get("loc", ())]
         msg = str(e.get("msg", "invalid"))
+        if e.get("type") == "json_invalid":
+            # loc is ("body", character offset): where the JSON breaks, not a field.
+            at = loc[1] if len(loc) > 1 else "?"
+            error = (e.get("ctx") or {}).get("error", "")
+            msg = f"the body is not valid JSON: {error or msg} (at character {at})"
+            out.append({"loc": loc[:1], "field": "", "msg": msg, "type": "json_invalid"})
+            continue
         path = field_path(loc)
         out.append(
             {

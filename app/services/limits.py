@@ -6,12 +6,13 @@ over a bound gets a 422 naming the field, the bound and the setting that sets it
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import planner
 from app.core.config import Settings
 
-__all__ = ["LimitError", "check_task_limits"]
+__all__ = ["LimitError", "check_document_limits", "check_task_limits"]
 
 
 class LimitError(ValueError):
@@ -42,7 +43,10 @@ class LimitError(ValueError):
 
 
 def _num(x: float) -> str:
-    return str(int(x)) if float(x).is_integer() else f"{x:g}"
+    if isinstance(x, int):
+        text = str(x)
+        return text if len(text) <= 15 else f"a {len(text)}-digit integer"
+    return str(int(x)) if x.is_integer() and abs(x) < 1e15 else f"{x:g}"
 
 
 def _at_most(field: str, value: float | None, bound: float, setting: str) -> None:
@@ -55,37 +59,75 @@ def _at_most(field: str, value: float | None, bound: float, setting: str) -> Non
         )
 
 
-def check_task_limits(task: planner.Task, settings: Settings) -> None:
-    """Raise :class:`LimitError` for the first bound the parsed task exceeds."""
-    if task.n_points > settings.max_points:
+# (field, path in the task document, Settings attribute, variable): the bounded options.
+_BOUNDS: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
+    ("options.transfer.max_evaluations", ("transfer", "max_evaluations"),
+     "max_evaluations", "CYCLETIME_MAX_EVALUATIONS"),
+    ("options.transfer.search_intervals", ("transfer", "search_intervals"),
+     "max_intervals", "CYCLETIME_MAX_INTERVALS"),
+    ("options.transfer.timing.n_intervals", ("transfer", "timing", "n_intervals"),
+     "max_intervals", "CYCLETIME_MAX_INTERVALS"),
+    ("options.sequencer.generations", ("sequencer", "generations"),
+     "max_generations", "CYCLETIME_MAX_GENERATIONS"),
+    ("options.sequencer.population_size", ("sequencer", "population_size"),
+     "max_population", "CYCLETIME_MAX_POPULATION"),
+    ("options.sequencer.ils_iterations", ("sequencer", "ils_iterations"),
+     "max_ils_iterations", "CYCLETIME_MAX_ILS_ITERATIONS"),
+    ("options.sequencer.max_runtime_s", ("sequencer", "max_runtime_s"),
+     "max_sequencer_runtime_s", "CYCLETIME_MAX_SEQUENCER_RUNTIME_S"),
+    ("options.ik.n_seeds", ("ik", "n_seeds"), "max_ik_seeds", "CYCLETIME_MAX_IK_SEEDS"),
+    ("options.ik.max_iterations", ("ik", "max_iterations"),
+     "max_ik_iterations", "CYCLETIME_MAX_IK_ITERATIONS"),
+)  # fmt: skip
+
+
+def _too_many_points(n: int, settings: Settings) -> None:
+    if n > settings.max_points:
         raise LimitError(
             f"points: a job may have at most {settings.max_points} points "
-            f"(CYCLETIME_MAX_POINTS), got {task.n_points}",
+            f"(CYCLETIME_MAX_POINTS), got {n}",
             field="points",
-            value=task.n_points,
+            value=n,
         )
+
+
+def check_document_limits(doc: Mapping[str, Any], settings: Settings) -> None:
+    """Raise :class:`LimitError` for the first bound a task document's given values exceed.
+
+    Runs before the planner parses the document: a million points or generations get the
+    service's bound in the answer (not the planner's wider range), and cost nothing to refuse.
+    Values that are not numbers are left to the planner's own checks.
+    """
+    points = doc.get("points")
+    if isinstance(points, list):
+        _too_many_points(len(points), settings)
+    options = doc.get("options")
+    for field, path, attr, setting in _BOUNDS:
+        value: Any = options
+        for key in path:
+            value = value.get(key) if isinstance(value, Mapping) else None
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            _at_most(field, value, getattr(settings, attr), setting)
+
+
+def check_task_limits(task: planner.Task, settings: Settings) -> None:
+    """Raise :class:`LimitError` for the first bound the parsed task exceeds (defaults
+    included; ``null`` is refused where the planner would take it as unbounded)."""
+    _too_many_points(task.n_points, settings)
     o = task.options
-    checks: list[tuple[str, float | None, float, str]] = [
-        ("options.transfer.max_evaluations", o.transfer.max_evaluations,
-         settings.max_evaluations, "CYCLETIME_MAX_EVALUATIONS"),
-        ("options.transfer.search_intervals", o.transfer.search_intervals,
-         settings.max_intervals, "CYCLETIME_MAX_INTERVALS"),
-        ("options.transfer.timing.n_intervals", o.transfer.timing.n_intervals,
-         settings.max_intervals, "CYCLETIME_MAX_INTERVALS"),
-        ("options.sequencer.generations", o.sequencer.generations,
-         settings.max_generations, "CYCLETIME_MAX_GENERATIONS"),
-        ("options.sequencer.population_size", o.sequencer.population_size,
-         settings.max_population, "CYCLETIME_MAX_POPULATION"),
-        ("options.sequencer.ils_iterations", o.sequencer.ils_iterations,
-         settings.max_ils_iterations, "CYCLETIME_MAX_ILS_ITERATIONS"),
-        ("options.sequencer.max_runtime_s", o.sequencer.max_runtime_s,
-         settings.max_sequencer_runtime_s, "CYCLETIME_MAX_SEQUENCER_RUNTIME_S"),
-        ("options.ik.n_seeds", o.ik.n_seeds, settings.max_ik_seeds, "CYCLETIME_MAX_IK_SEEDS"),
-        ("options.ik.max_iterations", o.ik.max_iterations,
-         settings.max_ik_iterations, "CYCLETIME_MAX_IK_ITERATIONS"),
-    ]  # fmt: skip
-    for field, value, bound, setting in checks:
-        _at_most(field, value, bound, setting)
+    values = {
+        ("transfer", "max_evaluations"): o.transfer.max_evaluations,
+        ("transfer", "search_intervals"): o.transfer.search_intervals,
+        ("transfer", "timing", "n_intervals"): o.transfer.timing.n_intervals,
+        ("sequencer", "generations"): o.sequencer.generations,
+        ("sequencer", "population_size"): o.sequencer.population_size,
+        ("sequencer", "ils_iterations"): o.sequencer.ils_iterations,
+        ("sequencer", "max_runtime_s"): o.sequencer.max_runtime_s,
+        ("ik", "n_seeds"): o.ik.n_seeds,
+        ("ik", "max_iterations"): o.ik.max_iterations,
+    }
+    for field, path, attr, setting in _BOUNDS:
+        _at_most(field, values[path], getattr(settings, attr), setting)
     if o.trajectories:
         # Legs last about a second: the embedded trajectories hold ~n / dt samples in all.
         estimate = task.n_points / o.trajectory_dt_s

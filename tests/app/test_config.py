@@ -56,7 +56,7 @@ def test_environment(env: pytest.MonkeyPatch, tmp_path: Path) -> None:
     [
         ("CYCLETIME_WORKERS", "0", "greater than or equal to 1"),
         ("CYCLETIME_API_KEY", "short", "at least 8"),
-        ("CYCLETIME_EXECUTOR", "tcp://127.0.0.1:8786", "not supported yet"),
+        ("CYCLETIME_EXECUTOR", "127.0.0.1:8786", "a Dask scheduler address"),
         ("CYCLETIME_EXECUTOR", "threads", "must be 'local'"),
         ("CYCLETIME_LOG_LEVEL", "chatty", "CYCLETIME_LOG_LEVEL must be one of"),
         ("CYCLETIME_JOB_TIME_LIMIT_S", "0", "greater than 0"),

@@ -8,6 +8,7 @@ from fastapi import APIRouter, Response
 
 from app.api.deps import HelpersDep, ManagerDep, SettingsDep, StoreDep
 from app.jobs.models import JobState
+from app.jobs.procs import probe_executor
 from app.schemas.health import Health, Readiness
 
 __all__ = ["router"]
@@ -29,7 +30,8 @@ def readyz(
     manager: ManagerDep,
     helpers: HelpersDep,
 ) -> Readiness:
-    """Readiness: the store answers, the job manager and the helpers run (503 otherwise)."""
+    """Readiness: the store answers, the job manager and the helpers run, and the pair executor
+    is usable (a configured Dask scheduler answers and has workers); 503 otherwise."""
     checks: dict[str, str] = {}
     queued = running = 0
     try:
@@ -40,7 +42,7 @@ def readyz(
         checks["store"] = f"error: {exc}"
     checks["jobs"] = "ok" if manager.alive else "error: the job manager is not running"
     checks["helpers"] = "ok" if helpers.running else "error: the helper processes are stopped"
-    checks["executor"] = f"ok: {settings.executor}, {settings.workers} worker(s) per job"
+    checks["executor"] = probe_executor(settings.executor, workers=settings.workers)
     ready = all(v.startswith("ok") for v in checks.values())
     if not ready:
         response.status_code = 503

@@ -9,11 +9,12 @@ from fastapi import APIRouter, Body, HTTPException, Path, Query, Request, Respon
 import planner
 from app.api.deps import HelpersDep, ManagerDep, SettingsDep, StoreDep
 from app.jobs.models import JobRecord, JobState
+from app.jobs.store import JobStore
 from app.schemas.errors import ErrorResponse
 from app.schemas.jobs import JobList, JobStatus, LegTrajectory
 from app.schemas.planning import CHEAP_OPTIONS, EXAMPLE_TASK, PlanResultDoc, TaskIn
 from app.services import convert
-from app.services.limits import check_task_limits
+from app.services.limits import check_document_limits, check_task_limits
 from app.services.offload import check_task, leg_document, render_plot
 from app.services.robots import resolve_robot
 
@@ -92,9 +93,17 @@ def submit_job(
     helpers: HelpersDep,
     manager: ManagerDep,
 ) -> JobStatus:
-    """Queue a task for planning; poll the Location for its state."""
+    """Queue a task for planning; poll the Location for its state.
+
+    Everything about the task is checked here, before it is queued (a 422 names the field and
+    the point index): the service's bounds, the planner's parse (ids, duplicates, vector
+    lengths, options), the robot, every joint configuration against the limits, and whether
+    every position can be reached.
+    """
+    raw = convert.task_document(body, {})
+    check_document_limits(raw, settings)
     robot = resolve_robot(body.robot, store=store, settings=settings)
-    task = planner.Task.from_dict(convert.task_document(body, robot.spec))
+    task = planner.Task.from_dict({**raw, "robot": robot.spec})
     check_task_limits(task, settings)
     doc = task.as_dict()
     checked = helpers.call(check_task, doc)
@@ -112,20 +121,37 @@ def submit_job(
     return convert.job_status(job)
 
 
-@router.get("", response_model=JobList)
-def list_jobs(
-    store: StoreDep,
+@router.get(
+    "",
+    response_model=None,
+    responses={200: {"model": JobList, "description": "Jobs, most recent first."}},
+)
+async def list_jobs(
+    request: Request,
     limit: Annotated[int, Query(ge=1, le=500, description="Most jobs to list.")] = 50,
     state: Annotated[JobState | None, Query(description="Only jobs in this state.")] = None,
-) -> JobList:
+) -> Response:
     """List recent jobs, most recent first."""
-    return JobList(jobs=[convert.job_status(j) for j in store.list_jobs(limit=limit, state=state)])
+    # A hot path, like get_job: one indexed read, JSON built without pydantic, in the event loop
+    # (a WAL read never waits for the writers).
+    store: JobStore = request.app.state.store
+    body = convert.jobs_list_json(store.list_jobs(limit=limit, state=state, reader=True))
+    return Response(content=body, media_type="application/json")
 
 
-@router.get("/{job_id}", response_model=JobStatus, responses=_NOT_FOUND)
-def get_job(job_id: str, store: StoreDep) -> JobStatus:
+@router.get(
+    "/{job_id}",
+    response_model=None,
+    responses={200: {"model": JobStatus, "description": "The job's status."}, **_NOT_FOUND},
+)
+async def get_job(job_id: str, request: Request) -> Response:
     """A job's state, stage, progress, timestamps and error."""
-    return convert.job_status(_job_or_404(store, job_id))
+    # Status polls are the most frequent request: see list_jobs.
+    store: JobStore = request.app.state.store
+    job = store.get_job(job_id, reader=True)
+    if job is None:
+        raise HTTPException(404, detail=f"no job with id {job_id!r}")
+    return Response(content=convert.job_status_json(job), media_type="application/json")
 
 
 @router.get(
