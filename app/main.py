@@ -32,6 +32,11 @@ logger = logging.getLogger(__name__)
 
 API_PREFIX = "/v1"
 
+SEPARATORS_PER_POINT = 70
+"""JSON separators a task point may need: a joint configuration of 64 values has 66."""
+SEPARATORS_SLACK = 65_536
+"""Separators allowed besides the points': options, limits, and those inside a URDF's text."""
+
 DESCRIPTION = """
 Minimum cycle time planning for drilling and spot-welding robots.
 
@@ -110,7 +115,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         lifespan=lifespan,
     )
     app.state.settings = settings
-    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    app.add_middleware(
+        BodyLimitMiddleware,
+        max_bytes=settings.max_body_bytes,
+        max_separators=SEPARATORS_PER_POINT * settings.max_points + SEPARATORS_SLACK,
+        separators_bound=f" ({SEPARATORS_PER_POINT} per point of CYCLETIME_MAX_POINTS, plus "
+        f"{SEPARATORS_SLACK})",
+    )
     # Added last, so outermost: a /v1 request without the key never gets its body read.
     app.add_middleware(ApiKeyMiddleware, settings=settings, prefix=API_PREFIX)
     install_error_handlers(app)

@@ -3,6 +3,12 @@
 A declared ``Content-Length`` over the limit is refused before anything is read; otherwise the
 body is read chunk by chunk, counting, and refused as soon as the count passes the limit (a
 chunked upload cannot slip through). Bodies within the limit are handed on to the app.
+
+A second bound caps the *structure* of a body: the bytes ``,``, ``{`` and ``[`` (an upper bound
+of the JSON values in it, strings included). A megabyte of tiny JSON objects becomes some forty
+megabytes of Python objects once parsed, while the one large thing a request legitimately
+carries, a URDF, is a single string; so a body with more separators than any task of the
+allowed size needs (``max_separators``) is refused before it is parsed, in a few milliseconds.
 """
 
 from __future__ import annotations
@@ -15,16 +21,28 @@ __all__ = ["BodyLimitMiddleware"]
 
 
 class BodyLimitMiddleware:
-    """Pure ASGI middleware answering 413 to request bodies over ``max_bytes``."""
+    """Pure ASGI middleware answering 413 to request bodies over ``max_bytes``, or with more
+    than ``max_separators`` JSON separators (``None``: no such bound)."""
 
-    def __init__(self, app: ASGIApp, max_bytes: int) -> None:
+    def __init__(
+        self,
+        app: ASGIApp,
+        max_bytes: int,
+        max_separators: int | None = None,
+        separators_bound: str = "",
+    ) -> None:
         self.app = app
         self.max_bytes = max_bytes
+        self.max_separators = max_separators
+        self.separators_bound = separators_bound
 
-    async def _refuse(self, scope: Scope, receive: Receive, send: Send) -> None:
+    async def _refuse(
+        self, scope: Scope, receive: Receive, send: Send, detail: str | None = None
+    ) -> None:
         response = JSONResponse(
             {
-                "detail": f"the request body is larger than this service's bound of "
+                "detail": detail
+                or f"the request body is larger than this service's bound of "
                 f"{self.max_bytes} bytes (CYCLETIME_MAX_BODY_BYTES)"
             },
             status_code=413,
@@ -62,6 +80,17 @@ class BodyLimitMiddleware:
             if not message.get("more_body", False):
                 break
         body = b"".join(chunks)
+        if self.max_separators is not None:
+            n = body.count(b",") + body.count(b"{") + body.count(b"[")
+            if n > self.max_separators:
+                await self._refuse(
+                    scope,
+                    receive,
+                    send,
+                    f"the request body has {n} JSON separators (',', '{{', '['), more than this "
+                    f"service's bound of {self.max_separators}{self.separators_bound}",
+                )
+                return
         replayed = False
 
         async def replay() -> Message:

@@ -25,7 +25,7 @@ import httpx
 import numpy as np
 import pytest
 
-from tests.app._hardening import HOLES, Server, store_of, task, wait_job
+from tests.app._hardening import HOLES, Server, memory_kb, store_of, task, wait_job
 
 FAST_S = 1.0  # every refusal below takes less
 
@@ -306,6 +306,22 @@ def test_bad_task_is_422_naming_field_and_index(
     assert (got_field, got_index) == (field, index), r.text[:600]
     assert part in message, message
     assert elapsed < FAST_S
+
+
+def test_a_flood_of_points_is_refused_before_parsing(server: Server, client: httpx.Client) -> None:
+    """380,000 points in a 15 MB body (within the body limit): 413 in well under a second,
+    before the JSON is parsed (parsed, it would take some 600 MB), the server's memory barely
+    moves."""
+    pid = server.proc.pid  # type: ignore[union-attr]
+    rss0 = memory_kb(pid)[0]
+    points = ",".join(f'{{"id":"p{k}","q":[0.1,0.2,{k * 1e-6:.6f}]}}' for k in range(380_000))
+    body = '{"robot":{"builtin":"arm3"},"points":[' + points + "]}"
+    assert 14e6 < len(body) < 16 * 2**20
+    r, elapsed = _post(client, body)
+    assert r.status_code == 413, r.text[:300]
+    assert "JSON separators" in r.json()["detail"] and "CYCLETIME_MAX_POINTS" in r.json()["detail"]
+    assert elapsed < FAST_S
+    assert (memory_kb(pid)[0] - rss0) / 1024 < 100
 
 
 def _grid(n: int) -> list[list[float]]:
