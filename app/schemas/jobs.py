@@ -9,7 +9,19 @@ from pydantic import BaseModel, Field
 from app.jobs.models import JobState
 from app.schemas.errors import PlannerErrorDetail
 
-__all__ = ["JobList", "JobProgress", "JobStatus", "LegTrajectory"]
+__all__ = [
+    "LIST_LIMIT_DEFAULT",
+    "LIST_LIMIT_MAX",
+    "JobList",
+    "JobProgress",
+    "JobStatus",
+    "LegTrajectory",
+]
+
+LIST_LIMIT_DEFAULT = 50
+"""Jobs ``GET /v1/jobs`` lists when no ``limit`` is given."""
+LIST_LIMIT_MAX = 500
+"""The most jobs one ``GET /v1/jobs`` lists."""
 
 
 class JobProgress(BaseModel):

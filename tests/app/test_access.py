@@ -9,7 +9,6 @@ from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
-from pydantic import SecretStr
 
 import planner
 from app.main import create_app
@@ -29,14 +28,28 @@ def _v1_routes(api: Paused) -> list[tuple[str, str]]:
     ]
 
 
-def test_api_key_guards_every_v1_route(api: Paused) -> None:
-    """With a key configured, every /v1 route is 401 without it or with a wrong one."""
-    api.override(api_key=SecretStr(KEY))
+@pytest.fixture(scope="module")
+def keyed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestClient]:
+    """An app configured with an API key (and one job, so that its status route has a job)."""
+    settings = make_settings(tmp_path_factory.mktemp("keyed"), concurrent_jobs=0, api_key=KEY)
+    with TestClient(create_app(settings)) as client:
+        job = client.app.state.store.create_job(  # type: ignore[attr-defined]
+            task={}, n_points=2, name="j", robot_name="arm3"
+        )
+        client.app.state.job_id = job.id  # type: ignore[attr-defined]
+        yield client
+
+
+def test_api_key_guards_every_v1_route(api: Paused, keyed: TestClient) -> None:
+    """With a key configured, every /v1 route is 401 without it or with a wrong one (the
+    status route asked about a job that exists)."""
+    job_id = keyed.app.state.job_id  # type: ignore[attr-defined]
     routes = _v1_routes(api)
     assert len(routes) == 11
     for method, path in routes:
+        path = path.replace("/jobs/0", f"/jobs/{job_id}")
         for headers in ({}, {"X-API-Key": "wrong-key-value"}):
-            r = api.client.request(method, path, headers=headers, json={})
+            r = keyed.request(method, path, headers=headers, json={})
             assert r.status_code == 401, (method, path)
             assert r.json() == {
                 "detail": "missing or wrong API key: send it in the X-API-Key header"
@@ -44,14 +57,15 @@ def test_api_key_guards_every_v1_route(api: Paused) -> None:
             assert r.headers["www-authenticate"] == "ApiKey"
 
 
-def test_api_key_lets_the_holder_in(api: Paused) -> None:
+def test_api_key_lets_the_holder_in(keyed: TestClient) -> None:
     """The right key opens the routes; health routes never need it."""
-    api.override(api_key=SecretStr(KEY))
-    assert api.client.get("/v1/jobs", headers={"X-API-Key": KEY}).status_code == 200
-    assert api.client.get("/v1/robots", headers={"X-API-Key": KEY}).status_code == 200
-    assert api.client.get("/healthz").status_code == 200
-    assert api.client.get("/readyz").status_code == 200
-    assert api.client.get("/openapi.json").status_code == 200
+    job_id = keyed.app.state.job_id  # type: ignore[attr-defined]
+    assert keyed.get("/v1/jobs", headers={"X-API-Key": KEY}).status_code == 200
+    assert keyed.get(f"/v1/jobs/{job_id}", headers={"X-API-Key": KEY}).status_code == 200
+    assert keyed.get("/v1/robots", headers={"X-API-Key": KEY}).status_code == 200
+    assert keyed.get("/healthz").status_code == 200
+    assert keyed.get("/readyz").status_code == 200
+    assert keyed.get("/openapi.json").status_code == 200
 
 
 @pytest.fixture(scope="module")

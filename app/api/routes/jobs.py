@@ -11,7 +11,7 @@ from app.api.deps import HelpersDep, ManagerDep, SettingsDep, StoreDep
 from app.jobs.models import JobRecord, JobState
 from app.jobs.store import JobStore
 from app.schemas.errors import ErrorResponse
-from app.schemas.jobs import JobList, JobStatus, LegTrajectory
+from app.schemas.jobs import LIST_LIMIT_DEFAULT, LIST_LIMIT_MAX, JobList, JobStatus, LegTrajectory
 from app.schemas.planning import CHEAP_OPTIONS, EXAMPLE_TASK, PlanResultDoc, TaskIn
 from app.services import convert
 from app.services.limits import check_document_limits, check_task_limits
@@ -128,12 +128,15 @@ def submit_job(
 )
 async def list_jobs(
     request: Request,
-    limit: Annotated[int, Query(ge=1, le=500, description="Most jobs to list.")] = 50,
+    limit: Annotated[
+        int, Query(ge=1, le=LIST_LIMIT_MAX, description="Most jobs to list.")
+    ] = LIST_LIMIT_DEFAULT,
     state: Annotated[JobState | None, Query(description="Only jobs in this state.")] = None,
 ) -> Response:
     """List recent jobs, most recent first."""
-    # A hot path, like get_job: one indexed read, JSON built without pydantic, in the event loop
-    # (a WAL read never waits for the writers).
+    # Normally answered by app.api.fast_reads (the same answer without the framework); this
+    # route documents it and answers what the fast path hands on. One indexed read, JSON built
+    # without pydantic, in the event loop (a WAL read never waits for the writers).
     store: JobStore = request.app.state.store
     body = convert.jobs_list_json(store.list_jobs(limit=limit, state=state, reader=True))
     return Response(content=body, media_type="application/json")
@@ -146,7 +149,7 @@ async def list_jobs(
 )
 async def get_job(job_id: str, request: Request) -> Response:
     """A job's state, stage, progress, timestamps and error."""
-    # Status polls are the most frequent request: see list_jobs.
+    # Status polls are the most frequent request: see list_jobs (and app.api.fast_reads).
     store: JobStore = request.app.state.store
     job = store.get_job(job_id, reader=True)
     if job is None:
