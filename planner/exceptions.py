@@ -21,7 +21,11 @@ tell the user exactly what to fix.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from typing import Any
+
+import numpy as np
 
 __all__ = [
     "IKError",
@@ -71,13 +75,33 @@ class PlannerError(ValueError):
         self.value = value
 
     def as_dict(self) -> dict[str, Any]:
-        """Structured form of the error, for APIs: type, message and the known context."""
+        """Structured form of the error, for APIs: type, message and the known context.
+
+        Strict-JSON ready: sequences and arrays become lists, numpy scalars Python numbers,
+        NaN and infinities their names (``"nan"``, ``"inf"``, ``"-inf"``), anything else its
+        ``repr``.
+        """
         out: dict[str, Any] = {"type": type(self).__name__, "message": self.message}
         for key in ("field", "index", "joint", "value"):
             val = getattr(self, key)
             if val is not None:
-                out[key] = val if isinstance(val, str | int | float | bool) else repr(val)
+                out[key] = plain(val)
         return out
+
+
+def plain(x: Any) -> Any:
+    """``x`` as strict-JSON data (see :meth:`PlannerError.as_dict`)."""
+    if isinstance(x, np.generic | np.ndarray):
+        x = x.tolist()
+    if isinstance(x, bool | int | str) or x is None:
+        return x
+    if isinstance(x, float):
+        return x if math.isfinite(x) else repr(x)
+    if isinstance(x, Mapping):
+        return {str(k): plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [plain(v) for v in x]
+    return repr(x)
 
 
 class RobotModelError(PlannerError):

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from planner.exceptions import TransferError
+from planner.exceptions import PlannerError, TransferError
 from planner.path import HermitePath
 from planner.timing import (
     PathTimer,
@@ -123,7 +123,12 @@ class TransferParams:
                     f"unknown timing option(s): {', '.join(tunknown)}",
                     field=f"timing.{tunknown[0]}",
                 )
-            kw["timing"] = TimingParams(**tkw)
+            try:
+                kw["timing"] = TimingParams(**tkw)
+            except PlannerError as exc:  # name the option by its place: timing.n_intervals
+                where = f"timing.{exc.field}" if exc.field else "timing"
+                msg = f"timing.{exc.message}" if exc.field else f"timing: {exc.message}"
+                raise TransferError(msg, field=where, value=exc.value) from exc
         return cls(**kw)
 
     def as_dict(self) -> dict[str, Any]:

@@ -263,6 +263,10 @@ def test_progress_and_stages_are_reported() -> None:
         (lambda d: d["options"].update(sequencer={"exact_max_n": 99}), "exact_max_n"),
         (lambda d: d["options"].update(ik={"policy": "widest"}), "options.ik.policy"),
         (lambda d: d["options"].update(output={"trajectory_dt_s": 0.0}), "trajectory_dt_s"),
+        (
+            lambda d: d["options"].update(transfer={"timing": {"n_intervals": 2}}),
+            "options.transfer.timing.n_intervals",
+        ),
     ],
 )
 def test_bad_task_documents_name_the_field(mutate: Any, field: str) -> None:
@@ -273,6 +277,22 @@ def test_bad_task_documents_name_the_field(mutate: Any, field: str) -> None:
         Task.from_dict(doc)
     assert info.value.field is not None and field in info.value.field
     assert field.split(".")[-1].split("[")[0] in str(info.value)
+
+
+def test_error_dicts_are_strict_json() -> None:
+    """``as_dict`` gives JSON data: lists stay lists, numpy becomes Python, non-finite numbers
+    are sent by name."""
+    err = TaskError("bad", field="points[1].q", index=np.int64(1), value=np.array([0.5, np.nan]))
+    assert err.as_dict() == {
+        "type": "TaskError",
+        "message": "bad",
+        "field": "points[1].q",
+        "index": 1,
+        "value": [0.5, "nan"],
+    }
+    odd = TaskError("odd", value={"gap_m": (math.inf, -math.inf), 2: object})
+    doc = json.loads(json.dumps(odd.as_dict(), allow_nan=False))
+    assert doc["value"] == {"gap_m": ["inf", "-inf"], "2": repr(object)}
 
 
 def test_duplicate_positions_are_rejected() -> None:
