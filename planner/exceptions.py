@@ -38,6 +38,7 @@ __all__ = [
     "TimingError",
     "TransferError",
     "UrdfParseError",
+    "json_safe",
 ]
 
 
@@ -85,12 +86,16 @@ class PlannerError(ValueError):
         for key in ("field", "index", "joint", "value"):
             val = getattr(self, key)
             if val is not None:
-                out[key] = plain(val)
+                out[key] = json_safe(val)
         return out
 
 
-def plain(x: Any) -> Any:
-    """``x`` as strict-JSON data (see :meth:`PlannerError.as_dict`)."""
+def json_safe(x: Any) -> Any:
+    """``x`` as strict-JSON data: mappings and sequences (arrays too) with every NaN or infinite
+    float replaced by its name (``"nan"``, ``"inf"``, ``"-inf"``), numpy scalars as Python
+    numbers, mapping keys as strings and anything else as its ``repr``. JSON has no non-finite
+    numbers, and an error about one (a NaN mass in a URDF, a point infinitely far out of reach)
+    must still be stored and sent."""
     if isinstance(x, np.generic | np.ndarray):
         x = x.tolist()
     if isinstance(x, bool | int | str) or x is None:
@@ -98,9 +103,9 @@ def plain(x: Any) -> Any:
     if isinstance(x, float):
         return x if math.isfinite(x) else repr(x)
     if isinstance(x, Mapping):
-        return {str(k): plain(v) for k, v in x.items()}
+        return {str(k): json_safe(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
-        return [plain(v) for v in x]
+        return [json_safe(v) for v in x]
     return repr(x)
 
 

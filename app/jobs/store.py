@@ -28,6 +28,7 @@ from typing import Any
 
 from app.jobs.models import ClaimedJob, JobRecord, JobState, RobotRecord
 from planner import PairOutcome
+from planner.exceptions import json_safe
 
 __all__ = ["JobStore", "SqlitePairStore", "dumps_result", "json_safe", "new_id"]
 
@@ -597,19 +598,6 @@ def _job(row: Sequence[Any]) -> JobRecord:
         updated_at=float(updated),
         pid=None if pid is None else int(pid),
     )
-
-
-def json_safe(x: Any) -> Any:
-    """``x`` with every NaN or infinite float replaced by its name (``"nan"``, ``"inf"``,
-    ``"-inf"``): JSON has no such numbers, and an error about one (a NaN mass in a URDF, a point
-    infinitely far out of reach) must still be stored and sent."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else repr(x)
-    if isinstance(x, Mapping):
-        return {k: json_safe(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [json_safe(v) for v in x]
-    return x
 
 
 def _opt_float(x: Any) -> float | None:
