@@ -22,6 +22,8 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+from planner import PlanCallbacks
+
 __all__ = ["main"]
 
 _VALUE_OPTIONS = ("--from", "--to")
@@ -237,10 +239,12 @@ def _transfer(args: argparse.Namespace) -> int:
     return 0
 
 
-class _ProgressBar:
-    """A one-line progress bar on stderr (only when stderr is a terminal, else sparse lines)."""
+class _ProgressBar(PlanCallbacks):
+    """The plan's callbacks for a terminal: stage lines and a progress bar on stderr (one
+    redrawn line when stderr is a terminal, else sparse lines)."""
 
     def __init__(self, enabled: bool) -> None:
+        super().__init__()
         self.enabled = enabled
         self.tty = sys.stderr.isatty()
         self.t0 = time.perf_counter()
@@ -252,7 +256,7 @@ class _ProgressBar:
         if self.enabled and name != "matrix":
             print(f"cycletime: {name} ...", file=sys.stderr, flush=True)
 
-    def __call__(self, done: int, total: int) -> None:
+    def on_progress(self, done: int, total: int) -> None:
         if not self.enabled:
             return
         now = time.perf_counter()
@@ -298,7 +302,7 @@ def _plan(args: argparse.Namespace) -> int:
     bar = _ProgressBar(not args.no_progress)
     executor = make_executor(args.workers)
     try:
-        result = plan(task, executor=executor, progress=bar, on_stage=bar.on_stage)
+        result = plan(task, executor=executor, callbacks=bar)
     finally:
         executor.shutdown(wait=True, cancel_futures=True)
     text = json.dumps(result.as_dict(), allow_nan=False)
@@ -308,7 +312,7 @@ def _plan(args: argparse.Namespace) -> int:
     else:
         sys.stdout.write(text + "\n")
     print(result.summary(), file=sys.stderr)
-    order = " ".join(result.as_dict()["order"])
+    order = " ".join(result.order)
     print(f"  order: {order}", file=sys.stderr)
     if args.output:
         print(f"  result written to {args.output}", file=sys.stderr)
@@ -324,14 +328,14 @@ def _example(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from planner.plot import save_plan_plot
+    from planner import PlanResult, save_plan_plot
 
     with open(args.result, encoding="utf-8") as fh:
         try:
-            result = json.load(fh)
+            doc = json.load(fh)
         except json.JSONDecodeError as exc:
             raise ValueError(f"{args.result}: not valid JSON: {exc}") from None
-    save_plan_plot(result, args.output, dpi=args.dpi)
+    save_plan_plot(PlanResult.from_dict(doc), args.output, dpi=args.dpi)
     print(f"cycletime: plan picture written to {args.output}", file=sys.stderr)
     return 0
 

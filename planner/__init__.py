@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import logging
 
+from planner.document import Document as Document
+from planner.document import DocumentField as DocumentField
+from planner.document import document_fields as document_fields
 from planner.exact import held_karp as held_karp
 from planner.examples import EXAMPLES as EXAMPLES
 from planner.examples import example_task as example_task
@@ -55,6 +58,8 @@ from planner.ik import IKSolution as IKSolution
 from planner.ik import forward_position as forward_position
 from planner.ik import solve_points as solve_points
 from planner.ik import solve_position_ik as solve_position_ik
+from planner.legs import leg_trajectory as leg_trajectory
+from planner.legs import retime_leg as retime_leg
 from planner.matrix import PairOutcome as PairOutcome
 from planner.matrix import PairStore as PairStore
 from planner.matrix import TransferMatrix as TransferMatrix
@@ -63,8 +68,30 @@ from planner.matrix import fill_transfer_matrix as fill_transfer_matrix
 from planner.matrix import pair_key as pair_key
 from planner.path import HermitePath as HermitePath
 from planner.path import PathLike as PathLike
+from planner.plan import STAGES as STAGES
+from planner.plan import SUBMIT_IK_BUDGET_S as SUBMIT_IK_BUDGET_S
+from planner.plan import Nodes as Nodes
+from planner.plan import PlanCallbacks as PlanCallbacks
+from planner.plan import TaskCheck as TaskCheck
+from planner.plan import check_task as check_task
+from planner.plan import plan as plan
 from planner.plot import plot_plan as plot_plan
 from planner.plot import save_plan_plot as save_plan_plot
+from planner.result import BaselineLeg as BaselineLeg
+from planner.result import Baselines as Baselines
+from planner.result import ConventionalBaseline as ConventionalBaseline
+from planner.result import Leg as Leg
+from planner.result import LegUsage as LegUsage
+from planner.result import MatrixStats as MatrixStats
+from planner.result import OrderBaseline as OrderBaseline
+from planner.result import PairFailure as PairFailure
+from planner.result import PlanResult as PlanResult
+from planner.result import PointIK as PointIK
+from planner.result import PointResult as PointResult
+from planner.result import RobotInfo as RobotInfo
+from planner.result import SampledTrajectory as SampledTrajectory
+from planner.result import SequencerInfo as SequencerInfo
+from planner.result import StartInfo as StartInfo
 from planner.robot import BUILTIN_ROBOTS as BUILTIN_ROBOTS
 from planner.robot import Robot as Robot
 from planner.robot import load_builtin_robot as load_builtin_robot
@@ -81,11 +108,8 @@ from planner.stop import NoImprovement as NoImprovement
 from planner.stop import StopCriterion as StopCriterion
 from planner.task import START_ID as START_ID
 from planner.task import PlanOptions as PlanOptions
-from planner.task import PlanResult as PlanResult
 from planner.task import Task as Task
 from planner.task import TaskPoint as TaskPoint
-from planner.task import leg_trajectory as leg_trajectory
-from planner.task import plan as plan
 from planner.task import robot_from_spec as robot_from_spec
 from planner.timing import PathTimer as PathTimer
 from planner.timing import TimingParams as TimingParams
@@ -105,7 +129,14 @@ from planner.transfer import optimize_transfer as optimize_transfer
 __all__ = [
     "BUILTIN_ROBOTS",
     "EXAMPLES",
+    "STAGES",
     "START_ID",
+    "SUBMIT_IK_BUDGET_S",
+    "BaselineLeg",
+    "Baselines",
+    "ConventionalBaseline",
+    "Document",
+    "DocumentField",
     "FirstOf",
     "GAParams",
     "HermitePath",
@@ -114,26 +145,40 @@ __all__ = [
     "IKParams",
     "IKResult",
     "IKSolution",
+    "Leg",
+    "LegUsage",
+    "MatrixStats",
     "MaxIterations",
     "MaxRuntime",
     "NoImprovement",
+    "Nodes",
+    "OrderBaseline",
+    "PairFailure",
     "PairOutcome",
     "PairStore",
     "PathError",
     "PathLike",
     "PathTimer",
+    "PlanCallbacks",
     "PlanOptions",
     "PlanResult",
     "PlannerError",
     "PlannerWarning",
+    "PointIK",
+    "PointResult",
     "Robot",
+    "RobotInfo",
     "RobotModelError",
+    "SampledTrajectory",
     "SequenceResult",
     "SequencerCallbacks",
+    "SequencerInfo",
     "SequencingError",
     "SerialExecutor",
+    "StartInfo",
     "StopCriterion",
     "Task",
+    "TaskCheck",
     "TaskError",
     "TaskPoint",
     "TimingError",
@@ -149,8 +194,10 @@ __all__ = [
     "TransferStatus",
     "UrdfParseError",
     "Verification",
+    "check_task",
     "compute_pair",
     "default_workers",
+    "document_fields",
     "example_task",
     "fill_transfer_matrix",
     "forward_position",
@@ -163,6 +210,7 @@ __all__ = [
     "pair_key",
     "plan",
     "plot_plan",
+    "retime_leg",
     "robot_from_spec",
     "sample_with_torques",
     "save_plan_plot",

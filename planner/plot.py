@@ -1,6 +1,7 @@
 """Plan pictures: where a cycle's time goes.
 
-:func:`plot_plan` renders a planner result document (the JSON of a whole-task plan) as one PNG:
+:func:`plot_plan` renders a :class:`~planner.result.PlanResult` (read a stored result document
+with :meth:`PlanResult.from_dict`) as one PNG:
 
 - top left, the minimum-time visiting order in 3-D: every leg drawn from point to point, coloured
   by its transfer time, with a direction chevron and its leg number; top right, the conventional
@@ -27,7 +28,6 @@ from __future__ import annotations
 import io
 import itertools
 import logging
-import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from planner.exceptions import PlannerError
+from planner.result import Baselines, Leg, PlanResult
 from planner.types import FloatArray
 
 if TYPE_CHECKING:
@@ -82,13 +83,13 @@ class _Plan:
     start_id: str
     order: list[str]
     closed: bool
-    cycle_time_s: float | None
+    cycle_time_s: float
     dwell_s: float
     legs: list[_Leg]
     dwells: list[tuple[float, float]]  # (start_s, duration_s)
     total_s: float
-    baselines: Mapping[str, Any]
-    verified: bool | None
+    baselines: Baselines
+    verified: bool
 
     @property
     def tour(self) -> list[str]:
@@ -102,7 +103,7 @@ class _Plan:
 
 
 def plot_plan(
-    result: Mapping[str, Any],
+    result: PlanResult,
     *,
     dpi: int = 110,
     figsize: tuple[float, float] | None = None,
@@ -112,12 +113,8 @@ def plot_plan(
     Parameters
     ----------
     result
-        A planner result document (parsed JSON). Uses ``points`` (``id``, ``position`` in m) and
-        ``order`` (required), and, when present, ``robot`` (``name``, ``joint_names``),
-        ``start``, ``return_to_start``, ``cycle_time_s``, ``dwell_s``, ``legs`` (``from``,
-        ``to``, ``duration_s``, ``usage`` with ``t_s`` (m,), ``torque_ratio`` and
-        ``velocity_ratio`` (m, n_dof)) and ``baselines``. Missing optional parts are left out of
-        the picture (and said so where a panel would be empty).
+        The plan. Legs without usage samples (zero-length legs) keep their place on the time
+        axis but draw no curves.
     dpi
         Resolution, dots per inch.
     figsize
@@ -132,8 +129,8 @@ def plot_plan(
     Raises
     ------
     PlannerError
-        If ``points`` or ``order`` is missing or malformed (``field`` names it, e.g. ``"order"``,
-        ``"points[3].position"``, ``"order[5]"``), or ``dpi`` / ``figsize`` is not positive.
+        ``result`` is not a :class:`PlanResult`, its order names an unknown node (``field``
+        ``"order[5]"``), or ``dpi`` / ``figsize`` is not positive.
     """
     fig = _build_figure(result, dpi=dpi, figsize=figsize)
     buf = io.BytesIO()
@@ -142,7 +139,7 @@ def plot_plan(
 
 
 def save_plan_plot(
-    result: Mapping[str, Any],
+    result: PlanResult,
     path: str | os.PathLike[str],
     *,
     dpi: int = 110,
@@ -153,7 +150,7 @@ def save_plan_plot(
     Parameters
     ----------
     result
-        A planner result document, as for :func:`plot_plan`.
+        The plan, as for :func:`plot_plan`.
     path
         Destination file; its directory must exist. Overwritten if present.
     dpi, figsize
@@ -176,137 +173,51 @@ def save_plan_plot(
 
 
 # --------------------------------------------------------------------------------------------
-# Reading the result document
+# The picture's view of a result
 # --------------------------------------------------------------------------------------------
 
 
-def _parse(result: Mapping[str, Any]) -> _Plan:
-    if not isinstance(result, Mapping):
+def _view(result: PlanResult) -> _Plan:
+    """What the picture draws: positions by id, the timeline of legs and dwells."""
+    if not isinstance(result, PlanResult):
         raise PlannerError(
-            f"a plan result must be a JSON object, got {type(result).__name__}", value=result
+            f"plot_plan takes a PlanResult (PlanResult.from_dict reads a result document), "
+            f"got {type(result).__name__}",
+            value=type(result).__name__,
         )
-    positions, task_ids = _read_points(result)
-    start = result.get("start")
-    start_id: str | None = None
-    if isinstance(start, Mapping) and start.get("id") is not None:
-        start_id = str(start["id"])
-        if start.get("position") is not None:
-            positions.setdefault(start_id, _position(start["position"], "start.position", None))
-    order = _read_order(result, positions)
-    if start_id is None or start_id not in positions:
-        start_id = order[0]
-    closed = bool(result.get("return_to_start", False))
-
-    robot = result.get("robot")
-    robot = robot if isinstance(robot, Mapping) else {}
-    names = robot.get("joint_names")
-    joint_names = [str(n) for n in names] if isinstance(names, Sequence) else []
-
-    dwell_s = _float_or_none(result.get("dwell_s")) or 0.0
-    dwell_s = max(dwell_s, 0.0)
-    legs, dwells, total_s = _read_timeline(result, order, set(task_ids), dwell_s)
+    positions = {p.id: np.asarray(p.position, dtype=np.float64) for p in result.points}
+    task_ids = [p.id for p in result.points]
+    positions.setdefault(result.start.id, np.asarray(result.start.position, dtype=np.float64))
+    legs, dwells, total_s = _timeline(result, set(task_ids))
+    joint_names = list(result.robot.joint_names)
     n_dof = max(
         [len(joint_names)]
         + [a.shape[1] for leg in legs for a in (leg.torque, leg.velocity) if a is not None]
     )
     joint_names += [f"joint {j}" for j in range(len(joint_names), n_dof)]
-
-    baselines = result.get("baselines")
     return _Plan(
-        robot_name=str(robot.get("name", "")),
+        robot_name=result.robot.name,
         joint_names=joint_names,
         positions=positions,
         task_ids=task_ids,
-        start_id=start_id,
-        order=order,
-        closed=closed,
-        cycle_time_s=_float_or_none(result.get("cycle_time_s")),
-        dwell_s=dwell_s,
+        start_id=result.start.id,
+        order=list(result.order),
+        closed=result.return_to_start,
+        cycle_time_s=result.cycle_time_s,
+        dwell_s=max(result.dwell_s, 0.0),
         legs=legs,
         dwells=dwells,
         total_s=total_s,
-        baselines=baselines if isinstance(baselines, Mapping) else {},
-        verified=result["verified"] if isinstance(result.get("verified"), bool) else None,
+        baselines=result.baselines,
+        verified=result.verified,
     )
 
 
-def _read_points(result: Mapping[str, Any]) -> tuple[dict[str, FloatArray], list[str]]:
-    if "points" not in result:
-        raise PlannerError("the plan result has no 'points'", field="points")
-    points = result["points"]
-    if not isinstance(points, Sequence) or isinstance(points, str) or not points:
-        raise PlannerError(
-            f"'points' must be a non-empty list of points, got {points!r:.60}",
-            field="points",
-            value=points,
-        )
-    positions: dict[str, FloatArray] = {}
-    ids: list[str] = []
-    for i, point in enumerate(points):
-        if not isinstance(point, Mapping) or point.get("id") is None:
-            raise PlannerError(
-                f"points[{i}].id is missing: each point is an object with an 'id'",
-                field=f"points[{i}].id",
-                index=i,
-            )
-        pid = str(point["id"])
-        if pid in positions:
-            raise PlannerError(
-                f"points[{i}].id repeats {pid!r}", field=f"points[{i}].id", index=i, value=pid
-            )
-        if "position" not in point:
-            raise PlannerError(
-                f"points[{i}].position is missing (point {pid!r})",
-                field=f"points[{i}].position",
-                index=i,
-            )
-        positions[pid] = _position(point["position"], f"points[{i}].position", i)
-        ids.append(pid)
-    return positions, ids
-
-
-def _position(value: Any, field: str, index: int | None) -> FloatArray:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        arr = np.empty(0)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise PlannerError(
-            f"{field} must be three finite numbers [x, y, z] in m, got {value!r:.60}",
-            field=field,
-            index=index,
-            value=value,
-        )
-    return arr
-
-
-def _read_order(result: Mapping[str, Any], positions: Mapping[str, FloatArray]) -> list[str]:
-    if "order" not in result:
-        raise PlannerError("the plan result has no 'order'", field="order")
-    order = result["order"]
-    if not isinstance(order, Sequence) or isinstance(order, str) or not order:
-        raise PlannerError(
-            f"'order' must be a non-empty list of point ids, got {order!r:.60}",
-            field="order",
-            value=order,
-        )
-    ids = [str(pid) for pid in order]
-    for i, pid in enumerate(ids):
-        if pid not in positions:
-            raise PlannerError(
-                f"order[{i}] is {pid!r}, which is neither a point nor the start",
-                field=f"order[{i}]",
-                index=i,
-                value=pid,
-            )
-    return ids
-
-
-def _read_timeline(
-    result: Mapping[str, Any], order: list[str], task_ids: set[str], dwell_s: float
+def _timeline(
+    result: PlanResult, task_ids: set[str]
 ) -> tuple[list[_Leg], list[tuple[float, float]], float]:
-    raw = result.get("legs")
-    raw_legs = [leg for leg in raw if isinstance(leg, Mapping)] if isinstance(raw, list) else []
+    """The legs on the cycle's time axis, with a dwell where a task point is first reached."""
+    dwell_s = max(result.dwell_s, 0.0)
     legs: list[_Leg] = []
     dwells: list[tuple[float, float]] = []
     dwelled: set[str] = set()
@@ -320,58 +231,34 @@ def _read_timeline(
                 dwells.append((t, dwell_s))
                 t += dwell_s
 
-    for k, leg in enumerate(raw_legs):
-        src = str(leg.get("from", order[k] if k < len(order) else "?"))
-        dst = str(leg.get("to", order[k + 1] if k + 1 < len(order) else "?"))
-        dwell_at(src)
-        t_s, torque, velocity = _read_usage(leg.get("usage"), k)
-        duration = _float_or_none(leg.get("duration_s"))
-        if duration is None or duration < 0.0:
-            duration = float(t_s[-1]) if t_s is not None and t_s.size else 0.0
-        legs.append(_Leg(k + 1, src, dst, t, duration, t_s, torque, velocity))
-        t += duration
-    if legs:
-        dwell_at(legs[-1].dst)
-    else:
-        dwell_at(order[0])
+    for k, leg in enumerate(result.legs):
+        dwell_at(leg.from_id)
+        t_s, torque, velocity = _usage_arrays(leg, k)
+        legs.append(_Leg(k + 1, leg.from_id, leg.to_id, t, leg.duration_s, t_s, torque, velocity))
+        t += leg.duration_s
+    dwell_at(legs[-1].dst if legs else result.order[0])
     return legs, dwells, t
 
 
-def _read_usage(
-    usage: Any, k: int
+def _usage_arrays(
+    leg: Leg, k: int
 ) -> tuple[FloatArray | None, FloatArray | None, FloatArray | None]:
     """``(t_s, torque_ratio, velocity_ratio)`` of a leg; ``None`` for what is absent or unusable."""
-    if not isinstance(usage, Mapping):
+    if not leg.usage.t_s:
         return None, None, None
-    t_s = _array(usage.get("t_s"), 1)
+    t_s = np.asarray(leg.usage.t_s, dtype=np.float64)
     ratios: list[FloatArray | None] = []
     for key in ("torque_ratio", "velocity_ratio"):
-        arr = _array(usage.get(key), 2)
-        if arr is not None and arr.size == 0:  # a zero-duration leg has no samples
-            arr = None
-        if arr is not None and (t_s is None or arr.shape[0] != t_s.shape[0]):
+        rows = getattr(leg.usage, key)
+        try:
+            arr: FloatArray | None = np.asarray(rows, dtype=np.float64) if rows else None
+        except ValueError:  # ragged rows
+            arr = np.empty((0, 0))
+        if arr is not None and (arr.ndim != 2 or arr.shape[0] != t_s.shape[0]):
             logger.warning("legs[%d].usage.%s does not match t_s; not plotted", k, key)
             arr = None
         ratios.append(arr)
     return t_s, ratios[0], ratios[1]
-
-
-def _array(value: Any, ndim: int) -> FloatArray | None:
-    if value is None:
-        return None
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        return None
-    if ndim == 2 and arr.ndim == 1:
-        arr = arr[:, None]
-    return arr if arr.ndim == ndim else None
-
-
-def _float_or_none(value: Any) -> float | None:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        return None
-    return float(value) if math.isfinite(value) else None
 
 
 def _close(order: list[str], closed: bool) -> list[str]:
@@ -393,9 +280,7 @@ def _path_length_m(ids: Sequence[str], positions: Mapping[str, FloatArray]) -> f
 # --------------------------------------------------------------------------------------------
 
 
-def _build_figure(
-    result: Mapping[str, Any], *, dpi: int, figsize: tuple[float, float] | None
-) -> Figure:
+def _build_figure(result: PlanResult, *, dpi: int, figsize: tuple[float, float] | None) -> Figure:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.colors import ListedColormap, Normalize
     from matplotlib.figure import Figure
@@ -415,7 +300,7 @@ def _build_figure(
             field="figsize",
             value=figsize,
         )
-    plan = _parse(result)
+    plan = _view(result)
 
     layout = ConstrainedLayoutEngine(h_pad=0.04, w_pad=0.04, hspace=0.02, wspace=0.02)
     fig = Figure(figsize=(float(size[0]), float(size[1])), dpi=dpi, layout=layout)
@@ -610,17 +495,13 @@ def _draw_tour(
     ax.legend(loc="upper left", fontsize=7, frameon=False, borderaxespad=0.0)
 
 
-def _conventional_durations(baselines: Mapping[str, Any]) -> dict[tuple[str, str], float]:
-    """Leg times of the conventional baseline (straight joint-line moves), where given."""
-    conv = baselines.get("conventional")
-    legs = conv.get("legs") if isinstance(conv, Mapping) else None
-    out: dict[tuple[str, str], float] = {}
-    for leg in legs if isinstance(legs, list) else []:
-        if isinstance(leg, Mapping) and "from" in leg and "to" in leg:
-            d = _float_or_none(leg.get("duration_s"))
-            if d is not None:
-                out[str(leg["from"]), str(leg["to"])] = d
-    return out
+def _conventional_durations(baselines: Baselines) -> dict[tuple[str, str], float]:
+    """Leg times of the conventional baseline (straight joint-line moves), where known."""
+    return {
+        (leg.from_id, leg.to_id): leg.duration_s
+        for leg in baselines.conventional.legs
+        if leg.duration_s is not None
+    }
 
 
 def _draw_conventional(
@@ -633,31 +514,25 @@ def _draw_conventional(
     durations: Mapping[tuple[str, str], float],
 ) -> None:
     title = "Conventional order (shortest tool path)"
-    conv = plan.baselines.get("conventional")
-    order = conv.get("order") if isinstance(conv, Mapping) else None
-    problem = None
-    if not isinstance(order, Sequence) or isinstance(order, str) or not order:
-        problem = "no conventional baseline order in this result"
-    else:
-        ids = [str(i) for i in order]
-        unknown = [i for i in ids if i not in plan.positions]
-        if unknown:
-            problem = f"the conventional order names unknown point {unknown[0]!r}"
-    if problem is not None:
+    conv = plan.baselines.conventional
+    ids = list(conv.order)
+    unknown = [i for i in ids if i not in plan.positions]
+    if not ids or unknown:
+        problem = (
+            f"the conventional order names unknown point {unknown[0]!r}"
+            if unknown
+            else "no conventional baseline order in this result"
+        )
         ax.set_axis_off()
         ax.text2D(0.5, 0.5, problem, transform=ax.transAxes, ha="center", va="center", color="0.35")
         ax.set_title(title, fontsize=10)
         return
-    assert isinstance(conv, Mapping)
     tour = _close(ids, plan.closed)
     _draw_tour(ax, plan, tour, limits, cmap=cmap, norm=norm, durations=durations, numbers=False)
-    moves = ", line moves" if durations or conv.get("cycle_time_s") is not None else ""
-    lines = [f"{title}{moves}: {_fmt_s(_float_or_none(conv.get('cycle_time_s')))}"]
-    length = _float_or_none(conv.get("tool_path_length_m"))
-    length = _path_length_m(tour, plan.positions) if length is None else length
-    details = [f"tool path {length:.2f} m"]
-    opt = plan.baselines.get("conventional_optimized")
-    opt_s = _float_or_none(opt.get("cycle_time_s")) if isinstance(opt, Mapping) else None
+    moves = ", line moves" if durations or conv.cycle_time_s is not None else ""
+    lines = [f"{title}{moves}: {_fmt_s(conv.cycle_time_s)}"]
+    details = [f"tool path {conv.tool_path_length_m:.2f} m"]
+    opt_s = plan.baselines.conventional_optimized.cycle_time_s
     if opt_s is not None:
         details.append(f"with optimized transfers {opt_s:.2f} s")
     lines.append(", ".join(details))
@@ -665,21 +540,13 @@ def _draw_conventional(
 
 
 def _title_min(plan: _Plan) -> str:
-    cycle = plan.cycle_time_s
-    if cycle is None:
-        mt = plan.baselines.get("minimum_time")
-        cycle = _float_or_none(mt.get("cycle_time_s")) if isinstance(mt, Mapping) else None
-    lines = [f"Minimum-time order: {_fmt_s(cycle)}"]
+    b = plan.baselines
+    lines = [f"Minimum-time order: {_fmt_s(plan.cycle_time_s)}"]
     savings = []
-    for key, label in (
-        ("conventional", "conventional"),
-        ("conventional_optimized", "conventional optimized"),
+    for pct, label in (
+        (b.saving_vs_conventional_pct, "conventional"),
+        (b.saving_vs_conventional_optimized_pct, "conventional optimized"),
     ):
-        pct = _float_or_none(plan.baselines.get(f"saving_vs_{key}_pct"))
-        base = plan.baselines.get(key)
-        base_s = _float_or_none(base.get("cycle_time_s")) if isinstance(base, Mapping) else None
-        if pct is None and base_s and cycle is not None:
-            pct = 100.0 * (base_s - cycle) / base_s
         if pct is not None:
             savings.append(f"{pct:.1f} % vs {label}")
     details = [f"tool path {_path_length_m(plan.tour, plan.positions):.2f} m"]
@@ -696,14 +563,13 @@ def _suptitle(plan: _Plan) -> str:
     moving = sum(leg.duration_s for leg in plan.legs)
     dwell = sum(d for _, d in plan.dwells)
     parts = [f"{head}{n} point{'s' if n != 1 else ''}, {tour}"]
-    if plan.cycle_time_s is not None:
-        parts.append(f"cycle {plan.cycle_time_s:.2f} s")
+    parts.append(f"cycle {plan.cycle_time_s:.2f} s")
     if plan.legs:
         split = f"{len(plan.legs)} leg{'s' if len(plan.legs) != 1 else ''} {moving:.2f} s"
         if dwell > 0.0:
             split += f" + dwell {dwell:.2f} s ({plan.dwell_s:g} s per point)"
         parts.append(split)
-    if plan.verified is False:
+    if not plan.verified:
         parts.append("NOT verified against the limits")
     return " — ".join(parts)
 

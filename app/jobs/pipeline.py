@@ -30,7 +30,6 @@ from app.core.logging import configure_logging
 from app.jobs.models import JobState
 from app.jobs.procs import die_with_parent, make_pair_executor, watch_parent
 from app.jobs.store import JobStore, SqlitePairStore, dumps_result
-from app.services.convert import planner_error_detail
 
 __all__ = ["TEST_PAUSE_ENV", "RunContext", "run", "run_job"]
 
@@ -115,7 +114,7 @@ class _TestPause:
         time.sleep(float(os.environ.get("CYCLETIME_TEST_PAUSE_S", "600")))
 
 
-class _Reporter:
+class _Reporter(planner.PlanCallbacks):
     """The plan's callbacks: stage and throttled progress writes, a throttled cancel poll."""
 
     def __init__(
@@ -134,7 +133,7 @@ class _Reporter:
         self._pending: tuple[int, int] | None = None
         self._stop = False
 
-    def stage(self, name: str) -> None:
+    def on_stage(self, name: str) -> None:
         self.flush()
         if not self.store.set_stage(self.job_id, self.attempt, name):
             self._stop = True
@@ -142,7 +141,7 @@ class _Reporter:
         if self.pause is not None:
             self.pause.at(name)
 
-    def progress(self, done: int, total: int) -> None:
+    def on_progress(self, done: int, total: int) -> None:
         self._pending = (done, total)
         now = time.monotonic()
         if done >= total or now - self._last_write >= self.interval_s:
@@ -159,7 +158,7 @@ class _Reporter:
             if not self.store.set_progress(self.job_id, self.attempt, done, total):
                 self._stop = True
 
-    def cancel(self) -> bool:
+    def should_cancel(self) -> bool:
         now = time.monotonic()
         if not self._stop and now - self._last_poll >= min(self.interval_s, 0.25):
             self._last_poll = now
@@ -196,10 +195,8 @@ def run(
         result = planner.plan(
             task,
             executor=pool,
-            progress=rep.progress,
-            cancel=rep.cancel,
+            callbacks=rep,
             store=pairs,
-            on_stage=rep.stage,
         )
         rep.flush()
         doc = result.as_dict()
@@ -211,9 +208,9 @@ def run(
             attempt,
             "succeeded" if ok else "finished but was fenced off",
             time.perf_counter() - t0,
-            doc["cycle_time_s"],
-            doc["matrix"]["pairs_computed"],
-            doc["matrix"]["pairs_reused"],
+            result.cycle_time_s,
+            result.matrix.pairs_computed,
+            result.matrix.pairs_reused,
         )
         return JobState.SUCCEEDED if ok else None
     except cf.CancelledError:
@@ -223,7 +220,7 @@ def run(
         return JobState.CANCELLED if ok else None
     except planner.PlannerError as exc:
         logger.info("job %s (run %d) failed: %s", job_id, attempt, exc)
-        ok = store.fail(job_id, attempt, planner_error_detail(exc))
+        ok = store.fail(job_id, attempt, exc.as_dict())
         return JobState.FAILED if ok else None
     except Exception as exc:  # a bug, not bad input: fail the job, keep the traceback in the log
         logger.exception("job %s (run %d) raised", job_id, attempt)

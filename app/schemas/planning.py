@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import types
 import typing
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -326,44 +327,57 @@ class TaskIn(BaseModel):
 
 
 # --------------------------------------------------------------------------------------------
-# The result document (typed where clients rely on it; the rest passes through)
+# The result document, generated from the planner's result dataclasses
 
 
-class _Open(BaseModel):
-    model_config = ConfigDict(extra="allow")
+def _model_type(hint: Any, models: dict[type, type[BaseModel]]) -> Any:
+    """The pydantic type of a document field's type hint (see :mod:`planner.document`)."""
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin in (types.UnionType, typing.Union):
+        parts = tuple(_model_type(a, models) for a in args)
+        out = parts[0]
+        for p in parts[1:]:
+            out = out | p
+        return out
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return list[_model_type(args[0], models)]  # type: ignore[misc]
+        return list[Any]
+    if origin is dict:
+        return dict[str, _model_type(args[1], models)]  # type: ignore[misc]
+    if hint is planner.PlanOptions:
+        return OptionsIn
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+        return _document_model(hint, models)
+    return hint
 
 
-class PlanLeg(_Open):
-    """One leg of the plan (see the planner's result document for every field)."""
+def _document_model(cls: type, models: dict[type, type[BaseModel]]) -> type[BaseModel]:
+    """A response model with the fields, JSON keys and descriptions of a result dataclass."""
+    if cls in models:
+        return models[cls]
+    docs = _attribute_docs(cls.__doc__)
+    fields: dict[str, Any] = {}
+    for f in planner.document_fields(cls):
+        kind = _model_type(f.hint, models)
+        description = docs.get(f.name) or docs.get(f.key)
+        name = f"{f.key}_" if f.key in ("from",) else f.key
+        default: Any = ... if f.required and not f.omit_none else None
+        fields[name] = (kind, Field(default, alias=f.key, description=description))
+    model: type[BaseModel] = create_model(
+        f"{cls.__name__}Doc" if cls.__name__ == "PlanResult" else cls.__name__,
+        __config__=ConfigDict(extra="forbid", populate_by_name=True),
+        **fields,
+    )
+    model.__doc__ = (cls.__doc__ or cls.__name__).strip().splitlines()[0]
+    models[cls] = model
+    return model
 
-    from_: str = Field(alias="from")
-    to: str
-    duration_s: float
-    line_duration_s: float | None = None
-    q_from: list[float]
-    q_to: list[float]
 
-
-class MatrixStats(_Open):
-    """How the T_ij fill went: pairs needed, computed now, served from the pair store."""
-
-    pairs_total: int
-    pairs_computed: int
-    pairs_reused: int
-    failures: list[dict[str, Any]]
-
-
-class PlanResultDoc(_Open):
-    """The planner's result document: the order, its cycle time, legs, T_ij and baselines."""
-
-    name: str = ""
-    order: list[str]
-    cycle_time_s: float
-    verified: bool
-    legs: list[PlanLeg]
-    nodes: list[str]
-    matrix_s: list[list[float | None]]
-    matrix: MatrixStats
-    baselines: dict[str, Any]
-    timings_s: dict[str, float]
-    options: dict[str, Any]
+if TYPE_CHECKING:
+    PlanResultDoc = BaseModel
+else:
+    PlanResultDoc = _document_model(planner.PlanResult, {})
+    """The planner's result document, every key typed (generated from
+    :class:`planner.PlanResult`, so the documented shape is the written one)."""

@@ -27,7 +27,6 @@ __all__ = [
     "job_status_doc",
     "job_status_json",
     "jobs_list_json",
-    "planner_error_detail",
     "robot_object",
     "robot_options",
     "robot_out",
@@ -209,18 +208,6 @@ def _error_detail(err: Mapping[str, Any]) -> PlannerErrorDetail:
         return PlannerErrorDetail(
             type=str(err.get("type", "Error")), message=str(err.get("message", ""))
         )
-
-
-def planner_error_detail(exc: planner.PlannerError) -> dict[str, Any]:
-    """A planner error's structured detail in the API's terms: an IK error names the task's
-    ``points[k].position`` (not the solver's ``positions``) and ``options.ik.policy``."""
-    detail = exc.as_dict()
-    if detail.get("type") == "IKError":
-        if detail.get("field") == "positions" and isinstance(detail.get("index"), int):
-            detail["field"] = f"points[{detail['index']}].position"
-        elif detail.get("field") == "policy":
-            detail["field"] = "options.ik.policy"
-    return detail
 
 
 def samples_csv(joint_names: Sequence[str], samples: Mapping[str, Any]) -> str:

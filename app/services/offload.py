@@ -15,34 +15,28 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
-import dataclasses
 import hashlib
 import json
 import logging
 import math
 import os
 import threading
-import time
 from collections import OrderedDict
 from collections.abc import Callable, Mapping
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
-import numpy as np
-
 import planner
 from app.core.logging import configure_logging
 from app.jobs.procs import spawn_context, watch_parent
-from app.services.convert import planner_error_detail, robot_summary, samples_csv
+from app.services.convert import robot_summary, samples_csv
 
 __all__ = [
     "HelperError",
     "HelperPool",
-    "check_reachable",
     "check_task",
     "inspect_robot",
     "leg_document",
-    "leg_samples",
     "render_plot",
     "warm_up",
 ]
@@ -51,12 +45,6 @@ logger = logging.getLogger(__name__)
 
 T = TypeVar("T")
 Outcome = dict[str, Any]
-
-SUBMIT_IK_BUDGET_S = 2.0
-"""Most time a submission's reachability check spends on full IK runs, s (see
-:func:`check_reachable`)."""
-
-_QUICK_SEEDS = 3
 
 _ROBOTS: OrderedDict[str, planner.Robot] = OrderedDict()
 _ROBOT_CACHE_SIZE = 16
@@ -121,11 +109,11 @@ def inspect_robot(spec: Mapping[str, Any], with_urdf: bool = False) -> Outcome:
 
 
 def check_task(doc: Mapping[str, Any]) -> Outcome:
-    """Parse a task document, load its robot, check its joint configurations against the
-    limits and that every position can be reached (:func:`check_reachable`).
+    """Check a task document as its job would (:func:`planner.check_task`: parse, robot, joint
+    configurations, IK options, reachability within :data:`planner.SUBMIT_IK_BUDGET_S`).
 
-    Returns ``{"ok": robot summary}`` or ``{"error": detail}`` (naming the field, point index,
-    joint and value).
+    Returns ``{"ok": robot summary}`` or ``{"error": detail}`` (naming the task's field, point
+    index, joint and value, as the job would).
     """
     try:
         task = planner.Task.from_dict(doc)
@@ -140,122 +128,10 @@ def check_task(doc: Mapping[str, Any]) -> Outcome:
             err["field"] = f"robot.{err['field']}"
         return out
     try:
-        for k, p in enumerate(task.points):
-            if p.q is not None:
-                robot.check_configuration(np.asarray(p.q, dtype=float), field=f"points[{k}].q")
-        if task.start_q is not None:
-            robot.check_configuration(np.asarray(task.start_q, dtype=float), field="start.q")
-    except planner.PlannerError as exc:
-        detail = exc.as_dict()
-        if detail.get("field", "").startswith("points["):
-            detail["index"] = int(detail["field"][7:].split("]", 1)[0])
-        else:  # start.q: the planner's index is the joint's; in the API an index is a point's
-            detail.pop("index", None)
-        return {"error": detail}
-    try:
-        unreachable = check_reachable(robot, task)
-    except planner.PlannerError as exc:
-        return {"error": planner_error_detail(exc)}
-    if unreachable is not None:
-        return {"error": unreachable}
-    return {"ok": robot_summary(robot)}
-
-
-def _gap(x_m: float) -> str:
-    if not math.isfinite(x_m):
-        return "infinitely far"
-    return f"{x_m * 1e3:.3f} mm" if x_m < 1.0 else f"{x_m:.4g} m"
-
-
-def check_reachable(
-    robot: planner.Robot, task: planner.Task, budget_s: float = SUBMIT_IK_BUDGET_S
-) -> dict[str, Any] | None:
-    """The IK error of a task's unreachable position points (as the job would raise it), or
-    ``None`` when every one can be reached.
-
-    Each point is solved by the job's own solver (:func:`planner.solve_position_ik`, the task's
-    IK options, the start configuration tried first, as :func:`planner.plan` does), first with
-    only the first three random seeds of its run: a solution found from a prefix of the seeds is
-    one the full run finds too, and for a reachable point three nearly always suffice (arm3:
-    ~1 ms a point, against ~2 ms for all 24); a point they leave open gets the full run. Points
-    are checked in order until ``budget_s`` has been spent: if it runs out (thousands of seeds,
-    or hundreds of points out of reach at ~50 ms each), the error lists the unreachable points
-    found so far and says so, and a task with none found is accepted (its job's IK then
-    decides).
-
-    Raises
-    ------
-    planner.IKError
-        The IK options or policy are unusable (checked on the task's start, with no points).
-    """
-    params = task.options.ik
-    start_q: np.ndarray[Any, np.dtype[np.float64]] | None = None
-    if task.start_q is not None:
-        start_q = np.asarray(task.start_q, dtype=float)
-    elif task.points[task.start_point].q is not None:
-        start_q = np.asarray(task.points[task.start_point].q, dtype=float)
-    planner.solve_points(
-        robot, np.empty((0, 3)), [], params, start_q=start_q, policy=task.options.ik_policy
-    )
-    positions = [(k, p.position) for k, p in enumerate(task.points) if p.position is not None]
-    quick = dataclasses.replace(params, n_seeds=min(params.n_seeds, _QUICK_SEEDS))
-    deadline = time.monotonic() + budget_s
-    bad: list[tuple[int, float]] = []
-    complete = True
-    for k, pos in positions:
-        if time.monotonic() > deadline:
-            complete = False
-            break
-        res = planner.solve_position_ik(robot, pos, quick, seeds=start_q)
-        if not res.solutions and params.n_seeds > quick.n_seeds:
-            res = planner.solve_position_ik(robot, pos, params, seeds=start_q)
-        if not res.solutions:
-            bad.append((k, float(res.residual_m)))
-    if not bad:
-        return None
-    ids = [task.points[k].id for k, _ in bad]
-    listing = "; ".join(
-        f"{task.points[k].id!r} (index {k}) is {_gap(g)} out of reach" for k, g in bad
-    )
-    n = len(positions)
-    head = f"{len(bad)} of {n}" if complete else f"at least {len(bad)} of {n}"
-    message = (
-        f"{head} task points cannot be reached within the joint limits of {robot.name!r}: {listing}"
-    )
-    if not complete:
-        message += f" (the check stopped after {budget_s:g} s; others may be out of reach too)"
-    error = planner.IKError(
-        message,
-        unreachable=[{"id": task.points[k].id, "index": k, "gap_m": g} for k, g in bad],
-        field=f"points[{bad[0][0]}].position",
-        index=bad[0][0],
-        value=ids,
-    )
-    return error.as_dict()
-
-
-def leg_samples(
-    robot_spec: Mapping[str, Any], leg: Mapping[str, Any], options: Mapping[str, Any], dt_s: float
-) -> Outcome:
-    """Re-time one leg of a result exactly and sample it every ``dt_s`` with torques."""
-    try:
-        robot = _robot(robot_spec)
-        traj = planner.leg_trajectory(robot, {"legs": [dict(leg)], "options": options}, 0)
+        planner.check_task(task, robot=robot)
     except planner.PlannerError as exc:
         return {"error": exc.as_dict()}
-    if traj is None:  # a zero-length leg: one sample, at rest
-        zeros = [0.0] * robot.dof
-        return {
-            "ok": {
-                "t": [0.0],
-                "q": [list(map(float, leg["q_from"]))],
-                "qd": [zeros],
-                "qdd": [zeros],
-                "tau": None,
-            }
-        }
-    smp = planner.sample_with_torques(robot, traj, dt_s)
-    return {"ok": smp.as_dict()}
+    return {"ok": robot_summary(robot)}
 
 
 def leg_document(
@@ -266,20 +142,23 @@ def leg_document(
     Returns ``{"ok": text}``, or ``{"error": detail, "status": 404 | 422}`` for a leg that does
     not exist or too many samples. Parsing and formatting happen here, not in the server.
     """
-    result = json.loads(result_json)
-    legs = result.get("legs") or []
+    try:
+        result = planner.PlanResult.from_dict(json.loads(result_json))
+    except planner.PlannerError as exc:
+        return {"error": exc.as_dict(), "status": 422}
+    legs = result.legs
     if not 0 <= k < len(legs):
         message = f"leg {k} does not exist: the plan has {len(legs)} leg(s)"
         if legs:
             message += f", 0 to {len(legs) - 1}"
         return {"error": {"type": "NotFound", "message": message, "field": "k"}, "status": 404}
     leg = legs[k]
-    n = math.floor(float(leg["duration_s"]) / dt_s) + 2
+    n = math.floor(leg.duration_s / dt_s) + 2
     if n > max_samples:
         return {
             "error": {
                 "type": "LimitError",
-                "message": f"dt = {dt_s:g} s gives {n} samples of the {leg['duration_s']:.4g} s "
+                "message": f"dt = {dt_s:g} s gives {n} samples of the {leg.duration_s:.4g} s "
                 f"leg, more than this service's bound of {max_samples} "
                 "(CYCLETIME_MAX_TRAJECTORY_SAMPLES); use a larger dt",
                 "field": "dt",
@@ -287,20 +166,31 @@ def leg_document(
             },
             "status": 422,
         }
-    robot_spec = json.loads(task_json)["robot"]
-    out = leg_samples(robot_spec, leg, result.get("options") or {}, dt_s)
-    if "error" in out:
-        return {**out, "status": 422}
-    smp = out["ok"]
-    names = list(result.get("robot", {}).get("joint_names") or [])
+    try:
+        robot = _robot(json.loads(task_json)["robot"])
+        traj = planner.leg_trajectory(robot, result, k)
+    except planner.PlannerError as exc:
+        return {"error": exc.as_dict(), "status": 422}
+    if traj is None:  # a zero-length leg: one sample, at rest
+        zeros = [0.0] * robot.dof
+        smp: dict[str, Any] = {
+            "t": [0.0],
+            "q": [list(leg.q_from)],
+            "qd": [zeros],
+            "qdd": [zeros],
+            "tau": None,
+        }
+    else:
+        smp = planner.sample_with_torques(robot, traj, dt_s).as_dict()
+    names = list(result.robot.joint_names)
     if fmt == "csv":
         return {"ok": samples_csv(names, smp)}
     doc = {
         "job_id": job_id,
         "leg": k,
-        "from": leg["from"],
-        "to": leg["to"],
-        "duration_s": float(leg["duration_s"]),
+        "from": leg.from_id,
+        "to": leg.to_id,
+        "duration_s": leg.duration_s,
         "dt_s": dt_s,
         "joint_names": names,
         **smp,
@@ -311,10 +201,8 @@ def leg_document(
 
 def render_plot(result_json: str) -> Outcome:
     """The plan picture (PNG bytes) of a result document."""
-    from planner.plot import plot_plan
-
     try:
-        return {"ok": plot_plan(json.loads(result_json))}
+        return {"ok": planner.plot_plan(planner.PlanResult.from_dict(json.loads(result_json)))}
     except planner.PlannerError as exc:
         return {"error": exc.as_dict()}
 

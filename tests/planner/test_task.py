@@ -14,8 +14,10 @@ from numpy.testing import assert_allclose
 
 from planner import (
     EXAMPLES,
+    STAGES,
     START_ID,
     IKError,
+    PlanCallbacks,
     PlannerError,
     PlanResult,
     Robot,
@@ -225,21 +227,38 @@ def test_out_of_limit_configuration_is_named() -> None:
         plan(doc)
 
 
+class _Cancel(PlanCallbacks):
+    def should_cancel(self) -> bool:
+        return True
+
+
+class _Record(PlanCallbacks):
+    def __init__(self) -> None:
+        self.calls: list[tuple[int, int]] = []
+        self.stages: list[str] = []
+
+    def on_progress(self, done: int, total: int) -> None:
+        self.calls.append((done, total))
+
+    def on_stage(self, name: str) -> None:
+        self.stages.append(name)
+
+
 def test_cancel_raises_cancelled_error() -> None:
     """A cancel during the fill stops the plan."""
     with pytest.raises(cf.CancelledError):
-        plan(q_task(), cancel=lambda: True)
+        plan(q_task(), callbacks=_Cancel())
 
 
 def test_progress_and_stages_are_reported() -> None:
     """progress ends at (total, total); stages come in order."""
-    calls: list[tuple[int, int]] = []
-    stages: list[str] = []
+    rec = _Record()
     doc = q_task()
     doc["points"] = doc["points"][:3]
-    plan(doc, progress=lambda d, t: calls.append((d, t)), on_stage=stages.append)
-    assert calls[-1] == (3, 3)
-    assert stages == ["ik", "matrix", "sequencing", "baselines", "legs"]
+    plan(doc, callbacks=rec)
+    assert rec.calls[-1] == (3, 3)
+    assert rec.stages == ["ik", "matrix", "sequencing", "baselines", "legs"]
+    assert tuple(rec.stages) == STAGES
 
 
 @pytest.mark.parametrize(

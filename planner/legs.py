@@ -1,0 +1,188 @@
+"""The legs of a plan: each transfer of the chosen order re-timed, verified and described.
+
+:func:`build_leg` turns a T_ij cell into a :class:`~planner.result.Leg` (the trajectory re-timed
+with toppra from the stored Hermite parameters, verified against the limits at a fine step, its
+limit usage sampled); :func:`leg_trajectory` rebuilds that trajectory from a result, exactly as
+the plan timed it (the same duration, the same samples).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from planner.exceptions import PlannerError, TransferError
+from planner.path import HermitePath
+from planner.result import Leg, LegUsage, PlanResult, SampledTrajectory
+from planner.timing import (
+    TimingParams,
+    Trajectory,
+    sample_with_torques,
+    time_path,
+    verify_trajectory,
+)
+from planner.types import FloatArray
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from planner.matrix import TransferMatrix
+    from planner.robot import Robot
+    from planner.task import PlanOptions
+
+__all__ = ["build_leg", "leg_trajectory", "retime_leg", "saving_pct"]
+
+logger = logging.getLogger(__name__)
+
+
+def build_leg(
+    robot: Robot,
+    matrix: TransferMatrix,
+    nodes: Sequence[str],
+    i: int,
+    j: int,
+    opts: PlanOptions,
+) -> Leg:
+    """Re-time leg i -> j from its stored parameters, verify it, and describe it.
+
+    Raises
+    ------
+    TransferError
+        The stored path cannot be re-timed (it was timed when stored: a bug if it happens).
+    """
+    out, rev = matrix.outcome(i, j)
+    (a, b) = (j, i) if rev else (i, j)
+    qa, qb = matrix.configurations[a], matrix.configurations[b]
+    duration = float(matrix.duration_s[i, j])
+    leg = Leg(
+        from_id=nodes[i],
+        to_id=nodes[j],
+        q_from=_vec(matrix.configurations[i]),
+        q_to=_vec(matrix.configurations[j]),
+        duration_s=duration,
+        line_duration_s=out.line_duration_s,
+        saving_pct=saving_pct(out.line_duration_s, duration),
+        n_via=out.n_via,
+        params=(),
+        evaluations=out.evaluations,
+        reversed_from=nodes[j] + "->" + nodes[i] if rev else None,
+        verification=None,
+        usage=LegUsage((), (), ()),
+    )
+    if duration == 0.0:
+        return leg
+    path = out.path(qa, qb)
+    timing = time_path(robot, path, opts.transfer.timing)
+    if not timing.ok or timing.trajectory is None:  # cannot happen for a stored ok outcome
+        raise TransferError(
+            f"leg {nodes[i]} -> {nodes[j]} could not be re-timed: {timing.message}",
+            field="legs",
+        )
+    traj = timing.trajectory
+    ver = timing.verification
+    if rev:
+        traj = traj.reversed()
+        path = traj.path
+        ver = verify_trajectory(robot, traj, opts.transfer.timing.verify_dt_s)
+    if not math.isclose(traj.duration_s, duration, rel_tol=1e-9, abs_tol=1e-12):
+        logger.warning(
+            "leg %s -> %s re-timed to %.9f s, matrix has %.9f s",
+            nodes[i],
+            nodes[j],
+            traj.duration_s,
+            duration,
+        )
+    dt = max(traj.duration_s / (opts.usage_samples - 1), 1e-4)
+    smp = sample_with_torques(robot, traj, dt)
+    assert smp.tau is not None
+    usage = LegUsage(
+        t_s=_vec(smp.t),
+        torque_ratio=_rows(_usage(smp.tau, robot.tau_lower, robot.tau_upper)),
+        velocity_ratio=_rows(_usage(smp.qd, robot.v_lower, robot.v_upper)),
+    )
+    trajectory = None
+    if opts.trajectories:
+        trajectory = SampledTrajectory.from_samples(
+            sample_with_torques(robot, traj, opts.trajectory_dt_s)
+        )
+    return dataclasses.replace(
+        leg,
+        params=_vec(path.to_vector()),
+        verification=ver,
+        usage=usage,
+        trajectory=trajectory,
+    )
+
+
+def retime_leg(robot: Robot, leg: Leg, timing: TimingParams) -> Trajectory | None:
+    """The trajectory of ``leg`` re-timed from its Hermite parameters (``None`` if zero-length).
+
+    Raises
+    ------
+    PlannerError
+        The leg cannot be re-timed (``field`` is ``"k"``).
+    """
+    if leg.duration_s == 0.0:
+        return None
+    path = HermitePath.from_vector(
+        np.asarray(leg.q_from, dtype=float),
+        np.asarray(leg.q_to, dtype=float),
+        np.asarray(leg.params, dtype=float),
+        leg.n_via,
+        free_tangents=True,
+    )
+    rev = leg.reversed_from is not None
+    res = time_path(robot, path.reversed() if rev else path, timing, verify=False)
+    if res.trajectory is None:
+        raise PlannerError(f"cannot be re-timed: {res.message}", field="k")
+    return res.trajectory.reversed() if rev else res.trajectory
+
+
+def leg_trajectory(robot: Robot, result: PlanResult, k: int) -> Trajectory | None:
+    """Rebuild the trajectory of leg ``k`` of a plan (``None`` for a zero-length leg).
+
+    The leg is re-timed from its stored Hermite parameters with the result's own timing options,
+    exactly as :func:`planner.plan` timed it: the same duration, the same samples.
+
+    Raises
+    ------
+    PlannerError
+        ``k`` is not a leg index of the result, or the leg cannot be re-timed.
+    """
+    legs = result.legs
+    if isinstance(k, bool) or not isinstance(k, int) or not 0 <= k < len(legs):
+        raise PlannerError(
+            f"leg {k!r} does not exist: the plan has {len(legs)} leg(s), 0 to {len(legs) - 1}",
+            field="k",
+            index=k if isinstance(k, int) else None,
+            value=k,
+        )
+    try:
+        return retime_leg(robot, legs[k], result.options.transfer.timing)
+    except PlannerError as exc:
+        raise PlannerError(f"leg {k} {exc.message}", field="k", index=k) from exc
+
+
+def saving_pct(baseline: float, ours: float) -> float | None:
+    """Saving of ``ours`` over ``baseline``, %; ``None`` when either is not a finite time."""
+    if not (math.isfinite(baseline) and baseline > 0 and math.isfinite(ours)):
+        return None
+    return 100.0 * (baseline - ours) / baseline
+
+
+def _usage(x: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """|x| / limit per sample and joint (lower limit for negative values), rounded for JSON."""
+    ratio = np.where(x >= 0.0, x / hi, x / lo)
+    return np.asarray(np.round(np.abs(ratio), 5), dtype=np.float64)
+
+
+def _vec(a: FloatArray) -> tuple[float, ...]:
+    return tuple(a.tolist())
+
+
+def _rows(a: FloatArray) -> tuple[tuple[float, ...], ...]:
+    return tuple(tuple(r) for r in a.tolist())

@@ -1,0 +1,440 @@
+"""The result of a whole-task plan: a frozen, typed :class:`PlanResult`, built once by the pipeline.
+
+Every part is a small frozen dataclass (:class:`Leg`, :class:`Baselines`, :class:`PointIK`, ...).
+:meth:`PlanResult.as_dict` is the result document (JSON) and :meth:`PlanResult.from_dict` reads
+it back; they are its only (de)serialization (see :mod:`planner.document`). Units: s, m, rad
+(m for prismatic joints), N·m; ratios are ``|value| / limit``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from planner.document import OMIT_NONE, Document, json_key
+from planner.exceptions import PlannerError
+from planner.task import PlanOptions
+from planner.timing import TrajectorySamples, Verification
+
+__all__ = [
+    "BaselineLeg",
+    "Baselines",
+    "ConventionalBaseline",
+    "Leg",
+    "LegUsage",
+    "MatrixStats",
+    "OrderBaseline",
+    "PairFailure",
+    "PlanResult",
+    "PointIK",
+    "PointResult",
+    "RobotInfo",
+    "SampledTrajectory",
+    "SequencerInfo",
+    "StartInfo",
+]
+
+Vector = tuple[float, ...]
+Rows = tuple[tuple[float, ...], ...]
+
+
+@dataclass(frozen=True, slots=True)
+class RobotInfo(Document):
+    """The robot planned with.
+
+    Attributes
+    ----------
+    name
+        Robot name.
+    fingerprint
+        Content hash of the robot model and its limits.
+    joint_names
+        (n_dof,) active joints.
+    tau_lower, tau_upper
+        (n_dof,) torque limits, N·m (N for prismatic joints).
+    v_lower, v_upper
+        (n_dof,) velocity limits, rad/s (m/s).
+    time_reversible
+        True when T_ij = T_ji (no friction terms that break the symmetry).
+    """
+
+    name: str
+    fingerprint: str
+    joint_names: tuple[str, ...]
+    tau_lower: Vector
+    tau_upper: Vector
+    v_lower: Vector
+    v_upper: Vector
+    time_reversible: bool
+
+
+@dataclass(frozen=True, slots=True)
+class PointResult(Document):
+    """A task point as planned: its tool position (m) and joint configuration (rad)."""
+
+    id: str
+    position: Vector
+    q: Vector
+
+
+@dataclass(frozen=True, slots=True)
+class StartInfo(Document):
+    """Where the cycle starts: a node id, its configuration (rad) and tool position (m)."""
+
+    id: str
+    q: Vector
+    position: Vector
+
+
+@dataclass(frozen=True, slots=True)
+class LegUsage(Document):
+    """The share of the limits a leg uses over time.
+
+    Attributes
+    ----------
+    t_s
+        (m,) sample times from the leg's start, s.
+    torque_ratio, velocity_ratio
+        (m, n_dof) ``|tau| / limit`` and ``|qd| / limit`` per sample and joint.
+    """
+
+    t_s: Vector
+    torque_ratio: Rows
+    velocity_ratio: Rows
+
+
+@dataclass(frozen=True, slots=True)
+class SampledTrajectory(Document):
+    """A leg's trajectory sampled in time (``options.output.trajectories``).
+
+    Attributes
+    ----------
+    t
+        (m,) time, s.
+    q, qd, qdd
+        (m, n_dof) position (rad), velocity (rad/s), acceleration (rad/s²).
+    tau
+        (m, n_dof) torque, N·m, when computed.
+    """
+
+    t: Vector
+    q: Rows
+    qd: Rows
+    qdd: Rows
+    tau: Rows | None = field(default=None, metadata=OMIT_NONE)
+
+    @classmethod
+    def from_samples(cls, smp: TrajectorySamples) -> SampledTrajectory:
+        """From sampled arrays."""
+        return cls.from_dict(smp.as_dict())
+
+
+@dataclass(frozen=True, slots=True)
+class Leg(Document):
+    """One leg of the plan: a verified, re-timed transfer between two nodes.
+
+    Attributes
+    ----------
+    from_id, to_id
+        Node ids (keys ``from`` and ``to``).
+    q_from, q_to
+        (n_dof,) end configurations, rad.
+    duration_s
+        Transfer time, s.
+    line_duration_s
+        Time of the straight joint-space line between the same configurations, s.
+    saving_pct
+        Saving of the optimized transfer over the line, %.
+    n_via
+        Via points of its Hermite path.
+    params
+        The path's parameter vector (see :meth:`planner.HermitePath.to_vector`).
+    evaluations
+        Timing evaluations its optimization took.
+    reversed_from
+        ``"j->i"`` when the leg is the time reversal of the stored j -> i transfer.
+    verification
+        The check against the limits at a fine step (``None`` for a zero-length leg).
+    usage
+        Limit usage over the leg.
+    trajectory
+        The sampled trajectory, when the output options ask for it.
+    """
+
+    from_id: str = field(metadata=json_key("from"))
+    to_id: str = field(metadata=json_key("to"))
+    q_from: Vector
+    q_to: Vector
+    duration_s: float
+    line_duration_s: float
+    saving_pct: float | None
+    n_via: int
+    params: Vector
+    evaluations: int
+    reversed_from: str | None
+    verification: Verification | None
+    usage: LegUsage
+    trajectory: SampledTrajectory | None = field(default=None, metadata=OMIT_NONE)
+
+
+@dataclass(frozen=True, slots=True)
+class PairFailure(Document):
+    """A transfer that could not be computed."""
+
+    from_id: str = field(metadata=json_key("from"))
+    to_id: str = field(metadata=json_key("to"))
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
+class MatrixStats(Document):
+    """How the T_ij fill went.
+
+    Attributes
+    ----------
+    pairs_total
+        Ordered pairs the plan needed.
+    pairs_computed
+        Pairs optimized by this run.
+    pairs_reused
+        Pairs served from known outcomes or the pair store.
+    reversible
+        True when j -> i was taken as the reversal of i -> j.
+    failures
+        The pairs that failed.
+    """
+
+    pairs_total: int
+    pairs_computed: int
+    pairs_reused: int
+    reversible: bool
+    failures: tuple[PairFailure, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class PointIK(Document):
+    """The IK choice of one task point.
+
+    Attributes
+    ----------
+    id
+        Point id.
+    q
+        (n_dof,) the chosen configuration, rad.
+    given
+        True when the task gave the configuration (``q``) rather than a position.
+    n_solutions
+        Distinct IK solutions found.
+    branch
+        Branch label of the choice (solved points only).
+    fallback
+        True when the point lacked the wanted branch (solved points only).
+    solutions
+        (n_solutions, n_dof) every solution found (solved points only).
+    """
+
+    id: str
+    q: Vector
+    given: bool
+    n_solutions: int
+    branch: str | None = field(default=None, metadata=OMIT_NONE)
+    fallback: bool | None = field(default=None, metadata=OMIT_NONE)
+    solutions: Rows | None = field(default=None, metadata=OMIT_NONE)
+
+
+@dataclass(frozen=True, slots=True)
+class SequencerInfo(Document):
+    """How the order was found: method, optimality, GA generations, run time (s), seed."""
+
+    method: str
+    optimal: bool
+    generations: int
+    runtime_s: float
+    seed: int
+
+
+@dataclass(frozen=True, slots=True)
+class BaselineLeg(Document):
+    """A leg of the conventional baseline: the straight joint-line time (s; ``None`` if failed)."""
+
+    from_id: str = field(metadata=json_key("from"))
+    to_id: str = field(metadata=json_key("to"))
+    duration_s: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class ConventionalBaseline(Document):
+    """The shortest tool path's order with straight joint-line moves.
+
+    Attributes
+    ----------
+    order
+        Node ids in visiting order.
+    cycle_time_s
+        Its cycle time, s (``None`` when a line move failed).
+    tool_path_length_m
+        Length of the tool path, m.
+    legs
+        Its legs.
+    """
+
+    order: tuple[str, ...]
+    cycle_time_s: float | None
+    tool_path_length_m: float
+    legs: tuple[BaselineLeg, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class OrderBaseline(Document):
+    """An order and its cycle time, s (``None`` when it needs a failed pair)."""
+
+    order: tuple[str, ...]
+    cycle_time_s: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class Baselines(Document):
+    """What the plan is worth against the conventional ways.
+
+    Attributes
+    ----------
+    conventional
+        Shortest tool path, straight joint-line moves.
+    conventional_optimized
+        Shortest tool path, optimized transfers.
+    minimum_time
+        This plan.
+    saving_vs_conventional_pct, saving_vs_conventional_optimized_pct
+        Savings of the plan over the two, %.
+    """
+
+    conventional: ConventionalBaseline
+    conventional_optimized: OrderBaseline
+    minimum_time: OrderBaseline
+    saving_vs_conventional_pct: float | None
+    saving_vs_conventional_optimized_pct: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class PlanResult(Document):
+    """A planned task. :meth:`as_dict` is the result document, :meth:`from_dict` reads it.
+
+    Attributes
+    ----------
+    name
+        The task's name.
+    robot
+        The robot planned with.
+    points
+        The task points in input order, each with its position (m) and configuration (rad).
+    start
+        The start node.
+    return_to_start
+        Closed tour (True) or open path.
+    dwell_s
+        Process time at each point, s.
+    order
+        Node ids in visiting order, starting at the start (a closed tour does not repeat it).
+    cycle_time_s
+        Sum of the legs plus ``dwell_s`` at every point, s.
+    verified
+        True when every leg's trajectory passed the verification against the limits.
+    legs
+        The legs, in order.
+    nodes
+        Node ids: the points in input order, preceded by ``"start"`` when the start is a
+        separate configuration. ``matrix_s`` rows and columns follow them.
+    matrix_s
+        (n, n) optimized transfer times T_ij, s (``None`` where not computed or failed).
+    line_matrix_s
+        (n, n) straight joint-line times, s.
+    matrix
+        How the T_ij fill went.
+    ik
+        The IK choice of every point.
+    sequencer
+        How the order was found.
+    baselines
+        The conventional baselines and the savings.
+    timings_s
+        Wall time of each stage and the ``total``, s.
+    options
+        The options used, every default filled in.
+    """
+
+    name: str
+    robot: RobotInfo
+    points: tuple[PointResult, ...]
+    start: StartInfo
+    return_to_start: bool
+    dwell_s: float
+    order: tuple[str, ...]
+    cycle_time_s: float
+    verified: bool
+    legs: tuple[Leg, ...]
+    nodes: tuple[str, ...]
+    matrix_s: tuple[tuple[float | None, ...], ...]
+    line_matrix_s: tuple[tuple[float | None, ...], ...]
+    matrix: MatrixStats
+    ik: tuple[PointIK, ...]
+    sequencer: SequencerInfo
+    baselines: Baselines
+    timings_s: dict[str, float]
+    options: PlanOptions
+
+    def __post_init__(self) -> None:
+        ids: dict[str, int] = {}
+        for k, p in enumerate(self.points):
+            if p.id in ids:
+                raise _bad(f"points[{k}].id", f"repeats points[{ids[p.id]}].id", p.id)
+            ids[p.id] = k
+            if len(p.position) != 3:
+                raise _bad(f"points[{k}].position", "must be [x, y, z] in m", list(p.position))
+        if not self.points:
+            raise _bad("points", "must list at least one point", [])
+        if len(self.start.position) != 3:
+            raise _bad("start.position", "must be [x, y, z] in m", list(self.start.position))
+        if not self.order:
+            raise _bad("order", "must list at least the start", [])
+        known = set(self.nodes) | set(ids) | {self.start.id}
+        for i, pid in enumerate(self.order):
+            if pid not in known:
+                raise _bad(f"order[{i}]", "is neither a node nor the start", pid)
+        n_legs = len(self.order) - 1 + (1 if self.return_to_start and len(self.order) > 1 else 0)
+        if len(self.legs) != n_legs:
+            raise _bad("legs", f"must have {n_legs} legs for this order", len(self.legs))
+
+    def summary(self) -> str:
+        """A few lines for a terminal: cycle times, savings, stage timings."""
+        b = self.baselines
+        lines = [
+            f"{len(self.points)} points, {self.robot.name} ({self.sequencer.method}), "
+            f"{'closed tour' if self.return_to_start else 'open path'}",
+            f"  minimum-time plan           {_fmt_s(b.minimum_time.cycle_time_s)}",
+            f"  conventional (tool path)    {_fmt_s(b.conventional.cycle_time_s)}"
+            f"   saving {_fmt_pct(b.saving_vs_conventional_pct)}",
+            f"  tool-path order, optimized  {_fmt_s(b.conventional_optimized.cycle_time_s)}"
+            f"   saving {_fmt_pct(b.saving_vs_conventional_optimized_pct)}",
+            f"  dwell {self.dwell_s:.3f} s per point; legs verified: "
+            f"{'yes' if self.verified else 'NO'}",
+            "  stages: "
+            + ", ".join(f"{k} {v:.2f} s" for k, v in self.timings_s.items() if k != "total")
+            + f" (total {self.timings_s.get('total', 0.0):.2f} s)",
+        ]
+        if self.matrix.failures:
+            lines.append(f"  {len(self.matrix.failures)} pair(s) failed (see matrix.failures)")
+        return "\n".join(lines)
+
+    def __str__(self) -> str:
+        return self.summary()
+
+
+def _bad(field_: str, what: str, value: object) -> PlannerError:
+    return PlannerError(f"{field_} {what}, got {value!r}"[:300], field=field_, value=value)
+
+
+def _fmt_s(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:8.3f} s"
+
+
+def _fmt_pct(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:5.1f} %"
