@@ -1,4 +1,4 @@
-"""Robot models: URDF loading with pinocchio, active/locked joints, limits and friction.
+"""Robot models: pinocchio models built from a URDF, active/locked joints, limits and friction.
 
 A :class:`Robot` is the planner's view of an arm: the *active* joints that the planner moves (in
 pinocchio's depth-first order), their limits in SI units, their friction, a tool frame, and the
@@ -7,28 +7,38 @@ pinocchio model reduced to those joints (every other movable joint locked at a g
 Joint coordinates are always one number per active joint: an angle in rad for revolute and
 continuous joints, a displacement in m for prismatic joints. (Pinocchio stores a continuous joint as
 (cos, sin); :meth:`Robot.to_pinocchio_q` converts.)
+
+Reading and checking the URDF document itself (size, nesting, DTDs, the link/joint tree, the
+``<limit>`` and ``<dynamics>`` values) is :mod:`planner.urdf`; this module builds the model from
+what it reads, with the load options (active and locked joints, limit overrides, tool frame).
 """
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import json
 import logging
 import math
 import os
-import re
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from planner.exceptions import RobotModelError, UrdfParseError
 from planner.types import BoolArray, FloatArray, IntArray
+from planner.urdf import MAX_URDF_BYTES as MAX_URDF_BYTES
+from planner.urdf import MAX_XML_DEPTH as MAX_XML_DEPTH
+from planner.urdf import (
+    MOVABLE_JOINT_TYPES,
+    JointInfo,
+    check_urdf_tree,
+    parse_urdf_xml,
+    pinocchio_text,
+    read_urdf_text,
+)
 
 if TYPE_CHECKING:
     import pinocchio as pin
@@ -40,17 +50,7 @@ logger = logging.getLogger(__name__)
 BUILTIN_ROBOTS: tuple[str, ...] = ("arm3",)
 """Names of the robots shipped with the planner (``planner/robots/<name>.urdf``)."""
 
-MAX_URDF_BYTES = 8 * 1024 * 1024
-"""Hard upper bound of a URDF text the library parses (the service sets a lower one)."""
-
-MAX_XML_DEPTH = 100
-"""Deepest element nesting accepted (a URDF needs about six levels; deeper trees would overflow
-recursive XML code, and pinocchio's own parser stops at 500 with a message naming nothing)."""
-
-_MOVABLE = ("revolute", "continuous", "prismatic")
-_ALL_JOINT_TYPES = (*_MOVABLE, "fixed", "floating", "planar")
 _LIMIT_KEYS = ("effort", "velocity", "acceleration", "lower", "upper", "friction", "damping")
-_DTD_RE = re.compile(rb"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
 
 
 @dataclass(frozen=True, slots=True)
@@ -338,281 +338,16 @@ def load_robot(
         values outside the limits, non-physical inertia, a kinematic loop, joints that refer to
         missing links, an unsupported joint type among the active joints.
     """
-    text = _read_urdf(urdf)
+    text = read_urdf_text(urdf)
     options: dict[str, Any] = {
         "active_joints": list(active_joints) if active_joints is not None else None,
         "locked_joints": dict(locked_joints) if locked_joints is not None else None,
         "tool_frame": tool_frame,
         "limits": {k: dict(v) for k, v in limits.items()} if limits is not None else None,
     }
-    root = _parse_xml(text)
-    info = _check_urdf_tree(root)
-    return _build(text, info, options, _pinocchio_text(root, text))
-
-
-def _read_urdf(urdf: str | os.PathLike[str]) -> str:
-    if isinstance(urdf, os.PathLike) or (
-        isinstance(urdf, str)
-        and not urdf.lstrip().startswith("<")
-        and len(urdf) < 4096
-        and "\n" not in urdf
-    ):
-        path = Path(urdf)
-        try:
-            is_file = path.is_file()
-        except (OSError, ValueError):  # e.g. ENAMETOOLONG: not a usable path either
-            is_file = False
-        if not is_file:
-            raise RobotModelError(f"URDF file not found: {str(path)!r}", field="urdf")
-        if path.stat().st_size > MAX_URDF_BYTES:
-            raise UrdfParseError(
-                f"URDF file {str(path)!r} is larger than {MAX_URDF_BYTES} bytes", field="urdf"
-            )
-        return path.read_text("utf-8")
-    if not isinstance(urdf, str):
-        raise UrdfParseError(f"URDF must be text or a path, got {type(urdf).__name__}")
-    return urdf
-
-
-def _parse_xml(text: str) -> ET.Element:
-    raw = text.encode("utf-8", errors="replace")
-    if len(raw) > MAX_URDF_BYTES:
-        raise UrdfParseError(
-            f"URDF text is {len(raw)} bytes, more than {MAX_URDF_BYTES}", field="urdf"
-        )
-    if _DTD_RE.search(raw):
-        raise UrdfParseError(
-            "URDF must not contain a DTD or entity declarations (<!DOCTYPE>/<!ENTITY>)",
-            field="urdf",
-        )
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise UrdfParseError(f"URDF is not well-formed XML: {exc}", field="urdf") from None
-    if root.tag != "robot":
-        raise UrdfParseError(
-            f"not a URDF: the root element is <{root.tag}>, expected <robot>",
-            field="urdf",
-            value=root.tag,
-        )
-    stack = [(root, 1)]
-    while stack:
-        el, depth = stack.pop()
-        if depth > MAX_XML_DEPTH:
-            raise UrdfParseError(
-                f"URDF elements are nested more than {MAX_XML_DEPTH} levels deep (at <{el.tag}>)",
-                field="urdf",
-                value=depth,
-            )
-        stack.extend((child, depth + 1) for child in el)
-    return root
-
-
-@dataclass(slots=True)
-class _JointInfo:
-    name: str
-    type: str
-    parent: str
-    child: str
-    effort: float | None
-    velocity: float | None
-    lower: float | None
-    upper: float | None
-    friction: float
-    damping: float
-    mimic: bool
-
-
-def _attr_float(el: ET.Element | None, attr: str, where: str) -> float | None:
-    if el is None or attr not in el.attrib:
-        return None
-    raw = el.attrib[attr]
-    try:
-        return float(raw)
-    except ValueError:
-        raise RobotModelError(
-            f"{where}: attribute {attr}={raw!r} is not a number", field=where, value=raw
-        ) from None
-
-
-def _vector(el: ET.Element | None, attr: str, where: str, n: int = 3) -> list[float] | None:
-    if el is None or attr not in el.attrib:
-        return None
-    raw = el.attrib[attr].split()
-    try:
-        vals = [float(x) for x in raw]
-    except ValueError:
-        vals = []
-    if len(vals) != n or not all(math.isfinite(v) for v in vals):
-        raise RobotModelError(
-            f"{where}: attribute {attr}={el.attrib[attr]!r} must be {n} finite numbers",
-            field=where,
-            value=el.attrib[attr],
-        )
-    return vals
-
-
-def _check_inertial(link: ET.Element, lname: str) -> None:
-    inertial = link.find("inertial")
-    if inertial is None:
-        return
-    where = f"link {lname!r} inertial"
-    mass = _attr_float(inertial.find("mass"), "value", f"{where} mass")
-    if mass is None or not math.isfinite(mass) or mass < 0.0:
-        raise RobotModelError(
-            f"link {lname!r}: non-physical mass {mass!r} (must be finite and >= 0 kg)",
-            field=f"links.{lname}.mass",
-            value=mass,
-        )
-    _vector(inertial.find("origin"), "xyz", f"{where} origin")
-    _vector(inertial.find("origin"), "rpy", f"{where} origin")
-    iel = inertial.find("inertia")
-    comps = {}
-    for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
-        v = _attr_float(iel, key, f"{where} inertia")
-        comps[key] = 0.0 if v is None else v
-    if not all(math.isfinite(v) for v in comps.values()):
-        raise RobotModelError(
-            f"link {lname!r}: inertia has a non-finite entry {comps}",
-            field=f"links.{lname}.inertia",
-            value=str(comps),
-        )
-    mat = np.array(
-        [
-            [comps["ixx"], comps["ixy"], comps["ixz"]],
-            [comps["ixy"], comps["iyy"], comps["iyz"]],
-            [comps["ixz"], comps["iyz"], comps["izz"]],
-        ]
-    )
-    eig = np.linalg.eigvalsh(mat)
-    scale = max(1e-12, float(np.max(np.abs(eig))))
-    tol = 1e-9 * scale
-    if eig[0] < -tol or (mass > 0 and eig[0] < 0):
-        raise RobotModelError(
-            f"link {lname!r}: inertia is not positive semi-definite "
-            f"(principal moments {np.round(eig, 9).tolist()} kg·m²)",
-            field=f"links.{lname}.inertia",
-            value=eig.tolist(),
-        )
-    e1, e2, e3 = eig
-    if e1 + e2 < e3 - tol:
-        raise RobotModelError(
-            f"link {lname!r}: inertia violates the triangle inequality "
-            f"(principal moments {np.round(eig, 9).tolist()} kg·m²: no rigid body has them)",
-            field=f"links.{lname}.inertia",
-            value=eig.tolist(),
-        )
-    if mass == 0.0 and eig[2] > tol:
-        raise RobotModelError(
-            f"link {lname!r}: zero mass with non-zero inertia", field=f"links.{lname}.mass"
-        )
-
-
-def _check_urdf_tree(root: ET.Element) -> dict[str, _JointInfo]:
-    links: dict[str, ET.Element] = {}
-    for link in root.findall("link"):
-        lname = link.attrib.get("name")
-        if not lname:
-            raise RobotModelError("a <link> has no name", field="links")
-        if lname in links:
-            raise RobotModelError(f"duplicate link name {lname!r}", field="links", value=lname)
-        links[lname] = link
-        _check_inertial(link, lname)
-    if not links:
-        raise RobotModelError("URDF has no <link>", field="links")
-    joints: dict[str, _JointInfo] = {}
-    child_of: dict[str, str] = {}
-    for jel in root.findall("joint"):
-        jname = jel.attrib.get("name")
-        if not jname:
-            raise RobotModelError("a <joint> has no name", field="joints")
-        if jname in joints:
-            raise RobotModelError(f"duplicate joint name {jname!r}", joint=jname, value=jname)
-        jtype = jel.attrib.get("type", "")
-        if jtype not in _ALL_JOINT_TYPES:
-            raise RobotModelError(
-                f"joint {jname!r}: unknown type {jtype!r} (expected one of "
-                f"{', '.join(_ALL_JOINT_TYPES)})",
-                joint=jname,
-                value=jtype,
-            )
-        pel, cel = jel.find("parent"), jel.find("child")
-        parent = pel.attrib.get("link", "") if pel is not None else ""
-        child = cel.attrib.get("link", "") if cel is not None else ""
-        for role, lk in (("parent", parent), ("child", child)):
-            if lk not in links:
-                raise RobotModelError(
-                    f"joint {jname!r}: {role} link {lk!r} does not exist",
-                    joint=jname,
-                    field=f"joints.{jname}.{role}",
-                    value=lk,
-                )
-        if child in child_of:
-            raise RobotModelError(
-                f"kinematic loop: link {child!r} is the child of both joint "
-                f"{child_of[child]!r} and joint {jname!r} (URDF describes trees only)",
-                joint=jname,
-                value=child,
-            )
-        child_of[child] = jname
-        _vector(jel.find("origin"), "xyz", f"joint {jname!r} origin")
-        _vector(jel.find("origin"), "rpy", f"joint {jname!r} origin")
-        axis = _vector(jel.find("axis"), "xyz", f"joint {jname!r} axis")
-        if axis is not None and jtype in _MOVABLE and math.hypot(*axis) < 1e-9:
-            raise RobotModelError(f"joint {jname!r}: zero axis", joint=jname, value=axis)
-        lim = jel.find("limit")
-        dyn = jel.find("dynamics")
-        where = f"joint {jname!r}"
-        info = _JointInfo(
-            name=jname,
-            type=jtype,
-            parent=parent,
-            child=child,
-            effort=_attr_float(lim, "effort", f"{where} limit"),
-            velocity=_attr_float(lim, "velocity", f"{where} limit"),
-            lower=_attr_float(lim, "lower", f"{where} limit"),
-            upper=_attr_float(lim, "upper", f"{where} limit"),
-            friction=_attr_float(dyn, "friction", f"{where} dynamics") or 0.0,
-            damping=_attr_float(dyn, "damping", f"{where} dynamics") or 0.0,
-            mimic=jel.find("mimic") is not None,
-        )
-        joints[jname] = info
-    roots = [lk for lk in links if lk not in child_of]
-    if len(roots) != 1:
-        # With unique parents, a tree has exactly one root; zero roots means a cycle.
-        if not roots:
-            raise RobotModelError("kinematic loop: every link has a parent joint", field="joints")
-        raise RobotModelError(
-            f"URDF links do not form one tree: {len(roots)} root links {roots[:10]}",
-            field="links",
-            value=roots[:10],
-        )
-    # One root and unique parents still allow a cycle apart from the root: its links all have
-    # a parent. Every link must be reached from the root.
-    children: dict[str, list[str]] = {}
-    for info in joints.values():
-        children.setdefault(info.parent, []).append(info.child)
-    reached, frontier = {roots[0]}, [roots[0]]
-    while frontier:
-        for child in children.get(frontier.pop(), ()):
-            if child not in reached:
-                reached.add(child)
-                frontier.append(child)
-    if len(reached) != len(links):
-        lk, path = next(lk for lk in links if lk not in reached), []
-        while lk not in path:  # up the parents: an unreached link hangs from a cycle
-            path.append(lk)
-            lk = joints[child_of[lk]].parent
-        cycle = path[path.index(lk) :][::-1]
-        raise RobotModelError(
-            f"kinematic loop: the joints {[child_of[c] for c in cycle]} connect the links "
-            f"{cycle} in a cycle, apart from the root link {roots[0]!r} (URDF describes trees "
-            "only)",
-            joint=child_of[cycle[0]],
-            field="joints",
-            value=cycle,
-        )
-    return joints
+    root = parse_urdf_xml(text)
+    info = check_urdf_tree(root)
+    return _build(text, info, options, pinocchio_text(root, text))
 
 
 def _pair(raw: Any, key: str, jname: str, *, positive_scalar: bool = True) -> tuple[float, float]:
@@ -646,51 +381,7 @@ def _pair(raw: Any, key: str, jname: str, *, positive_scalar: bool = True) -> tu
     return lo, hi
 
 
-def _pinocchio_text(root: ET.Element, text: str) -> str:
-    """The URDF text for pinocchio, with unusable limit/dynamics values neutralized.
-
-    urdfdom rejects a movable joint whose ``<limit>`` lacks effort or velocity, or holds a NaN,
-    infinite or negative value (and a revolute/prismatic joint without ``<limit>``) with a message
-    that names nothing. The planner takes limits and friction from its own parse (and the
-    overrides) and reports such values itself, so pinocchio gets harmless placeholders instead.
-    """
-
-    def usable(raw: str | None, *, nonneg: bool) -> bool:
-        try:
-            val = float(raw) if raw is not None else math.nan
-        except ValueError:
-            return False
-        return math.isfinite(val) and (val >= 0.0 or not nonneg)
-
-    root = copy.deepcopy(root)
-    changed = False
-    for jel in root.findall("joint"):
-        jtype = jel.attrib.get("type")
-        if jtype not in _MOVABLE:
-            continue
-        lim = jel.find("limit")
-        if lim is None:
-            if jtype == "continuous":
-                continue
-            lim = ET.SubElement(jel, "limit")
-            changed = True
-        for key in ("effort", "velocity"):
-            if not usable(lim.attrib.get(key), nonneg=True):
-                lim.set(key, "0")
-                changed = True
-        for key in ("lower", "upper"):
-            if key in lim.attrib and not usable(lim.attrib[key], nonneg=False):
-                del lim.attrib[key]
-                changed = True
-        dyn = jel.find("dynamics")
-        for key in ("friction", "damping"):
-            if dyn is not None and key in dyn.attrib and not usable(dyn.attrib[key], nonneg=True):
-                dyn.set(key, "0")
-                changed = True
-    return ET.tostring(root, encoding="unicode") if changed else text
-
-
-def _build(text: str, info: dict[str, _JointInfo], options: dict[str, Any], pin_text: str) -> Robot:
+def _build(text: str, info: dict[str, JointInfo], options: dict[str, Any], pin_text: str) -> Robot:
     import pinocchio as pin
 
     try:
@@ -700,7 +391,7 @@ def _build(text: str, info: dict[str, _JointInfo], options: dict[str, Any], pin_
 
     movable = [full.names[j] for j in range(1, full.njoints)]
     for name in movable:
-        if name not in info or info[name].type not in _MOVABLE:
+        if name not in info or info[name].type not in MOVABLE_JOINT_TYPES:
             raise RobotModelError(
                 f"joint {name!r}: unsupported joint type for planning "
                 f"({info[name].type if name in info else 'unknown'})",
