@@ -382,13 +382,53 @@ def _pair(raw: Any, key: str, jname: str, *, positive_scalar: bool = True) -> tu
 
 
 def _build(text: str, info: dict[str, JointInfo], options: dict[str, Any], pin_text: str) -> Robot:
+    """The :class:`Robot` of a checked URDF (``info``, ``pin_text``) and the load options."""
+    full = _full_model(pin_text)
+    movable = _movable_joints(full, info)
+    active = _active_joints(options["active_joints"], movable, info)
+    overrides: dict[str, dict[str, Any]] = options["limits"] or {}
+    _check_overrides(overrides, info)
+    locked = _locked_joints(options["locked_joints"] or {}, movable, set(active), info, overrides)
+    model = _reduced_model(full, locked)
+    arrays, types = _joint_limits(active, info, overrides)
+    tool = _tool_frame(model, options["tool_frame"])
+    kernel = _kernel_model(model, active)
+    for a in arrays.values():
+        a.setflags(write=False)
+    return Robot(
+        name=model.name or "robot",
+        joint_names=tuple(active),
+        joint_types=tuple(types),
+        q_lower=arrays["ql"],
+        q_upper=arrays["qu"],
+        v_lower=arrays["vl"],
+        v_upper=arrays["vu"],
+        tau_lower=arrays["tl"],
+        tau_upper=arrays["tu"],
+        a_lower=arrays["al"],
+        a_upper=arrays["au"],
+        coulomb=arrays["fc"],
+        viscous=arrays["fv"],
+        tool_frame=tool,
+        locked_joints=locked,
+        model=model,
+        kernel=kernel,
+        _source=(text, options),
+    )
+
+
+def _full_model(pin_text: str) -> pin.Model:
+    """Pinocchio's model of the whole URDF, every movable joint free."""
     import pinocchio as pin
 
     try:
-        full = pin.buildModelFromXML(pin_text)
+        return pin.buildModelFromXML(pin_text)
     except (RuntimeError, ValueError) as exc:
         raise UrdfParseError(f"pinocchio could not build the URDF model: {exc}") from None
 
+
+def _movable_joints(full: pin.Model, info: dict[str, JointInfo]) -> list[str]:
+    """The movable joints of the full model in depth-first order; all must be plannable."""
     movable = [full.names[j] for j in range(1, full.njoints)]
     for name in movable:
         if name not in info or info[name].type not in MOVABLE_JOINT_TYPES:
@@ -399,8 +439,13 @@ def _build(text: str, info: dict[str, JointInfo], options: dict[str, Any], pin_t
             )
     if not movable:
         raise RobotModelError("the URDF has no movable joint", field="joints")
+    return movable
 
-    active_req = options["active_joints"]
+
+def _active_joints(
+    active_req: list[str] | None, movable: list[str], info: dict[str, JointInfo]
+) -> list[str]:
+    """The joints to plan with, in depth-first order: the requested ones or every non-mimic one."""
     if active_req is None:
         active_set = {n for n in movable if not info[n].mimic}
     else:
@@ -433,8 +478,11 @@ def _build(text: str, info: dict[str, JointInfo], options: dict[str, Any], pin_t
             raise RobotModelError(
                 f"joint {name!r} is a mimic joint and cannot be active", joint=name
             )
+    return active
 
-    overrides: dict[str, dict[str, Any]] = options["limits"] or {}
+
+def _check_overrides(overrides: dict[str, dict[str, Any]], info: dict[str, JointInfo]) -> None:
+    """Every ``limits`` override names a known joint and known limit keys."""
     for jname, ov in overrides.items():
         if jname not in info:
             raise RobotModelError(
@@ -452,29 +500,37 @@ def _build(text: str, info: dict[str, JointInfo], options: dict[str, Any], pin_t
                     joint=jname,
                 )
 
-    def pos_limits(name: str) -> tuple[float, float]:
-        ji, ov = info[name], overrides.get(name, {})
-        if ji.type == "continuous":
-            lo, hi = -math.inf, math.inf
-        else:
-            lo = ji.lower if ji.lower is not None else 0.0
-            hi = ji.upper if ji.upper is not None else 0.0
-        if "lower" in ov:
-            lo = float(ov["lower"])
-        if "upper" in ov:
-            hi = float(ov["upper"])
-        if math.isnan(lo) or math.isnan(hi) or not lo < hi:
-            raise RobotModelError(
-                f"joint {name!r}: position limits [{lo}, {hi}] are not an interval "
-                "(set <limit lower upper> or override limits.<joint>.lower/upper)",
-                field=f"limits.{name}",
-                joint=name,
-                value=[lo, hi],
-            )
-        return lo, hi
 
-    # Locked joints.
-    locked_req = options["locked_joints"] or {}
+def _position_limits(name: str, ji: JointInfo, ov: Mapping[str, Any]) -> tuple[float, float]:
+    """Position limits of one joint from the URDF and its overrides; they must be an interval."""
+    if ji.type == "continuous":
+        lo, hi = -math.inf, math.inf
+    else:
+        lo = ji.lower if ji.lower is not None else 0.0
+        hi = ji.upper if ji.upper is not None else 0.0
+    if "lower" in ov:
+        lo = float(ov["lower"])
+    if "upper" in ov:
+        hi = float(ov["upper"])
+    if math.isnan(lo) or math.isnan(hi) or not lo < hi:
+        raise RobotModelError(
+            f"joint {name!r}: position limits [{lo}, {hi}] are not an interval "
+            "(set <limit lower upper> or override limits.<joint>.lower/upper)",
+            field=f"limits.{name}",
+            joint=name,
+            value=[lo, hi],
+        )
+    return lo, hi
+
+
+def _locked_joints(
+    locked_req: Mapping[str, float],
+    movable: list[str],
+    active_set: set[str],
+    info: dict[str, JointInfo],
+    overrides: dict[str, dict[str, Any]],
+) -> dict[str, float]:
+    """The value of every movable joint that is not active (default 0), within its limits."""
     for name in locked_req:
         if name not in info or name not in movable:
             raise RobotModelError(
@@ -494,7 +550,7 @@ def _build(text: str, info: dict[str, JointInfo], options: dict[str, Any], pin_t
         if name in active_set:
             continue
         value = float(locked_req.get(name, 0.0))
-        lo, hi = pos_limits(name)
+        lo, hi = _position_limits(name, info[name], overrides.get(name, {}))
         if not math.isfinite(value) or value < lo or value > hi:
             raise RobotModelError(
                 f"locked_joints.{name} = {value!r} is outside the joint's limits [{lo}, {hi}]",
@@ -503,27 +559,42 @@ def _build(text: str, info: dict[str, JointInfo], options: dict[str, Any], pin_t
                 value=value,
             )
         locked[name] = value
+    return locked
 
-    if locked:
-        q_ref = pin.neutral(full)
-        for name, value in locked.items():
-            jid = full.getJointId(name)
-            jm = full.joints[jid]
-            if jm.nq == 2:
-                q_ref[jm.idx_q : jm.idx_q + 2] = (math.cos(value), math.sin(value))
-            else:
-                q_ref[jm.idx_q] = value
-        model = pin.buildReducedModel(full, [full.getJointId(n) for n in locked], q_ref)
-    else:
-        model = full
 
+def _reduced_model(full: pin.Model, locked: dict[str, float]) -> pin.Model:
+    """The full model with the locked joints fixed at their values (the full one if none)."""
+    import pinocchio as pin
+
+    if not locked:
+        return full
+    q_ref = pin.neutral(full)
+    for name, value in locked.items():
+        jid = full.getJointId(name)
+        jm = full.joints[jid]
+        if jm.nq == 2:
+            q_ref[jm.idx_q : jm.idx_q + 2] = (math.cos(value), math.sin(value))
+        else:
+            q_ref[jm.idx_q] = value
+    return pin.buildReducedModel(full, [full.getJointId(n) for n in locked], q_ref)
+
+
+def _joint_limits(
+    active: list[str], info: dict[str, JointInfo], overrides: dict[str, dict[str, Any]]
+) -> tuple[dict[str, FloatArray], list[str]]:
+    """Limit and friction arrays of the active joints, from the URDF and the overrides, and their
+    types.
+
+    The arrays are keyed ``ql``/``qu`` (position), ``vl``/``vu`` (velocity), ``tl``/``tu``
+    (effort), ``al``/``au`` (acceleration), ``fc`` (Coulomb) and ``fv`` (viscous friction).
+    """
     n = len(active)
     arrays = {k: np.empty(n) for k in ("ql", "qu", "vl", "vu", "tl", "tu", "al", "au", "fc", "fv")}
     types: list[str] = []
     for j, name in enumerate(active):
         ji, ov = info[name], overrides.get(name, {})
         types.append(ji.type)
-        arrays["ql"][j], arrays["qu"][j] = pos_limits(name)
+        arrays["ql"][j], arrays["qu"][j] = _position_limits(name, ji, ov)
         for key, urdf_val, lo_key, hi_key in (
             ("effort", ji.effort, "tl", "tu"),
             ("velocity", ji.velocity, "vl", "vu"),
@@ -564,39 +635,21 @@ def _build(text: str, info: dict[str, JointInfo], options: dict[str, Any], pin_t
                 joint=name,
                 value=float(arrays["fc"][j]),
             )
+    return arrays, types
 
-    tool = options["tool_frame"]
+
+def _tool_frame(model: pin.Model, tool: str | None) -> str:
+    """The tool frame: the one requested (it must exist) or the last body frame."""
+    import pinocchio as pin
+
     if tool is None:
         bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
-        tool = bodies[-1]
-    elif not model.existFrame(tool):
+        return str(bodies[-1])
+    if not model.existFrame(tool):
         raise RobotModelError(
             f"tool_frame: no frame named {tool!r}", field="tool_frame", value=tool
         )
-
-    kernel = _kernel_model(model, active)
-    for a in arrays.values():
-        a.setflags(write=False)
-    return Robot(
-        name=model.name or "robot",
-        joint_names=tuple(active),
-        joint_types=tuple(types),
-        q_lower=arrays["ql"],
-        q_upper=arrays["qu"],
-        v_lower=arrays["vl"],
-        v_upper=arrays["vu"],
-        tau_lower=arrays["tl"],
-        tau_upper=arrays["tu"],
-        a_lower=arrays["al"],
-        a_upper=arrays["au"],
-        coulomb=arrays["fc"],
-        viscous=arrays["fv"],
-        tool_frame=tool,
-        locked_joints=locked,
-        model=model,
-        kernel=kernel,
-        _source=(text, options),
-    )
+    return tool
 
 
 def _kernel_model(model: pin.Model, active: list[str]) -> KernelModel:
