@@ -56,6 +56,7 @@ from planner.ik import forward_position as forward_position
 from planner.ik import solve_points as solve_points
 from planner.ik import solve_position_ik as solve_position_ik
 from planner.matrix import PairOutcome as PairOutcome
+from planner.matrix import PairStatus as PairStatus
 from planner.matrix import PairStore as PairStore
 from planner.matrix import TransferMatrix as TransferMatrix
 from planner.matrix import compute_pair as compute_pair
@@ -118,6 +119,7 @@ __all__ = [
     "MaxRuntime",
     "NoImprovement",
     "PairOutcome",
+    "PairStatus",
     "PairStore",
     "PathError",
     "PathLike",

@@ -16,6 +16,7 @@ store it durably.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import enum
 import hashlib
 import json
 import logging
@@ -38,6 +39,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "PairOutcome",
+    "PairStatus",
     "PairStore",
     "TransferMatrix",
     "compute_pair",
@@ -52,6 +54,16 @@ ProgressCallback = Callable[[int, int], None]
 """``progress(pairs_done, pairs_total)``; called from the thread running the fill."""
 
 
+class PairStatus(enum.StrEnum):
+    """Outcome of one pair computation (a string enum: its members equal their values)."""
+
+    OK = "ok"
+    FAILED = "failed"
+    """The transfer is impossible: deterministic, worth storing."""
+    ERROR = "error"
+    """The computation itself broke (e.g. its worker died): worth retrying, not storing."""
+
+
 @dataclass(frozen=True, slots=True)
 class PairOutcome:
     """What one transfer computation yields, in the direction it was computed.
@@ -59,8 +71,10 @@ class PairOutcome:
     Attributes
     ----------
     status
-        ``"ok"``; ``"failed"`` (the transfer is impossible: deterministic, worth storing); or
-        ``"error"`` (the computation itself broke, e.g. its worker died: worth retrying).
+        :attr:`PairStatus.OK`; :attr:`~PairStatus.FAILED` (the transfer is impossible:
+        deterministic, worth storing); or :attr:`~PairStatus.ERROR` (the computation itself broke,
+        e.g. its worker died: worth retrying). A string value (``"ok"``, ...) given to the
+        constructor becomes the member.
     duration_s
         Time of the optimized transfer, s (``inf`` when failed).
     line_duration_s
@@ -77,7 +91,7 @@ class PairOutcome:
         Why it failed (empty when ok).
     """
 
-    status: str
+    status: PairStatus
     duration_s: float
     line_duration_s: float
     params: tuple[float, ...]
@@ -86,10 +100,13 @@ class PairOutcome:
     wall_time_s: float
     message: str = ""
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "status", PairStatus(self.status))
+
     @property
     def ok(self) -> bool:
         """True when the transfer has a finite time."""
-        return self.status == "ok" and math.isfinite(self.duration_s)
+        return self.status is PairStatus.OK and math.isfinite(self.duration_s)
 
     def path(self, q_start: FloatArray, q_end: FloatArray) -> HermitePath:
         """The geometric path this outcome describes between the two configurations."""
@@ -104,7 +121,7 @@ class PairOutcome:
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready dict (infinite durations become ``None``)."""
         return {
-            "status": self.status,
+            "status": self.status.value,
             "duration_s": _finite_or_none(self.duration_s),
             "line_duration_s": _finite_or_none(self.line_duration_s),
             "params": list(self.params),
@@ -122,7 +139,7 @@ class PairOutcome:
             return math.inf if v is None else float(v)
 
         return cls(
-            status=str(data["status"]),
+            status=PairStatus(data["status"]),
             duration_s=dur(data["duration_s"]),
             line_duration_s=dur(data["line_duration_s"]),
             params=tuple(float(x) for x in data["params"]),
@@ -150,10 +167,17 @@ def compute_pair(
         res = optimize_transfer(robot, q_start, q_end, params)
     except PlannerError as exc:
         return PairOutcome(
-            "failed", math.inf, math.inf, (), params.n_via, 0, time.perf_counter() - t0, str(exc)
+            PairStatus.FAILED,
+            math.inf,
+            math.inf,
+            (),
+            params.n_via,
+            0,
+            time.perf_counter() - t0,
+            str(exc),
         )
     return PairOutcome(
-        status="ok" if res.ok else "failed",
+        status=PairStatus.OK if res.ok else PairStatus.FAILED,
         duration_s=float(res.duration_s),
         line_duration_s=float(res.line_duration_s),
         params=tuple(float(x) for x in res.params),
@@ -365,11 +389,18 @@ def fill_transfer_matrix(
         except Exception as exc:  # a worker that died or raised: the pair fails, the fill goes on
             logger.warning("pair %s failed in its worker: %r", pair, exc)
             out = PairOutcome(
-                "error", math.inf, math.inf, (), params.n_via, 0, 0.0, f"worker error: {exc!r}"
+                PairStatus.ERROR,
+                math.inf,
+                math.inf,
+                (),
+                params.n_via,
+                0,
+                0.0,
+                f"worker error: {exc!r}",
             )
         outcomes[pair] = out
         done += 1
-        if store is not None and out.status != "error":
+        if store is not None and out.status is not PairStatus.ERROR:
             store.put(keys[pair], out)
         if on_pair:
             on_pair(pair[0], pair[1], out)

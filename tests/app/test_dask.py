@@ -283,7 +283,7 @@ def test_cancelled_fill_keeps_the_pairs_in_flight(cluster: Cluster) -> None:
     finally:
         ex.shutdown(wait=True, cancel_futures=True)
     assert m.cancelled and 2 <= m.pairs_computed < m.pairs_total  # the first + those in flight
-    assert all(o.status == "ok" for o in m.outcomes.values()), m.outcomes
+    assert all(o.status is planner.PairStatus.OK for o in m.outcomes.values()), m.outcomes
 
 
 def test_lost_robot_is_scattered_again(tmp_path: Path) -> None:

@@ -13,7 +13,7 @@ import pytest
 
 from app.jobs.models import JobState
 from app.jobs.store import JobStore, SqlitePairStore, dumps_result, new_id
-from planner import PairOutcome
+from planner import PairOutcome, PairStatus
 
 TASK: dict[str, Any] = {"robot": {"builtin": "arm3"}, "points": [{"id": "a", "q": [0, 0, 0]}]}
 
@@ -182,8 +182,8 @@ def test_plot_cache(store: JobStore) -> None:
 def test_pair_store_round_trip(store: JobStore) -> None:
     """Outcomes round-trip exactly (inf included), puts are idempotent, many keys are fine."""
     ps = SqlitePairStore(store)
-    ok = PairOutcome("ok", 0.123456789012345, 0.2, (0.1, -0.25, 1e-17), 1, 40, 0.01)
-    bad = PairOutcome("failed", math.inf, math.inf, (), 1, 0, 0.0, "uncontrollable")
+    ok = PairOutcome(PairStatus.OK, 0.123456789012345, 0.2, (0.1, -0.25, 1e-17), 1, 40, 0.01)
+    bad = PairOutcome(PairStatus.FAILED, math.inf, math.inf, (), 1, 0, 0.0, "uncontrollable")
     ps.put("k1", ok)
     ps.put("k2", bad)
     ps.put("k1", bad)  # the first outcome stored under a key stays
@@ -191,6 +191,10 @@ def test_pair_store_round_trip(store: JobStore) -> None:
     got = ps.get_many(keys)
     assert got == {"k1": ok, "k2": bad}
     assert store.count_pairs() == 2
+    assert store.get_pairs(["k2"])["k2"] == (
+        '{"status": "failed", "duration_s": null, "line_duration_s": null, "params": [], '
+        '"n_via": 1, "evaluations": 0, "wall_time_s": 0.0, "message": "uncontrollable"}'
+    )
 
 
 def test_requeue_honours_a_requested_cancel(store: JobStore) -> None:

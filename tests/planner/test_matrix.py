@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import concurrent.futures as cf
+import json
 import math
 from typing import Any
 
@@ -12,6 +13,7 @@ from numpy.testing import assert_allclose
 
 from planner import (
     PairOutcome,
+    PairStatus,
     PlannerError,
     Robot,
     SerialExecutor,
@@ -213,9 +215,33 @@ def test_pair_key_and_outcome_round_trip(arm3: Robot, serial_matrix: Any) -> Non
     assert k1 != pair_key(other, Q4[0], Q4[1], FAST)
     out = serial_matrix.outcomes[(0, 1)]
     assert PairOutcome.from_dict(out.as_dict()) == out
-    failed = PairOutcome("failed", math.inf, math.inf, (), 1, 0, 0.0, "why")
+    failed = PairOutcome(PairStatus.FAILED, math.inf, math.inf, (), 1, 0, 0.0, "why")
     assert failed.as_dict()["duration_s"] is None
     assert PairOutcome.from_dict(failed.as_dict()) == failed
+
+
+def test_pair_status_keeps_the_stored_json() -> None:
+    """PairOutcome.status is a PairStatus; the JSON document is the one of string statuses, and
+    documents stored before read back (string values still build an outcome)."""
+    doc = {
+        "status": "failed",
+        "duration_s": None,
+        "line_duration_s": None,
+        "params": [],
+        "n_via": 1,
+        "evaluations": 0,
+        "wall_time_s": 0.0,
+        "message": "why",
+    }
+    failed = PairOutcome(PairStatus.FAILED, math.inf, math.inf, (), 1, 0, 0.0, "why")
+    assert failed.as_dict() == doc and type(failed.as_dict()["status"]) is str
+    assert json.dumps(failed.as_dict()) == json.dumps(doc)
+    back = PairOutcome.from_dict(doc)
+    assert back == failed and back.status is PairStatus.FAILED
+    assert PairOutcome("failed", math.inf, math.inf, (), 1, 0, 0.0, "why") == failed
+    assert PairOutcome("ok", 1.0, 1.0, (), 1, 0, 0.0).status is PairStatus.OK
+    assert [s.value for s in PairStatus] == ["ok", "failed", "error"]
+    assert PairStatus.ERROR == "error"
 
 
 class _DictStore:
@@ -248,5 +274,5 @@ def test_a_pair_store_serves_repeated_and_grown_fills(arm3: Robot, serial_matrix
     # Worker errors are not stored (they are worth retrying).
     fresh = _DictStore()
     errs = fill_transfer_matrix(arm3, Q4[1:], FAST, store=fresh, executor=_BrokenExecutor())
-    n_err = sum(o.status == "error" for o in errs.outcomes.values())
+    n_err = sum(o.status is PairStatus.ERROR for o in errs.outcomes.values())
     assert n_err == 1 and len(fresh.data) == len(errs.outcomes) - n_err
