@@ -61,6 +61,7 @@ from planner.ik import solve_position_ik as solve_position_ik
 from planner.legs import leg_trajectory as leg_trajectory
 from planner.legs import retime_leg as retime_leg
 from planner.matrix import PairOutcome as PairOutcome
+from planner.matrix import PairStatus as PairStatus
 from planner.matrix import PairStore as PairStore
 from planner.matrix import TransferMatrix as TransferMatrix
 from planner.matrix import compute_pair as compute_pair
@@ -155,6 +156,7 @@ __all__ = [
     "OrderBaseline",
     "PairFailure",
     "PairOutcome",
+    "PairStatus",
     "PairStore",
     "PathError",
     "PathLike",
