@@ -72,13 +72,14 @@ import itertools
 import logging
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 import numpy.typing as npt
 
 from planner.exceptions import IKError
+from planner.params import params_as_dict, params_from_dict
 from planner.types import BoolArray, FloatArray
 
 if TYPE_CHECKING:
@@ -182,26 +183,19 @@ class IKParams:
     def from_dict(cls, data: Mapping[str, Any]) -> IKParams:
         """Build from a mapping of field names (e.g. a parsed TOML/JSON table).
 
+        Read by :func:`planner.params.params_from_dict`, like every parameter class.
+
         Raises
         ------
         IKError
-            An unknown key (naming it) or a bad value (naming the field and the value).
+            ``data`` is not a mapping, a key is unknown (naming it and the allowed names), or a
+            value is invalid (naming the field and the value).
         """
-        if not isinstance(data, Mapping):
-            raise IKError(f"IK parameters must be a mapping, got {type(data).__name__}", field="ik")
-        names = {f.name for f in fields(cls)}
-        for key in data:
-            if key not in names:
-                raise IKError(
-                    f"unknown IK parameter {key!r}; expected one of {', '.join(sorted(names))}",
-                    field=str(key),
-                    value=key,
-                )
-        return cls(**dict(data))
+        return params_from_dict(cls, data, error=IKError)
 
     def as_dict(self) -> dict[str, Any]:
         """The fields as a plain dict (round-trips through :meth:`from_dict`)."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        return params_as_dict(self)
 
 
 def _check_real(name: str, value: Any, *, positive: bool) -> None:

@@ -49,7 +49,7 @@ import math
 import threading
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import Any
 
@@ -65,6 +65,7 @@ from planner.exact import (
     penalized_matrix,
 )
 from planner.exceptions import SequencingError
+from planner.params import params_as_dict, params_from_dict
 from planner.stop import FirstOf, MaxIterations, MaxRuntime, NoImprovement, StopCriterion
 from planner.types import FloatArray, IntArray
 
@@ -199,27 +200,19 @@ class GAParams:
     def from_dict(cls, data: Mapping[str, Any]) -> GAParams:
         """Build from a plain mapping (JSON/TOML); unknown keys are an error.
 
+        Read by :func:`planner.params.params_from_dict`, like every parameter class.
+
         Raises
         ------
         SequencingError
-            Naming the first unknown key, or the first invalid field and its value.
+            ``data`` is not a mapping, a key is unknown (naming it and the allowed names), or a
+            value is invalid (naming the field and the value).
         """
-        if not isinstance(data, Mapping):
-            raise SequencingError(
-                f"GA options must be a mapping, got {type(data).__name__}", field="params"
-            )
-        unknown = sorted(str(k) for k in set(data) - set(cls.__dataclass_fields__))
-        if unknown:
-            raise SequencingError(
-                f"unknown GA option(s): {', '.join(unknown)} "
-                f"(known: {', '.join(cls.__dataclass_fields__)})",
-                field=unknown[0],
-            )
-        return cls(**dict(data))
+        return params_from_dict(cls, data, error=SequencingError)
 
     def as_dict(self) -> dict[str, Any]:
-        """Plain dict (JSON-ready)."""
-        return asdict(self)
+        """Plain dict (JSON-ready; round-trips through :meth:`from_dict`)."""
+        return params_as_dict(self)
 
     def stop_criterion(self) -> StopCriterion:
         """A fresh criterion: ``generations``, ``no_improvement_generations``, ``max_runtime_s``."""

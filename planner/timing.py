@@ -27,12 +27,14 @@ import enum
 import logging
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from planner.exceptions import TimingError
+from planner.params import params_as_dict, params_from_dict
 from planner.path import HermitePath, hermite_basis
 from planner.types import FloatArray
 
@@ -115,6 +117,24 @@ class TimingParams:
                 field="viscous_passes",
                 value=self.viscous_passes,
             )
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> TimingParams:
+        """Build from a plain mapping (JSON/TOML); unknown keys are an error.
+
+        Read by :func:`planner.params.params_from_dict`, like every parameter class.
+
+        Raises
+        ------
+        TimingError
+            ``data`` is not a mapping, a key is unknown (naming it and the allowed names), or a
+            value is invalid (naming the field and the value).
+        """
+        return params_from_dict(cls, data, error=TimingError)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready; round-trips through :meth:`from_dict`)."""
+        return params_as_dict(self)
 
     def per_segment(self, n_segments: int) -> int:
         """Stages per Hermite segment for a path of ``n_segments`` segments."""

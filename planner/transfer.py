@@ -14,12 +14,13 @@ import logging
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from planner.exceptions import PlannerError, TransferError
+from planner.exceptions import TransferError
+from planner.params import params_as_dict, params_from_dict
 from planner.path import HermitePath
 from planner.timing import (
     PathTimer,
@@ -107,33 +108,22 @@ class TransferParams:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> TransferParams:
-        """Build from a plain mapping (JSON/TOML); ``timing`` may be a nested mapping."""
-        known = set(cls.__dataclass_fields__)
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise TransferError(
-                f"unknown transfer option(s): {', '.join(unknown)}", field=unknown[0]
-            )
-        kw = dict(data)
-        if isinstance(kw.get("timing"), Mapping):
-            tkw = dict(kw["timing"])
-            tunknown = sorted(set(tkw) - set(TimingParams.__dataclass_fields__))
-            if tunknown:
-                raise TransferError(
-                    f"unknown timing option(s): {', '.join(tunknown)}",
-                    field=f"timing.{tunknown[0]}",
-                )
-            try:
-                kw["timing"] = TimingParams(**tkw)
-            except PlannerError as exc:  # name the option by its place: timing.n_intervals
-                where = f"timing.{exc.field}" if exc.field else "timing"
-                msg = f"timing.{exc.message}" if exc.field else f"timing: {exc.message}"
-                raise TransferError(msg, field=where, value=exc.value) from exc
-        return cls(**kw)
+        """Build from a plain mapping (JSON/TOML); ``timing`` may be a nested mapping.
+
+        Read by :func:`planner.params.params_from_dict`, like every parameter class.
+
+        Raises
+        ------
+        TransferError
+            ``data`` or ``timing`` is not a mapping, a key is unknown (naming it, its place,
+            e.g. ``timing.nope``, and the allowed names), or a value is invalid (naming the
+            field, e.g. ``timing.n_intervals``, and the value).
+        """
+        return params_from_dict(cls, data, error=TransferError)
 
     def as_dict(self) -> dict[str, Any]:
-        """Plain dict (JSON-ready)."""
-        return asdict(self)
+        """Plain dict (JSON-ready; ``timing`` nested; round-trips through :meth:`from_dict`)."""
+        return params_as_dict(self)
 
 
 @dataclass(frozen=True, eq=False)
