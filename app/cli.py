@@ -251,6 +251,15 @@ class _ProgressBar(PlanCallbacks):
         self.last = -1.0
         self.stage = ""
 
+    def on_round(self, round_: int) -> None:
+        if self.enabled:
+            print(
+                f"cycletime: round {round_}: sequence on exact times where known and estimates "
+                "elsewhere, then confirm the pairs the order needs",
+                file=sys.stderr,
+                flush=True,
+            )
+
     def on_stage(self, name: str) -> None:
         self.stage = name
         if self.enabled and name != "matrix":

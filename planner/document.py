@@ -11,7 +11,8 @@ A result class subclasses :class:`Document`; its fields' type hints say what the
     any other dataclass                  a nested object, field by field
 
 A field's JSON key is its name unless its metadata gives another (:func:`json_key`: ``"from"`` is
-no Python name); a field with :data:`OMIT_NONE` metadata is left out while it is ``None``.
+no Python name); a field with :data:`OMIT_NONE` metadata is left out while it is ``None`` (and
+read as ``None`` when absent, with or without a default).
 :meth:`Document.from_dict` checks every value against its hint and raises
 :class:`~planner.exceptions.PlannerError` naming the field path (``legs[3].usage.t_s[7]``).
 :func:`document_fields` lets other code (the service's response schemas) walk the same fields,
@@ -232,7 +233,9 @@ def _load_fields(cls: type[T], data: Any, path: str) -> T:
     kwargs: dict[str, Any] = {}
     for f in fields:
         if f.key not in data:
-            if f.required:
+            if f.omit_none:  # left out of the document because it is None
+                kwargs[f.name] = None
+            elif f.required:
                 raise PlannerError(f"{where}{f.key} is missing", field=f"{where}{f.key}")
             continue
         kwargs[f.name] = _load(f.hint, data[f.key], f"{where}{f.key}")

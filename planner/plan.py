@@ -24,8 +24,8 @@ import dataclasses
 import logging
 import math
 import time
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import AbstractContextManager, contextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -33,8 +33,8 @@ import numpy as np
 
 from planner.exceptions import IKError, PlannerError, TransferError
 from planner.ik import forward_position, solve_points, solve_position_ik
+from planner.lazy import FullMatrix, LazyMatrix, MatrixSource
 from planner.legs import build_leg, saving_pct
-from planner.matrix import fill_transfer_matrix
 from planner.result import (
     BaselineLeg,
     Baselines,
@@ -71,8 +71,10 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-STAGES = ("ik", "matrix", "sequencing", "baselines", "legs")
-"""The stages of :func:`plan`, in order (reported to :meth:`PlanCallbacks.on_stage`)."""
+STAGES = ("ik", "estimates", "matrix", "sequencing", "baselines", "legs")
+"""The stages of :func:`plan`, in order (reported to :meth:`PlanCallbacks.on_stage`). A full
+matrix skips ``estimates``; a lazy one repeats ``matrix`` and ``sequencing`` once per round
+(:meth:`PlanCallbacks.on_round`), and the conventional baseline may add a last ``matrix``."""
 
 SUBMIT_IK_BUDGET_S = 2.0
 """Default time :func:`check_task` spends on IK runs, s."""
@@ -91,6 +93,10 @@ class PlanCallbacks:
 
     def on_pair(self, i: int, j: int, outcome: PairOutcome) -> None:
         """Called with every pair outcome computed by this run (node indices i, j)."""
+
+    def on_round(self, round_: int) -> None:
+        """Called as each round of a lazy matrix begins (1, 2, ...): sequence on exact times
+        where known and estimates elsewhere, then confirm the pairs the order needs."""
 
     def should_cancel(self) -> bool:
         """Polled between pairs; True stops the plan with a ``CancelledError``."""
@@ -362,26 +368,100 @@ def _needed_pairs(nodes: Nodes, closed: bool) -> list[tuple[int, int]]:
     return [(i, j) for i in range(n) for j in range(n) if i != j and (closed or j != s)]
 
 
-def _sequence(task: Task, nodes: Nodes, matrix: TransferMatrix) -> SequenceResult:
+def _sequence(
+    task: Task,
+    nodes: Nodes,
+    cost: FloatArray,
+    failures: Sequence[tuple[int, int, str]],
+    warm: SequenceResult | None,
+) -> SequenceResult:
     """The ``sequencing`` stage: the order on T; an error if every order needs a failed pair."""
     opts = task.options
     seq = solve_sequence(
-        matrix.cost_matrix(),
+        cost,
         start=nodes.start,
         closed=task.return_to_start,
         params=opts.sequencer,
         exact_max_n=opts.exact_max_n,
+        initial=None if warm is None else warm.order,
     )
     if not math.isfinite(seq.cost_s):
-        fails = "; ".join(
-            f"{nodes.ids[i]}->{nodes.ids[j]}: {why}" for i, j, why in matrix.failures[:10]
-        )
+        fails = "; ".join(f"{nodes.ids[i]}->{nodes.ids[j]}: {why}" for i, j, why in failures[:10])
         raise TransferError(
-            f"no visiting order avoids the {len(matrix.failures)} transfer(s) that failed: {fails}",
+            f"no visiting order avoids the {len(failures)} transfer(s) that failed: {fails}",
             field="points",
-            value=len(matrix.failures),
+            value=len(failures),
         )
     return seq
+
+
+def _matrix_source(task: Task, robot: Robot, nodes: Nodes) -> MatrixSource:
+    """The full matrix, or the lazy one (``options.matrix``)."""
+    n, s, closed = nodes.n, nodes.start, task.return_to_start
+    needed = ~np.eye(n, dtype=bool)
+    if not closed:
+        needed[:, s] = False  # an open path never enters the start
+    opts = task.options
+    if opts.matrix.lazy_for(n):
+        return LazyMatrix(robot, nodes.q, opts.transfer, opts.matrix, needed)
+    return FullMatrix(robot, nodes.q, opts.transfer, needed)
+
+
+class _Cumulative:
+    """Progress over the rounds: pairs done and planned so far."""
+
+    def __init__(self, cb: PlanCallbacks) -> None:
+        self.cb = cb
+        self.base_done = 0
+        self.base_total = 0
+        self.done = 0
+        self.total = 0
+
+    def begin(self) -> None:
+        self.base_done += self.done
+        self.base_total += self.total
+        self.done = self.total = 0
+
+    def __call__(self, done: int, total: int) -> None:
+        self.done, self.total = done, total
+        self.cb.on_progress(self.base_done + done, self.base_total + total)
+
+
+def _compute(
+    source: MatrixSource,
+    pairs: Sequence[tuple[int, int]],
+    stage: Callable[[str], AbstractContextManager[None]],
+    progress: _Cumulative,
+    cb: PlanCallbacks,
+    executor: cf.Executor | None,
+    known: Mapping[tuple[int, int], PairOutcome] | None,
+    store: PairStore | None,
+) -> None:
+    """The ``matrix`` stage of a round: make ``pairs`` exact, or stop on a cancel."""
+    if not pairs:
+        return
+    with stage("matrix"):
+        progress.begin()
+        ok = source.compute(
+            pairs,
+            executor=executor,
+            progress=progress,
+            cancel=cb.should_cancel,
+            known=known,
+            on_pair=cb.on_pair,
+            store=store,
+        )
+    if not ok:
+        raise cf.CancelledError("the plan was cancelled during the T_ij fill")
+
+
+def _is_leg(p: tuple[int, int], order: Sequence[int], closed: bool) -> bool:
+    legs = _leg_pairs(order, closed)
+    return p in legs or (p[1], p[0]) in legs
+
+
+def _known(matrix: TransferMatrix, p: tuple[int, int]) -> bool:
+    return not math.isnan(matrix.duration_s[p])
 
 
 def _leg_pairs(order: Sequence[int], closed: bool) -> list[tuple[int, int]]:
@@ -391,16 +471,30 @@ def _leg_pairs(order: Sequence[int], closed: bool) -> list[tuple[int, int]]:
     return pairs
 
 
-def _baselines(
-    task: Task, nodes: Nodes, matrix: TransferMatrix, minimum_s: float, order: Sequence[int]
-) -> Baselines:
-    """The ``baselines`` stage: the shortest tool path's order, line moves and optimized."""
-    opts, closed = task.options, task.return_to_start
+def _euclidean_order(task: Task, nodes: Nodes) -> SequenceResult:
+    """The conventional order: the shortest tool path (a Euclidean TSP, the same solver)."""
+    opts = task.options
     pos = nodes.positions
     dist = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
-    euclid = solve_sequence(
-        dist, start=nodes.start, closed=closed, params=opts.sequencer, exact_max_n=opts.exact_max_n
+    return solve_sequence(
+        dist,
+        start=nodes.start,
+        closed=task.return_to_start,
+        params=opts.sequencer,
+        exact_max_n=opts.exact_max_n,
     )
+
+
+def _baselines(
+    task: Task,
+    nodes: Nodes,
+    matrix: TransferMatrix,
+    minimum_s: float,
+    order: Sequence[int],
+    euclid: SequenceResult,
+) -> Baselines:
+    """The ``baselines`` stage: the shortest tool path's order, line moves and optimized."""
+    closed = task.return_to_start
     legs = _leg_pairs(euclid.order, closed)
     dwell = task.dwell_s * task.n_points
     line = float(sum(matrix.line_duration_s[i, j] for i, j in legs)) + dwell
@@ -476,50 +570,68 @@ def plan(
         cb.on_stage(name)
         t0 = time.perf_counter()
         yield
-        timings[name] = time.perf_counter() - t0
+        timings[name] = timings.get(name, 0.0) + time.perf_counter() - t0
 
     with stage("ik"):
         task, robot, start_q, given = _prelude(task, robot)
         nodes = resolve_nodes(task, robot, start_q, given)
     opts, closed = task.options, task.return_to_start
 
-    with stage("matrix"):
-        matrix = fill_transfer_matrix(
-            robot,
-            nodes.q,
-            opts.transfer,
-            pairs=_needed_pairs(nodes, closed),
-            executor=executor,
-            progress=cb.on_progress,
-            cancel=cb.should_cancel,
-            known=known,
-            on_pair=cb.on_pair,
-            store=store,
-        )
-        if matrix.cancelled:
-            raise cf.CancelledError("the plan was cancelled during the T_ij fill")
-
-    with stage("sequencing"):
-        seq = _sequence(task, nodes, matrix)
+    # T_ij and the order, in rounds: every pair then one sequence (full), or sequence on
+    # estimates and confirm the pairs the order needs until it needs no new one (lazy).
+    source = _matrix_source(task, robot, nodes)
+    lazy = isinstance(source, LazyMatrix)
+    if lazy:
+        with stage("estimates"):
+            source.estimate()
+    progress = _Cumulative(cb)
+    seq: SequenceResult | None = None
+    while True:
+        order = None if seq is None else seq.order
+        pairs = source.next_pairs(order, closed)
+        last = source.rounds >= opts.matrix.max_rounds
+        if seq is not None and (not pairs or last):
+            own = [p for p in pairs if _is_leg(p, seq.order, closed)]
+            if own:  # out of rounds: the order's own legs are made exact
+                _compute(source, own, stage, progress, cb, executor, known, store)
+                with stage("sequencing"):  # and the order kept, or mended on exact pairs only
+                    seq = _sequence(task, nodes, source.cost_matrix(exact_only=True),
+                                    source.matrix().failures, seq)  # fmt: skip
+            break
+        source.rounds += 1
+        if lazy:
+            cb.on_round(source.rounds)
+        if pairs:
+            _compute(source, pairs, stage, progress, cb, executor, known, store)
+        with stage("sequencing"):
+            seq = _sequence(task, nodes, source.cost_matrix(), source.matrix().failures, seq)
+    matrix = source.matrix()
+    assert seq is not None
 
     # The baselines compare against the plan's own legs' sum: the matrix times of its order.
     with stage("baselines"):
         leg_pairs = _leg_pairs(seq.order, closed)
         moving = float(sum(matrix.duration_s[i, j] for i, j in leg_pairs))
         minimum = moving + task.dwell_s * task.n_points
-        baselines = _baselines(task, nodes, matrix, minimum, seq.order)
+        euclid = _euclidean_order(task, nodes)
+        missing = [p for p in _leg_pairs(euclid.order, closed) if not _known(matrix, p)]
+        if missing:  # a lazy matrix: the conventional order's legs, exact too
+            _compute(source, missing, stage, progress, cb, executor, known, store)
+            matrix = source.matrix()
+        baselines = _baselines(task, nodes, matrix, minimum, seq.order, euclid)
 
     with stage("legs"):
         legs = tuple(build_leg(robot, matrix, nodes.ids, i, j, opts) for i, j in leg_pairs)
     timings["total"] = time.perf_counter() - t_total
 
-    return _result(task, robot, nodes, matrix, seq, baselines, legs, timings)
+    return _result(task, robot, nodes, source, matrix, seq, baselines, legs, timings)
 
 
 def _result(
     task: Task,
     robot: Robot,
     nodes: Nodes,
+    source: MatrixSource,
     matrix: TransferMatrix,
     seq: SequenceResult,
     baselines: Baselines,
@@ -528,6 +640,8 @@ def _result(
 ) -> PlanResult:
     """Assemble the result of the stages."""
     ids, q, pos, s = nodes.ids, nodes.q, nodes.positions, nodes.start
+    lazy = isinstance(source, LazyMatrix)
+    dense = not lazy or task.options.dense_matrix
     shift = 1 if task.start_kind == "q" else 0
     cycle = float(sum(leg.duration_s for leg in legs)) + task.dwell_s * task.n_points
     return PlanResult(
@@ -554,14 +668,19 @@ def _result(
         verified=all(leg.verification is None or leg.verification.ok for leg in legs),
         legs=legs,
         nodes=ids,
-        matrix_s=_json_matrix(matrix.duration_s),
-        line_matrix_s=_json_matrix(matrix.line_duration_s),
+        matrix_s=_json_matrix(matrix.duration_s) if dense else None,
+        line_matrix_s=_json_matrix(matrix.line_duration_s) if dense else None,
+        matrix_pairs_s=None if not lazy else _json_pairs(matrix),
         matrix=MatrixStats(
             pairs_total=matrix.pairs_total,
             pairs_computed=matrix.pairs_computed,
             pairs_reused=matrix.pairs_reused,
             reversible=robot.is_time_reversible,
             failures=tuple(PairFailure(ids[i], ids[j], why) for i, j, why in matrix.failures),
+            mode="lazy" if lazy else "full",
+            pairs_estimated=source.pairs_estimated if isinstance(source, LazyMatrix) else 0,
+            rounds=source.rounds,
+            exact_share=matrix.pairs_total / max(1, _full_computations(task, nodes, robot)),
         ),
         ik=nodes.ik,
         sequencer=SequencerInfo(
@@ -583,6 +702,25 @@ def _vec(a: FloatArray) -> tuple[float, ...]:
 
 def _finite_or_none(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
+
+
+def _full_computations(task: Task, nodes: Nodes, robot: Robot) -> int:
+    """Computations of the full matrix: ordered pairs (an open path never enters the start),
+    one per unordered pair for a time-reversible robot."""
+    n = nodes.n
+    if robot.is_time_reversible:
+        return n * (n - 1) // 2
+    return n * (n - 1) if task.return_to_start else (n - 1) * (n - 1)
+
+
+def _json_pairs(m: TransferMatrix) -> tuple[tuple[int, int, float | None, float | None], ...]:
+    """The filled cells ``(i, j, T, line T)`` of a sparse matrix, row-major."""
+    ii, jj = np.nonzero(~np.isnan(m.duration_s) & ~np.eye(m.n, dtype=bool))
+    return tuple(
+        (i, j, _finite_or_none(float(m.duration_s[i, j])),
+         _finite_or_none(float(m.line_duration_s[i, j])))
+        for i, j in zip(ii.tolist(), jj.tolist(), strict=True)
+    )  # fmt: skip
 
 
 def _json_matrix(m: FloatArray) -> tuple[tuple[float | None, ...], ...]:

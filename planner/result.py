@@ -201,6 +201,14 @@ class MatrixStats(Document):
         True when j -> i was taken as the reversal of i -> j.
     failures
         The pairs that failed.
+    mode
+        ``"full"`` (every needed pair exact) or ``"lazy"`` (exact where the schedule needs it).
+    pairs_estimated
+        Pairs given a straight-line estimate (lazy; 0 for full).
+    rounds
+        Sequence-and-confirm rounds (1 for full).
+    exact_share
+        Exact computations over those of the full matrix.
     """
 
     pairs_total: int
@@ -208,6 +216,10 @@ class MatrixStats(Document):
     pairs_reused: int
     reversible: bool
     failures: tuple[PairFailure, ...]
+    mode: str = "full"
+    pairs_estimated: int = 0
+    rounds: int = 1
+    exact_share: float = 1.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -344,9 +356,13 @@ class PlanResult(Document):
         Node ids: the points in input order, preceded by ``"start"`` when the start is a
         separate configuration. ``matrix_s`` rows and columns follow them.
     matrix_s
-        (n, n) optimized transfer times T_ij, s (``None`` where not computed or failed).
+        (n, n) optimized transfer times T_ij, s (``None`` where not computed or failed); a lazy
+        plan writes it only when ``options.output.dense_matrix`` asks.
     line_matrix_s
-        (n, n) straight joint-line times, s.
+        (n, n) straight joint-line times, s (same rule).
+    matrix_pairs_s
+        A lazy plan's exact pairs ``[i, j, T_ij, line T_ij]`` (node indices, s; ``None`` for a
+        failed pair), row = from; absent for a full matrix.
     matrix
         How the T_ij fill went.
     ik
@@ -372,8 +388,11 @@ class PlanResult(Document):
     verified: bool
     legs: tuple[Leg, ...]
     nodes: tuple[str, ...]
-    matrix_s: tuple[tuple[float | None, ...], ...]
-    line_matrix_s: tuple[tuple[float | None, ...], ...]
+    matrix_s: tuple[tuple[float | None, ...], ...] | None = field(metadata=OMIT_NONE)
+    line_matrix_s: tuple[tuple[float | None, ...], ...] | None = field(metadata=OMIT_NONE)
+    matrix_pairs_s: tuple[tuple[int, int, float | None, float | None], ...] | None = field(
+        metadata=OMIT_NONE
+    )
     matrix: MatrixStats
     ik: tuple[PointIK, ...]
     sequencer: SequencerInfo

@@ -365,6 +365,7 @@ def solve_sequence(
     exact_max_n: int = 12,
     stop: StopCriterion | None = None,
     callbacks: SequencerCallbacks | None = None,
+    initial: Sequence[int] | None = None,
 ) -> SequenceResult:
     """Best visiting order of the nodes of a transfer-time matrix.
 
@@ -386,6 +387,10 @@ def solve_sequence(
         ``params`` (``generations``, ``no_improvement_generations``, ``max_runtime_s``).
     callbacks
         GA hooks (:class:`SequencerCallbacks`).
+    initial
+        (n,) an order to warm-start from (e.g. the last round's on a matrix that changed a
+        little): it joins the GA's initial population, so the result is never worse than it
+        on ``cost_s``. Ignored by the exact methods.
 
     Returns
     -------
@@ -445,7 +450,8 @@ def solve_sequence(
         )
     crit = params.stop_criterion() if stop is None else stop
     hooks = SequencerCallbacks() if callbacks is None else callbacks
-    best, generations, history = _memetic_ga(cost, start, closed, params, crit, hooks)
+    warm = None if initial is None else _check_order(initial, n)
+    best, generations, history = _memetic_ga(cost, start, closed, params, crit, hooks, warm)
     result = SequenceResult(
         order=tuple(int(k) for k in best),
         cost_s=order_cost(cost, best, closed=closed),
@@ -468,6 +474,7 @@ def _memetic_ga(
     params: GAParams,
     stop: StopCriterion,
     callbacks: SequencerCallbacks,
+    initial: IntArray | None = None,
 ) -> tuple[IntArray, int, list[float]]:
     """Run the GA; returns the best order (start first), the generations run and the history."""
     kern = _kernels()
@@ -494,6 +501,8 @@ def _memetic_ga(
     others = np.array([k for k in range(n) if k != start], dtype=np.int64)
     pop = np.empty((size, n), dtype=np.int64)
     seeds: list[IntArray] = []
+    if initial is not None:
+        seeds.append(initial.astype(np.int64).copy())
     if succ is not None:
         seeds.append(_patched_tour(work, succ))
     n_greedy = min(params.greedy_starts, n)

@@ -23,11 +23,12 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from planner.exceptions import PlannerError, TaskError
 from planner.ik import IKParams
+from planner.lazy import MatrixParams
 from planner.robot import Robot, load_builtin_robot, load_robot
 from planner.sequencer import GAParams
 from planner.transfer import TransferParams
@@ -43,8 +44,8 @@ MAX_ID_LENGTH = 128
 _TASK_KEYS = {"robot", "points", "start", "return_to_start", "dwell_s", "options", "name"}
 _ROBOT_KEYS = {"builtin", "urdf", "id", "name", "active_joints", "locked_joints", "tool_frame",
                "limits"}  # fmt: skip
-_OPTION_KEYS = {"transfer", "sequencer", "ik", "output"}
-_OUTPUT_KEYS = {"trajectories", "trajectory_dt_s", "usage_samples"}
+_OPTION_KEYS = {"transfer", "sequencer", "ik", "output", "matrix"}
+_OUTPUT_KEYS = {"trajectories", "trajectory_dt_s", "usage_samples", "dense_matrix"}
 
 
 # --------------------------------------------------------------------------------------------
@@ -83,6 +84,12 @@ class PlanOptions:
         Sampling step of those trajectories, s.
     usage_samples
         Samples per leg of the torque/velocity usage profile in the result.
+    matrix
+        How T_ij is computed: every pair, or only where the schedule needs it
+        (``options.matrix``).
+    dense_matrix
+        Write ``matrix_s`` and ``line_matrix_s`` as dense (n, n) arrays even for a lazy matrix
+        (``options.output``; default: a lazy plan lists its exact pairs only).
     """
 
     transfer: TransferParams
@@ -93,6 +100,8 @@ class PlanOptions:
     trajectories: bool = False
     trajectory_dt_s: float = 0.004
     usage_samples: int = 60
+    matrix: MatrixParams = field(default_factory=MatrixParams)
+    dense_matrix: bool = False
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any] | None) -> PlanOptions:
@@ -148,7 +157,19 @@ class PlanOptions:
                 field="options.output.usage_samples",
                 value=usage,
             )
-        return cls(transfer, sequencer, exact_max_n, ik, policy, traj, dt, usage)
+        dense = out.get("dense_matrix", False)
+        if not isinstance(dense, bool):
+            raise TaskError(
+                f"options.output.dense_matrix must be true or false, got {dense!r}",
+                field="options.output.dense_matrix",
+                value=dense,
+            )
+        matrix = MatrixParams.from_dict(
+            _mapping(data.get("matrix") or {}, "options.matrix"), prefix="options.matrix"
+        )
+        return cls(
+            transfer, sequencer, exact_max_n, ik, policy, traj, dt, usage, matrix, dense
+        )
 
     def as_dict(self) -> dict[str, Any]:
         """The ``options`` object, every default filled in."""
@@ -160,7 +181,9 @@ class PlanOptions:
                 "trajectories": self.trajectories,
                 "trajectory_dt_s": self.trajectory_dt_s,
                 "usage_samples": self.usage_samples,
+                "dense_matrix": self.dense_matrix,
             },
+            "matrix": self.matrix.as_dict(),
         }
 
 

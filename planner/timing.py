@@ -105,7 +105,12 @@ class TimingParams:
                 field="n_intervals",
                 value=self.n_intervals,
             )
-        if not (math.isfinite(self.verify_dt_s) and 1e-5 <= self.verify_dt_s <= 0.1):
+        dt = self.verify_dt_s
+        if (
+            isinstance(dt, bool)
+            or not isinstance(dt, int | float)
+            or not (math.isfinite(dt) and 1e-5 <= dt <= 0.1)
+        ):
             raise TimingError(
                 f"verify_dt_s must be in [1e-5, 0.1] s, got {self.verify_dt_s!r}",
                 field="verify_dt_s",

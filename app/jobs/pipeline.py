@@ -132,12 +132,17 @@ class _Reporter(planner.PlanCallbacks):
         self._last_poll = 0.0
         self._pending: tuple[int, int] | None = None
         self._stop = False
+        self.round = 0  # the lazy matrix's round, 0 for a full matrix
+
+    def on_round(self, round_: int) -> None:
+        self.round = round_
 
     def on_stage(self, name: str) -> None:
         self.flush()
-        if not self.store.set_stage(self.job_id, self.attempt, name):
+        shown = f"{name} (round {self.round})" if self.round else name
+        if not self.store.set_stage(self.job_id, self.attempt, shown):
             self._stop = True
-        logger.info("job %s (run %d): %s", self.job_id, self.attempt, name)
+        logger.info("job %s (run %d): %s", self.job_id, self.attempt, shown)
         if self.pause is not None:
             self.pause.at(name)
 

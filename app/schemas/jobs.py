@@ -25,7 +25,8 @@ LIST_LIMIT_MAX = 500
 
 
 class JobProgress(BaseModel):
-    """Progress of the T_ij fill (pairs_total is 0 until the fill starts)."""
+    """Progress of the T_ij fill (pairs_total is 0 until the fill starts). A lazy matrix counts
+    the exact pairs done and planned so far over its rounds: pairs_total grows by round."""
 
     pairs_done: int
     pairs_total: int
@@ -38,7 +39,8 @@ class JobStatus(BaseModel):
     name: str
     state: JobState
     stage: str | None = Field(
-        description="Planner stage of the current run: ik, matrix, sequencing, baselines, legs."
+        description="Planner stage of the current run: ik, estimates, matrix, sequencing, "
+        "baselines, legs; a lazy matrix shows its round, e.g. 'matrix (round 2)'."
     )
     progress: JobProgress
     n_points: int

@@ -233,6 +233,7 @@ def _build_options_model() -> type[BaseModel]:
         for key, value in filled["output"].items()
     }
     output = create_model("OutputOptions", __config__=STRICT, **output_fields)
+    matrix = _option_model("MatrixOptions", defaults.matrix)
     output.__doc__ = "What the result document includes besides the plan."
     model: type[BaseModel] = create_model(
         "OptionsIn",
@@ -241,6 +242,10 @@ def _build_options_model() -> type[BaseModel]:
         sequencer=(sequencer, Field(default_factory=sequencer, description="The sequencer.")),
         ik=(ik, Field(default_factory=ik, description="Inverse kinematics of the points.")),
         output=(output, Field(default_factory=output, description="Result contents.")),
+        matrix=(
+            matrix,
+            Field(default_factory=matrix, description="How T_ij is computed: full or lazy."),
+        ),
     )
     model.__doc__ = "Planner options; every field is optional (defaults shown)."
     return model

@@ -18,7 +18,7 @@ from typing import Any
 
 from planner.exceptions import TaskError
 
-__all__ = ["EXAMPLES", "example_task"]
+__all__ = ["EXAMPLES", "example_task", "panel_task"]
 
 EXAMPLES: tuple[str, ...] = ("plate", "door")
 """Names of the built-in example tasks."""
@@ -97,4 +97,77 @@ def _door() -> dict[str, Any]:
         "return_to_start": True,
         "dwell_s": 0.3,
         "options": {"sequencer": {"seed": 0}},
+    }
+
+
+PANEL_MIN_SPACING_M = 0.03
+"""Least distance between two holes of :func:`panel_task`, m."""
+
+_PANEL_Y = (-0.62, 0.62)
+_PANEL_Z = (0.18, 1.06)
+
+
+def _panel_x(y: float, z: float) -> float:
+    """Curved panel surface: x (m) of the point (y, z), doubly curved towards the arm."""
+    return 0.98 - 0.18 * (y / 0.65) ** 2 - 0.06 * ((z - 0.62) / 0.44) ** 2
+
+
+def panel_task(n_points: int, seed: int = 0, *, dwell_s: float = 0.0) -> dict[str, Any]:
+    """An irregular drilling panel for the reference arm: ``n_points`` holes on a doubly curved
+    patch (1.24 m wide, 0.88 m high, bulging towards the arm), at least
+    :data:`PANEL_MIN_SPACING_M` apart, reproducible from ``seed``.
+
+    The holes are a random subset of a jittered grid whose cells are as large as the count
+    allows (about 1.3 cells per hole), so that small panels are irregular and large ones dense.
+    A closed tour from the first hole. Up to about 1100 holes fit the patch.
+
+    Raises
+    ------
+    TaskError
+        ``n_points`` is not an integer in [1, 1100].
+    """
+    import numpy as np
+
+    if isinstance(n_points, bool) or not isinstance(n_points, int) or not 1 <= n_points <= 1100:
+        raise TaskError(
+            f"n_points must be an integer in [1, 1100], got {n_points!r}",
+            field="n_points",
+            value=n_points,
+        )
+    rng = np.random.default_rng(seed)
+    (y0, y1), (z0, z1) = _PANEL_Y, _PANEL_Z
+    width, height = y1 - y0, z1 - z0
+    want = max(n_points, math.ceil(1.3 * n_points))
+    ny = max(1, round(width * math.sqrt(want / (width * height))))
+    nz = max(1, math.ceil(want / ny))
+    cy, cz = width / ny, height / nz  # the cells fill the patch
+    if min(cy, cz) < PANEL_MIN_SPACING_M + 1e-3:  # dense: cells at the spacing
+        cy = cz = PANEL_MIN_SPACING_M + 1e-3
+        ny, nz = int(width // cy), int(height // cz)
+    jitter = max(0.0, (min(cy, cz) - PANEL_MIN_SPACING_M) / 2.0)  # neighbours stay apart
+    cells = [(a, b) for a in range(ny) for b in range(nz)]
+    pick = rng.choice(len(cells), size=min(n_points, len(cells)), replace=False)
+    points = []
+    for k, c in enumerate(sorted(int(i) for i in pick)):
+        a, b = cells[c]
+        y = y0 + (a + 0.5) * cy + float(rng.uniform(-jitter, jitter))
+        z = z0 + (b + 0.5) * cz + float(rng.uniform(-jitter, jitter))
+        y, z = round(y, 6), round(z, 6)
+        points.append({"id": f"p{k + 1}", "position": [round(_panel_x(y, z), 6), y, z]})
+    if len(points) < n_points:
+        raise TaskError(
+            f"only {len(points)} holes fit the panel at {PANEL_MIN_SPACING_M} m spacing",
+            field="n_points",
+            value=n_points,
+        )
+    order = rng.permutation(len(points))
+    points = [points[i] for i in order]
+    return {
+        "name": f"panel-{n_points}-seed{seed}",
+        "robot": {"builtin": "arm3"},
+        "points": points,
+        "start": None,
+        "return_to_start": True,
+        "dwell_s": dwell_s,
+        "options": {"sequencer": {"seed": seed}},
     }

@@ -144,6 +144,10 @@ def _document(
             "pairs_reused": 0,
             "reversible": True,
             "failures": [],
+            "mode": "full",
+            "pairs_estimated": 0,
+            "rounds": 1,
+            "exact_share": 1.0,
         },
         "ik": [{"id": p["id"], "q": list(p["q"]), "given": True, "n_solutions": 1} for p in points],
         "sequencer": {

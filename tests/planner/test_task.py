@@ -258,7 +258,7 @@ def test_progress_and_stages_are_reported() -> None:
     plan(doc, callbacks=rec)
     assert rec.calls[-1] == (3, 3)
     assert rec.stages == ["ik", "matrix", "sequencing", "baselines", "legs"]
-    assert tuple(rec.stages) == STAGES
+    assert set(rec.stages) <= set(STAGES)
 
 
 @pytest.mark.parametrize(

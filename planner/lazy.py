@@ -1,0 +1,425 @@
+"""Exact transfer times only where the schedule needs them: estimates, candidates, confirmation.
+
+A good schedule of n points uses n legs, and only the pairs in or near it matter; optimizing all
+n(n-1) of them (0.1 s of CPU each) is the wall large cells hit. :class:`LazyMatrix` plans with
+exact optimized times where the schedule needs them and estimates elsewhere, in the style of
+candidate-set TSP solvers with lazy edges:
+
+1. **Estimates** (:meth:`LazyMatrix.estimate`). The velocity bound ``max_j |dq_j| / v_max_j``
+   (a lower bound on any transfer's time, vectorized over all pairs) picks each node's
+   ``prefilter`` nearest neighbours in both directions; for those pairs the straight joint line
+   is timed by the compiled TOPP-RA kernel on a coarse grid (~60 us a pair). Measured on seeded
+   panels (``tests/benchmarks/bench_estimates.py``, 245 points on arm3): the line time ranks the
+   optimized times with Spearman 0.996 over all pairs and 0.976 within a node's neighbourhood
+   (the bound: 0.96 and 0.85), at 1.027 times the optimized time (median; 5-95 %: 1.002-1.08).
+   A pair's estimate is its line time times a quantile of the ratio optimized / line measured
+   on the pairs computed so far (optimistic by default, so that the schedule tries an
+   unconfirmed pair before settling); pairs outside the prefilter get the bound times the
+   median ratio line / bound (they are far: never in a good schedule).
+2. **Rounds** (:meth:`LazyMatrix.next_pairs`, :meth:`LazyMatrix.compute`): the sequencer runs
+   on exact times where known and estimates elsewhere, warm-started from the last order; every
+   leg of its order that is not exact is computed exactly (through the same fill, executor,
+   pair store and content keys as the full matrix), and so are the ``candidates`` best
+   unconfirmed pairs around each node of the order whose estimate beats the node's exact leg
+   (the moves the local search would try next). Rounds end when a round's order uses only
+   exact legs and no candidate is left to confirm, or after ``max_rounds``.
+
+The reported cycle time is always a sum of exact, verified legs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Literal, Protocol
+
+import numpy as np
+
+from planner.exceptions import TaskError
+from planner.matrix import PairOutcome, TransferMatrix, fill_transfer_matrix
+from planner.params import params_from_dict
+from planner.path import HermitePath
+from planner.timing import PathTimer, TimingParams
+from planner.transfer import TransferParams
+from planner.types import FloatArray
+
+if TYPE_CHECKING:
+    from planner.robot import Robot
+
+__all__ = [
+    "MATRIX_MODES",
+    "FullMatrix",
+    "LazyMatrix",
+    "MatrixParams",
+    "MatrixSource",
+    "velocity_bound",
+]
+
+logger = logging.getLogger(__name__)
+
+Pair = tuple[int, int]
+
+MatrixMode = Literal["auto", "full", "lazy"]
+MATRIX_MODES: tuple[MatrixMode, ...] = ("auto", "full", "lazy")
+"""``options.matrix.mode``: ``full`` computes every pair, ``lazy`` only those the schedule
+needs, ``auto`` full up to ``auto_max_n`` nodes and lazy above."""
+
+
+@dataclass(frozen=True, slots=True)
+class MatrixParams:
+    """How T_ij is computed (``options.matrix``).
+
+    Attributes
+    ----------
+    mode
+        ``"auto"`` (default: full up to ``auto_max_n`` nodes, else lazy), ``"full"`` (every pair
+        exact) or ``"lazy"`` (exact only where the schedule needs it).
+    auto_max_n
+        Largest node count that ``auto`` plans with the full matrix.
+    candidates
+        Candidate pairs per node and direction confirmed around the schedule, >= 1.
+    prefilter
+        Nearest nodes (by the velocity bound, per node and direction) whose straight-line time is
+        computed as the estimate, >= ``candidates``.
+    max_rounds
+        Most sequence-and-confirm rounds.
+    estimate_quantile
+        Quantile of the measured ratio optimized / line time used to scale the line-time
+        estimates (0.5: unbiased; lower: optimistic, more pairs confirmed, closer to the full
+        matrix's plan).
+    line_intervals
+        TOPP-RA stages of the straight-line estimate.
+    """
+
+    mode: MatrixMode = "auto"
+    auto_max_n: int = 40
+    candidates: int = 5
+    prefilter: int = 16
+    max_rounds: int = 12
+    estimate_quantile: float = 0.25
+    line_intervals: int = 60
+
+    def __post_init__(self) -> None:
+        def bad(name: str, what: str) -> TaskError:
+            val = getattr(self, name)
+            return TaskError(f"{name} {what}, got {val!r}", field=name, value=val)
+
+        def is_int(v: Any) -> bool:
+            return isinstance(v, int) and not isinstance(v, bool)
+
+        if self.mode not in MATRIX_MODES:
+            raise bad("mode", f"must be one of {', '.join(MATRIX_MODES)}")
+        if not is_int(self.auto_max_n) or not 0 <= self.auto_max_n <= 100_000:
+            raise bad("auto_max_n", "must be an integer in [0, 100000]")
+        if not is_int(self.candidates) or not 1 <= self.candidates <= 1000:
+            raise bad("candidates", "must be an integer in [1, 1000]")
+        if not is_int(self.prefilter) or not self.candidates <= self.prefilter <= 10_000:
+            raise bad("prefilter", f"must be an integer in [{self.candidates}, 10000]")
+        if not is_int(self.max_rounds) or not 1 <= self.max_rounds <= 1000:
+            raise bad("max_rounds", "must be an integer in [1, 1000]")
+        q = self.estimate_quantile
+        if not isinstance(q, int | float) or isinstance(q, bool) or not 0.0 <= q <= 1.0:
+            raise bad("estimate_quantile", "must be a number in [0, 1]")
+        if not is_int(self.line_intervals) or not 8 <= self.line_intervals <= 5000:
+            raise bad("line_intervals", "must be an integer in [8, 5000]")
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, prefix: str = "") -> MatrixParams:
+        """Build from a plain mapping; unknown keys and bad values raise :class:`TaskError`."""
+        return params_from_dict(cls, data, error=TaskError, prefix=prefix)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready)."""
+        return dataclasses.asdict(self)
+
+    def lazy_for(self, n_nodes: int) -> bool:
+        """Whether a plan of ``n_nodes`` nodes uses the lazy matrix."""
+        return self.mode == "lazy" or (self.mode == "auto" and n_nodes > self.auto_max_n)
+
+
+def velocity_bound(
+    q_from: FloatArray, q_to: FloatArray, v_lower: FloatArray, v_upper: FloatArray
+) -> FloatArray:
+    """(n, m) lower bounds of the transfer times between two sets of configurations, s.
+
+    ``max_j dq_j / v_upper_j`` for a joint moving up, ``dq_j / v_lower_j`` moving down: no
+    rest-to-rest transfer is faster than its slowest joint at full speed.
+    """
+    d = q_to[None, :, :] - q_from[:, None, :]
+    t = np.where(d >= 0.0, d / v_upper, d / v_lower)
+    return np.asarray(np.max(t, axis=-1), dtype=np.float64)
+
+
+class MatrixSource(Protocol):
+    """Where the plan's transfer times come from, one round at a time.
+
+    The pipeline asks :meth:`next_pairs` which pairs to make exact (``order`` is ``None``
+    before the first round), :meth:`compute`s them, sequences on :meth:`cost_matrix`, and stops
+    when a round's order needs no new pair.
+    """
+
+    rounds: int
+
+    def estimate(self) -> None:
+        """Prepare the estimates (before the first round)."""
+        ...
+
+    def next_pairs(self, order: Sequence[int] | None, closed: bool) -> list[Pair]:
+        """The pairs to make exact next."""
+        ...
+
+    def compute(self, pairs: Sequence[Pair], **fill: Any) -> bool:
+        """Make ``pairs`` exact (``fill`` as :func:`fill_transfer_matrix`); False if cancelled."""
+        ...
+
+    def cost_matrix(self, *, exact_only: bool = False) -> FloatArray:
+        """(n, n) times for the sequencer, s: exact where known, estimates elsewhere (``inf``
+        with ``exact_only``), ``inf`` where not needed."""
+        ...
+
+    def matrix(self) -> TransferMatrix:
+        """The exact pairs."""
+        ...
+
+
+@dataclass(eq=False)
+class FullMatrix:
+    """Every needed pair exact in one round: today's T_ij fill, as a :class:`MatrixSource`."""
+
+    robot: Robot
+    q: FloatArray
+    transfer: TransferParams
+    needed: np.ndarray[Any, np.dtype[np.bool_]]
+    rounds: int = 0
+    _matrix: TransferMatrix | None = field(default=None, init=False, repr=False)
+
+    def estimate(self) -> None:
+        """Nothing to estimate."""
+
+    def next_pairs(self, order: Sequence[int] | None, closed: bool) -> list[Pair]:
+        """Every needed pair before the first round, none after."""
+        if order is not None:
+            return []
+        ii, jj = np.nonzero(self.needed)
+        return [(i, j) for i, j in zip(ii.tolist(), jj.tolist(), strict=True) if i != j]
+
+    def compute(self, pairs: Sequence[Pair], **fill: Any) -> bool:
+        """The T_ij fill over ``pairs``."""
+        self._matrix = fill_transfer_matrix(
+            self.robot, self.q, self.transfer, pairs=pairs, **fill
+        )
+        return not self._matrix.cancelled
+
+    def cost_matrix(self, *, exact_only: bool = False) -> FloatArray:
+        """The filled times (``inf`` where failed or not needed)."""
+        return self.matrix().cost_matrix()
+
+    def matrix(self) -> TransferMatrix:
+        """The fill's matrix."""
+        if self._matrix is None:  # no pair needed (a single node)
+            self._matrix = fill_transfer_matrix(self.robot, self.q, self.transfer, pairs=[])
+        return self._matrix
+
+
+@dataclass(eq=False)
+class LazyMatrix:
+    """Exact T_ij where the schedule needs it, estimates elsewhere (see the module docstring).
+
+    Parameters
+    ----------
+    robot
+        The robot.
+    q
+        (n, n_dof) node configurations, rad.
+    transfer
+        Settings of every exact transfer (the same as the full matrix's: same content keys).
+    params
+        The lazy settings.
+    needed
+        (n, n) bool: the ordered pairs the plan may use (an open path never enters its start).
+    """
+
+    robot: Robot
+    q: FloatArray
+    transfer: TransferParams
+    params: MatrixParams
+    needed: np.ndarray[Any, np.dtype[np.bool_]]
+    outcomes: dict[Pair, PairOutcome] = field(default_factory=dict)
+    rounds: int = 0
+    pairs_estimated: int = 0
+    pairs_computed: int = 0
+    pairs_reused: int = 0
+    _est: FloatArray = field(init=False, repr=False)
+    _line: FloatArray = field(init=False, repr=False)
+    _far: FloatArray = field(init=False, repr=False)
+    _reversible: bool = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        n = len(self.q)
+        self._est = np.full((n, n), math.inf)
+        self._line = np.full((n, n), math.nan)
+        self._far = np.full((n, n), math.inf)
+        self._reversible = self.robot.is_time_reversible
+
+    @property
+    def n(self) -> int:
+        """Number of nodes."""
+        return len(self.q)
+
+    def _key(self, i: int, j: int) -> Pair:
+        return (min(i, j), max(i, j)) if self._reversible else (i, j)
+
+    # ---- estimates -------------------------------------------------------------------------
+
+    def estimate(self) -> None:
+        """Bound every pair, time the straight line of each node's nearest ones (both ways)."""
+        n, p = self.n, self.params
+        bound = velocity_bound(self.q, self.q, self.robot.v_lower, self.robot.v_upper)
+        np.fill_diagonal(bound, math.inf)
+        k = min(p.prefilter, n - 1)
+        pre = np.zeros((n, n), dtype=bool)
+        if k > 0:
+            rows = np.argpartition(bound, k - 1, axis=1)[:, :k]
+            pre[np.repeat(np.arange(n), k), rows.ravel()] = True
+            cols = np.argpartition(bound, k - 1, axis=0)[:k, :]
+            pre[cols.ravel(), np.tile(np.arange(n), k)] = True
+        pre &= self.needed
+        if self._reversible:
+            pre |= pre.T
+        timer = PathTimer(self.robot, 0, TimingParams(n_intervals=p.line_intervals))
+        ii, jj = np.nonzero(np.triu(pre) if self._reversible else pre)
+        for i, j in zip(ii.tolist(), jj.tolist(), strict=True):
+            path = HermitePath(self.q[i], self.q[j], n_via=0)
+            t = timer.time_knots(path.points, path.tangents)
+            self._line[i, j] = t
+            if self._reversible:
+                self._line[j, i] = t
+        self.pairs_estimated = int(pre.sum())
+        known = np.isfinite(self._line) & pre
+        ratio = float(np.median(self._line[known] / bound[known])) if known.any() else 1.0
+        self._far = bound * ratio  # outside the prefilter: far pairs, never in a good schedule
+        self._refresh()
+
+    def _ratio(self) -> float:
+        """The quantile of optimized / line time over the pairs computed so far."""
+        r = [
+            o.duration_s / self._line[a, b]
+            for (a, b), o in self.outcomes.items()
+            if o.ok and o.duration_s > 0 and math.isfinite(self._line[a, b])
+        ]
+        if len(r) < 8:  # too few to measure: the benchmark's quantile
+            return 1.0 / 1.027
+        return float(np.quantile(r, self.params.estimate_quantile))
+
+    def _refresh(self) -> None:
+        """Estimates from the line times and the current ratio; exact times where known."""
+        line_est = self._line * self._ratio()
+        est = np.where(np.isfinite(line_est), line_est, self._far)
+        est[~self.needed] = math.inf
+        for (a, b), out in self.outcomes.items():
+            t = out.duration_s if out.ok else math.inf
+            est[a, b] = t
+            if self._reversible:
+                est[b, a] = t
+        np.fill_diagonal(est, 0.0)
+        self._est = est
+
+    def exact(self, i: int, j: int) -> bool:
+        """True when pair (i, j) has its exact time."""
+        return self._key(i, j) in self.outcomes
+
+    def cost_matrix(self, *, exact_only: bool = False) -> FloatArray:
+        """(n, n) exact times where known, estimates elsewhere (``inf`` with ``exact_only``),
+        ``inf`` where not needed, s."""
+        if not exact_only:
+            return self._est.copy()
+        m = self.matrix().cost_matrix()
+        return m
+
+    # ---- rounds ----------------------------------------------------------------------------
+
+    def next_pairs(self, order: Sequence[int] | None, closed: bool) -> list[Pair]:
+        """The pairs to make exact after a round whose schedule is ``order`` (none before the
+        first, which runs on the estimates): its legs that are not exact, else the best
+        unconfirmed candidates around each of its nodes whose estimate beats the node's exact
+        leg out (or in)."""
+        if order is None:
+            return []
+        legs = _legs(order, closed)
+        todo: dict[Pair, None] = {}
+        for i, j in legs:
+            if not self.exact(i, j):
+                todo[self._key(i, j)] = None
+        if todo:
+            return list(todo)
+        est, k = self._est, self.params.candidates
+        out_leg = {i: est[i, j] for i, j in legs}
+        in_leg = {j: est[i, j] for i, j in legs}
+        for i in order:
+            if i in out_leg:
+                row = est[i].copy()
+                row[i] = math.inf
+                for j in np.argsort(row, kind="stable")[:k].tolist():
+                    if row[j] < out_leg[i] and not self.exact(i, j):
+                        todo[self._key(i, j)] = None
+            if i in in_leg:
+                col = est[:, i].copy()
+                col[i] = math.inf
+                for j in np.argsort(col, kind="stable")[:k].tolist():
+                    if col[j] < in_leg[i] and not self.exact(j, i):
+                        todo[self._key(j, i)] = None
+        return list(todo)
+
+    def compute(self, pairs: Sequence[Pair], **fill: Any) -> bool:
+        """Make ``pairs`` exact through the fill (``fill``: executor, progress, cancel, known,
+        on_pair, store, as :func:`fill_transfer_matrix`; the same pair store and content keys as
+        the full matrix). Returns False when cancelled."""
+        if not pairs:
+            return True
+        m = fill_transfer_matrix(self.robot, self.q, self.transfer, pairs=pairs, **fill)
+        self.outcomes.update(m.outcomes)
+        self.pairs_computed += m.pairs_computed
+        self.pairs_reused += m.pairs_reused
+        self._refresh()
+        return not m.cancelled
+
+    def matrix(self) -> TransferMatrix:
+        """The exact pairs as a :class:`TransferMatrix` (``nan`` where not computed)."""
+        n = self.n
+        dur = np.full((n, n), math.nan)
+        line = np.full((n, n), math.nan)
+        np.fill_diagonal(dur, 0.0)
+        np.fill_diagonal(line, 0.0)
+        source: dict[Pair, tuple[Pair, bool]] = {}
+        failures: list[tuple[int, int, str]] = []
+        for (a, b), out in self.outcomes.items():
+            cells = [(a, b)] + ([(b, a)] if self._reversible else [])
+            for i, j in cells:
+                if not self.needed[i, j]:
+                    continue
+                source[(i, j)] = ((a, b), (i, j) != (a, b))
+                dur[i, j] = out.duration_s if out.ok else math.inf
+                line[i, j] = out.line_duration_s
+                if not out.ok:
+                    failures.append((i, j, out.message or "failed"))
+        return TransferMatrix(
+            configurations=self.q,
+            duration_s=dur,
+            line_duration_s=line,
+            outcomes=dict(self.outcomes),
+            source=source,
+            failures=failures,
+            pairs_total=len(self.outcomes),
+            pairs_computed=self.pairs_computed,
+            pairs_reused=self.pairs_reused,
+        )
+
+
+def _legs(order: Sequence[int], closed: bool) -> list[Pair]:
+    pairs = [(order[k], order[k + 1]) for k in range(len(order) - 1)]
+    if closed and len(order) > 1:
+        pairs.append((order[-1], order[0]))
+    return pairs

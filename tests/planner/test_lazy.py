@@ -1,0 +1,205 @@
+"""Tests of the lazy T_ij (planner.lazy): estimates, rounds, agreement with the full matrix."""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import planner
+from planner import PairOutcome, PlanResult, TaskError
+from planner.examples import panel_task
+from planner.lazy import MatrixParams, velocity_bound
+
+CHEAP = {
+    "transfer": {"max_evaluations": 40, "search_intervals": 60, "timing": {"n_intervals": 120}}
+}
+
+
+def _panel(n: int, seed: int, mode: str, **matrix: Any) -> dict[str, Any]:
+    doc = panel_task(n, seed)
+    doc["options"] = {**copy.deepcopy(CHEAP), "sequencer": {"seed": seed}}
+    doc["options"]["matrix"] = {"mode": mode, **matrix}
+    return doc
+
+
+class _MemoryStore:
+    """An in-memory PairStore that counts what it serves."""
+
+    def __init__(self) -> None:
+        self.pairs: dict[str, PairOutcome] = {}
+        self.served = 0
+
+    def get_many(self, keys: Sequence[str]) -> Mapping[str, PairOutcome]:
+        out = {k: self.pairs[k] for k in keys if k in self.pairs}
+        self.served += len(out)
+        return out
+
+    def put(self, key: str, outcome: PairOutcome) -> None:
+        self.pairs[key] = outcome
+
+
+@pytest.fixture(scope="module")
+def lazy24() -> PlanResult:
+    """A lazy plan of a 24-hole panel (cheap transfer options)."""
+    return planner.plan(_panel(24, 3, "lazy"))
+
+
+def test_velocity_bound_is_the_slowest_joint_at_full_speed() -> None:
+    """The bound of a pair is max_j |dq_j| / v_j, with the lower limit for a joint moving down."""
+    qa = np.array([[0.0, 0.0], [1.0, -1.0]])
+    qb = np.array([[0.5, -2.0]])
+    b = velocity_bound(qa, qb, np.array([-1.0, -4.0]), np.array([2.0, 1.0]))
+    assert b.shape == (2, 1)
+    assert_allclose(b[:, 0], [max(0.5 / 2.0, 2.0 / 4.0), max(0.5 / 1.0, 1.0 / 4.0)], rtol=1e-12)
+
+
+def test_lazy_tour_uses_only_exact_verified_legs(lazy24: PlanResult) -> None:
+    """Every leg of a lazy plan is an exact pair of the sparse matrix, verified, and the cycle
+    time is their sum."""
+    r = lazy24
+    assert r.matrix.mode == "lazy" and r.matrix_s is None and r.matrix_pairs_s is not None
+    exact = {(i, j): t for i, j, t, _ in r.matrix_pairs_s}
+    index = {pid: k for k, pid in enumerate(r.nodes)}
+    for leg in r.legs:
+        t = exact[(index[leg.from_id], index[leg.to_id])]
+        assert t is not None
+        assert_allclose(leg.duration_s, t, rtol=1e-9)
+        assert leg.verification is not None and leg.verification.ok
+    assert_allclose(r.cycle_time_s, sum(leg.duration_s for leg in r.legs), rtol=1e-12)
+    assert r.verified
+
+
+def test_lazy_computes_a_small_share_and_reports_it(lazy24: PlanResult) -> None:
+    """The matrix block reports the estimated and exact pairs, the rounds and the share."""
+    m = lazy24.matrix
+    full = 24 * 23 // 2  # arm3 is time-reversible: one computation per unordered pair
+    assert m.pairs_total == m.pairs_computed + m.pairs_reused
+    assert m.pairs_total < 0.6 * full
+    assert_allclose(m.exact_share, m.pairs_total / full, rtol=1e-12)
+    assert m.pairs_estimated > 0 and m.rounds >= 2
+    assert len(lazy24.matrix_pairs_s or ()) == 2 * m.pairs_total  # both directions listed
+
+
+def test_lazy_is_close_to_full_on_a_small_panel(lazy24: PlanResult) -> None:
+    """On a 24-hole panel the lazy plan's cycle is within 0.5 % of the full matrix's plan."""
+    full = planner.plan(_panel(24, 3, "full"))
+    assert full.matrix.mode == "full" and full.matrix_pairs_s is None
+    assert lazy24.cycle_time_s <= full.cycle_time_s * 1.005
+
+
+def test_lazy_equals_full_when_held_karp_solves_it() -> None:
+    """Seven holes (Held-Karp, exact): lazy confirms pairs until its optimal order uses exact
+    legs only; with optimistic estimates that order is the full matrix's optimum."""
+    lazy = planner.plan(_panel(7, 5, "lazy", estimate_quantile=0.0))
+    full = planner.plan(_panel(7, 5, "full"))
+    assert lazy.sequencer.method == full.sequencer.method == "held-karp"
+    assert_allclose(lazy.cycle_time_s, full.cycle_time_s, rtol=1e-12)
+    assert lazy.order == full.order
+
+
+def test_lazy_reuses_the_pair_store_and_recomputes_nothing() -> None:
+    """A second lazy plan of the same task takes every exact pair from the store (the same
+    content keys as the full matrix) and gives the same plan."""
+    store = _MemoryStore()
+    first = planner.plan(_panel(16, 4, "lazy"), store=store)
+    again = planner.plan(_panel(16, 4, "lazy"), store=store)
+    assert first.matrix.pairs_computed > 0
+    assert again.matrix.pairs_computed == 0
+    assert again.matrix.pairs_reused == first.matrix.pairs_total
+    assert again.order == first.order
+    assert_allclose(again.cycle_time_s, first.cycle_time_s, rtol=1e-12)
+
+
+def test_full_mode_reuses_lazy_pairs() -> None:
+    """Pairs a lazy plan computed are served to a full plan of the same points (same keys)."""
+    store = _MemoryStore()
+    lazy = planner.plan(_panel(10, 6, "lazy"), store=store)
+    full = planner.plan(_panel(10, 6, "full"), store=store)
+    assert full.matrix.pairs_reused == lazy.matrix.pairs_total
+
+
+def test_auto_is_full_up_to_its_threshold() -> None:
+    """auto plans n <= auto_max_n nodes with the full matrix and more with the lazy one."""
+    p = MatrixParams(auto_max_n=10)
+    assert not p.lazy_for(10) and p.lazy_for(11)
+    assert not MatrixParams(mode="full").lazy_for(10_000)
+    assert MatrixParams(mode="lazy").lazy_for(2)
+    r = planner.plan(_panel(6, 2, "auto"))
+    assert r.matrix.mode == "full" and r.matrix_s is not None
+
+
+def test_dense_matrix_on_request() -> None:
+    """options.output.dense_matrix writes the (n, n) matrices of a lazy plan, null where not
+    exact."""
+    doc = _panel(8, 2, "lazy")
+    doc["options"]["output"] = {"dense_matrix": True}
+    r = planner.plan(doc)
+    assert r.matrix_s is not None and len(r.matrix_s) == 8
+    known = sum(v is not None for row in r.matrix_s for v in row) - 8  # minus the diagonal
+    assert known == len(r.matrix_pairs_s or ())
+
+
+def test_rounds_are_reported_to_the_callbacks() -> None:
+    """on_round counts the rounds; progress counts exact pairs done and planned so far."""
+
+    class Record(planner.PlanCallbacks):
+        def __init__(self) -> None:
+            self.rounds: list[int] = []
+            self.progress: list[tuple[int, int]] = []
+            self.stages: list[str] = []
+
+        def on_round(self, round_: int) -> None:
+            self.rounds.append(round_)
+
+        def on_progress(self, done: int, total: int) -> None:
+            self.progress.append((done, total))
+
+        def on_stage(self, name: str) -> None:
+            self.stages.append(name)
+
+    rec = Record()
+    r = planner.plan(_panel(12, 1, "lazy"), callbacks=rec)
+    assert rec.rounds == list(range(1, r.matrix.rounds + 1))
+    assert rec.stages[:3] == ["ik", "estimates", "sequencing"]
+    assert set(rec.stages) <= set(planner.STAGES)
+    totals = [t for _, t in rec.progress]
+    assert totals == sorted(totals) and rec.progress[-1][0] == rec.progress[-1][1]
+    assert rec.progress[-1][1] == r.matrix.pairs_total
+
+
+@pytest.mark.parametrize(
+    ("matrix", "field"),
+    [
+        ({"mode": "sometimes"}, "options.matrix.mode"),
+        ({"candidates": 0}, "options.matrix.candidates"),
+        ({"candidates": 8, "prefilter": 4}, "options.matrix.prefilter"),
+        ({"max_rounds": 0}, "options.matrix.max_rounds"),
+        ({"estimate_quantile": 1.5}, "options.matrix.estimate_quantile"),
+        ({"k": 5}, "options.matrix.k"),
+    ],
+)
+def test_bad_matrix_options_name_the_field(matrix: dict[str, Any], field: str) -> None:
+    """A bad options.matrix value or an unknown key is a TaskError naming the field."""
+    doc = _panel(5, 1, "auto")
+    doc["options"]["matrix"] = matrix
+    with pytest.raises(TaskError) as err:
+        planner.Task.from_dict(doc)
+    assert err.value.field == field
+
+
+@pytest.mark.slow
+def test_a_1000_point_lazy_plan() -> None:
+    """1000 holes plan lazily with default options, every leg exact and verified, computing a
+    few per cent of the pairs."""
+    doc = panel_task(1000, 1)
+    with planner.make_executor() as ex:
+        r = planner.plan(doc, executor=ex)
+    assert r.matrix.mode == "lazy" and r.verified
+    assert len(r.order) == 1000
+    assert r.matrix.exact_share < 0.02
+    assert r.baselines.saving_vs_conventional_pct is not None
