@@ -120,7 +120,7 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
     ex = sub.add_parser("example", help="print a built-in example task document")
-    ex.add_argument("name", help="example name: plate or door")
+    ex.add_argument("name", help="example name: plate, door or panel-N (N holes, e.g. panel-245)")
 
     pt = sub.add_parser(
         "plot", help="draw a plan result to a PNG", description="Draw a result JSON of `plan`."

@@ -95,7 +95,7 @@ class MatrixParams:
     """
 
     mode: MatrixMode = "auto"
-    auto_max_n: int = 40
+    auto_max_n: int = 24
     candidates: int = 5
     prefilter: int = 16
     max_rounds: int = 12

@@ -4,6 +4,8 @@
   0.2 m x 0.2 m grid (y from -0.4 to 0.4 m, z from 0.25 to 0.85 m), starting from a home pose.
   Moving up and down the plate works against and with gravity, so T_ij is markedly asymmetric in
   effort, although arm3 itself is time-reversible.
+* ``panel-N`` — drilling N holes (1 to 1100) on an irregular, doubly curved panel, at least
+  3 cm apart (:func:`panel_task` with seed 0): the large-cell example.
 * ``door`` — spot welding: 40 welds on a curved door-like panel (it bulges 0.18 m towards the arm
   at its middle), 28 along the outer flange and 12 around the window opening, 0.3 s dwell each.
 
@@ -36,8 +38,12 @@ def example_task(name: str) -> dict[str, Any]:
         return _plate()
     if name == "door":
         return _door()
+    if isinstance(name, str) and name.startswith("panel-") and name[6:].isdigit():
+        return panel_task(int(name[6:]))
     raise TaskError(
-        f"unknown example {name!r}; available: {', '.join(EXAMPLES)}", field="name", value=name
+        f"unknown example {name!r}; available: {', '.join(EXAMPLES)}, panel-N (N holes)",
+        field="name",
+        value=name,
     )
 
 

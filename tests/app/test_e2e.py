@@ -350,3 +350,53 @@ def test_kill9_mid_fill_resumes_with_the_same_result(
     assert res["matrix"]["pairs_computed"] == 28 - stored
     for key in ("order", "cycle_time_s", "matrix_s"):
         assert res[key] == planned["result"][key], key
+
+
+def _lazy_task() -> dict[str, Any]:
+    from planner.examples import panel_task
+
+    doc = panel_task(18, 7)
+    doc["options"] = {
+        "transfer": {"max_evaluations": 40, "search_intervals": 60, "timing": {"n_intervals": 120}},
+        "matrix": {"mode": "lazy"},
+    }
+    return doc
+
+
+def test_lazy_job_resumes_after_kill9_reusing_its_pairs(tmp_path: Path) -> None:
+    """A lazy-matrix job killed with the server in a later round resumes: every pair stored
+    before the kill is reused, and the plan equals an uninterrupted run's."""
+    server = Server(tmp_path / "data", tmp_path / "server.log").start()
+    try:
+        with server.client(key=None) as c:
+            ref_id = c.post("/v1/jobs", json=_lazy_task() | {"name": "reference"}).json()["id"]
+            ref_job = _wait(c, ref_id, lambda j: j["state"] in FINAL)
+            assert ref_job["state"] == "succeeded", ref_job
+            ref = c.get(f"/v1/jobs/{ref_id}/result").json()
+            assert ref["matrix"]["mode"] == "lazy" and ref["matrix"]["rounds"] >= 2
+        # A fresh data directory: the second job must compute its pairs itself.
+        server.stop()
+        server = Server(tmp_path / "data2", tmp_path / "server2.log").start()
+        with server.client(key=None) as c:
+            jid = c.post("/v1/jobs", json=_lazy_task()).json()["id"]
+            _wait(c, jid, lambda j: "round 2" in (j["stage"] or "") or j["state"] in FINAL)
+        family = server.kill9()
+        t0 = time.monotonic()
+        while _alive(family):  # the job process and its pair workers die with the server
+            assert time.monotonic() - t0 < 10, _alive(family)
+            time.sleep(0.02)
+        con = sqlite3.connect(tmp_path / "data2" / "cycletime.sqlite3")
+        stored = con.execute("SELECT COUNT(*) FROM pairs").fetchone()[0]
+        con.close()
+        assert stored > 0
+        server.start()
+        with server.client(key=None) as c:
+            job = _wait(c, jid, lambda j: j["state"] in FINAL)
+            assert job["state"] == "succeeded", job
+            res = c.get(f"/v1/jobs/{jid}/result").json()
+    finally:
+        server.stop()
+    assert res["matrix"]["pairs_reused"] >= stored
+    assert res["matrix"]["pairs_total"] == ref["matrix"]["pairs_total"]
+    for key in ("order", "cycle_time_s", "matrix_pairs_s"):
+        assert res[key] == ref[key], key

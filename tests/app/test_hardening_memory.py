@@ -34,6 +34,8 @@ OPTIONS: dict[str, Any] = {
     "transfer": {"optimizer": "none", "timing": {"n_intervals": 20, "verify_dt_s": 0.05}},
     "sequencer": {"max_runtime_s": 20.0},
     "output": {"usage_samples": 2},
+    # The full matrix: n^2 pairs in flight and in the result are what these bounds are about.
+    "matrix": {"mode": "full"},
 }
 
 
