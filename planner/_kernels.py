@@ -15,7 +15,9 @@ Two kernels make one path evaluation cheap enough for an optimizer to call thous
   forward-pass safety factors), without building a trajectory. Each stage LP has two variables,
   so it is solved exactly by eliminating u (Fourier-Motzkin) instead of by a general LP solver.
 
-Nothing here allocates per gridpoint or calls back into Python.
+Nothing here allocates per gridpoint or calls back into Python. One concept (the compiled hot
+loop of one path evaluation) in one module of about 900 lines: the kernels share their inlined
+helpers, and numba compiles and caches them together.
 """
 
 from __future__ import annotations

@@ -6,6 +6,9 @@ the tool there within the joint limits, :func:`choose_configurations` picks one 
 default on one consistent arm branch), and :func:`solve_points` does both for a whole task and
 reports every unreachable point at once.
 
+One concept in one module (about 1.1k lines): the solver, the branch labels and the choice policy
+share the kinematics object and the solution records, and are read together.
+
 Solver
 ------
 Levenberg-Marquardt (damped least squares) on the tool position residual ``e = p* - p(q)``, in

@@ -212,6 +212,9 @@ def test_plot_png(api: Paused) -> None:
         ({"options": {"transfer": {"max_evaluations": 1.5}}}, "options.transfer.max_evaluations"),
         ({"options": {"transfer": {"timing": {"nope": 1}}}}, "options.transfer.timing.nope"),
         ({"options": {"sequencer": {"seed": True}}}, "options.sequencer.seed"),
+        ({"options": {"matrix": {"mode": "sometimes"}}}, "options.matrix.mode"),
+        ({"options": {"matrix": {"candidates": 2.5}}}, "options.matrix.candidates"),
+        ({"options": {"matrix": {"k": 5}}}, "options.matrix.k"),
         ({"start": {"q": [0, 0, 0], "point": "h1"}}, "start"),
     ],
 )
@@ -269,6 +272,14 @@ def test_malformed_json_is_422(api: Paused) -> None:
         (
             {"options": {"ik": {"policy": "any"}}},
             {"type": "TaskError", "field": "options.ik.policy"},
+        ),
+        (
+            {"options": {"matrix": {"candidates": 0}}},
+            {"type": "TaskError", "field": "options.matrix.candidates", "value": 0},
+        ),
+        (
+            {"options": {"matrix": {"candidates": 9, "prefilter": 3}}},
+            {"type": "TaskError", "field": "options.matrix.prefilter", "value": 3},
         ),
     ],
 )
