@@ -104,7 +104,7 @@ def _parser() -> argparse.ArgumentParser:
         help="plan a task (JSON task document) for minimum cycle time",
         description="Plan a task: IK of the points, the T_ij matrix of optimized transfers, "
         "the GA / Held-Karp sequence, the baselines and the verified legs. Prints a summary "
-        "(cycle times [s], savings [%%], stage timings) on stderr and writes the result.",
+        "(cycle times [s], savings [%], stage timings) on stderr and writes the result.",
     )
     pl.add_argument("task", help="task JSON file, or example:NAME for a built-in example")
     pl.add_argument("-o", "--output", help="write the result JSON here (default: stdout)")

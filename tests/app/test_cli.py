@@ -137,3 +137,17 @@ def test_plan_reports_bad_task_fields(tmp_path: Any, capsys: pytest.CaptureFixtu
     f.write_text(json.dumps(far))
     assert main(["plan", str(f), "--workers", "1"]) == 2
     assert "far" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", [[], ["transfer"], ["plan"], ["example"], ["plot"], ["serve"]])
+def test_help_text_shows_plain_percent_signs(
+    capsys: pytest.CaptureFixture[str], command: list[str]
+) -> None:
+    """Every --help exits 0 and prints '%' as such: argparse does not %-format descriptions, so
+    an escaped '%%' there would be printed doubled (and a bare '%' in a help= string would
+    crash the formatter)."""
+    assert main([*command, "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "usage: cycletime" in out and "%%" not in out
+    if command == ["plan"]:
+        assert "savings [%]" in out
