@@ -15,6 +15,7 @@ what it reads, with the load options (active and locked joints, limit overrides,
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import json
 import logging
@@ -51,6 +52,18 @@ BUILTIN_ROBOTS: tuple[str, ...] = ("arm3",)
 """Names of the robots shipped with the planner (``planner/robots/<name>.urdf``)."""
 
 _LIMIT_KEYS = ("effort", "velocity", "acceleration", "lower", "upper", "friction", "damping")
+_MAX_LISTED = 60  # names an error lists at most (a URDF may have thousands of links)
+
+
+def _alternatives(name: Any, names: Sequence[str], what: str) -> str:
+    """``did you mean 'x'? <what>: a, b, c`` for an unknown ``name``: the closest of ``names``
+    (difflib) first, then all of them (at most :data:`_MAX_LISTED`)."""
+    close = difflib.get_close_matches(name, names, n=1) if isinstance(name, str) else []
+    shown = ", ".join(names[:_MAX_LISTED]) or "none"
+    if len(names) > _MAX_LISTED:
+        shown += f", ... ({len(names) - _MAX_LISTED} more)"
+    head = f"did you mean {close[0]!r}? " if close else ""
+    return f"{head}{what}: {shown}"
 
 
 @dataclass(frozen=True, slots=True)
@@ -452,8 +465,8 @@ def _active_joints(
         for i, name in enumerate(active_req):
             if name not in info:
                 raise RobotModelError(
-                    f"active_joints[{i}]: unknown joint {name!r}; movable joints: "
-                    f"{', '.join(movable)}",
+                    f"active_joints[{i}]: unknown joint {name!r}; "
+                    + _alternatives(name, movable, "movable joints"),
                     field=f"active_joints[{i}]",
                     index=i,
                     joint=name,
@@ -486,7 +499,9 @@ def _check_overrides(overrides: dict[str, dict[str, Any]], info: dict[str, Joint
     for jname, ov in overrides.items():
         if jname not in info:
             raise RobotModelError(
-                f"limits: unknown joint {jname!r}", field=f"limits.{jname}", joint=jname
+                f"limits: unknown joint {jname!r}; " + _alternatives(jname, list(info), "joints"),
+                field=f"limits.{jname}",
+                joint=jname,
             )
         if not isinstance(ov, Mapping):
             raise RobotModelError(
@@ -533,8 +548,10 @@ def _locked_joints(
     """The value of every movable joint that is not active (default 0), within its limits."""
     for name in locked_req:
         if name not in info or name not in movable:
+            kind = "non-movable" if name in info else "unknown"
             raise RobotModelError(
-                f"locked_joints: unknown or non-movable joint {name!r}",
+                f"locked_joints: {kind} joint {name!r}; "
+                + _alternatives(name, movable, "movable joints"),
                 field=f"locked_joints.{name}",
                 joint=name,
                 value=name,
@@ -645,9 +662,12 @@ def _tool_frame(model: pin.Model, tool: str | None) -> str:
     if tool is None:
         bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
         return str(bodies[-1])
-    if not model.existFrame(tool):
+    if not isinstance(tool, str) or not model.existFrame(tool):
+        frames = [f.name for f in model.frames if f.name != "universe"]
         raise RobotModelError(
-            f"tool_frame: no frame named {tool!r}", field="tool_frame", value=tool
+            f"tool_frame: no frame named {tool!r}; " + _alternatives(tool, frames, "frames"),
+            field="tool_frame",
+            value=tool if isinstance(tool, str) else repr(tool),
         )
     return tool
 

@@ -888,6 +888,90 @@ def test_bad_tool_frame() -> None:
     assert load_builtin_robot("arm3", tool_frame="forearm").tool_frame == "forearm"
 
 
+def test_tool_frame_typo_lists_the_frames_closest_first() -> None:
+    """A misspelt tool frame names the closest existing frame first, then lists every frame
+    (links and joints), but not pinocchio's internal 'universe'."""
+    with pytest.raises(RobotModelError) as err:
+        load_builtin_robot("arm3", tool_frame="tool1")
+    msg = str(err.value)
+    assert "no frame named 'tool1'; did you mean 'tool0'? frames: " in msg
+    listed = msg.split("frames: ", 1)[1].split(", ")
+    assert set(listed) == {
+        "base_link", "waist", "turret", "shoulder", "upper_arm", "elbow", "forearm",
+        "wrist_fixed", "tool0",
+    }  # fmt: skip
+    assert "universe" not in msg
+    assert err.value.field == "tool_frame" and err.value.value == "tool1"
+    with pytest.raises(RobotModelError, match="frames: base_link") as far:
+        load_builtin_robot("arm3", tool_frame="zzzz")
+    assert "did you mean" not in str(far.value)  # no close match: the list alone
+
+
+@pytest.mark.parametrize(
+    ("options", "field", "suggestion", "listing"),
+    [
+        (
+            {"active_joints": ["waist", "sholder"]},
+            "active_joints[1]",
+            "shoulder",
+            "movable joints: waist, shoulder, elbow",
+        ),
+        (
+            {"active_joints": ["waist", "shoulder"], "locked_joints": {"elbw": 0.0}},
+            "locked_joints.elbw",
+            "elbow",
+            "movable joints: waist, shoulder, elbow",
+        ),
+        (
+            {"limits": {"elbo": {"effort": 100.0}}},
+            "limits.elbo",
+            "elbow",
+            "joints: waist, shoulder, elbow, wrist_fixed",
+        ),
+    ],
+    ids=["active", "locked", "limits"],
+)
+def test_unknown_joint_names_list_the_joints_closest_first(
+    options: dict[str, Any], field: str, suggestion: str, listing: str
+) -> None:
+    """An unknown joint in active_joints, locked_joints or limits names the closest joint
+    (difflib) and then lists the joints that exist."""
+    with pytest.raises(RobotModelError) as err:
+        load_builtin_robot("arm3", **options)
+    msg = str(err.value)
+    assert f"did you mean {suggestion!r}? {listing}" in msg
+    assert err.value.field == field
+
+
+def test_non_movable_locked_joint_lists_the_movable_ones() -> None:
+    """Locking a fixed joint says it is not movable and lists the joints that are."""
+    with pytest.raises(RobotModelError) as err:
+        load_builtin_robot(
+            "arm3", active_joints=["waist", "shoulder"], locked_joints={"wrist_fixed": 0.0}
+        )
+    assert "non-movable joint 'wrist_fixed'; movable joints: waist, shoulder, elbow" in str(
+        err.value
+    )
+
+
+def test_long_frame_lists_are_bounded() -> None:
+    """A URDF with hundreds of frames lists the closest one and the first 60 names, then counts
+    the rest: an error message stays readable (and small in a 422)."""
+    chain = "".join(
+        f'<link name="f{k}"/><joint name="fj{k}" type="fixed"><parent link="'
+        + ("l1" if k == 0 else f"f{k - 1}")
+        + f'"/><child link="f{k}"/></joint>'
+        for k in range(150)
+    )
+    with pytest.raises(RobotModelError) as err:
+        load_robot(_robot_xml(chain), tool_frame="f149x")
+    msg = str(err.value)
+    assert "did you mean 'f149'?" in msg
+    n_frames = 3 + 2 * 150  # base, j1, l1 and a link and a joint per chain element
+    assert msg.endswith(f", ... ({n_frames - 60} more)")
+    assert len(msg.split("frames: ", 1)[1].split(", ")) == 61
+
+
 def test_bad_joint_axis_and_origin() -> None:
     """A zero joint axis or a malformed origin raises RobotModelError naming the joint."""
     xml = _two_joint_xml().replace('<axis xyz="0 1 0"/>', '<axis xyz="0 0 0"/>')
