@@ -17,12 +17,16 @@ import argparse
 import json
 import logging
 import math
+import os
 import sys
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from planner import PlanCallbacks
+
+if TYPE_CHECKING:
+    from planner import Task
 
 __all__ = ["main"]
 
@@ -104,7 +108,8 @@ def _parser() -> argparse.ArgumentParser:
         help="plan a task (JSON task document) for minimum cycle time",
         description="Plan a task: IK of the points, the T_ij matrix of optimized transfers, "
         "the GA / Held-Karp sequence, the baselines and the verified legs. Prints a summary "
-        "(cycle times [s], savings [%], stage timings) on stderr and writes the result.",
+        "(cycle times [s], savings [%], stage timings) on stderr and writes the result. "
+        "A robot.urdf_file in the task is read relative to the task file's directory.",
     )
     pl.add_argument("task", help="task JSON file, or example:NAME for a built-in example")
     pl.add_argument("-o", "--output", help="write the result JSON here (default: stdout)")
@@ -285,23 +290,26 @@ class _ProgressBar(PlanCallbacks):
             print(line, file=sys.stderr, flush=True)
 
 
-def _load_task(arg: str) -> Any:
+def _load_task(arg: str) -> Task:
+    """The task of ``plan``'s argument: a JSON file (its ``robot.urdf_file`` read relative to
+    the file's directory) or ``example:NAME``."""
+    from planner import Task
     from planner.examples import example_task
 
     if arg.startswith("example:"):
-        return example_task(arg.split(":", 1)[1])
+        return Task.from_dict(example_task(arg.split(":", 1)[1]))
     with open(arg, encoding="utf-8") as fh:
         try:
-            return json.load(fh)
+            doc = json.load(fh)
         except json.JSONDecodeError as exc:
             raise ValueError(f"{arg}: not valid JSON: {exc}") from None
+    return Task.from_dict(doc, base_dir=os.path.dirname(os.path.abspath(arg)))
 
 
 def _plan(args: argparse.Namespace) -> int:
     from planner import Task, make_executor, plan
 
-    doc = _load_task(args.task)
-    task = Task.from_dict(doc)
+    task = _load_task(args.task)
     if args.trajectories:
         doc = task.as_dict()
         doc["options"]["output"]["trajectories"] = True

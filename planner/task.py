@@ -4,7 +4,8 @@ The task document (JSON; the CLI reads it from a file, the REST API takes it as 
 
     {
       "robot":  {"builtin": "arm3"}  or  {"urdf": "<robot ...>", "active_joints": [...],
-                 "locked_joints": {"name": value}, "tool_frame": "...", "limits": {...}},
+                 "locked_joints": {"name": value}, "tool_frame": "...", "limits": {...}}
+                 or {"urdf_file": "arm.urdf", ...},   # read by the library / CLI, not the API
       "points": [{"id": "h1", "position": [x, y, z]},     # tool-frame origin, base frame, m
                  {"id": "h2", "q": [q1, q2, q3]}],        # a joint configuration, rad
       "start":  {"q": [...]} or {"point": "h1"} or null,  # default: the first point
@@ -16,14 +17,21 @@ The task document (JSON; the CLI reads it from a file, the REST API takes it as 
 :class:`Task` parses and validates the document (:class:`PlanOptions` its ``options``);
 :func:`robot_from_spec` loads its robot. The pipeline that plans a task is
 :func:`planner.plan.plan`; its result is :class:`planner.result.PlanResult`.
+
+A ``robot.urdf_file`` is a path relative to the task file's directory (``base_dir``) or
+absolute; :meth:`Task.from_dict` reads it and keeps the text as ``robot.urdf``, so a parsed task
+holds no path (it plans the same on any machine). The REST API takes the text (or a stored
+robot's id) and never reads a file on the server.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from planner.exceptions import PlannerError, TaskError
@@ -32,6 +40,7 @@ from planner.lazy import MatrixParams
 from planner.robot import Robot, load_builtin_robot, load_robot
 from planner.sequencer import GAParams
 from planner.transfer import TransferParams
+from planner.urdf import read_urdf_text
 
 __all__ = ["START_ID", "PlanOptions", "Task", "TaskPoint", "robot_from_spec"]
 
@@ -42,8 +51,8 @@ START_ID = "start"
 
 MAX_ID_LENGTH = 128
 _TASK_KEYS = {"robot", "points", "start", "return_to_start", "dwell_s", "options", "name"}
-_ROBOT_KEYS = {"builtin", "urdf", "id", "name", "active_joints", "locked_joints", "tool_frame",
-               "limits"}  # fmt: skip
+_ROBOT_KINDS = ("builtin", "urdf", "urdf_file", "id")
+_ROBOT_KEYS = {*_ROBOT_KINDS, "name", "active_joints", "locked_joints", "tool_frame", "limits"}
 _OPTION_KEYS = {"transfer", "sequencer", "ik", "output", "matrix"}
 _OUTPUT_KEYS = {"trajectories", "trajectory_dt_s", "usage_samples", "dense_matrix"}
 
@@ -194,7 +203,8 @@ class Task:
     Attributes
     ----------
     robot
-        The robot object as given (``builtin`` or ``urdf`` plus load options, or ``id``).
+        The robot object as given (``builtin`` or ``urdf`` plus load options, or ``id``); a
+        ``urdf_file`` is replaced by the file's text as ``urdf``.
     points
         The task points, in input order.
     start_kind
@@ -224,26 +234,41 @@ class Task:
     name: str = ""
 
     @classmethod
-    def from_dict(cls, doc: Mapping[str, Any]) -> Task:
+    def from_dict(
+        cls, doc: Mapping[str, Any], *, base_dir: str | os.PathLike[str] | None = None
+    ) -> Task:
         """Parse and validate a task document.
+
+        Parameters
+        ----------
+        doc
+            The task document.
+        base_dir
+            The directory a relative ``robot.urdf_file`` is read from: the task file's
+            (default: the current directory). The file's text replaces ``urdf_file`` by
+            ``urdf`` in :attr:`robot`.
 
         Raises
         ------
         TaskError
             A missing, unknown or mistyped field; the message and ``field`` name it (with the
-            point index, e.g. ``points[3].position``) and give the value.
+            point index, e.g. ``points[3].position``) and give the value. A ``robot.urdf_file``
+            that cannot be read names the path.
         """
         doc = _mapping(doc, "task")
         _no_unknown(doc, _TASK_KEYS, "task")
         robot = _mapping(doc.get("robot"), "robot")
         _no_unknown(robot, _ROBOT_KEYS, "robot")
-        kinds = [k for k in ("builtin", "urdf", "id") if k in robot]
+        kinds = [k for k in _ROBOT_KINDS if k in robot]
         if len(kinds) != 1:
             raise TaskError(
-                "robot must have exactly one of 'builtin', 'urdf' or 'id'",
+                "robot must have exactly one of 'builtin', 'urdf', 'urdf_file' or 'id'",
                 field="robot",
                 value=sorted(robot),
             )
+        if "urdf_file" in robot:
+            text = _read_urdf_file(robot["urdf_file"], base_dir)
+            robot = {**{k: v for k, v in robot.items() if k != "urdf_file"}, "urdf": text}
         raw_points = doc.get("points")
         if not isinstance(raw_points, list) or not raw_points:
             raise TaskError(
@@ -403,8 +428,11 @@ class Task:
         return out
 
 
-def robot_from_spec(spec: Mapping[str, Any]) -> Robot:
-    """Load the robot a task's ``robot`` object describes (``builtin`` or ``urdf``).
+def robot_from_spec(
+    spec: Mapping[str, Any], *, base_dir: str | os.PathLike[str] | None = None
+) -> Robot:
+    """Load the robot a task's ``robot`` object describes (``builtin``, ``urdf`` or
+    ``urdf_file``: a path relative to ``base_dir``, default the current directory, or absolute).
 
     ``{"id": ...}`` (a robot stored by the service) must be resolved by the caller first.
     """
@@ -429,11 +457,57 @@ def robot_from_spec(spec: Mapping[str, Any]) -> Robot:
                 "robot.urdf must be the URDF XML text", field="robot.urdf", value=repr(text)[:80]
             )
         return load_robot(text, **opts)
+    if "urdf_file" in spec:
+        return load_robot(_read_urdf_file(spec["urdf_file"], base_dir), **opts)
     raise TaskError(
-        "robot must have 'builtin' or 'urdf' (a stored robot 'id' is resolved by the service)",
+        "robot must have 'builtin', 'urdf' or 'urdf_file' (a stored robot 'id' is resolved by "
+        "the service)",
         field="robot",
         value=sorted(spec),
     )
+
+
+def _read_urdf_file(path: Any, base_dir: str | os.PathLike[str] | None) -> str:
+    """The text of a task's ``robot.urdf_file``: ``path`` relative to ``base_dir`` (default the
+    current directory) or absolute.
+
+    Raises
+    ------
+    TaskError
+        ``path`` is not a non-empty string, or the file is missing, unreadable, not UTF-8 or
+        too large; ``field`` is ``robot.urdf_file`` and the message names the path (as given and
+        as resolved).
+    """
+    where = "robot.urdf_file"
+    if not isinstance(path, str) or not path.strip():
+        raise TaskError(
+            f"{where} must be the path of a URDF file, got {path!r}"[:200],
+            field=where,
+            value=repr(path)[:80],
+        )
+    given = Path(path)
+    if given.is_absolute():
+        full, shown = given, repr(path)
+    else:
+        full = given if base_dir is None else Path(base_dir) / given
+        origin = "the current directory" if base_dir is None else repr(str(base_dir))
+        shown = f"{os.path.abspath(full)!r} ({path!r} relative to {origin})"
+    try:
+        is_file = full.is_file()
+    except OSError:
+        is_file = False
+    if not is_file:
+        what = "is not a file" if full.exists() else "not found"
+        raise TaskError(f"{where}: URDF file {what}: {shown}", field=where, value=path)
+    try:
+        return read_urdf_text(full)
+    except PlannerError as exc:  # larger than the bound (the message names the file)
+        raise TaskError(f"{where}: {exc.message}", field=where, value=path) from None
+    except (OSError, ValueError) as exc:  # no permission, not UTF-8
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise TaskError(
+            f"{where}: cannot read the URDF file {shown}: {reason}", field=where, value=path
+        ) from None
 
 
 # --------------------------------------------------------------------------------------------

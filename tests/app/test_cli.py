@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -151,3 +152,43 @@ def test_help_text_shows_plain_percent_signs(
     assert "usage: cycletime" in out and "%%" not in out
     if command == ["plan"]:
         assert "savings [%]" in out
+
+
+def _arm3_text() -> str:
+    from importlib import resources
+
+    return resources.files("planner").joinpath("robots/arm3.urdf").read_text("utf-8")
+
+
+def test_plan_reads_urdf_file_relative_to_the_task_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`plan cell/task.json` reads the task's robot.urdf_file from cell/, not from the current
+    directory, and the result's robot is the file's."""
+    cell = tmp_path / "cell"
+    (cell / "robots").mkdir(parents=True)
+    (cell / "robots" / "arm.urdf").write_text(_arm3_text())
+    task = {
+        "robot": {"urdf_file": "robots/arm.urdf", "tool_frame": "tool0"},
+        "points": [{"id": "a", "q": [0.0, 0.3, -1.2]}, {"id": "b", "q": [0.4, 0.5, -0.9]}],
+        "options": {"transfer": {"max_evaluations": 20}},
+    }
+    (cell / "task.json").write_text(json.dumps(task))
+    monkeypatch.chdir(tmp_path)
+    rc = main(["plan", "cell/task.json", "-o", "result.json", "--workers", "1", "--no-progress"])
+    assert rc == 0, capsys.readouterr().err
+    doc = json.loads((tmp_path / "result.json").read_text())
+    assert doc["robot"]["name"] == "arm3" and doc["order"] == ["a", "b"]
+
+
+def test_plan_with_a_missing_urdf_file_names_the_path(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A urdf_file that is not there exits 2 with one line naming robot.urdf_file and the path
+    it was looked for at."""
+    task = dict(SMALL_TASK, robot={"urdf_file": "arm.urdf"})
+    (tmp_path / "task.json").write_text(json.dumps(task))
+    assert main(["plan", str(tmp_path / "task.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Traceback" not in err[0]
+    assert "robot.urdf_file" in err[0] and str(tmp_path / "arm.urdf") in err[0]

@@ -6,6 +6,7 @@ import concurrent.futures as cf
 import copy
 import json
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -25,6 +26,7 @@ from planner import (
     TaskError,
     example_task,
     plan,
+    robot_from_spec,
 )
 from planner.ik import forward_position
 
@@ -341,3 +343,105 @@ def test_examples_parse(name: str) -> None:
     """The built-in examples are valid task documents of the advertised sizes."""
     t = Task.from_dict(example_task(name))
     assert t.n_points == {"plate": 20, "door": 40}[name]
+
+
+# --------------------------------------------------------------------------------------------
+# robot.urdf_file
+
+
+def _arm3_text() -> str:
+    from importlib import resources
+
+    return resources.files("planner").joinpath("robots/arm3.urdf").read_text("utf-8")
+
+
+def _file_task(urdf_file: Any, **robot: Any) -> dict[str, Any]:
+    doc = q_task()
+    doc["robot"] = {"urdf_file": urdf_file, **robot}
+    return doc
+
+
+def test_urdf_file_is_read_relative_to_base_dir(tmp_path: Path) -> None:
+    """A relative robot.urdf_file is read from base_dir (the task file's directory), not the
+    current one; the parsed task holds the text as robot.urdf and no path, so it equals the
+    same task given the text inline and round-trips without the file."""
+    (tmp_path / "robots").mkdir()
+    (tmp_path / "robots" / "arm.urdf").write_text(_arm3_text())
+    task = Task.from_dict(_file_task("robots/arm.urdf", tool_frame="tool0"), base_dir=tmp_path)
+    assert "urdf_file" not in task.robot
+    assert task.robot == {"urdf": _arm3_text(), "tool_frame": "tool0"}
+    inline = q_task()
+    inline["robot"] = {"urdf": _arm3_text(), "tool_frame": "tool0"}
+    assert task == Task.from_dict(inline)
+    (tmp_path / "robots" / "arm.urdf").unlink()
+    assert Task.from_dict(task.as_dict()) == task
+    assert robot_from_spec(task.robot).joint_names == ("waist", "shoulder", "elbow")
+
+
+def test_urdf_file_absolute_or_relative_to_the_current_directory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An absolute urdf_file ignores base_dir; without base_dir a relative one is read from the
+    current directory (like open())."""
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_arm3_text())
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    task = Task.from_dict(_file_task(str(urdf)), base_dir=elsewhere)
+    assert task.robot["urdf"] == _arm3_text()
+    monkeypatch.chdir(tmp_path)
+    assert Task.from_dict(_file_task("arm.urdf")).robot["urdf"] == _arm3_text()
+
+
+def test_robot_from_spec_reads_urdf_file(tmp_path: Path) -> None:
+    """robot_from_spec loads a urdf_file robot (relative to base_dir) with its load options."""
+    (tmp_path / "arm.urdf").write_text(_arm3_text())
+    robot = robot_from_spec(
+        {"urdf_file": "arm.urdf", "active_joints": ["waist", "shoulder"]}, base_dir=tmp_path
+    )
+    assert robot.joint_names == ("waist", "shoulder") and robot.urdf == _arm3_text()
+    with pytest.raises(TaskError, match="not found") as err:
+        robot_from_spec({"urdf_file": "gone.urdf"}, base_dir=tmp_path)
+    assert err.value.field == "robot.urdf_file"
+    assert str(tmp_path / "gone.urdf") in str(err.value)
+
+
+def test_missing_urdf_file_names_the_path(tmp_path: Path) -> None:
+    """A urdf_file that does not exist is a TaskError on robot.urdf_file naming the path as
+    given and as resolved against the task file's directory."""
+    with pytest.raises(TaskError) as err:
+        Task.from_dict(_file_task("robots/nope.urdf"), base_dir=tmp_path)
+    msg = str(err.value)
+    assert err.value.field == "robot.urdf_file" and err.value.value == "robots/nope.urdf"
+    assert "URDF file not found" in msg
+    assert repr(str(tmp_path / "robots" / "nope.urdf")) in msg
+    assert f"'robots/nope.urdf' relative to {str(tmp_path)!r}" in msg
+    with pytest.raises(TaskError, match=r"/no/such/arm\.urdf") as absolute:
+        Task.from_dict(_file_task("/no/such/arm.urdf"), base_dir=tmp_path)
+    assert "relative" not in str(absolute.value)
+
+
+@pytest.mark.parametrize(
+    ("value", "needle"),
+    [
+        ("adir", "is not a file"),
+        ("latin1.urdf", "cannot read the URDF file"),
+        (42, "must be the path of a URDF file"),
+        ("", "must be the path of a URDF file"),
+    ],
+    ids=["directory", "not-utf8", "number", "empty"],
+)
+def test_unusable_urdf_file_is_a_task_error(tmp_path: Path, value: Any, needle: str) -> None:
+    """A directory, a file that is not UTF-8 text or a path that is not a string: a TaskError on
+    robot.urdf_file, never an OSError or a traceback."""
+    (tmp_path / "adir").mkdir()
+    (tmp_path / "latin1.urdf").write_bytes(b"<robot name='\xe9'/>")
+    with pytest.raises(TaskError, match=needle) as err:
+        Task.from_dict(_file_task(value), base_dir=tmp_path)
+    assert err.value.field == "robot.urdf_file"
+
+
+def test_urdf_file_is_one_robot_kind_among_the_others(tmp_path: Path) -> None:
+    """urdf_file with urdf (or builtin) is ambiguous: 'exactly one of' lists the four kinds."""
+    with pytest.raises(TaskError, match="exactly one of 'builtin', 'urdf', 'urdf_file' or 'id'"):
+        Task.from_dict(_file_task("arm.urdf", urdf=_arm3_text()), base_dir=tmp_path)
