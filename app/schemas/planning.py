@@ -16,6 +16,8 @@ import typing
 from typing import TYPE_CHECKING, Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, create_model, field_validator, model_validator
+from pydantic.json_schema import SkipJsonSchema
+from pydantic_core import PydanticCustomError
 
 import planner
 
@@ -47,6 +49,21 @@ def _check_urdf_text(v: str | None) -> str | None:
     if v is not None and not v.lstrip().startswith("<"):
         raise ValueError("must be the URDF XML text, starting with '<' (file paths are not read)")
     return v
+
+
+def _no_urdf_file(send: str) -> PydanticCustomError:
+    """The error of a ``urdf_file`` in a request: the API never reads the server's files."""
+    return PydanticCustomError(
+        "urdf_file_not_accepted",
+        f"the API does not read files on the server: it takes {send}; 'urdf_file' is for "
+        "task files read by the cycletime CLI and the planner library",
+    )
+
+
+def _urdf_file_field() -> Any:
+    """A ``urdf_file`` field that is always refused (an explicit 422 rather than "extra inputs
+    are not permitted") and left out of the OpenAPI schema and of dumps."""
+    return Field(None, exclude=True)
 
 
 class JointLimitsIn(BaseModel):
@@ -89,8 +106,14 @@ class RobotIn(RobotOptions):
 
     name: Name | None = Field(None, description="A name for the robot (default: the URDF's).")
     urdf: str = Field(min_length=1, description="The URDF XML text (meshes are never loaded).")
+    urdf_file: SkipJsonSchema[Any] = _urdf_file_field()
 
     _urdf = field_validator("urdf")(_check_urdf_text)
+
+    @field_validator("urdf_file", mode="before")
+    @classmethod
+    def _urdf_file(cls, v: Any) -> Any:
+        raise _no_urdf_file("the URDF text as 'urdf'")
 
 
 class RobotSpec(RobotOptions):
@@ -102,8 +125,16 @@ class RobotSpec(RobotOptions):
         None, description="A stored robot (from POST /v1/robots) or 'builtin:<name>'."
     )
     name: Name | None = Field(None, description="Display name.")
+    urdf_file: SkipJsonSchema[Any] = _urdf_file_field()
 
     _urdf = field_validator("urdf")(_check_urdf_text)
+
+    @field_validator("urdf_file", mode="before")
+    @classmethod
+    def _urdf_file(cls, v: Any) -> Any:
+        raise _no_urdf_file(
+            "the URDF text as 'robot.urdf', or the 'id' of a robot stored with POST /v1/robots"
+        )
 
     @model_validator(mode="after")
     def _one_kind(self) -> RobotSpec:

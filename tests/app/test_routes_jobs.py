@@ -338,3 +338,28 @@ def test_bad_input_leaves_the_queue_alone(api: Paused) -> None:
     api.client.post("/v1/jobs", json=_task(points=[{"id": "a", "q": [0, 9, 0]}]))
     api.client.post("/v1/jobs", json={"robot": {"builtin": "arm3"}})
     assert api.store.count_jobs(JobState.QUEUED) == before
+
+
+@pytest.mark.parametrize(
+    "robot",
+    [
+        {"urdf_file": "/etc/passwd"},
+        {"urdf_file": "arm.urdf", "tool_frame": "tool0"},
+        {"builtin": "arm3", "urdf_file": "arm.urdf"},
+    ],
+)
+def test_urdf_file_is_refused_naming_the_field(api: Paused, robot: dict[str, Any]) -> None:
+    """A task naming robot.urdf_file is a 422 on exactly that field, saying the API takes the
+    URDF text or a stored robot id: the service never reads its own files. Nothing is queued,
+    and the OpenAPI schema does not offer the field."""
+    before = len(api.store.list_jobs(limit=1000))
+    r = api.client.post("/v1/jobs", json=_task(robot=robot))
+    assert r.status_code == 422, r.text
+    issues = r.json()["detail"]
+    assert [i["field"] for i in issues] == ["robot.urdf_file"], issues
+    msg = issues[0]["msg"]
+    assert msg.startswith("robot.urdf_file: the API does not read files on the server")
+    assert "URDF text as 'robot.urdf'" in msg and "'id' of a robot stored" in msg
+    assert issues[0]["type"] == "urdf_file_not_accepted"
+    assert len(api.store.list_jobs(limit=1000)) == before
+    assert "urdf_file" not in json.dumps(api.app.openapi())

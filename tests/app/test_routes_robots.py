@@ -152,3 +152,17 @@ def test_undecodable_text_is_422_not_500(api: Paused) -> None:
         raw = json.dumps(body).replace("KEY", "\\ud800")
         r = api.client.post("/v1/robots", content=raw, headers={"content-type": "application/json"})
         assert r.status_code == 422, raw[:80]
+
+
+def test_urdf_file_is_refused_naming_the_field(api: Paused) -> None:
+    """POST /v1/robots with a urdf_file (even of a file that exists on the server) is a 422
+    naming urdf_file and saying the API takes the URDF text; the file is never read."""
+    r = api.client.post("/v1/robots", json={"urdf_file": "/etc/hostname"})
+    assert r.status_code == 422, r.text
+    issues = {i["field"]: i for i in r.json()["detail"]}
+    assert issues["urdf_file"]["type"] == "urdf_file_not_accepted"
+    assert "does not read files on the server" in issues["urdf_file"]["msg"]
+    assert "URDF text as 'urdf'" in issues["urdf_file"]["msg"]
+    r = api.client.post("/v1/robots", json={"urdf": EXAMPLE_URDF, "urdf_file": "x.urdf"})
+    assert r.status_code == 422
+    assert [i["field"] for i in r.json()["detail"]] == ["urdf_file"]
