@@ -6,6 +6,7 @@ Subcommands:
 * ``plan`` — plan a whole task document: the minimum-cycle-time order and its verified legs.
 * ``example`` — print a built-in example task (``plate``, ``door``).
 * ``plot`` — draw a plan result: points and orders in 3-D, limit usage over the cycle.
+* ``robot inspect`` — what a URDF holds: joints and limits, frames, the tool chain, mass.
 * ``serve`` — run the REST service (settings from ``CYCLETIME_*`` environment variables).
 
 Bad input exits with status 2 and a one-line message on stderr, never a traceback.
@@ -133,6 +134,27 @@ def _parser() -> argparse.ArgumentParser:
     pt.add_argument("result", help="result JSON file written by `cycletime plan`")
     pt.add_argument("-o", "--output", default="plan.png", help="PNG file [plan.png]")
     pt.add_argument("--dpi", type=int, default=110, help="resolution [dots per inch]")
+
+    rb = sub.add_parser(
+        "robot",
+        help="look at a robot model",
+        description="Look at a robot model before writing a task for it.",
+    )
+    rb_sub = rb.add_subparsers(dest="robot_command", required=True)
+    ri = rb_sub.add_parser(
+        "inspect",
+        help="joints, limits, frames, tool chain and mass of a URDF",
+        description="Print a URDF's joints (type, position limits [rad or m], effort [N·m or N] "
+        "and velocity [rad/s or m/s] limits as the URDF gives them, whether active, whether on "
+        "the chain from the root link to the tool frame), its frames (what --tool and a task's "
+        "tool_frame may name), the default active joints and the total mass.",
+    )
+    ri.add_argument("urdf", metavar="URDF", help="URDF file, or a built-in robot name (arm3)")
+    ri.add_argument("--tool", metavar="FRAME", help="tool frame (default: the last link)")
+    ri.add_argument(
+        "--active", metavar="J1,J2", help="comma-separated active joints to check and mark"
+    )
+    ri.add_argument("--json", action="store_true", help="print one JSON object")
 
     sv = sub.add_parser(
         "serve",
@@ -357,6 +379,62 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _limit(x: float | None) -> str:
+    return "-" if x is None else f"{x:g}"
+
+
+def _robot(args: argparse.Namespace) -> int:
+    from planner import BUILTIN_ROBOTS, inspect_robot, load_builtin_robot
+
+    if args.robot_command != "inspect":
+        return _fail(f"unknown robot command {args.robot_command!r}")
+    urdf = load_builtin_robot(args.urdf).urdf if args.urdf in BUILTIN_ROBOTS else args.urdf
+    active = [a for a in args.active.replace(" ", "").split(",") if a] if args.active else None
+    info = inspect_robot(urdf, tool_frame=args.tool, active_joints=active)
+    if args.json:
+        json.dump(info.as_dict(), sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    print(f"robot        {info.name} (root link {info.root_link})")
+    print(f"total mass   {info.total_mass_kg:.6g} kg")
+    print(f"tool frame   {info.tool_frame}{'' if args.tool else ' (default: the last link)'}")
+    rows = [
+        (
+            j.name,
+            j.type + (" (mimic)" if j.mimic else ""),
+            _limit(j.lower),
+            _limit(j.upper),
+            _limit(j.effort),
+            _limit(j.velocity),
+            "yes" if j.active else "",
+            "yes" if j.on_tool_chain else "",
+        )
+        for j in info.joints
+    ]
+    head = ("joint", "type", "lower", "upper", "effort", "velocity", "active", "tool chain")
+    widths = [max(len(r[k]) for r in [head, *rows]) for k in range(len(head))]
+    print("joints       (limits as the URDF gives them: rad or m, N·m or N, rad/s or m/s)")
+    for r in [head, *rows]:
+        cells = [
+            c.ljust(w) if k < 2 or k > 5 else c.rjust(w)
+            for k, (c, w) in enumerate(zip(r, widths, strict=True))
+        ]
+        print("  " + "  ".join(cells).rstrip())
+    print(f"frames       {', '.join(info.frames)}")
+    print(
+        f"default active joints  {', '.join(info.default_active_joints) or 'none'} "
+        "(every movable joint that is not a mimic joint)"
+    )
+    if active is not None:
+        print(f"active joints          {', '.join(info.active_joints)}")
+    if info.active_off_chain:
+        print(
+            f"note: active joint(s) {', '.join(info.active_off_chain)} are not on the chain to "
+            f"{info.tool_frame}: they move no task point (lock them, or name another --tool)"
+        )
+    return 0
+
+
 def _serve(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
@@ -377,6 +455,7 @@ _COMMANDS = {
     "plan": _plan,
     "example": _example,
     "plot": _plot,
+    "robot": _robot,
     "serve": _serve,
 }
 

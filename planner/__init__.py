@@ -58,6 +58,9 @@ from planner.ik import IKSolution as IKSolution
 from planner.ik import forward_position as forward_position
 from planner.ik import solve_points as solve_points
 from planner.ik import solve_position_ik as solve_position_ik
+from planner.inspection import JointInspection as JointInspection
+from planner.inspection import RobotInspection as RobotInspection
+from planner.inspection import inspect_robot as inspect_robot
 from planner.legs import leg_trajectory as leg_trajectory
 from planner.legs import retime_leg as retime_leg
 from planner.matrix import PairOutcome as PairOutcome
@@ -146,6 +149,7 @@ __all__ = [
     "IKParams",
     "IKResult",
     "IKSolution",
+    "JointInspection",
     "Leg",
     "LegUsage",
     "MatrixStats",
@@ -170,6 +174,7 @@ __all__ = [
     "PointResult",
     "Robot",
     "RobotInfo",
+    "RobotInspection",
     "RobotModelError",
     "SampledTrajectory",
     "SequenceResult",
@@ -204,6 +209,7 @@ __all__ = [
     "fill_transfer_matrix",
     "forward_position",
     "held_karp",
+    "inspect_robot",
     "leg_trajectory",
     "load_builtin_robot",
     "load_robot",

@@ -140,7 +140,10 @@ def test_plan_reports_bad_task_fields(tmp_path: Any, capsys: pytest.CaptureFixtu
     assert "far" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("command", [[], ["transfer"], ["plan"], ["example"], ["plot"], ["serve"]])
+@pytest.mark.parametrize(
+    "command",
+    [[], ["transfer"], ["plan"], ["example"], ["plot"], ["serve"], ["robot"], ["robot", "inspect"]],
+)
 def test_help_text_shows_plain_percent_signs(
     capsys: pytest.CaptureFixture[str], command: list[str]
 ) -> None:
@@ -192,3 +195,74 @@ def test_plan_with_a_missing_urdf_file_names_the_path(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "Traceback" not in err[0]
     assert "robot.urdf_file" in err[0] and str(tmp_path / "arm.urdf") in err[0]
+
+
+def test_robot_inspect_prints_joints_frames_active_set_and_mass(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """`robot inspect arm3` prints each joint with its type, limits, active and tool-chain
+    marks, the frames, the default active set and the total mass."""
+    assert main(["robot", "inspect", "arm3"]) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    assert "robot        arm3 (root link base_link)" in lines
+    assert "total mass   155 kg" in lines
+    assert "tool frame   tool0 (default: the last link)" in lines
+    row = next(line.split() for line in lines if line.strip().startswith("waist "))
+    assert row == ["waist", "revolute", "-2.967", "2.967", "500", "3", "yes", "yes"]
+    fixed = next(line.split() for line in lines if line.strip().startswith("wrist_fixed"))
+    assert fixed == ["wrist_fixed", "fixed", "-", "-", "-", "-", "yes"]  # on the chain only
+    assert "frames       base_link, waist, turret, shoulder" in out
+    assert "default active joints  waist, shoulder, elbow" in out
+
+
+def test_robot_inspect_json_file_tool_and_active(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`robot inspect FILE --tool F --active A,B --json` prints one object: the planner's
+    inspection of that file with that tool frame and active set."""
+    import planner
+
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_arm3_text())
+    args = ["robot", "inspect", str(urdf), "--tool", "forearm", "--active", "waist, elbow"]
+    assert main([*args, "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    expected = planner.inspect_robot(urdf, tool_frame="forearm", active_joints=["waist", "elbow"])
+    assert doc == expected.as_dict()
+    assert doc["active_joints"] == ["waist", "elbow"]
+    assert doc["default_active_joints"] == ["waist", "shoulder", "elbow"]
+    assert [j["name"] for j in doc["joints"] if j["on_tool_chain"]] == [
+        "waist", "shoulder", "elbow",
+    ]  # fmt: skip
+    assert doc["total_mass_kg"] == pytest.approx(155.0)
+    assert main(args) == 0
+    assert "active joints          waist, elbow" in capsys.readouterr().out
+
+
+def test_robot_inspect_notes_active_joints_off_the_tool_chain(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """An active joint that does not move the tool frame gets a note saying so."""
+    assert main(["robot", "inspect", "arm3", "--tool", "upper_arm"]) == 0
+    out = capsys.readouterr().out
+    assert "note: active joint(s) elbow are not on the chain to upper_arm" in out
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--tool", "tool1"], "no frame named 'tool1'; did you mean 'tool0'? frames: base_link"),
+        (["--active", "waist,sholder"], "did you mean 'shoulder'? movable joints: waist"),
+    ],
+)
+def test_robot_inspect_bad_names_list_the_alternatives(
+    capsys: pytest.CaptureFixture[str], args: list[str], needle: str
+) -> None:
+    """A misspelt --tool or --active name exits 2 with one line naming the closest match and
+    listing what exists; a missing file names the path."""
+    assert main(["robot", "inspect", "arm3", *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
+    assert main(["robot", "inspect", "/no/such/arm.urdf"]) == 2
+    assert "/no/such/arm.urdf" in capsys.readouterr().err
