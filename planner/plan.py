@@ -227,7 +227,12 @@ def _unreachable(
     *,
     stopped_after_s: float | None = None,
 ) -> IKError:
-    """The error naming every unreachable position point ``(index, gap_m)`` of a task."""
+    """The error naming every unreachable position point ``(index, gap_m)`` of a task.
+
+    When every one of them looks like a position in millimetres (out of reach by more than
+    100 m, or by more than 20 times the robot's reach while within reach once divided by 1000),
+    the message says so.
+    """
     ids = [task.points[k].id for k, _ in bad]
     listing = "; ".join(
         f"{task.points[k].id!r} (index {k}) is {_gap(g)} out of reach" for k, g in bad
@@ -242,6 +247,16 @@ def _unreachable(
         message += (
             f" (the check stopped after {stopped_after_s:g} s; others may be out of reach too)"
         )
+    reach = robot.reach_m
+
+    def millimetres(k: int, gap: float) -> bool:
+        pos = task.points[k].position
+        if pos is None or not math.isfinite(gap):
+            return False
+        return gap > 100.0 or (math.hypot(*pos) / 1000.0 <= reach and gap > 20.0 * reach)
+
+    if bad and all(millimetres(k, g) for k, g in bad):
+        message += " (the positions look like millimetres; the task document uses metres)"
     return IKError(
         message,
         unreachable=[{"id": task.points[k].id, "index": k, "gap_m": g} for k, g in bad],

@@ -16,6 +16,7 @@ what it reads, with the load options (active and locked joints, limit overrides,
 from __future__ import annotations
 
 import difflib
+import functools
 import hashlib
 import json
 import logging
@@ -187,6 +188,25 @@ class Robot:
             and np.array_equal(self.a_lower, -self.a_upper)
         )
         return bool(symmetric and not self.has_friction)
+
+    @functools.cached_property
+    def reach_m(self) -> float:
+        """An upper bound of the tool point's distance from the base-frame origin, m.
+
+        The sum, along the chain from the base to the tool frame, of every joint's offset from
+        its parent, the tool frame's offset from its joint and the largest travel of each
+        prismatic joint: no configuration puts the tool point farther out.
+        """
+        model = self.model
+        frame = model.frames[model.getFrameId(self.tool_frame)]
+        total = float(np.linalg.norm(frame.placement.translation))
+        j = int(frame.parentJoint)
+        while j > 0:
+            total += float(np.linalg.norm(model.jointPlacements[j].translation))
+            if self.kernel.kind[j - 1] == 1:  # prismatic: its travel adds to the reach
+                total += max(abs(float(self.q_lower[j - 1])), abs(float(self.q_upper[j - 1])))
+            j = int(model.parents[j])
+        return total
 
     @property
     def continuous(self) -> BoolArray:

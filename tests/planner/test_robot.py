@@ -994,3 +994,32 @@ def test_check_configuration(arm3: Robot) -> None:
         arm3.check_configuration([0.0, 0.0, math.nan])
     with pytest.raises(RobotModelError, match="expected 3"):
         arm3.check_configuration([0.0, 0.0])
+
+
+@pytest.mark.parametrize("name", list(KERNEL_ROBOTS))
+def test_reach_bounds_the_tool_distance(name: str, rng: np.random.Generator) -> None:
+    """reach_m is an upper bound of the tool point's distance from the base origin over the
+    joint ranges (revolute, continuous and prismatic joints, locked ones folded in), and not a
+    loose one: sampled configurations come within 25 % of it."""
+    robot = KERNEL_ROBOTS[name]()
+    data = robot.model.createData()
+    fid = robot.model.getFrameId(robot.tool_frame)
+    far = 0.0
+    for q in _random_q(robot, rng, 3000):
+        pin.framesForwardKinematics(robot.model, data, robot.to_pinocchio_q(q))
+        far = max(far, float(np.linalg.norm(data.oMf[fid].translation)))
+    assert far <= robot.reach_m + 1e-12
+    assert far >= 0.75 * robot.reach_m, (far, robot.reach_m)
+
+
+def test_reach_of_arm3_frames() -> None:
+    """arm3's reach sums its link offsets to the tool frame: 0 at the base link, shorter for a
+    frame on the forearm, and cached on the robot."""
+    arm3 = load_builtin_robot("arm3")
+    expected = math.hypot(0.15, 0.45) + 0.60 + 0.65
+    assert arm3.reach_m == pytest.approx(expected, abs=1e-12)
+    assert arm3.reach_m is arm3.reach_m
+    assert load_builtin_robot("arm3", tool_frame="base_link").reach_m == 0.0
+    assert load_builtin_robot("arm3", tool_frame="forearm").reach_m == pytest.approx(
+        expected - 0.65, abs=1e-12
+    )

@@ -24,6 +24,7 @@ from planner import (
     Robot,
     Task,
     TaskError,
+    check_task,
     example_task,
     plan,
     robot_from_spec,
@@ -445,3 +446,55 @@ def test_urdf_file_is_one_robot_kind_among_the_others(tmp_path: Path) -> None:
     """urdf_file with urdf (or builtin) is ambiguous: 'exactly one of' lists the four kinds."""
     with pytest.raises(TaskError, match="exactly one of 'builtin', 'urdf', 'urdf_file' or 'id'"):
         Task.from_dict(_file_task("arm.urdf", urdf=_arm3_text()), base_dir=tmp_path)
+
+
+# --------------------------------------------------------------------------------------------
+# Unit hint of unreachable points
+
+MM_HINT = "(the positions look like millimetres; the task document uses metres)"
+REACHABLE_M = [[0.95, -0.2, 0.45], [0.95, 0.2, 0.45], [0.95, 0.0, 0.65], [0.6, 0.1, 0.3]]
+
+
+def _position_task(positions: list[list[float]]) -> dict[str, Any]:
+    return {
+        "robot": {"builtin": "arm3"},
+        "points": [{"id": f"h{k}", "position": p} for k, p in enumerate(positions)],
+        "start": {"q": [0.0, 0.3, -1.2]},
+        "options": FAST_OPTIONS,
+    }
+
+
+def test_positions_in_millimetres_get_a_unit_hint() -> None:
+    """Reachable positions written in millimetres: plan and check_task both fail listing every
+    point, and the message ends with the hint that the document uses metres."""
+    doc = _position_task([[1000.0 * x for x in p] for p in REACHABLE_M])
+    for run in (plan, check_task):
+        with pytest.raises(IKError) as info:
+            run(doc)
+        msg = str(info.value)
+        assert msg.endswith(MM_HINT), msg
+        assert msg.startswith("4 of 4 task points cannot be reached")
+        assert {u["id"] for u in info.value.unreachable} == {"h0", "h1", "h2", "h3"}
+
+
+@pytest.mark.parametrize(
+    ("positions", "hint"),
+    [
+        ([[3.0, 0.0, 0.45], [0.0, 0.0, 2.5]], False),  # metres, a bit too far
+        ([[10.0, 0.0, 0.0]], False),  # 8 m out: no more than a few reaches
+        ([[60.0, 0.0, 0.0]], True),  # ~58 m out (> 20 reaches), 0.06 m if millimetres
+        ([[5000.0, 0.0, 0.0]], True),  # > 100 m out: millimetres, even if 5 m is too far
+        ([[950.0, 0.0, 450.0], [3.0, 0.0, 0.45]], False),  # not every point looks like mm
+    ],
+    ids=["metres", "ten-metres", "sixty", "five-km", "mixed"],
+)
+def test_unit_hint_only_when_every_unreachable_point_looks_like_mm(
+    positions: list[list[float]], hint: bool
+) -> None:
+    """The hint needs every unreachable point out of reach by more than 100 m, or by more than
+    20 times the robot's reach while within it once divided by 1000; a point a few metres too
+    far is a point too far, not a unit mistake."""
+    with pytest.raises(IKError) as info:
+        check_task(_position_task([REACHABLE_M[0], *positions]))
+    assert len(info.value.unreachable) == len(positions)
+    assert str(info.value).endswith(MM_HINT) is hint, str(info.value)
