@@ -10,10 +10,14 @@ The API key is checked twice: by :class:`ApiKeyMiddleware` before anything else 
 body would otherwise get its 400/422 without the key), and by :func:`require_api_key` on the
 ``/v1`` router, which documents the header in the OpenAPI schema and follows
 ``dependency_overrides``.
+
+:func:`require_json_body` guards the routes that take a JSON body: any other content type is a
+415 naming it (FastAPI itself would hand the raw bytes to the schema, and answer a puzzling 422).
 """
 
 from __future__ import annotations
 
+import email.message
 import hmac
 from typing import Annotated
 
@@ -44,6 +48,7 @@ __all__ = [
     "get_settings",
     "get_store",
     "require_api_key",
+    "require_json_body",
 ]
 
 API_KEY_HEADER = "X-API-Key"
@@ -146,3 +151,35 @@ class ApiKeyMiddleware:
 
 
 ApiKeyDep = Annotated[None, Depends(require_api_key)]
+
+
+def _is_json(content_type: str) -> bool:
+    """``application/json`` or ``application/<anything>+json``, parameters (charset) aside."""
+    message = email.message.Message()
+    message["content-type"] = content_type
+    subtype = message.get_content_subtype()
+    return message.get_content_maintype() == "application" and (
+        subtype == "json" or subtype.endswith("+json")
+    )
+
+
+async def require_json_body(request: Request) -> None:
+    """415 unless the request's body is JSON by its ``Content-Type`` (a request without a body
+    and without the header passes: the route then says the body is missing)."""
+    raw = request.headers.get("content-type")
+    if raw is None:
+        if not await request.body():
+            return
+        detail = (
+            "the request has a body but no Content-Type header; this route takes JSON: send "
+            "Content-Type: application/json"
+        )
+    elif _is_json(raw):
+        return
+    else:
+        detail = (
+            f"unsupported content type {raw[:100]!r}: this route takes a JSON body, sent as "
+            "Content-Type: application/json (curl -d sends application/x-www-form-urlencoded "
+            "unless told otherwise with -H)"
+        )
+    raise HTTPException(415, detail=detail)

@@ -25,7 +25,7 @@ from app.services.convert import validation_issues
 from app.services.limits import LimitError
 from app.services.offload import HelperError
 
-__all__ = ["ERROR_RESPONSES", "AsciiJSONResponse", "install_error_handlers"]
+__all__ = ["ERROR_RESPONSES", "JSON_BODY_RESPONSES", "AsciiJSONResponse", "install_error_handlers"]
 
 logger = logging.getLogger(__name__)
 
@@ -42,6 +42,14 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
     },
 }
 """Error responses every /v1 route documents."""
+
+JSON_BODY_RESPONSES: dict[int | str, dict[str, Any]] = {
+    415: {
+        "model": ErrorResponse,
+        "description": "The body is not sent as JSON (Content-Type: application/json).",
+    },
+}
+"""What the routes taking a JSON body (:func:`app.api.deps.require_json_body`) also document."""
 
 
 class AsciiJSONResponse(JSONResponse):

@@ -363,3 +363,35 @@ def test_urdf_file_is_refused_naming_the_field(api: Paused, robot: dict[str, Any
     assert issues[0]["type"] == "urdf_file_not_accepted"
     assert len(api.store.list_jobs(limit=1000)) == before
     assert "urdf_file" not in json.dumps(api.app.openapi())
+
+
+@pytest.mark.parametrize(
+    "content_type",
+    ["application/x-www-form-urlencoded", "text/plain", "text/plain; charset=utf-8", "text/json"],
+)
+def test_non_json_bodies_are_415_naming_the_content_type(api: Paused, content_type: str) -> None:
+    """A task sent as form data or plain text (curl -d without -H) is a 415 whose detail names
+    the content type and says the route takes application/json; nothing is queued."""
+    before = len(api.store.list_jobs(limit=1000))
+    body = json.dumps(EXAMPLE_TASK).encode()
+    r = api.client.post("/v1/jobs", content=body, headers={"content-type": content_type})
+    assert r.status_code == 415, r.text
+    detail = r.json()["detail"]
+    assert f"unsupported content type {content_type!r}" in detail
+    assert "Content-Type: application/json" in detail
+    assert len(api.store.list_jobs(limit=1000)) == before
+
+
+def test_json_content_types_and_a_missing_header(api: Paused) -> None:
+    """application/json with a charset parameter (any case) is accepted; a body without any
+    Content-Type is a 415 saying the header is missing; no body and no header is the schema's
+    422 (the body is required)."""
+    body = json.dumps(EXAMPLE_TASK).encode()
+    for ct in ("application/json; charset=utf-8", "Application/JSON"):
+        r = api.client.post("/v1/jobs", content=body, headers={"content-type": ct})
+        assert r.status_code == 202, (ct, r.text)
+    r = api.client.post("/v1/jobs", content=body)
+    assert r.status_code == 415 and "no Content-Type header" in r.json()["detail"]
+    r = api.client.post("/v1/jobs")
+    assert r.status_code == 422, r.text
+    assert "415" in api.app.openapi()["paths"]["/v1/jobs"]["post"]["responses"]

@@ -166,3 +166,17 @@ def test_urdf_file_is_refused_naming_the_field(api: Paused) -> None:
     r = api.client.post("/v1/robots", json={"urdf": EXAMPLE_URDF, "urdf_file": "x.urdf"})
     assert r.status_code == 422
     assert [i["field"] for i in r.json()["detail"]] == ["urdf_file"]
+
+
+@pytest.mark.parametrize("content_type", ["application/x-www-form-urlencoded", "text/plain"])
+def test_non_json_bodies_are_415_naming_the_content_type(api: Paused, content_type: str) -> None:
+    """A robot sent as form data or plain text is a 415 naming the content type and saying the
+    route takes application/json (documented in the OpenAPI schema); JSON is still a 201."""
+    body = json.dumps({"urdf": EXAMPLE_URDF}).encode()
+    r = api.client.post("/v1/robots", content=body, headers={"content-type": content_type})
+    assert r.status_code == 415, r.text
+    detail = r.json()["detail"]
+    assert repr(content_type) in detail and "application/json" in detail
+    assert "415" in api.app.openapi()["paths"]["/v1/robots"]["post"]["responses"]
+    r = api.client.post("/v1/robots", content=body, headers={"content-type": "application/json"})
+    assert r.status_code == 201, r.text

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Body, HTTPException, Path, Query, Request, Response, status
+from fastapi import APIRouter, Body, Depends, HTTPException, Path, Query, Request, Response, status
 
 import planner
-from app.api.deps import HelpersDep, ManagerDep, SettingsDep, StoreDep
+from app.api.deps import HelpersDep, ManagerDep, SettingsDep, StoreDep, require_json_body
+from app.api.errors import JSON_BODY_RESPONSES
 from app.jobs.models import JobRecord, JobState
 from app.jobs.store import JobStore
 from app.schemas.errors import ErrorResponse
@@ -83,7 +84,11 @@ def _succeeded(store: StoreDep, job_id: str) -> tuple[JobRecord, str]:
     "",
     status_code=status.HTTP_202_ACCEPTED,
     response_model=JobStatus,
-    responses={413: {"model": ErrorResponse, "description": "The body or URDF is too large."}},
+    responses={
+        413: {"model": ErrorResponse, "description": "The body or URDF is too large."},
+        **JSON_BODY_RESPONSES,
+    },
+    dependencies=[Depends(require_json_body)],
 )
 def submit_job(
     body: Annotated[TaskIn, Body(openapi_examples=JOB_EXAMPLES)],

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Body, HTTPException, Query, Response, status
+from fastapi import APIRouter, Body, Depends, HTTPException, Query, Response, status
 
-from app.api.deps import BuiltinsDep, HelpersDep, SettingsDep, StoreDep
+from app.api.deps import BuiltinsDep, HelpersDep, SettingsDep, StoreDep, require_json_body
+from app.api.errors import JSON_BODY_RESPONSES
 from app.jobs.models import RobotRecord
 from app.schemas.errors import ErrorResponse
 from app.schemas.planning import EXAMPLE_URDF, RobotIn
@@ -72,7 +73,11 @@ def _builtin(name: str, out: dict[str, Any], include_urdf: bool = False) -> Robo
     "",
     status_code=status.HTTP_201_CREATED,
     response_model=RobotOut,
-    responses={413: {"model": ErrorResponse, "description": "The URDF is too large."}},
+    responses={
+        413: {"model": ErrorResponse, "description": "The URDF is too large."},
+        **JSON_BODY_RESPONSES,
+    },
+    dependencies=[Depends(require_json_body)],
 )
 def create_robot(
     body: Annotated[RobotIn, Body(openapi_examples=ROBOT_EXAMPLES)],
