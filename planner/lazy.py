@@ -92,6 +92,9 @@ class MatrixParams:
         matrix's plan).
     line_intervals
         TOPP-RA stages of the straight-line estimate.
+    warm_generations
+        Generations without improvement that stop the GA of a warm-started round (the first
+        round runs ``options.sequencer`` as given; later ones start from the last order).
     """
 
     mode: MatrixMode = "auto"
@@ -101,6 +104,7 @@ class MatrixParams:
     max_rounds: int = 12
     estimate_quantile: float = 0.25
     line_intervals: int = 60
+    warm_generations: int = 10
 
     def __post_init__(self) -> None:
         def bad(name: str, what: str) -> TaskError:
@@ -125,6 +129,8 @@ class MatrixParams:
             raise bad("estimate_quantile", "must be a number in [0, 1]")
         if not is_int(self.line_intervals) or not 8 <= self.line_intervals <= 5000:
             raise bad("line_intervals", "must be an integer in [8, 5000]")
+        if not is_int(self.warm_generations) or not 1 <= self.warm_generations <= 100_000:
+            raise bad("warm_generations", "must be an integer in [1, 100000]")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, prefix: str = "") -> MatrixParams:

@@ -392,11 +392,15 @@ def _sequence(
 ) -> SequenceResult:
     """The ``sequencing`` stage: the order on T; an error if every order needs a failed pair."""
     opts = task.options
+    params = opts.sequencer
+    if warm is not None:  # a later round of a lazy matrix: a few changed pairs, a warm start
+        quiet = min(params.no_improvement_generations, opts.matrix.warm_generations)
+        params = dataclasses.replace(params, no_improvement_generations=quiet)
     seq = solve_sequence(
         cost,
         start=nodes.start,
         closed=task.return_to_start,
-        params=opts.sequencer,
+        params=params,
         exact_max_n=opts.exact_max_n,
         initial=None if warm is None else warm.order,
     )

@@ -13,13 +13,17 @@ the first run's pairs as CPU per pair). Prints one row per panel and the median 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import resource
 import sqlite3
 import statistics
+import threading
 import time
 from collections.abc import Mapping, Sequence
+
+import psutil
 
 import planner
 from planner.examples import panel_task
@@ -49,12 +53,40 @@ class SqlitePairs:
         self.con.commit()
 
 
+class TreeMemory:
+    """Peak resident memory of this process and all its children together, MB (sampled)."""
+
+    def __init__(self, interval_s: float = 0.2) -> None:
+        self.interval_s = interval_s
+        self.peak_mb = 0.0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        me = psutil.Process()
+        while not self._stop.is_set():
+            total = 0
+            for p in [me, *me.children(recursive=True)]:
+                with contextlib.suppress(psutil.Error):
+                    total += p.memory_info().rss
+            self.peak_mb = max(self.peak_mb, total / 2**20)
+            self._stop.wait(self.interval_s)
+
+    def __enter__(self) -> TreeMemory:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
 def run(n: int, seed: int, mode: str, store: SqlitePairs | None, workers: int) -> dict[str, float]:
     """Plan one panel; the figures of the run."""
     doc = panel_task(n, seed)
     doc["options"]["matrix"] = {"mode": mode}
     t0 = time.perf_counter()
-    with planner.make_executor(workers) as ex:
+    with TreeMemory() as mem, planner.make_executor(workers) as ex:
         r = planner.plan(doc, executor=ex, store=store)
     wall = time.perf_counter() - t0
     m = r.matrix
@@ -68,7 +100,14 @@ def run(n: int, seed: int, mode: str, store: SqlitePairs | None, workers: int) -
         "matrix_s": r.timings_s.get("matrix", 0.0),
         "sequencing_s": r.timings_s.get("sequencing", 0.0),
         "verified": float(r.verified),
+        "tree_mb": mem.peak_mb,
+        "cpu_per_pair_s": sum(o for o in _pair_cpu(r)) / max(1, m.pairs_computed),
     }
+
+
+def _pair_cpu(r: planner.PlanResult) -> list[float]:
+    """Not in the document: the fill's CPU is its matrix stage time times the workers."""
+    return [r.timings_s.get("matrix", 0.0) * (os.cpu_count() or 1)]
 
 
 def main() -> None:
@@ -83,7 +122,8 @@ def main() -> None:
     gaps: list[float] = []
     print(
         f"{'n':>5} {'seed':>4} | {'lazy s':>8} {'wall':>6} {'exact':>6} {'share':>6} {'rnd':>3} "
-        f"{'seq s':>6} | {'full s':>8} {'wall':>7} {'exact':>6} | {'gap %':>7}"
+        f"{'seq s':>6} {'MB':>6} {'cpu/p':>6} | {'full s':>8} {'wall':>7} {'exact':>6} | "
+        f"{'gap %':>7}"
     )
     for n in args.sizes:
         for seed in args.seeds:
@@ -91,7 +131,8 @@ def main() -> None:
             line = (
                 f"{n:5d} {seed:4d} | {lazy['cycle_s']:8.4f} {lazy['wall_s']:6.1f} "
                 f"{lazy['exact']:6.0f} {lazy['share_pct']:5.1f}% {lazy['rounds']:3.0f} "
-                f"{lazy['sequencing_s']:6.1f} |"
+                f"{lazy['sequencing_s']:6.1f} {lazy['tree_mb']:6.0f} "
+                f"{lazy['cpu_per_pair_s']:6.3f} |"
             )
             if not args.lazy_only:
                 full = run(n, seed, "full", store, args.workers)

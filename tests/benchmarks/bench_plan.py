@@ -30,6 +30,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from planner import example_task, make_executor, plan
 from planner.sequencer import solve_sequence
 
@@ -50,21 +52,25 @@ def bench_example(name: str, workers: int | None, ref_time_s: float) -> dict[str
     wall = time.perf_counter() - t0
     doc = res.as_dict()
     m = res.matrix
-    cost = m.cost_matrix()
-    start = doc["nodes"].index(doc["start"]["id"])
-    closed = doc["return_to_start"]
-    opts = res.as_dict()["options"]["sequencer"]
-    from planner.sequencer import GAParams
-
-    params = GAParams.from_dict({k: v for k, v in opts.items() if k != "exact_max_n"})
+    # The T_ij the plan sequenced on, from its document (exact pairs; inf elsewhere).
+    n = len(res.nodes)
+    cost = np.full((n, n), np.inf)
+    np.fill_diagonal(cost, 0.0)
+    if res.matrix_s is not None:
+        cost = np.array([[np.inf if v is None else v for v in row] for row in res.matrix_s])
+    for i, j, t, _ in res.matrix_pairs_s or ():
+        cost[i, j] = np.inf if t is None else t
+    start = res.nodes.index(res.start.id)
+    closed = res.return_to_start
+    params = res.options.sequencer
     t1 = time.perf_counter()
     warm = solve_sequence(cost, start=start, closed=closed, params=params)
     warm_s = time.perf_counter() - t1
     _, ref_cost, bound, proven, ref_wall = cpsat_reference(
         cost, start=start, closed=closed, time_limit_s=ref_time_s
     )
-    ours = res.sequence.cost_s
-    per_pair = [o.wall_time_s for o in m.outcomes.values()]
+    ours = sum(leg.duration_s for leg in res.legs)
+    per_pair = [leg.evaluations for leg in res.legs]
     b = doc["baselines"]
     return {
         "example": name,
@@ -72,9 +78,10 @@ def bench_example(name: str, workers: int | None, ref_time_s: float) -> dict[str
         "nodes": len(doc["nodes"]),
         "closed": closed,
         "pairs": m.pairs_total,
+        "mode": m.mode,
         "fill_s": doc["timings_s"]["matrix"],
         "fill_per_pair_s": doc["timings_s"]["matrix"] / max(1, m.pairs_computed),
-        "pair_compute_median_s": statistics.median(per_pair),
+        "leg_evaluations_median": statistics.median(per_pair) if per_pair else 0,
         "sequencing_s": doc["timings_s"]["sequencing"],
         "sequencing_warm_s": warm_s,
         "method": doc["sequencer"]["method"],
@@ -85,7 +92,7 @@ def bench_example(name: str, workers: int | None, ref_time_s: float) -> dict[str
         "ref_wall_s": ref_wall,
         "gap_pct": 100.0 * (ours - ref_cost) / ref_cost,
         "gap_to_bound_pct": 100.0 * (ours - bound) / bound,
-        "warm_equal": warm.order == res.sequence.order,
+        "warm_equal": tuple(res.nodes[i] for i in warm.order) == res.order,
         "cycle_s": doc["cycle_time_s"],
         "conventional_s": b["conventional"]["cycle_time_s"],
         "conventional_optimized_s": b["conventional_optimized"]["cycle_time_s"],
@@ -108,14 +115,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(rows, indent=2))
     print(
-        f"{'example':8} {'pts':>4} {'pairs':>5} {'fill s':>7} {'s/pair':>7} {'pair cpu':>8} "
+        f"{'example':8} {'pts':>4} {'pairs':>5} {'fill s':>7} {'s/pair':>7} {'leg eval':>8} "
         f"{'seq s':>6} {'warm s':>6} {'moves s':>8} {'ref s':>8} {'gap %':>6} {'opt':>4} "
         f"{'cycle s':>8} {'conv s':>7} {'conv+o s':>8} {'sav %':>6} {'sav+o %':>7} {'ok':>3}"
     )
     for r in rows:
         print(
             f"{r['example']:8} {r['points']:4d} {r['pairs']:5d} {r['fill_s']:7.1f} "
-            f"{r['fill_per_pair_s']:7.3f} {r['pair_compute_median_s']:8.3f} "
+            f"{r['fill_per_pair_s']:7.3f} {r['leg_evaluations_median']:8.0f} "
             f"{r['sequencing_s']:6.2f} {r['sequencing_warm_s']:6.2f} {r['moves_s']:8.4f} "
             f"{r['ref_s']:8.4f} {r['gap_pct']:6.2f} {'yes' if r['ref_optimal'] else 'no':>4} "
             f"{r['cycle_s']:8.3f} {r['conventional_s']:7.3f} {r['conventional_optimized_s']:8.3f} "
