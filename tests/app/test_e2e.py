@@ -376,10 +376,14 @@ def test_lazy_job_resumes_after_kill9_reusing_its_pairs(tmp_path: Path) -> None:
             assert ref["matrix"]["mode"] == "lazy" and ref["matrix"]["rounds"] >= 2
         # A fresh data directory: the second job must compute its pairs itself.
         server.stop()
-        server = Server(tmp_path / "data2", tmp_path / "server2.log").start()
+        # The first run holds after 6 exact pairs (the test hook), and is killed there.
+        server = Server(
+            tmp_path / "data2", tmp_path / "server2.log", CYCLETIME_TEST_PAUSE_AT="matrix:6@1"
+        ).start()
         with server.client(key=None) as c:
             jid = c.post("/v1/jobs", json=_lazy_task()).json()["id"]
-            _wait(c, jid, lambda j: "round 2" in (j["stage"] or "") or j["state"] in FINAL)
+            job = _wait(c, jid, lambda j: j["progress"]["pairs_done"] >= 6)
+            assert job["state"] == "running" and "round" in job["stage"], job
         family = server.kill9()
         t0 = time.monotonic()
         while _alive(family):  # the job process and its pair workers die with the server
