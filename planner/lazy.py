@@ -55,6 +55,7 @@ __all__ = [
     "LazyMatrix",
     "MatrixParams",
     "MatrixSource",
+    "leg_pairs",
     "velocity_bound",
 ]
 
@@ -354,7 +355,7 @@ class LazyMatrix:
         leg out (or in)."""
         if order is None:
             return []
-        legs = _legs(order, closed)
+        legs = leg_pairs(order, closed)
         todo: dict[Pair, None] = {}
         for i, j in legs:
             if not self.exact(i, j):
@@ -424,7 +425,8 @@ class LazyMatrix:
         )
 
 
-def _legs(order: Sequence[int], closed: bool) -> list[Pair]:
+def leg_pairs(order: Sequence[int], closed: bool) -> list[Pair]:
+    """The (from, to) node pairs of an order's legs, the return leg included when closed."""
     pairs = [(order[k], order[k + 1]) for k in range(len(order) - 1)]
     if closed and len(order) > 1:
         pairs.append((order[-1], order[0]))

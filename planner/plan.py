@@ -33,7 +33,7 @@ import numpy as np
 
 from planner.exceptions import IKError, PlannerError, TransferError
 from planner.ik import forward_position, solve_points, solve_position_ik
-from planner.lazy import FullMatrix, LazyMatrix, MatrixSource
+from planner.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
 from planner.legs import build_leg, saving_pct
 from planner.result import (
     BaselineLeg,
@@ -475,19 +475,12 @@ def _compute(
 
 
 def _is_leg(p: tuple[int, int], order: Sequence[int], closed: bool) -> bool:
-    legs = _leg_pairs(order, closed)
+    legs = leg_pairs(order, closed)
     return p in legs or (p[1], p[0]) in legs
 
 
 def _known(matrix: TransferMatrix, p: tuple[int, int]) -> bool:
     return not math.isnan(matrix.duration_s[p])
-
-
-def _leg_pairs(order: Sequence[int], closed: bool) -> list[tuple[int, int]]:
-    pairs = [(order[k], order[k + 1]) for k in range(len(order) - 1)]
-    if closed and len(order) > 1:
-        pairs.append((order[-1], order[0]))
-    return pairs
 
 
 def _euclidean_order(task: Task, nodes: Nodes) -> SequenceResult:
@@ -514,7 +507,7 @@ def _baselines(
 ) -> Baselines:
     """The ``baselines`` stage: the shortest tool path's order, line moves and optimized."""
     closed = task.return_to_start
-    legs = _leg_pairs(euclid.order, closed)
+    legs = leg_pairs(euclid.order, closed)
     dwell = task.dwell_s * task.n_points
     line = float(sum(matrix.line_duration_s[i, j] for i, j in legs)) + dwell
     optimized = float(sum(matrix.duration_s[i, j] for i, j in legs)) + dwell
@@ -629,18 +622,18 @@ def plan(
 
     # The baselines compare against the plan's own legs' sum: the matrix times of its order.
     with stage("baselines"):
-        leg_pairs = _leg_pairs(seq.order, closed)
-        moving = float(sum(matrix.duration_s[i, j] for i, j in leg_pairs))
+        legs_ij = leg_pairs(seq.order, closed)
+        moving = float(sum(matrix.duration_s[i, j] for i, j in legs_ij))
         minimum = moving + task.dwell_s * task.n_points
         euclid = _euclidean_order(task, nodes)
-        missing = [p for p in _leg_pairs(euclid.order, closed) if not _known(matrix, p)]
+        missing = [p for p in leg_pairs(euclid.order, closed) if not _known(matrix, p)]
         if missing:  # a lazy matrix: the conventional order's legs, exact too
             _compute(source, missing, stage, progress, cb, executor, known, store)
             matrix = source.matrix()
         baselines = _baselines(task, nodes, matrix, minimum, seq.order, euclid)
 
     with stage("legs"):
-        legs = tuple(build_leg(robot, matrix, nodes.ids, i, j, opts) for i, j in leg_pairs)
+        legs = tuple(build_leg(robot, matrix, nodes.ids, i, j, opts) for i, j in legs_ij)
     timings["total"] = time.perf_counter() - t_total
 
     return _result(task, robot, nodes, source, matrix, seq, baselines, legs, timings)
