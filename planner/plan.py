@@ -20,6 +20,7 @@ would raise. Progress, stage changes and cancellation reach the caller through o
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import dataclasses
 import logging
 import math
@@ -449,17 +450,18 @@ class _Cumulative:
 def _compute(
     source: MatrixSource,
     pairs: Sequence[tuple[int, int]],
-    stage: Callable[[str], AbstractContextManager[None]],
+    stage: Callable[[str], AbstractContextManager[None]] | None,
     progress: _Cumulative,
     cb: PlanCallbacks,
     executor: cf.Executor | None,
     known: Mapping[tuple[int, int], PairOutcome] | None,
     store: PairStore | None,
 ) -> None:
-    """The ``matrix`` stage of a round: make ``pairs`` exact, or stop on a cancel."""
+    """The ``matrix`` stage of a round (inside the current stage when ``stage`` is None): make
+    ``pairs`` exact, or stop on a cancel."""
     if not pairs:
         return
-    with stage("matrix"):
+    with stage("matrix") if stage is not None else contextlib.nullcontext():
         progress.begin()
         ok = source.compute(
             pairs,
@@ -472,11 +474,6 @@ def _compute(
         )
     if not ok:
         raise cf.CancelledError("the plan was cancelled during the T_ij fill")
-
-
-def _is_leg(p: tuple[int, int], order: Sequence[int], closed: bool) -> bool:
-    legs = leg_pairs(order, closed)
-    return p in legs or (p[1], p[0]) in legs
 
 
 def _known(matrix: TransferMatrix, p: tuple[int, int]) -> bool:
@@ -603,7 +600,8 @@ def plan(
         pairs = source.next_pairs(order, closed)
         last = source.rounds >= opts.matrix.max_rounds
         if seq is not None and (not pairs or last):
-            own = [p for p in pairs if _is_leg(p, seq.order, closed)]
+            leg_set = set(leg_pairs(seq.order, closed))
+            own = [p for p in pairs if p in leg_set or (p[1], p[0]) in leg_set]
             if own:  # out of rounds: the order's own legs are made exact
                 _compute(source, own, stage, progress, cb, executor, known, store)
                 with stage("sequencing"):  # and the order kept, or mended on exact pairs only
@@ -622,14 +620,14 @@ def plan(
 
     # The baselines compare against the plan's own legs' sum: the matrix times of its order.
     with stage("baselines"):
+        euclid = _euclidean_order(task, nodes)
+        missing = [p for p in leg_pairs(euclid.order, closed) if not _known(matrix, p)]
+        if missing:  # a lazy matrix: the conventional order's legs, exact too (in this stage)
+            _compute(source, missing, None, progress, cb, executor, known, store)
+            matrix = source.matrix()
         legs_ij = leg_pairs(seq.order, closed)
         moving = float(sum(matrix.duration_s[i, j] for i, j in legs_ij))
         minimum = moving + task.dwell_s * task.n_points
-        euclid = _euclidean_order(task, nodes)
-        missing = [p for p in leg_pairs(euclid.order, closed) if not _known(matrix, p)]
-        if missing:  # a lazy matrix: the conventional order's legs, exact too
-            _compute(source, missing, stage, progress, cb, executor, known, store)
-            matrix = source.matrix()
         baselines = _baselines(task, nodes, matrix, minimum, seq.order, euclid)
 
     with stage("legs"):
