@@ -155,9 +155,13 @@ def velocity_bound(
     ``max_j dq_j / v_upper_j`` for a joint moving up, ``dq_j / v_lower_j`` moving down: no
     rest-to-rest transfer is faster than its slowest joint at full speed.
     """
-    d = q_to[None, :, :] - q_from[:, None, :]
-    t = np.where(d >= 0.0, d / v_upper, d / v_lower)
-    return np.asarray(np.max(t, axis=-1), dtype=np.float64)
+    out = np.empty((len(q_from), len(q_to)))
+    rows = max(1, 2_000_000 // max(1, len(q_to) * q_to.shape[1]))  # ~16 MB per block
+    for a in range(0, len(q_from), rows):
+        d = q_to[None, :, :] - q_from[a : a + rows, None, :]
+        t = np.where(d >= 0.0, d / v_upper, d / v_lower)
+        out[a : a + rows] = np.max(t, axis=-1)
+    return out
 
 
 class MatrixSource(Protocol):
@@ -174,8 +178,14 @@ class MatrixSource(Protocol):
         """Prepare the estimates (before the first round)."""
         ...
 
-    def next_pairs(self, order: Sequence[int] | None, closed: bool) -> list[Pair]:
-        """The pairs to make exact next."""
+    def next_pairs(
+        self,
+        order: Sequence[int] | None,
+        closed: bool,
+        *,
+        allowed: np.ndarray[Any, np.dtype[np.bool_]] | None = None,
+    ) -> list[Pair]:
+        """The pairs to make exact next (``allowed``: only among those nodes)."""
         ...
 
     def compute(self, pairs: Sequence[Pair], **fill: Any) -> bool:
@@ -206,18 +216,22 @@ class FullMatrix:
     def estimate(self) -> None:
         """Nothing to estimate."""
 
-    def next_pairs(self, order: Sequence[int] | None, closed: bool) -> list[Pair]:
-        """Every needed pair before the first round, none after."""
-        if order is not None:
+    def next_pairs(
+        self,
+        order: Sequence[int] | None,
+        closed: bool,
+        *,
+        allowed: np.ndarray[Any, np.dtype[np.bool_]] | None = None,
+    ) -> list[Pair]:
+        """Every needed pair before the first round, none after (nor once computed)."""
+        if order is not None or self._matrix is not None:
             return []
         ii, jj = np.nonzero(self.needed)
         return [(i, j) for i, j in zip(ii.tolist(), jj.tolist(), strict=True) if i != j]
 
     def compute(self, pairs: Sequence[Pair], **fill: Any) -> bool:
         """The T_ij fill over ``pairs``."""
-        self._matrix = fill_transfer_matrix(
-            self.robot, self.q, self.transfer, pairs=pairs, **fill
-        )
+        self._matrix = fill_transfer_matrix(self.robot, self.q, self.transfer, pairs=pairs, **fill)
         return not self._matrix.cancelled
 
     def cost_matrix(self, *, exact_only: bool = False) -> FloatArray:
@@ -286,6 +300,7 @@ class LazyMatrix:
         n, p = self.n, self.params
         bound = velocity_bound(self.q, self.q, self.robot.v_lower, self.robot.v_upper)
         np.fill_diagonal(bound, math.inf)
+        bound = np.where(self.needed, bound, math.inf)  # the nearest *usable* pairs
         k = min(p.prefilter, n - 1)
         pre = np.zeros((n, n), dtype=bool)
         if k > 0:
@@ -348,11 +363,17 @@ class LazyMatrix:
 
     # ---- rounds ----------------------------------------------------------------------------
 
-    def next_pairs(self, order: Sequence[int] | None, closed: bool) -> list[Pair]:
+    def next_pairs(
+        self,
+        order: Sequence[int] | None,
+        closed: bool,
+        *,
+        allowed: np.ndarray[Any, np.dtype[np.bool_]] | None = None,
+    ) -> list[Pair]:
         """The pairs to make exact after a round whose schedule is ``order`` (none before the
         first, which runs on the estimates): its legs that are not exact, else the best
         unconfirmed candidates around each of its nodes whose estimate beats the node's exact
-        leg out (or in)."""
+        leg out (or in). ``allowed`` (n,) limits the candidates to those nodes."""
         if order is None:
             return []
         legs = leg_pairs(order, closed)
@@ -363,6 +384,8 @@ class LazyMatrix:
         if todo:
             return list(todo)
         est, k = self._est, self.params.candidates
+        if allowed is not None:
+            est = np.where(allowed[None, :] & allowed[:, None], est, math.inf)
         out_leg = {i: est[i, j] for i, j in legs}
         in_leg = {j: est[i, j] for i, j in legs}
         for i in order:

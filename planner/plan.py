@@ -32,7 +32,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from planner.exceptions import IKError, PlannerError, TransferError
+from planner.candidates import PointCandidates, point_candidates
+from planner.exceptions import IKError, PlannerError, TaskError, TransferError
+from planner.gtsp import solve_gtsp
 from planner.ik import forward_position, solve_points, solve_position_ik
 from planner.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
 from planner.legs import build_leg, saving_pct
@@ -53,7 +55,7 @@ from planner.result import (
 )
 from planner.sequencer import SequenceResult, solve_sequence
 from planner.task import START_ID, Task, robot_from_spec
-from planner.types import FloatArray
+from planner.types import FloatArray, IntArray
 
 if TYPE_CHECKING:
     from planner.matrix import PairOutcome, PairStore, TransferMatrix
@@ -120,7 +122,20 @@ class Nodes:
     start
         Index of the start node.
     ik
-        The IK choice of every task point, in input order.
+        The IK choice of every task point, in input order (for clusters: the fixed choice;
+        the plan's own choice is known after sequencing).
+    clusters
+        (n,) for the ``gtsp`` policy the cluster of every node: 0..m-1, the start's (when a
+        separate configuration) and the points' in input order; ``None`` otherwise.
+    cluster_ids
+        (m,) the id of each cluster (the start's, then the points').
+    fixed
+        (m,) the node of each cluster the one-configuration-per-point policy takes.
+    candidates
+        The candidates of every task point (``gtsp`` only).
+    axes
+        (n, 3) the tool's approach axis at every node, base frame (``None`` without axis
+        points).
     """
 
     ids: tuple[str, ...]
@@ -128,11 +143,34 @@ class Nodes:
     positions: FloatArray
     start: int
     ik: tuple[PointIK, ...]
+    clusters: IntArray | None = None
+    cluster_ids: tuple[str, ...] = ()
+    fixed: IntArray | None = None
+    candidates: tuple[PointCandidates, ...] = ()
+    axes: FloatArray | None = None
 
     @property
     def n(self) -> int:
         """Number of nodes."""
         return len(self.ids)
+
+    @property
+    def gtsp(self) -> bool:
+        """True when the nodes are clusters of candidates (a configuration is chosen per point
+        with the order)."""
+        return self.clusters is not None
+
+    def point_id(self, node: int) -> str:
+        """The id of the point (or the start) a node belongs to."""
+        return (
+            self.cluster_ids[int(self.clusters[node])]
+            if self.clusters is not None
+            else self.ids[node]
+        )
+
+    def cluster_of(self, node: int) -> int:
+        """The cluster index of a node (the node itself without clusters)."""
+        return int(self.clusters[node]) if self.clusters is not None else node
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -190,10 +228,29 @@ def _prelude(
         start_q = given[task.start_point]
     try:  # the options and the policy, on no points
         solve_points(robot, np.empty((0, 3)), [], task.options.ik, start_q=start_q,
-                     policy=task.options.ik_policy)  # fmt: skip
+                     policy=position_policy(task))  # fmt: skip
     except IKError as exc:
         raise _task_ik_error(exc) from None
+    _check_orientation(task, robot)
     return task, robot, start_q, given
+
+
+def _check_orientation(task: Task, robot: Robot) -> None:
+    """On a robot with more than 3 active joints every position point needs an axis, unless
+    ``options.tool.orientation`` is ``"free"``."""
+    if robot.dof <= 3 or task.options.tool.orientation == "free":
+        return
+    for k, p in enumerate(task.points):
+        if p.position is not None and p.axis is None:
+            raise TaskError(
+                f"points[{k}] ({p.id!r}) has a position but no axis: {robot.name!r} has "
+                f"{robot.dof} active joints, so the tool's orientation matters; give the "
+                "direction the tool must point as 'axis' [nx, ny, nz] (base frame), or set "
+                "options.tool.orientation to 'free' to leave it to the planner on purpose",
+                field=f"points[{k}].axis",
+                index=k,
+                value=None,
+            )
 
 
 def _configuration(robot: Robot, q: Sequence[float], field: str, index: int | None) -> FloatArray:
@@ -227,6 +284,7 @@ def _unreachable(
     n_positions: int,
     *,
     stopped_after_s: float | None = None,
+    axis_error_deg: Mapping[int, float] | None = None,
 ) -> IKError:
     """The error naming every unreachable position point ``(index, gap_m)`` of a task.
 
@@ -235,9 +293,16 @@ def _unreachable(
     the message says so.
     """
     ids = [task.points[k].id for k, _ in bad]
-    listing = "; ".join(
-        f"{task.points[k].id!r} (index {k}) is {_gap(g)} out of reach" for k, g in bad
-    )
+    axis_err = axis_error_deg or {}
+
+    def why(k: int, g: float) -> str:
+        if k in axis_err and g <= task.options.ik.tol_m * 10:  # the position, not the axis
+            return f"cannot take its axis (best axis error {axis_err[k]:.3g} deg)"
+        if k in axis_err:
+            return f"is {_gap(g)} out of reach (best axis error {axis_err[k]:.3g} deg)"
+        return f"is {_gap(g)} out of reach"
+
+    listing = "; ".join(f"{task.points[k].id!r} (index {k}) {why(k, g)}" for k, g in bad)
     head = f"{len(bad)} of {n_positions}"
     if stopped_after_s is not None:
         head = f"at least {head}"
@@ -256,12 +321,18 @@ def _unreachable(
             return False
         return gap > 100.0 or (math.hypot(*pos) / 1000.0 <= reach and gap > 20.0 * reach)
 
+    k0, g0 = bad[0] if bad else (0, math.inf)
+    what = "axis" if k0 in axis_err and g0 <= task.options.ik.tol_m * 10 else "position"
     if bad and all(millimetres(k, g) for k, g in bad):
         message += " (the positions look like millimetres; the task document uses metres)"
     return IKError(
         message,
-        unreachable=[{"id": task.points[k].id, "index": k, "gap_m": g} for k, g in bad],
-        field=f"points[{bad[0][0]}].position",
+        unreachable=[
+            {"id": task.points[k].id, "index": k, "gap_m": g}
+            | ({"axis_error_deg": axis_err[k]} if k in axis_err else {})
+            for k, g in bad
+        ],
+        field=f"points[{bad[0][0]}].{what}",
         index=bad[0][0],
         value=ids,
     )
@@ -318,70 +389,138 @@ def check_task(
 # Stages
 
 
+def uses_gtsp(task: Task) -> bool:
+    """Whether a task's configurations are chosen with the order (``options.ik.policy``
+    ``gtsp``, or ``auto`` with axis points)."""
+    policy = task.options.ik_policy
+    return policy == "gtsp" or (policy == "auto" and any(p.axis is not None for p in task.points))
+
+
+def position_policy(task: Task) -> str:
+    """The one-per-point rule of position points (``auto``, ``gtsp`` and ``fixed`` use the
+    consistent branch)."""
+    policy = task.options.ik_policy
+    return "consistent" if policy in ("auto", "gtsp", "fixed") else policy
+
+
+def tool_axes(robot: Robot, q: FloatArray, approach: Sequence[float]) -> FloatArray:
+    """(n, 3) the tool's approach axis (a unit vector of the tool frame) in the base frame at
+    each of the (n, n_dof) configurations ``q``."""
+    import pinocchio as pin
+
+    model = robot.model
+    data = model.createData()
+    fid = model.getFrameId(robot.tool_frame)
+    a = np.asarray(approach, dtype=float)
+    out = np.empty((len(q), 3))
+    for k, qk in enumerate(q):
+        pin.framesForwardKinematics(model, data, robot.to_pinocchio_q(qk))
+        out[k] = data.oMf[fid].rotation @ a
+    return out
+
+
 def resolve_nodes(
     task: Task,
     robot: Robot,
     start_q: FloatArray | None,
     given: Mapping[int, FloatArray],
 ) -> Nodes:
-    """The ``ik`` stage: one configuration per point, then the nodes.
+    """The ``ik`` stage: the candidate configurations of the points, then the nodes.
+
+    With the ``gtsp`` policy every candidate is a node and the nodes form one cluster per point
+    (and one for a separate start); otherwise one configuration per point by the policy.
 
     Raises
     ------
     IKError
         Unreachable points, all of them in one error (``field`` ``points[k].position``).
     """
-    q_pts = np.zeros((task.n_points, robot.dof))
-    ik: list[PointIK | None] = [None] * task.n_points
-    for k, q in given.items():
-        q_pts[k] = q
-        ik[k] = PointIK(id=task.points[k].id, q=tuple(q.tolist()), given=True, n_solutions=1)
-    by_pos = [k for k, p in enumerate(task.points) if p.position is not None]
-    if by_pos:
-        positions = np.array([task.points[k].position for k in by_pos], dtype=float)
-        try:
-            choices = solve_points(
-                robot,
-                positions,
-                [task.points[k].id for k in by_pos],
-                task.options.ik,
-                start_q=start_q,
-                policy=task.options.ik_policy,
-                index_offsets=by_pos,
-            )
-        except IKError as exc:
-            if exc.unreachable:
-                bad = [(int(u["index"]), float(u["gap_m"])) for u in exc.unreachable]
-                raise _unreachable(task, robot, bad, len(by_pos)) from None
-            raise _task_ik_error(exc) from None
-        for k, ch in zip(by_pos, choices, strict=True):
-            q_pts[k] = ch.q
-            ik[k] = PointIK(
-                id=task.points[k].id,
-                q=tuple(ch.q.tolist()),
-                given=False,
-                n_solutions=ch.n_solutions,
-                branch=ch.branch,
-                fallback=ch.fallback,
-                solutions=tuple(tuple(s.tolist()) for s in ch.all_q),
-            )
-    if task.start_kind == "q":
+    gtsp = uses_gtsp(task)
+    try:
+        cands = point_candidates(
+            task, robot, start_q, given, all_solutions=gtsp, ik_policy=position_policy(task)
+        )
+    except IKError as exc:
+        if exc.unreachable:
+            bad = [(int(u["index"]), float(u["gap_m"])) for u in exc.unreachable]
+            axis_err = {
+                int(u["index"]): float(u["axis_error_deg"])
+                for u in exc.unreachable
+                if u.get("axis_error_deg") is not None
+            }
+            raise _unreachable(task, robot, bad, _n_solved(task), axis_error_deg=axis_err) from None
+        raise _task_ik_error(exc) from None
+    has_axes = any(p.axis is not None for p in task.points)
+    shift = 1 if task.start_kind == "q" else 0
+    pids = [p.id for p in task.points]
+    cluster_ids = ((START_ID,) if shift else ()) + tuple(pids)
+    q_rows: list[FloatArray] = []
+    clusters: list[int] = []
+    ids: list[str] = []
+    fixed: list[int] = []
+    if shift:
         assert start_q is not None
-        q_nodes = np.vstack([start_q[None, :], q_pts])
-        ids: tuple[str, ...] = (START_ID, *(p.id for p in task.points))
-        start = 0
+        q_rows.append(start_q[None, :])
+        clusters.append(0)
+        ids.append(START_ID)
+        fixed.append(0)
+    for k, c in enumerate(cands):
+        base = len(ids)
+        if gtsp:
+            q_rows.append(c.q)
+            clusters += [k + shift] * c.n
+            ids += [pids[k]] if c.n == 1 else [f"{pids[k]}#{i}" for i in range(c.n)]
+            fixed.append(base + c.fixed)
+        else:
+            q_rows.append(c.q[c.fixed][None, :])
+            clusters.append(k + shift)
+            ids.append(pids[k])
+            fixed.append(base)
+    q_nodes = np.vstack(q_rows)
+    axes = tool_axes(robot, q_nodes, task.options.tool.approach_axis) if has_axes else None
+    ik = tuple(_point_ik(task, k, c, c.fixed) for k, c in enumerate(cands))
+    if gtsp:
+        start = fixed[0] if shift else fixed[task.start_point]
     else:
-        q_nodes = q_pts
-        ids = tuple(p.id for p in task.points)
-        start = task.start_point
-    assert all(c is not None for c in ik)
-    return Nodes(ids, q_nodes, forward_position(robot, q_nodes), start, tuple(ik))  # type: ignore[arg-type]
+        start = 0 if shift else task.start_point
+    return Nodes(
+        tuple(ids),
+        q_nodes,
+        forward_position(robot, q_nodes),
+        start,
+        ik,
+        clusters=np.array(clusters, dtype=np.int64) if gtsp else None,
+        cluster_ids=cluster_ids,
+        fixed=np.array(fixed, dtype=np.int64),
+        candidates=tuple(cands),
+        axes=axes,
+    )
 
 
-def _needed_pairs(nodes: Nodes, closed: bool) -> list[tuple[int, int]]:
-    """The ordered pairs a plan can use: an open path never enters the start."""
-    n, s = nodes.n, nodes.start
-    return [(i, j) for i in range(n) for j in range(n) if i != j and (closed or j != s)]
+def _n_solved(task: Task) -> int:
+    return sum(1 for p in task.points if p.position is not None)
+
+
+def _point_ik(task: Task, k: int, c: PointCandidates, i: int) -> PointIK:
+    """The IK record of point ``k`` with candidate ``i`` chosen."""
+    pid = task.points[k].id
+    if c.given:
+        return PointIK(id=pid, q=tuple(c.q[0].tolist()), given=True, n_solutions=1)
+    axis = c.spin_deg is not None
+    assert not axis or (c.position_error_m is not None and c.axis_error_deg is not None)
+    return PointIK(
+        id=pid,
+        q=tuple(c.q[i].tolist()),
+        given=False,
+        n_solutions=c.n_solutions,
+        branch=c.branch[i],
+        fallback=c.fallback if i == c.fixed else False,
+        solutions=None if axis else tuple(tuple(row.tolist()) for row in c.q),
+        spin_deg=float(c.spin_deg[i]) if axis else None,  # type: ignore[index]
+        position_error_m=float(c.position_error_m[i]) if axis else None,  # type: ignore[index]
+        axis_error_deg=float(c.axis_error_deg[i]) if axis else None,  # type: ignore[index]
+        n_candidates=c.n if axis else None,
+    )
 
 
 def _sequence(
@@ -397,14 +536,25 @@ def _sequence(
     if warm is not None:  # a later round of a lazy matrix: a few changed pairs, a warm start
         quiet = min(params.no_improvement_generations, opts.matrix.warm_generations)
         params = dataclasses.replace(params, no_improvement_generations=quiet)
-    seq = solve_sequence(
-        cost,
-        start=nodes.start,
-        closed=task.return_to_start,
-        params=params,
-        exact_max_n=opts.exact_max_n,
-        initial=None if warm is None else warm.order,
-    )
+    if nodes.clusters is not None:
+        seq = solve_gtsp(
+            cost,
+            nodes.clusters,
+            start_cluster=nodes.cluster_of(nodes.start),
+            closed=task.return_to_start,
+            params=params,
+            exact_max_n=opts.exact_max_n,
+            initial=None if warm is None else warm.order,
+        )
+    else:
+        seq = solve_sequence(
+            cost,
+            start=nodes.start,
+            closed=task.return_to_start,
+            params=params,
+            exact_max_n=opts.exact_max_n,
+            initial=None if warm is None else warm.order,
+        )
     if not math.isfinite(seq.cost_s):
         fails = "; ".join(f"{nodes.ids[i]}->{nodes.ids[j]}: {why}" for i, j, why in failures[:10])
         raise TransferError(
@@ -415,12 +565,26 @@ def _sequence(
     return seq
 
 
+def _needed(task: Task, nodes: Nodes) -> np.ndarray[Any, np.dtype[np.bool_]]:
+    """(n, n) the ordered pairs a plan may use: no pair within a cluster, and an open path
+    never enters the start (its cluster)."""
+    n = nodes.n
+    if nodes.clusters is None:
+        needed = ~np.eye(n, dtype=bool)
+        if not task.return_to_start:
+            needed[:, nodes.start] = False
+        return needed
+    cl = nodes.clusters
+    needed = np.asarray(cl[:, None] != cl[None, :], dtype=bool)
+    if not task.return_to_start:
+        needed[:, cl == cl[nodes.start]] = False
+    return needed
+
+
 def _matrix_source(task: Task, robot: Robot, nodes: Nodes) -> MatrixSource:
     """The full matrix, or the lazy one (``options.matrix``)."""
-    n, s, closed = nodes.n, nodes.start, task.return_to_start
-    needed = ~np.eye(n, dtype=bool)
-    if not closed:
-        needed[:, s] = False  # an open path never enters the start
+    needed = _needed(task, nodes)
+    n = nodes.n
     opts = task.options
     if opts.matrix.lazy_for(n):
         return LazyMatrix(robot, nodes.q, opts.transfer, opts.matrix, needed)
@@ -480,18 +644,22 @@ def _known(matrix: TransferMatrix, p: tuple[int, int]) -> bool:
     return not math.isnan(matrix.duration_s[p])
 
 
-def _euclidean_order(task: Task, nodes: Nodes) -> SequenceResult:
-    """The conventional order: the shortest tool path (a Euclidean TSP, the same solver)."""
+def _euclidean_order(task: Task, nodes: Nodes, base: IntArray | None) -> SequenceResult:
+    """The conventional order: the shortest tool path (a Euclidean TSP, the same solver), over
+    the nodes ``base`` (one per point; default all), as node indices."""
     opts = task.options
-    pos = nodes.positions
+    idx = np.arange(nodes.n) if base is None else base
+    pos = nodes.positions[idx]
     dist = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
-    return solve_sequence(
+    start = int(np.flatnonzero(idx == nodes.start)[0])
+    seq = solve_sequence(
         dist,
-        start=nodes.start,
+        start=start,
         closed=task.return_to_start,
         params=opts.sequencer,
         exact_max_n=opts.exact_max_n,
     )
+    return dataclasses.replace(seq, order=tuple(int(idx[i]) for i in seq.order))
 
 
 def _baselines(
@@ -501,15 +669,23 @@ def _baselines(
     minimum_s: float,
     order: Sequence[int],
     euclid: SequenceResult,
+    fixed_seq: SequenceResult | None = None,
 ) -> Baselines:
-    """The ``baselines`` stage: the shortest tool path's order, line moves and optimized."""
+    """The ``baselines`` stage: the shortest tool path's order, line moves and optimized; and
+    for a ``gtsp`` plan the one-configuration-per-point plan."""
     closed = task.return_to_start
     legs = leg_pairs(euclid.order, closed)
     dwell = task.dwell_s * task.n_points
     line = float(sum(matrix.line_duration_s[i, j] for i, j in legs)) + dwell
     optimized = float(sum(matrix.duration_s[i, j] for i, j in legs)) + dwell
-    ids = nodes.ids
+    ids = [nodes.point_id(v) for v in range(nodes.n)]
     conv_order = tuple(ids[i] for i in euclid.order)
+    fixed = fixed_pct = None
+    if fixed_seq is not None:
+        fixed_s = float(sum(matrix.duration_s[i, j] for i, j in leg_pairs(fixed_seq.order, closed)))
+        fixed_s += dwell
+        fixed = OrderBaseline(tuple(ids[i] for i in fixed_seq.order), _finite_or_none(fixed_s))
+        fixed_pct = saving_pct(fixed_s, minimum_s)
     return Baselines(
         conventional=ConventionalBaseline(
             order=conv_order,
@@ -524,7 +700,115 @@ def _baselines(
         minimum_time=OrderBaseline(tuple(ids[i] for i in order), minimum_s),
         saving_vs_conventional_pct=saving_pct(line, minimum_s),
         saving_vs_conventional_optimized_pct=saving_pct(optimized, minimum_s),
+        fixed_spin=fixed,
+        saving_vs_fixed_spin_pct=fixed_pct,
     )
+
+
+@dataclass(eq=False)
+class _Run:
+    """What every ``matrix`` step of a plan shares: the source, stages, progress, executor."""
+
+    source: MatrixSource
+    stage: Callable[[str], AbstractContextManager[None]]
+    progress: _Cumulative
+    cb: PlanCallbacks
+    executor: cf.Executor | None
+    known: Mapping[tuple[int, int], PairOutcome] | None
+    store: PairStore | None
+
+    def compute(
+        self,
+        pairs: Sequence[tuple[int, int]],
+        stage: Callable[[str], AbstractContextManager[None]] | None,
+    ) -> None:
+        _compute(self.source, pairs, stage, self.progress, self.cb, self.executor, self.known,
+                 self.store)  # fmt: skip
+
+
+def _rounds(
+    run: _Run,
+    task: Task,
+    sequence: Callable[[FloatArray, SequenceResult | None], SequenceResult],
+    *,
+    rounds: bool,
+    allowed: np.ndarray[Any, np.dtype[np.bool_]] | None = None,
+) -> SequenceResult:
+    """Sequence and confirm until the order needs no new exact pair (or out of rounds).
+
+    ``rounds`` reports each round (stages ``matrix`` / ``sequencing``, :meth:`PlanCallbacks.
+    on_round`); otherwise the work runs inside the caller's stage. ``allowed`` (n,) restricts
+    the confirmed candidates to those nodes (a baseline on a subset of them).
+    """
+    source, closed, opts = run.source, task.return_to_start, task.options
+    lazy = isinstance(source, LazyMatrix)
+    stage = run.stage if rounds else None
+
+    def in_stage(name: str) -> AbstractContextManager[None]:
+        return stage(name) if stage is not None else contextlib.nullcontext()
+
+    seq: SequenceResult | None = None
+    n_rounds = 0
+    while True:
+        order = None if seq is None else seq.order
+        pairs = source.next_pairs(order, closed, allowed=allowed)
+        last = n_rounds >= opts.matrix.max_rounds
+        if seq is not None and (not pairs or last):
+            leg_set = set(leg_pairs(seq.order, closed))
+            own = [p for p in pairs if p in leg_set or (p[1], p[0]) in leg_set]
+            if own:  # out of rounds: the order's own legs are made exact
+                run.compute(own, stage)
+                with in_stage("sequencing"):  # and the order kept, or mended on exact pairs
+                    seq = sequence(source.cost_matrix(exact_only=True), seq)
+            break
+        n_rounds += 1
+        if rounds:
+            source.rounds += 1
+            if lazy:
+                run.cb.on_round(source.rounds)
+        if pairs:
+            run.compute(pairs, stage)
+        with in_stage("sequencing"):
+            seq = sequence(source.cost_matrix(), seq)
+    assert seq is not None
+    return seq
+
+
+def _node_mask(n: int, nodes: IntArray | None) -> np.ndarray[Any, np.dtype[np.bool_]]:
+    mask = np.zeros(n, dtype=bool)
+    if nodes is not None:
+        mask[nodes] = True
+    return mask
+
+
+def _fixed_sequencer(
+    task: Task, nodes: Nodes, source: MatrixSource
+) -> Callable[[FloatArray, SequenceResult | None], SequenceResult]:
+    """The sequencer of the one-configuration-per-point baseline: the ATSP on the fixed
+    nodes' sub-matrix, its order mapped back to node indices."""
+    assert nodes.fixed is not None
+    fixed = nodes.fixed
+    where = {int(v): k for k, v in enumerate(fixed.tolist())}
+    start = where[int(fixed[nodes.cluster_of(nodes.start)])]
+    opts = task.options
+
+    def sequence(cost: FloatArray, warm: SequenceResult | None) -> SequenceResult:
+        sub = cost[np.ix_(fixed, fixed)]
+        params = opts.sequencer
+        if warm is not None:
+            quiet = min(params.no_improvement_generations, opts.matrix.warm_generations)
+            params = dataclasses.replace(params, no_improvement_generations=quiet)
+        seq = solve_sequence(
+            sub,
+            start=start,
+            closed=task.return_to_start,
+            params=params,
+            exact_max_n=opts.exact_max_n,
+            initial=None if warm is None else [where[v] for v in warm.order],
+        )
+        return dataclasses.replace(seq, order=tuple(int(fixed[i]) for i in seq.order))
+
+    return sequence
 
 
 # --------------------------------------------------------------------------------------------
@@ -585,53 +869,41 @@ def plan(
         task, robot, start_q, given = _prelude(task, robot)
         nodes = resolve_nodes(task, robot, start_q, given)
     opts, closed = task.options, task.return_to_start
-
     # T_ij and the order, in rounds: every pair then one sequence (full), or sequence on
     # estimates and confirm the pairs the order needs until it needs no new one (lazy).
     source = _matrix_source(task, robot, nodes)
-    lazy = isinstance(source, LazyMatrix)
-    if lazy:
+    if isinstance(source, LazyMatrix):
         with stage("estimates"):
             source.estimate()
     progress = _Cumulative(cb)
-    seq: SequenceResult | None = None
-    while True:
-        order = None if seq is None else seq.order
-        pairs = source.next_pairs(order, closed)
-        last = source.rounds >= opts.matrix.max_rounds
-        if seq is not None and (not pairs or last):
-            leg_set = set(leg_pairs(seq.order, closed))
-            own = [p for p in pairs if p in leg_set or (p[1], p[0]) in leg_set]
-            if own:  # out of rounds: the order's own legs are made exact
-                _compute(source, own, stage, progress, cb, executor, known, store)
-                with stage("sequencing"):  # and the order kept, or mended on exact pairs only
-                    seq = _sequence(task, nodes, source.cost_matrix(exact_only=True),
-                                    source.matrix().failures, seq)  # fmt: skip
-            break
-        source.rounds += 1
-        if lazy:
-            cb.on_round(source.rounds)
-        if pairs:
-            _compute(source, pairs, stage, progress, cb, executor, known, store)
-        with stage("sequencing"):
-            seq = _sequence(task, nodes, source.cost_matrix(), source.matrix().failures, seq)
+    run = _Run(source, stage, progress, cb, executor, known, store)
+
+    def sequence(cost: FloatArray, warm: SequenceResult | None) -> SequenceResult:
+        return _sequence(task, nodes, cost, source.matrix().failures, warm)
+
+    seq = _rounds(run, task, sequence, rounds=True)
     matrix = source.matrix()
-    assert seq is not None
 
     # The baselines compare against the plan's own legs' sum: the matrix times of its order.
     with stage("baselines"):
-        euclid = _euclidean_order(task, nodes)
-        missing = [p for p in leg_pairs(euclid.order, closed) if not _known(matrix, p)]
+        fixed_seq = None
+        if nodes.gtsp:  # the one-configuration-per-point plan, sequenced the same way
+            fixed_seq = _rounds(run, task, _fixed_sequencer(task, nodes, source), rounds=False,
+                                allowed=_node_mask(nodes.n, nodes.fixed))  # fmt: skip
+        base = nodes.fixed if nodes.gtsp else None
+        euclid = _euclidean_order(task, nodes, base)
+        missing = [p for p in leg_pairs(euclid.order, closed) if not _known(source.matrix(), p)]
         if missing:  # a lazy matrix: the conventional order's legs, exact too (in this stage)
-            _compute(source, missing, None, progress, cb, executor, known, store)
-            matrix = source.matrix()
+            run.compute(missing, None)
+        matrix = source.matrix()
         legs_ij = leg_pairs(seq.order, closed)
         moving = float(sum(matrix.duration_s[i, j] for i, j in legs_ij))
         minimum = moving + task.dwell_s * task.n_points
-        baselines = _baselines(task, nodes, matrix, minimum, seq.order, euclid)
+        baselines = _baselines(task, nodes, matrix, minimum, seq.order, euclid, fixed_seq)
 
     with stage("legs"):
-        legs = tuple(build_leg(robot, matrix, nodes.ids, i, j, opts) for i, j in legs_ij)
+        point_ids = tuple(nodes.point_id(v) for v in range(nodes.n))
+        legs = tuple(build_leg(robot, matrix, point_ids, i, j, opts) for i, j in legs_ij)
     timings["total"] = time.perf_counter() - t_total
 
     return _result(task, robot, nodes, source, matrix, seq, baselines, legs, timings)
@@ -649,11 +921,26 @@ def _result(
     timings: dict[str, float],
 ) -> PlanResult:
     """Assemble the result of the stages."""
-    ids, q, pos, s = nodes.ids, nodes.q, nodes.positions, nodes.start
+    ids, q, pos = nodes.ids, nodes.q, nodes.positions
     lazy = isinstance(source, LazyMatrix)
     dense = not lazy or task.options.dense_matrix
     shift = 1 if task.start_kind == "q" else 0
     cycle = float(sum(leg.duration_s for leg in legs)) + task.dwell_s * task.n_points
+    # The node of every point (and of the start): the order's where chosen with it.
+    if nodes.gtsp:
+        chosen = {nodes.cluster_of(v): v for v in seq.order}
+        at = [chosen[c] for c in range(len(nodes.cluster_ids))]
+        s = seq.order[0]
+        ik = tuple(
+            _point_ik(task, k, c, _candidate_index(nodes, k + shift, at[k + shift]))
+            for k, c in enumerate(nodes.candidates)
+        )
+    else:
+        at = list(range(nodes.n))
+        s = nodes.start
+        ik = nodes.ik
+    axes = nodes.axes
+    point_ids = tuple(nodes.point_id(v) for v in range(nodes.n))
     return PlanResult(
         name=task.name,
         robot=RobotInfo(
@@ -665,15 +952,22 @@ def _result(
             v_lower=_vec(robot.v_lower),
             v_upper=_vec(robot.v_upper),
             time_reversible=robot.is_time_reversible,
+            tool_frame=robot.tool_frame,
+            locked_joints=dict(robot.locked_joints),
         ),
         points=tuple(
-            PointResult(p.id, _vec(pos[k + shift]), _vec(q[k + shift]))
+            PointResult(
+                p.id,
+                _vec(pos[at[k + shift]]),
+                _vec(q[at[k + shift]]),
+                _vec(axes[at[k + shift]]) if axes is not None and p.axis is not None else None,
+            )
             for k, p in enumerate(task.points)
         ),
-        start=StartInfo(ids[s], _vec(q[s]), _vec(pos[s])),
+        start=StartInfo(point_ids[s], _vec(q[s]), _vec(pos[s])),
         return_to_start=task.return_to_start,
         dwell_s=task.dwell_s,
-        order=tuple(ids[i] for i in seq.order),
+        order=tuple(point_ids[i] for i in seq.order),
         cycle_time_s=cycle,
         verified=all(leg.verification is None or leg.verification.ok for leg in legs),
         legs=legs,
@@ -686,13 +980,15 @@ def _result(
             pairs_computed=matrix.pairs_computed,
             pairs_reused=matrix.pairs_reused,
             reversible=robot.is_time_reversible,
-            failures=tuple(PairFailure(ids[i], ids[j], why) for i, j, why in matrix.failures),
+            failures=tuple(
+                PairFailure(point_ids[i], point_ids[j], why) for i, j, why in matrix.failures
+            ),
             mode="lazy" if lazy else "full",
             pairs_estimated=source.pairs_estimated if isinstance(source, LazyMatrix) else 0,
             rounds=source.rounds,
             exact_share=matrix.pairs_total / max(1, _full_computations(task, nodes, robot)),
         ),
-        ik=nodes.ik,
+        ik=ik,
         sequencer=SequencerInfo(
             method=seq.method,
             optimal=seq.optimal,
@@ -715,12 +1011,19 @@ def _finite_or_none(x: float) -> float | None:
 
 
 def _full_computations(task: Task, nodes: Nodes, robot: Robot) -> int:
-    """Computations of the full matrix: ordered pairs (an open path never enters the start),
-    one per unordered pair for a time-reversible robot."""
-    n = nodes.n
+    """Computations of the full matrix: the ordered pairs a plan may use (an open path never
+    enters the start; no pair within a point's candidates), one per unordered pair for a
+    time-reversible robot."""
+    needed = _needed(task, nodes)
     if robot.is_time_reversible:
-        return n * (n - 1) // 2
-    return n * (n - 1) if task.return_to_start else (n - 1) * (n - 1)
+        return int(np.triu(needed | needed.T, 1).sum())
+    return int(needed.sum())
+
+
+def _candidate_index(nodes: Nodes, cluster: int, node: int) -> int:
+    """The index of ``node`` among its cluster's candidates."""
+    assert nodes.clusters is not None
+    return int(node - int(np.flatnonzero(nodes.clusters == cluster)[0]))
 
 
 def _json_pairs(m: TransferMatrix) -> tuple[tuple[int, int, float | None, float | None], ...]:

@@ -55,6 +55,11 @@ class RobotInfo(Document):
         (n_dof,) velocity limits, rad/s (m/s).
     time_reversible
         True when T_ij = T_ji (no friction terms that break the symmetry).
+    tool_frame
+        The frame whose origin (and approach axis) meets the points.
+    locked_joints
+        Every movable joint that is not active, with the value it is locked at (rad or m):
+        the requested value, else the URDF neutral (0, or the limit nearest it).
     """
 
     name: str
@@ -65,15 +70,19 @@ class RobotInfo(Document):
     v_lower: Vector
     v_upper: Vector
     time_reversible: bool
+    tool_frame: str | None = field(default=None, metadata=OMIT_NONE)
+    locked_joints: dict[str, float] | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True, slots=True)
 class PointResult(Document):
-    """A task point as planned: its tool position (m) and joint configuration (rad)."""
+    """A task point as planned: its tool position (m) and joint configuration (rad); for a
+    point with an axis, the reached approach axis (unit, base frame)."""
 
     id: str
     position: Vector
     q: Vector
+    axis: Vector | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True, slots=True)
@@ -242,6 +251,13 @@ class PointIK(Document):
         True when the point lacked the wanted branch (solved points only).
     solutions
         (n_solutions, n_dof) every solution found (solved points only).
+    spin_deg
+        Spin of the chosen configuration about the point's axis, deg (axis points only).
+    position_error_m, axis_error_deg
+        Tool position error (m) and approach-axis error (deg) of the chosen configuration,
+        checked by forward kinematics (axis points only).
+    n_candidates
+        Candidate configurations of the point: reachable branches × spin samples (axis points).
     """
 
     id: str
@@ -251,6 +267,10 @@ class PointIK(Document):
     branch: str | None = field(default=None, metadata=OMIT_NONE)
     fallback: bool | None = field(default=None, metadata=OMIT_NONE)
     solutions: Rows | None = field(default=None, metadata=OMIT_NONE)
+    spin_deg: float | None = field(default=None, metadata=OMIT_NONE)
+    position_error_m: float | None = field(default=None, metadata=OMIT_NONE)
+    axis_error_deg: float | None = field(default=None, metadata=OMIT_NONE)
+    n_candidates: int | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True, slots=True)
@@ -317,6 +337,11 @@ class Baselines(Document):
         This plan.
     saving_vs_conventional_pct, saving_vs_conventional_optimized_pct
         Savings of the plan over the two, %.
+    fixed_spin
+        A plan with configurations chosen with the order (``gtsp``) only: the one-configuration-
+        per-point plan (consistent branch at the reference spin), sequenced the same way.
+    saving_vs_fixed_spin_pct
+        Saving of the plan over ``fixed_spin``, %.
     """
 
     conventional: ConventionalBaseline
@@ -324,6 +349,8 @@ class Baselines(Document):
     minimum_time: OrderBaseline
     saving_vs_conventional_pct: float | None
     saving_vs_conventional_optimized_pct: float | None
+    fixed_spin: OrderBaseline | None = field(default=None, metadata=OMIT_NONE)
+    saving_vs_fixed_spin_pct: float | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True, slots=True)

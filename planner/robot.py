@@ -49,7 +49,7 @@ __all__ = ["BUILTIN_ROBOTS", "KernelModel", "Robot", "load_builtin_robot", "load
 
 logger = logging.getLogger(__name__)
 
-BUILTIN_ROBOTS: tuple[str, ...] = ("arm3",)
+BUILTIN_ROBOTS: tuple[str, ...] = ("arm3", "ur5")
 """Names of the robots shipped with the planner (``planner/robots/<name>.urdf``)."""
 
 _LIMIT_KEYS = ("effort", "velocity", "acceleration", "lower", "upper", "friction", "damping")
@@ -418,7 +418,10 @@ def _build(text: str, info: dict[str, JointInfo], options: dict[str, Any], pin_t
     """The :class:`Robot` of a checked URDF (``info``, ``pin_text``) and the load options."""
     full = _full_model(pin_text)
     movable = _movable_joints(full, info)
-    active = _active_joints(options["active_joints"], movable, info)
+    on_chain = None
+    if options["active_joints"] is None:  # default: the joints that move the tool frame
+        on_chain = _tool_chain(full, options["tool_frame"], movable)
+    active = _active_joints(options["active_joints"], movable, info, on_chain)
     overrides: dict[str, dict[str, Any]] = options["limits"] or {}
     _check_overrides(overrides, info)
     locked = _locked_joints(options["locked_joints"] or {}, movable, set(active), info, overrides)
@@ -475,12 +478,56 @@ def _movable_joints(full: pin.Model, info: dict[str, JointInfo]) -> list[str]:
     return movable
 
 
+def _tool_chain(full: pin.Model, tool: str | None, movable: list[str]) -> set[str]:
+    """The movable joints on the chain from the root to the tool frame.
+
+    Without a requested tool frame the tool is the default one (:func:`_default_tool_frame`):
+    the end of the trunk, before the tree branches into fingers.
+    """
+    name = _tool_frame(full, tool) if tool is not None else _default_tool_frame(full)
+    joint = full.frames[full.getFrameId(name)].parentJoint
+    chain: set[str] = set()
+    while joint > 0:
+        chain.add(full.names[joint])
+        joint = full.parents[joint]
+    return chain & set(movable)
+
+
+def _default_tool_frame(model: pin.Model) -> str:
+    """The default tool frame: the last body frame on the trunk's last joint.
+
+    The trunk runs from the root down the joint tree while each joint has a single child joint;
+    where it branches (a gripper's fingers) or ends, its last joint carries the tool. On a serial
+    arm that is the last body frame, as before; on an arm with a two-finger gripper it is the
+    hand, not a finger.
+    """
+    import pinocchio as pin
+
+    children: dict[int, list[int]] = {j: [] for j in range(model.njoints)}
+    for j in range(1, model.njoints):
+        children[model.parents[j]].append(j)
+    joint = 0
+    while len(children[joint]) == 1:
+        joint = children[joint][0]
+    bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+    on_joint = [
+        f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint == joint
+    ]
+    return str(on_joint[-1] if on_joint else bodies[-1])
+
+
 def _active_joints(
-    active_req: list[str] | None, movable: list[str], info: dict[str, JointInfo]
+    active_req: list[str] | None,
+    movable: list[str],
+    info: dict[str, JointInfo],
+    on_chain: set[str] | None = None,
 ) -> list[str]:
-    """The joints to plan with, in depth-first order: the requested ones or every non-mimic one."""
+    """The joints to plan with, in depth-first order: the requested ones, or by default every
+    non-mimic one on the chain to the tool frame (``on_chain``; all of them when None)."""
     if active_req is None:
-        active_set = {n for n in movable if not info[n].mimic}
+        active_set = {
+            n for n in movable if not info[n].mimic and (on_chain is None or n in on_chain)
+        }
     else:
         for i, name in enumerate(active_req):
             if name not in info:
@@ -565,7 +612,8 @@ def _locked_joints(
     info: dict[str, JointInfo],
     overrides: dict[str, dict[str, Any]],
 ) -> dict[str, float]:
-    """The value of every movable joint that is not active (default 0), within its limits."""
+    """The value of every movable joint that is not active, within its limits: the requested
+    one, else the URDF neutral 0 (the limit nearest 0 when 0 is outside them)."""
     for name in locked_req:
         if name not in info or name not in movable:
             kind = "non-movable" if name in info else "unknown"
@@ -586,8 +634,9 @@ def _locked_joints(
     for name in movable:
         if name in active_set:
             continue
-        value = float(locked_req.get(name, 0.0))
         lo, hi = _position_limits(name, info[name], overrides.get(name, {}))
+        # Not requested: the URDF neutral (0), or the limit nearest it when 0 is outside.
+        value = float(locked_req.get(name, min(max(0.0, lo), hi)))
         if not math.isfinite(value) or value < lo or value > hi:
             raise RobotModelError(
                 f"locked_joints.{name} = {value!r} is outside the joint's limits [{lo}, {hi}]",
@@ -677,11 +726,9 @@ def _joint_limits(
 
 def _tool_frame(model: pin.Model, tool: str | None) -> str:
     """The tool frame: the one requested (it must exist) or the last body frame."""
-    import pinocchio as pin
 
     if tool is None:
-        bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
-        return str(bodies[-1])
+        return _default_tool_frame(model)
     if not isinstance(tool, str) or not model.existFrame(tool):
         frames = [f.name for f in model.frames if f.name != "universe"]
         raise RobotModelError(

@@ -79,7 +79,7 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-METHODS = ("trivial", "held-karp", "memetic-ga")
+METHODS = ("trivial", "held-karp", "memetic-ga", "gtsp-exhaustive", "gtsp-alternating")
 """Values of :attr:`SequenceResult.method`."""
 
 

@@ -42,7 +42,16 @@ from planner.sequencer import GAParams
 from planner.transfer import TransferParams
 from planner.urdf import read_urdf_text
 
-__all__ = ["START_ID", "PlanOptions", "Task", "TaskPoint", "robot_from_spec"]
+__all__ = [
+    "IK_POLICIES",
+    "SPIN_MODES",
+    "START_ID",
+    "PlanOptions",
+    "Task",
+    "TaskPoint",
+    "ToolOptions",
+    "robot_from_spec",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -53,7 +62,15 @@ MAX_ID_LENGTH = 128
 _TASK_KEYS = {"robot", "points", "start", "return_to_start", "dwell_s", "options", "name"}
 _ROBOT_KINDS = ("builtin", "urdf", "urdf_file", "id")
 _ROBOT_KEYS = {*_ROBOT_KINDS, "name", "active_joints", "locked_joints", "tool_frame", "limits"}
-_OPTION_KEYS = {"transfer", "sequencer", "ik", "output", "matrix"}
+_OPTION_KEYS = {"transfer", "sequencer", "ik", "output", "matrix", "tool"}
+_ORIENT_KEYS = {"spin", "spin_deg", "spin_range_deg", "axis_tolerance_deg"}
+_TOOL_KEYS = {"approach_axis", "orientation", *_ORIENT_KEYS}
+_AXIS_NAMES = {"x": 0, "y": 1, "z": 2}
+IK_POLICIES = ("auto", "gtsp", "fixed", "consistent", "nearest")
+"""``options.ik.policy``: ``gtsp`` chooses every point's configuration (arm branch, spin)
+together with the order; ``fixed`` one per point first (the consistent branch at the reference
+spin); ``consistent`` / ``nearest`` / ``branch:<label>`` one per point by that rule; ``auto``
+(default) is ``gtsp`` for a task with axis points and ``consistent`` otherwise."""
 _OUTPUT_KEYS = {"trajectories", "trajectory_dt_s", "usage_samples", "dense_matrix"}
 
 
@@ -61,13 +78,85 @@ _OUTPUT_KEYS = {"trajectories", "trajectory_dt_s", "usage_samples", "dense_matri
 # The task document
 
 
+SPIN_MODES = ("free", "fixed", "range")
+"""How a point's spin about its axis is chosen: sampled over the turn, given, or bounded."""
+
+
 @dataclass(frozen=True, slots=True)
 class TaskPoint:
-    """One task point: a tool position (m) or a joint configuration (rad)."""
+    """One task point: a tool position (m), with an optional tool axis, or a joint
+    configuration (rad).
+
+    Attributes
+    ----------
+    id
+        The point's id.
+    position
+        (3,) tool-frame origin, base frame, m.
+    q
+        (n_dof,) a joint configuration, rad.
+    axis
+        (3,) unit vector, base frame: the direction the tool's approach axis must point
+        (into the surface); ``None`` for a position-only point.
+    spin
+        ``"free"`` (the rotation about the axis is chosen by the planner, sampled every
+        ``options.ik.spin_step_deg``), ``"fixed"`` (``spin_deg``) or ``"range"``
+        (``spin_range_deg``); ``None``: the task default (``options.tool.spin``).
+    spin_deg
+        The fixed spin, deg, from the reference direction (see :mod:`planner.pose_ik`).
+    spin_range_deg
+        ``(lo, hi)`` the allowed spins, deg, ``lo <= hi``, at most one turn wide.
+    axis_tolerance_deg
+        Half-angle of the cone the approach axis may lie in, deg (``None``: the task default).
+    """
 
     id: str
     position: tuple[float, float, float] | None = None
     q: tuple[float, ...] | None = None
+    axis: tuple[float, float, float] | None = None
+    spin: str | None = None
+    spin_deg: float | None = None
+    spin_range_deg: tuple[float, float] | None = None
+    axis_tolerance_deg: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class ToolOptions:
+    """The tool's approach axis and the task-wide orientation defaults (``options.tool``).
+
+    Attributes
+    ----------
+    approach_axis
+        (3,) unit vector in the tool frame that must point along each point's ``axis``
+        (given as ``"x"``, ``"y"``, ``"z"``, ``"-z"``... or a vector; default the z-axis).
+    orientation
+        ``"axis"`` (default): on a robot with more than 3 active joints every position point
+        needs an ``axis``; ``"free"``: position-only points are planned on purpose with the
+        orientation left free.
+    spin, spin_deg, spin_range_deg, axis_tolerance_deg
+        Defaults of the points' fields of these names.
+    """
+
+    approach_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    orientation: str = "axis"
+    spin: str = "free"
+    spin_deg: float | None = None
+    spin_range_deg: tuple[float, float] | None = None
+    axis_tolerance_deg: float = 0.0
+
+    def as_dict(self) -> dict[str, Any]:
+        """The ``options.tool`` object."""
+        out: dict[str, Any] = {
+            "approach_axis": list(self.approach_axis),
+            "orientation": self.orientation,
+            "spin": self.spin,
+            "axis_tolerance_deg": self.axis_tolerance_deg,
+        }
+        if self.spin_deg is not None:
+            out["spin_deg"] = self.spin_deg
+        if self.spin_range_deg is not None:
+            out["spin_range_deg"] = list(self.spin_range_deg)
+        return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,8 +174,9 @@ class PlanOptions:
     ik
         IK settings (``options.ik``; its ``policy`` is kept apart).
     ik_policy
-        Which IK solution each point uses: ``"consistent"`` (one branch, nearest the start),
-        ``"nearest"``, or ``"branch:<label>"``.
+        How each point's configuration is chosen (:data:`IK_POLICIES`): ``"auto"``,
+        ``"gtsp"`` (with the order), ``"fixed"``, ``"consistent"`` (one branch, nearest the
+        start), ``"nearest"``, or ``"branch:<label>"``.
     trajectories
         Include every leg's sampled trajectory in the result (``options.output``).
     trajectory_dt_s
@@ -99,6 +189,11 @@ class PlanOptions:
     dense_matrix
         Write ``matrix_s`` and ``line_matrix_s`` as dense (n, n) arrays even for a lazy matrix
         (``options.output``; default: a lazy plan lists its exact pairs only).
+    tool
+        The approach axis and the orientation defaults (``options.tool``).
+    spin_step_deg
+        Sampling step of a free (or bounded) spin about a point's axis, deg
+        (``options.ik.spin_step_deg``).
     """
 
     transfer: TransferParams
@@ -111,6 +206,8 @@ class PlanOptions:
     usage_samples: int = 60
     matrix: MatrixParams = field(default_factory=MatrixParams)
     dense_matrix: bool = False
+    tool: ToolOptions = field(default_factory=ToolOptions)
+    spin_step_deg: float = 30.0
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any] | None) -> PlanOptions:
@@ -132,15 +229,22 @@ class PlanOptions:
             )
         sequencer = _sub({"sequencer": seq}, "sequencer", GAParams.from_dict, "options.sequencer")
         ik_doc = dict(_mapping(data.get("ik") or {}, "options.ik"))
-        policy = ik_doc.pop("policy", "consistent")
+        policy = ik_doc.pop("policy", "auto")
         if not isinstance(policy, str) or not (
-            policy in ("consistent", "nearest") or policy.startswith("branch:")
+            policy in IK_POLICIES or policy.startswith("branch:")
         ):
             raise TaskError(
-                "options.ik.policy must be 'consistent', 'nearest' or 'branch:<label>', "
-                f"got {policy!r}",
+                "options.ik.policy must be one of "
+                f"{', '.join(repr(p) for p in IK_POLICIES)} or 'branch:<label>', got {policy!r}",
                 field="options.ik.policy",
                 value=policy,
+            )
+        step = _number(ik_doc.pop("spin_step_deg", 30.0), "options.ik.spin_step_deg")
+        if not 1.0 <= step <= 360.0:
+            raise TaskError(
+                f"options.ik.spin_step_deg must be in [1, 360] deg, got {step!r}",
+                field="options.ik.spin_step_deg",
+                value=step,
             )
         ik = _sub({"ik": ik_doc}, "ik", IKParams.from_dict, "options.ik")
         out = _mapping(data.get("output") or {}, "options.output")
@@ -176,16 +280,22 @@ class PlanOptions:
         matrix = MatrixParams.from_dict(
             _mapping(data.get("matrix") or {}, "options.matrix"), prefix="options.matrix"
         )
+        tool = _tool_options(_mapping(data.get("tool") or {}, "options.tool"))
         return cls(
-            transfer, sequencer, exact_max_n, ik, policy, traj, dt, usage, matrix, dense
-        )
+            transfer, sequencer, exact_max_n, ik, policy, traj, dt, usage, matrix, dense, tool,
+            step,
+        )  # fmt: skip
 
     def as_dict(self) -> dict[str, Any]:
         """The ``options`` object, every default filled in."""
         return {
             "transfer": self.transfer.as_dict(),
             "sequencer": {**self.sequencer.as_dict(), "exact_max_n": self.exact_max_n},
-            "ik": {**self.ik.as_dict(), "policy": self.ik_policy},
+            "ik": {
+                **self.ik.as_dict(),
+                "policy": self.ik_policy,
+                "spin_step_deg": self.spin_step_deg,
+            },
             "output": {
                 "trajectories": self.trajectories,
                 "trajectory_dt_s": self.trajectory_dt_s,
@@ -193,6 +303,7 @@ class PlanOptions:
                 "dense_matrix": self.dense_matrix,
             },
             "matrix": self.matrix.as_dict(),
+            "tool": self.tool.as_dict(),
         }
 
 
@@ -284,7 +395,7 @@ class Task:
         for k, raw in enumerate(raw_points):
             where = f"points[{k}]"
             p = _mapping(raw, where)
-            _no_unknown(p, {"id", "position", "q"}, where)
+            _no_unknown(p, {"id", "position", "q", "axis", *_ORIENT_KEYS}, where)
             pid = p.get("id")
             if not isinstance(pid, str) or not pid or len(pid) > MAX_ID_LENGTH:
                 raise TaskError(
@@ -323,8 +434,30 @@ class Task:
                         value=list(pos),
                     )
                 positions[key] = k
-                points.append(TaskPoint(pid, (pos[0], pos[1], pos[2]), None))
+                axis = None
+                if p.get("axis") is not None:
+                    axis = _unit(p["axis"], f"{where}.axis", k)
+                spin, spin_deg, spin_range, tol = _orientation(p, where, k)
+                if axis is None and (spin or spin_deg is not None or spin_range or tol):
+                    raise TaskError(
+                        f"{where} ({pid!r}) sets a spin or an axis tolerance but has no axis",
+                        field=f"{where}.axis",
+                        index=k,
+                        value=None,
+                    )
+                points.append(
+                    TaskPoint(pid, (pos[0], pos[1], pos[2]), None, axis, spin, spin_deg,
+                              spin_range, tol)
+                )  # fmt: skip
             else:
+                extra = sorted(set(p) & {"axis", *_ORIENT_KEYS})
+                if extra:
+                    raise TaskError(
+                        f"{where} ({pid!r}) is a configuration (q): it takes no {extra[0]}",
+                        field=f"{where}.{extra[0]}",
+                        index=k,
+                        value=extra[0],
+                    )
                 q = _vector(p["q"], f"{where}.q", k)
                 _same_length(q, q_len, f"{where}.q", k)
                 q_len = q_len or (len(q), f"{where}.q")
@@ -409,12 +542,7 @@ class Task:
             start = {"q": list(self.start_q or ())}
         else:
             start = {"point": self.points[self.start_point].id}
-        pts = [
-            {"id": p.id, "position": list(p.position)}
-            if p.position is not None
-            else {"id": p.id, "q": list(p.q or ())}
-            for p in self.points
-        ]
+        pts = [_point_dict(p) for p in self.points]
         out: dict[str, Any] = {
             "robot": dict(self.robot),
             "points": pts,
@@ -426,6 +554,21 @@ class Task:
         if self.name:
             out["name"] = self.name
         return out
+
+
+def _point_dict(p: TaskPoint) -> dict[str, Any]:
+    """A point of the task document."""
+    if p.position is None:
+        return {"id": p.id, "q": list(p.q or ())}
+    out: dict[str, Any] = {"id": p.id, "position": list(p.position)}
+    if p.axis is not None:
+        out["axis"] = list(p.axis)
+    for key in ("spin", "spin_deg", "axis_tolerance_deg"):
+        if getattr(p, key) is not None:
+            out[key] = getattr(p, key)
+    if p.spin_range_deg is not None:
+        out["spin_range_deg"] = list(p.spin_range_deg)
+    return out
 
 
 def robot_from_spec(
@@ -593,3 +736,114 @@ def _sub(
     except PlannerError as exc:
         fld = f"{where}.{exc.field}" if exc.field else where
         raise TaskError(f"{where}: {exc.message}", field=fld, value=exc.value) from exc
+
+
+def _unit(x: Any, where: str, index: int | None) -> tuple[float, float, float]:
+    """A 3-vector normalized; zero or non-finite raises :class:`TaskError` naming ``where``."""
+    v = _vector(x, where, index, length=3)
+    norm = math.sqrt(sum(c * c for c in v))
+    if not math.isfinite(norm) or norm < 1e-9:
+        raise TaskError(
+            f"{where} must be a non-zero direction, got {list(v)}",
+            field=where,
+            index=index,
+            value=list(v),
+        )
+    return (v[0] / norm, v[1] / norm, v[2] / norm)
+
+
+def _orientation(
+    p: Mapping[str, Any], where: str, index: int | None
+) -> tuple[str | None, float | None, tuple[float, float] | None, float | None]:
+    """The spin mode, spin, spin range and axis tolerance of a point or of ``options.tool``
+    (``None`` where not given); the mode is inferred from ``spin_deg`` / ``spin_range_deg``."""
+    spin = p.get("spin")
+    if spin is not None and spin not in SPIN_MODES:
+        raise TaskError(
+            f"{where}.spin must be one of {', '.join(map(repr, SPIN_MODES))}, got {spin!r}",
+            field=f"{where}.spin",
+            index=index,
+            value=repr(spin),
+        )
+    spin_deg = None
+    if p.get("spin_deg") is not None:
+        spin_deg = _number(p["spin_deg"], f"{where}.spin_deg")
+    spin_range = None
+    if p.get("spin_range_deg") is not None:
+        lo, hi = _vector(p["spin_range_deg"], f"{where}.spin_range_deg", index, length=2)
+        if not lo <= hi or hi - lo > 360.0:
+            raise TaskError(
+                f"{where}.spin_range_deg must be [lo, hi] with lo <= hi <= lo + 360, got "
+                f"{[lo, hi]}",
+                field=f"{where}.spin_range_deg",
+                index=index,
+                value=[lo, hi],
+            )
+        spin_range = (lo, hi)
+    if spin_deg is not None and spin_range is not None:
+        raise TaskError(
+            f"{where} gives both spin_deg and spin_range_deg; give one",
+            field=f"{where}.spin_deg",
+            index=index,
+            value=spin_deg,
+        )
+    if spin is None:
+        spin = "fixed" if spin_deg is not None else "range" if spin_range is not None else None
+    need = {"fixed": (spin_deg, "spin_deg"), "range": (spin_range, "spin_range_deg")}
+    if spin in need and need[spin][0] is None:
+        raise TaskError(
+            f"{where}.spin {spin!r} needs {where}.{need[spin][1]}",
+            field=f"{where}.{need[spin][1]}",
+            index=index,
+            value=None,
+        )
+    if spin == "free" and (spin_deg is not None or spin_range is not None):
+        raise TaskError(
+            f"{where}.spin 'free' takes no spin_deg or spin_range_deg",
+            field=f"{where}.spin",
+            index=index,
+            value=spin,
+        )
+    tol = None
+    if p.get("axis_tolerance_deg") is not None:
+        tol = _number(p["axis_tolerance_deg"], f"{where}.axis_tolerance_deg")
+        if not 0.0 <= tol <= 90.0:
+            raise TaskError(
+                f"{where}.axis_tolerance_deg must be in [0, 90] deg, got {tol!r}",
+                field=f"{where}.axis_tolerance_deg",
+                index=index,
+                value=tol,
+            )
+    return spin, spin_deg, spin_range, tol
+
+
+def _tool_options(data: Mapping[str, Any]) -> ToolOptions:
+    """Parse ``options.tool``."""
+    where = "options.tool"
+    _no_unknown(data, _TOOL_KEYS, where)
+    raw = data.get("approach_axis", "z")
+    if isinstance(raw, str):
+        name = raw.strip().lower()
+        sign = -1.0 if name.startswith("-") else 1.0
+        key = name.lstrip("+-")
+        if key not in _AXIS_NAMES:
+            raise TaskError(
+                f"{where}.approach_axis must be 'x', 'y', 'z' (optionally signed, '-z') or a "
+                f"vector in the tool frame, got {raw!r}",
+                field=f"{where}.approach_axis",
+                value=raw,
+            )
+        vec = [0.0, 0.0, 0.0]
+        vec[_AXIS_NAMES[key]] = sign
+        axis = (vec[0], vec[1], vec[2])
+    else:
+        axis = _unit(raw, f"{where}.approach_axis", None)
+    orientation = data.get("orientation", "axis")
+    if orientation not in ("axis", "free"):
+        raise TaskError(
+            f"{where}.orientation must be 'axis' or 'free', got {orientation!r}",
+            field=f"{where}.orientation",
+            value=repr(orientation),
+        )
+    spin, spin_deg, spin_range, tol = _orientation(data, where, None)
+    return ToolOptions(axis, orientation, spin or "free", spin_deg, spin_range, tol or 0.0)

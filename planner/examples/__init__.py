@@ -6,6 +6,9 @@
   effort, although arm3 itself is time-reversible.
 * ``panel-N`` — drilling N holes (1 to 1100) on an irregular, doubly curved panel, at least
   3 cm apart (:func:`panel_task` with seed 0): the large-cell example.
+* ``ur5-panel`` (``ur5-panel-N``) — six-axis drilling: 40 (N) holes on a doubly curved panel
+  lying in front of the built-in UR5, each drilled along the surface normal (into the surface),
+  the spin about the drill free (:func:`oriented_panel_task` with seed 0).
 * ``door`` — spot welding: 40 welds on a curved door-like panel (it bulges 0.18 m towards the arm
   at its middle), 28 along the outer flange and 12 around the window opening, 0.3 s dwell each.
 
@@ -20,9 +23,9 @@ from typing import Any
 
 from planner.exceptions import TaskError
 
-__all__ = ["EXAMPLES", "example_task", "panel_task"]
+__all__ = ["EXAMPLES", "example_task", "oriented_panel_task", "panel_task"]
 
-EXAMPLES: tuple[str, ...] = ("plate", "door")
+EXAMPLES: tuple[str, ...] = ("plate", "door", "ur5-panel")
 """Names of the built-in example tasks."""
 
 
@@ -40,8 +43,13 @@ def example_task(name: str) -> dict[str, Any]:
         return _door()
     if isinstance(name, str) and name.startswith("panel-") and name[6:].isdigit():
         return panel_task(int(name[6:]))
+    if name == "ur5-panel":
+        return oriented_panel_task(40)
+    if isinstance(name, str) and name.startswith("ur5-panel-") and name[10:].isdigit():
+        return oriented_panel_task(int(name[10:]))
     raise TaskError(
-        f"unknown example {name!r}; available: {', '.join(EXAMPLES)}, panel-N (N holes)",
+        f"unknown example {name!r}; available: {', '.join(EXAMPLES)}, panel-N (N holes), "
+        "ur5-panel-N",
         field="name",
         value=name,
     )
@@ -171,6 +179,81 @@ def panel_task(n_points: int, seed: int = 0, *, dwell_s: float = 0.0) -> dict[st
     return {
         "name": f"panel-{n_points}-seed{seed}",
         "robot": {"builtin": "arm3"},
+        "points": points,
+        "start": None,
+        "return_to_start": True,
+        "dwell_s": dwell_s,
+        "options": {"sequencer": {"seed": seed}},
+    }
+
+
+_OPANEL_X = (0.28, 0.62)
+_OPANEL_Y = (-0.32, 0.32)
+
+
+def _opanel_surface(x: float, y: float) -> tuple[float, tuple[float, float, float]]:
+    """The oriented panel: height z (m) at (x, y) and the unit normal (out of the surface, up).
+
+    A doubly curved dome 0.34 m x 0.64 m in front of the UR5, its crown at x = 0.45 m, 4 cm
+    below the base: z = -0.04 - 0.35 (x - 0.45)^2 - 0.25 y^2.
+    """
+    z = -0.04 - 0.35 * (x - 0.45) ** 2 - 0.25 * y**2
+    dzdx, dzdy = -0.7 * (x - 0.45), -0.5 * y
+    norm = math.sqrt(dzdx**2 + dzdy**2 + 1.0)
+    return z, (-dzdx / norm, -dzdy / norm, 1.0 / norm)
+
+
+def oriented_panel_task(n_points: int, seed: int = 0, *, dwell_s: float = 0.0) -> dict[str, Any]:
+    """Six-axis drilling on the built-in UR5: ``n_points`` holes on a doubly curved panel in
+    front of it, each with its drilling axis (into the surface, along the normal) and a free
+    spin, at least :data:`PANEL_MIN_SPACING_M` apart, reproducible from ``seed``. A closed tour
+    from the first hole. Up to about 200 holes fit.
+
+    Raises
+    ------
+    TaskError
+        ``n_points`` is not an integer in [1, 200], or the holes do not fit.
+    """
+    import numpy as np
+
+    if isinstance(n_points, bool) or not isinstance(n_points, int) or not 1 <= n_points <= 200:
+        raise TaskError(
+            f"n_points must be an integer in [1, 200], got {n_points!r}",
+            field="n_points",
+            value=n_points,
+        )
+    rng = np.random.default_rng(seed)
+    (x0, x1), (y0, y1) = _OPANEL_X, _OPANEL_Y
+    dx, dy = x1 - x0, y1 - y0
+    want = max(n_points, math.ceil(1.3 * n_points))
+    nx = max(1, round(dx * math.sqrt(want / (dx * dy))))
+    ny = max(1, math.ceil(want / nx))
+    cx, cy = dx / nx, dy / ny
+    jitter = max(0.0, (min(cx, cy) - PANEL_MIN_SPACING_M) / 2.0)
+    cells = [(a, b) for a in range(nx) for b in range(ny)]
+    if min(cx, cy) < PANEL_MIN_SPACING_M or len(cells) < n_points:
+        raise TaskError(
+            f"{n_points} holes do not fit the panel at {PANEL_MIN_SPACING_M} m spacing",
+            field="n_points",
+            value=n_points,
+        )
+    pick = rng.choice(len(cells), size=n_points, replace=False)
+    points = []
+    for k, c in enumerate(sorted(int(i) for i in pick)):
+        a, b = cells[c]
+        x = round(x0 + (a + 0.5) * cx + float(rng.uniform(-jitter, jitter)), 6)
+        y = round(y0 + (b + 0.5) * cy + float(rng.uniform(-jitter, jitter)), 6)
+        z, normal = _opanel_surface(x, y)
+        points.append({
+            "id": f"p{k + 1}",
+            "position": [x, y, round(z, 6)],
+            "axis": [round(-c, 9) for c in normal],
+        })  # fmt: skip
+    order = rng.permutation(len(points))
+    points = [points[i] for i in order]
+    return {
+        "name": f"ur5-panel-{n_points}-seed{seed}",
+        "robot": {"builtin": "ur5"},
         "points": points,
         "start": None,
         "return_to_start": True,
