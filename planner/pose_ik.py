@@ -689,6 +689,11 @@ def _min_rotation(u: FloatArray, v: FloatArray) -> FloatArray:
     return np.asarray(R, dtype=float)
 
 
+def _angle(u: FloatArray, v: FloatArray) -> float:
+    """Angle between two (3,) vectors, rad (atan2: accurate near 0 and π, unlike acos)."""
+    return math.atan2(float(np.linalg.norm(np.cross(u, v))), float(u @ v))
+
+
 def _skew(v: FloatArray) -> FloatArray:
     """(N, 3, 3) cross-product matrices of (N, 3) vectors."""
     K = np.zeros((*v.shape[:-1], 3, 3))
@@ -1283,7 +1288,7 @@ def _collect(
         g = offset + k
         ep = float(np.linalg.norm(p - goals.p[g]))
         aw = R @ solver.a
-        ea = math.acos(max(-1.0, min(1.0, float(aw @ goals.n[g]))))
+        ea = _angle(aw, goals.n[g])
         if goals.cone[g] > 0.0 and ea > 1e-12:
             Rg = _min_rotation(goals.n[g][None], aw[None])[0] @ goals.R[g]
         else:
@@ -1370,7 +1375,7 @@ def _diagnose(
             p = kin.position(q[r])
             aw = np.array(kin.data.oMf[kin.fid].rotation) @ solver.a
             ep = float(np.linalg.norm(p - goals.p[i]))
-            ea = math.degrees(math.acos(max(-1.0, min(1.0, float(aw @ goals.n[i])))))
+            ea = math.degrees(_angle(aw, goals.n[i]))
             key = (max(ep, prm.tol_m), ea)
             if best is None or key < (max(best[0], prm.tol_m), best[1]):
                 best = (ep, ea)
