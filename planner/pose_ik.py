@@ -1092,16 +1092,6 @@ def _search(
     free = solver.free_mode
     cmp_mask: BoolArray = kin.revolute if free else kin.cont
 
-    def add(store: list[FloatArray], q: FloatArray) -> bool:
-        if len(store) >= cap:
-            return False
-        if store:
-            diff = np.abs(kin.wrapped(np.asarray(store) - q, cmp_mask))
-            if np.any(np.max(diff, axis=1) < dtol):
-                return False
-        store.append(q)
-        return True
-
     def run_round(
         seeds: list[tuple[int, FloatArray]],
         kind: str,
@@ -1116,13 +1106,18 @@ def _search(
         q0 = np.array([q for _, q in seeds], dtype=float)
         its = prm.max_follow_iterations if follow else prm.max_iterations
         q, ep, er = solver.run(kind, q0, rows, goals, free=free_run, max_iterations=its)
-        ok = (ep <= prm.tol_m) & (er <= ang_tol)
+        ok = np.flatnonzero((ep <= prm.tol_m) & (er <= ang_tol))
+        ok = ok[np.argsort(rows[ok], kind="stable")]
         new: list[tuple[int, FloatArray]] = []
-        for r in np.flatnonzero(ok):
-            pose = poses[int(rows[r])]
+        for grp in np.split(ok, np.flatnonzero(np.diff(rows[ok])) + 1):
+            if not grp.size:
+                continue
+            k = int(rows[grp[0]])
+            pose = poses[k]
             store = pose.in_limits if into_limits else pose.reps
-            if add(store, q[r]):
-                new.append((int(rows[r]), q[r]))
+            for qi in _distinct(q[grp], store, cmp_mask, dtol, cap - len(store)):
+                store.append(qi)
+                new.append((k, qi))
         return new
 
     six = chain.six_r
@@ -1161,7 +1156,9 @@ def _search(
 
     # Free solutions expand into their in-limit copies.
     def has_solution(pose: _Pose) -> bool:
-        return bool(pose.in_limits) or any(_n_copies(kin, r) for r in pose.reps)
+        if pose.in_limits:
+            return True
+        return bool(pose.reps) and any(len(c) for c in _copies(kin, np.asarray(pose.reps), False))
 
     # Phase 2: projected runs for the poses without an in-limit solution (tight limits), the
     # cone for those whose targets have one.
@@ -1216,43 +1213,73 @@ def _search(
     return results
 
 
-def _copy_options(kin: _Kinematics, rep: FloatArray) -> list[list[float]] | None:
-    """Per joint, the in-limit values ``rep_j + 2πk`` (bounded revolute), or None if none."""
+def _turn_diff(d: FloatArray, mask: BoolArray) -> FloatArray:
+    """|d| with the joints of ``mask`` taken modulo 2π (to [0, π])."""
+    out = np.abs(d)
+    if mask.any():
+        out[..., mask] = np.abs(_wrap(d[..., mask]))
+    return out
+
+
+def _distinct(
+    cand: FloatArray, store: Sequence[FloatArray], mask: BoolArray, tol: float, room: int
+) -> list[FloatArray]:
+    """The rows of ``cand`` (c, n_dof) farther than ``tol`` (in some joint, ``mask`` joints
+    modulo 2π) from every stored configuration and from each other, at most ``room``."""
+    if room <= 0:
+        return []
+    if store:
+        d = _turn_diff(cand[:, None, :] - np.asarray(store)[None], mask).max(axis=2)
+        cand = cand[d.min(axis=1) >= tol]
+    out: list[FloatArray] = []
+    for qi in cand:
+        if out and _turn_diff(np.asarray(out) - qi, mask).max(axis=1).min() < tol:
+            continue
+        out.append(qi.copy())
+        if len(out) >= room:
+            break
+    return out
+
+
+def _copies(kin: _Kinematics, reps: FloatArray, include_all: bool) -> list[FloatArray]:
+    """Per configuration of ``reps`` (r, n_dof), its in-limit copies ``q + 2πk`` (c, n_dof),
+    bounded revolute joints shifted by whole turns, in lexicographic order; (0, n_dof) when no
+    copy is within the limits. Continuous joints stay in (-π, π]."""
     eps = 1e-12
-    options: list[list[float]] = []
-    for j in range(kin.dof):
-        v = float(rep[j])
-        lo, hi = float(kin.lo[j]), float(kin.hi[j])
-        if kin.cont[j]:
-            options.append([float(_wrap(np.array(v)))])
-        elif kin.revolute[j]:
-            k_lo = math.ceil((lo - v) / _TWO_PI - eps)
-            k_hi = math.floor((hi - v) / _TWO_PI + eps)
-            vals = [min(max(v + _TWO_PI * k, lo), hi) for k in range(k_lo, k_hi + 1)]
-            if not vals:
-                return None
-            options.append(vals)
-        else:
-            if v < lo - eps or v > hi + eps:
-                return None
-            options.append([min(max(v, lo), hi)])
-    return options
-
-
-def _n_copies(kin: _Kinematics, rep: FloatArray) -> int:
-    opts = _copy_options(kin, rep)
-    return 0 if opts is None else math.prod(len(o) for o in opts)
-
-
-def _copies(kin: _Kinematics, rep: FloatArray, include_all: bool) -> FloatArray:
-    """(c, n_dof) the in-limit copies of a configuration (c = 0 when none)."""
-    opts = _copy_options(kin, rep)
-    if opts is None:
-        return np.empty((0, kin.dof))
+    r, n = reps.shape
+    rev = kin.rev_bounded
+    k_lo = np.zeros((r, n), dtype=np.int64)
+    k_hi = np.zeros((r, n), dtype=np.int64)
+    with np.errstate(invalid="ignore"):
+        k_lo[:, rev] = np.ceil((kin.lo[rev] - reps[:, rev]) / _TWO_PI - eps)
+        k_hi[:, rev] = np.floor((kin.hi[rev] - reps[:, rev]) / _TWO_PI + eps)
+    base = reps.copy()
+    base[:, kin.cont] = _wrap(base[:, kin.cont])
+    counts = k_hi - k_lo + 1
+    bad = np.any(counts < 1, axis=1)
+    pri = kin.prismatic
+    if pri.any():
+        bad |= np.any((reps[:, pri] < kin.lo[pri] - eps) | (reps[:, pri] > kin.hi[pri] + eps), 1)
+    out: list[FloatArray] = [np.empty((0, n))] * r
+    good = np.flatnonzero(~bad)
     if not include_all:
         mid = np.where(kin.bounded, 0.5 * (kin.lo + kin.hi), 0.0)
-        return np.array([[min(o, key=lambda x: abs(x - mid[j])) for j, o in enumerate(opts)]])
-    return np.array(list(itertools.product(*opts)), dtype=float).reshape(-1, kin.dof)
+        k = np.clip(np.round((mid - reps) / _TWO_PI), k_lo, k_hi)
+        q = np.clip(base + _TWO_PI * np.where(rev, k, 0), kin.lo, kin.hi)
+        for i in good:
+            out[i] = q[i][None]
+        return out
+    patterns: dict[tuple[int, ...], list[int]] = {}
+    for i in good:
+        patterns.setdefault(tuple(counts[i].tolist()), []).append(int(i))
+    for pattern, idx in patterns.items():
+        grid = np.array(list(itertools.product(*[range(c) for c in pattern])), dtype=float)
+        ids = np.array(idx)
+        shift = (k_lo[ids][:, None, :] + grid[None]) * _TWO_PI  # (g, c, n)
+        q = np.clip(base[ids][:, None, :] + shift, kin.lo, kin.hi)
+        for j, row in enumerate(idx):
+            out[row] = q[j]
+    return out
 
 
 def _collect(
@@ -1265,83 +1292,75 @@ def _collect(
 ) -> PoseIKResult:
     kin, prm = solver.kin, solver.params
     ang_tol = math.radians(prm.axis_tol_deg)
-    reps: list[FloatArray] = []
-    pose_of: list[int] = []
+    n = kin.dof
+    reps_l: list[FloatArray] = []
+    pose_l: list[int] = []
     for k, pose in enumerate(point_poses):
         # Distinct modulo 2π within the pose (projected runs may find whole-turn copies).
-        found: list[FloatArray] = []
-        for q in [*pose.reps, *pose.in_limits]:
-            w = kin.wrapped(q, kin.revolute)
-            if found and np.any(
-                np.max(np.abs(kin.wrapped(np.asarray(found) - w, kin.revolute)), axis=1)
-                < prm.distinct_tol_rad
-            ):
-                continue
-            found.append(w)
-        reps.extend(found)
-        pose_of.extend([k] * len(found))
-    # pinocchio check of every configuration (copies share its FK: whole turns).
-    keep_q, keep_pose, keep_ep, keep_ea = [], [], [], []
-    for q, k in zip(reps, pose_of, strict=True):
-        p = kin.position(q)
-        R = np.array(kin.data.oMf[kin.fid].rotation)
-        g = offset + k
-        ep = float(np.linalg.norm(p - goals.p[g]))
-        aw = R @ solver.a
-        ea = _angle(aw, goals.n[g])
-        if goals.cone[g] > 0.0 and ea > 1e-12:
-            Rg = _min_rotation(goals.n[g][None], aw[None])[0] @ goals.R[g]
-        else:
-            Rg = goals.R[g]
-        er = float(np.linalg.norm(_log3((Rg @ R.T)[None])[0]))
-        if ep <= prm.tol_m and er <= ang_tol and ea <= goals.cone[g] + ang_tol:
-            keep_q.append(q)
-            keep_pose.append(k)
-            keep_ep.append(ep)
-            keep_ea.append(math.degrees(ea))
-    labels = solver.chain.labels(np.array(keep_q), kin) if keep_q else []
+        both = [*pose.reps, *pose.in_limits]
+        if both:
+            wrapped = kin.wrapped(np.asarray(both), kin.revolute)
+            found = _distinct(wrapped, [], kin.revolute, prm.distinct_tol_rad, len(both))
+            reps_l.extend(found)
+            pose_l.extend([k] * len(found))
+    reps = np.asarray(reps_l, dtype=float).reshape(-1, n)
+    pose_of = np.asarray(pose_l, dtype=np.int64)
+    # pinocchio's FK of every configuration (its copies share it: whole turns).
+    R = np.empty((len(reps), 3, 3))
+    p = np.empty((len(reps), 3))
+    for i, q in enumerate(reps):
+        p[i] = kin.position(q)
+        R[i] = kin.data.oMf[kin.fid].rotation
+    g = offset + pose_of
+    ep = np.linalg.norm(p - goals.p[g], axis=1)
+    aw = R @ solver.a
+    ea = np.arctan2(np.linalg.norm(_cross(aw, goals.n[g]), axis=1), np.sum(aw * goals.n[g], 1))
+    Rg = goals.R[g]
+    tilted = (goals.cone[g] > 0.0) & (ea > 1e-12)
+    if np.any(tilted):
+        Rg = Rg.copy()
+        Rg[tilted] = _min_rotation(goals.n[g][tilted], aw[tilted]) @ Rg[tilted]
+    er = np.linalg.norm(_log3(Rg @ np.transpose(R, (0, 2, 1))), axis=1) if len(reps) else ep
+    keep = (ep <= prm.tol_m) & (er <= ang_tol) & (ea <= goals.cone[g] + ang_tol)
+    reps, pose_of, ep, ea = reps[keep], pose_of[keep], ep[keep], np.degrees(ea[keep])
+    labels = solver.chain.labels(reps, kin) if len(reps) else []
     rank = {label: i for i, label in enumerate(POSE_BRANCH_LABELS)}
     order = sorted(
-        range(len(keep_q)),
+        range(len(reps)),
         key=lambda r: (
-            keep_pose[r],
+            int(pose_of[r]),
             rank.get(labels[r], len(rank)),
             labels[r],
-            tuple(keep_q[r].tolist()),
+            tuple(reps[r].tolist()),
         ),
     )
+    copies = _copies(kin, reps, prm.include_copies)
     blocks: list[FloatArray] = []
     branch: list[str] = []
-    spin_l: list[FloatArray] = []
-    ep_l: list[FloatArray] = []
-    ea_l: list[FloatArray] = []
-    fam_l: list[IntArray] = []
-    fam = 0
+    counts: list[int] = []
+    kept: list[int] = []
     for r in order:
-        c = _copies(kin, keep_q[r], prm.include_copies)
-        if not len(c):
-            continue
-        c = c[np.lexsort(c.T[::-1])]
-        blocks.append(c)
-        branch.extend([labels[r]] * len(c))
-        spin_l.append(np.full(len(c), spins[keep_pose[r]]))
-        ep_l.append(np.full(len(c), keep_ep[r]))
-        ea_l.append(np.full(len(c), keep_ea[r]))
-        fam_l.append(np.full(len(c), fam, dtype=np.int64))
-        fam += 1
-    q_arr = np.vstack(blocks) if blocks else np.empty((0, kin.dof))
+        c = copies[r]
+        if len(c):
+            blocks.append(c)
+            branch.extend([labels[r]] * len(c))
+            counts.append(len(c))
+            kept.append(r)
+    idx = np.array(kept, dtype=np.int64)
+    reps_of_row = np.repeat(idx, counts) if kept else np.empty(0, dtype=np.int64)
+    q_arr = np.vstack(blocks) if blocks else np.empty((0, n))
     q_arr.setflags(write=False)
-    ep_arr = np.concatenate(ep_l) if ep_l else np.empty(0)
-    ea_arr = np.concatenate(ea_l) if ea_l else np.empty(0)
+    ep_arr = ep[reps_of_row]
+    ea_arr = ea[reps_of_row]
     return PoseIKResult(
         target=target,
         spin_samples_deg=spins,
         q=q_arr,
         branch=tuple(branch),
-        spin_deg=np.concatenate(spin_l) if spin_l else np.empty(0),
+        spin_deg=spins[pose_of[reps_of_row]] if kept else np.empty(0),
         position_error_m=ep_arr,
         axis_error_deg=ea_arr,
-        family=np.concatenate(fam_l) if fam_l else np.empty(0, dtype=np.int64),
+        family=np.repeat(np.arange(len(kept), dtype=np.int64), counts),
         best_position_error_m=float(ep_arr.min()) if len(ep_arr) else math.inf,
         best_axis_error_deg=float(ea_arr.min()) if len(ea_arr) else math.inf,
         sampled=solver.sampled,
