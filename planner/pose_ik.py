@@ -40,10 +40,13 @@ The kinematic chain from the base to the tool frame is evaluated batched in nump
 kinematics and the 6×n Jacobian of many configurations at once; checked against pinocchio when
 built), and every search is a batch of damped least squares (Levenberg-Marquardt) runs on the pose
 residual ``[p* - p, log(R* Rᵀ)]`` (m, rad) with :mod:`planner.ik`'s error-scaled damping
-``λ = μ‖e‖² + damping``, step rejection and stall test. A run's end point is a solution when its
-position error is at most ``tol_m`` and its rotation error at most ``axis_tol_deg`` (so both the
-axis and the spin meet it); every returned solution is checked again by pinocchio's forward
-kinematics.
+``λ = μ‖e‖² + damping`` (``μ`` x4 on a rejected step, x0.1 down to 1e-3 on an accepted one), step
+rejection and stall test. Runs from random seeds get ``max_iterations``, runs from a nearby
+solution ``max_follow_iterations``; a run then still below 1e-4 gets 30 more with a fresh damping
+(near a singularity an end point within the tolerance can otherwise be off the solution by far
+more than its pose error says). A run's end point is a solution when its position error is at
+most ``tol_m`` and its rotation error at most ``axis_tol_deg`` (so both the axis and the spin
+meet it); every returned solution is checked again by pinocchio's forward kinematics.
 
 * Arms with at most 6 joints (isolated solutions): runs are made without limits (revolute joints
   modulo 2π) and each solution is expanded into all its in-limit copies ``q_j + 2πk`` (UR joints
@@ -52,9 +55,15 @@ kinematics.
   round, every new solution seeds the neighbouring spin samples of its point (continuation: the
   previous sample's solutions seed the next, both ways round a free spin) and, on 6-joint arms,
   its own sample with its wrist flip (``q₄+π, -q₅, q₆+π``) and elbow flip (``q₂+q₃, -q₃, q₄+q₃``)
-  reflections, until a round finds nothing new. A sample with no in-limit solution then gets runs
-  projected onto the limits (as in :mod:`planner.ik`), from the seeds and from its point's
-  solutions at the other samples moved into the limits.
+  reflections; a solution near a fold (``σ_min < 1e-2 σ_max`` of its 6×n Jacobian) also seeds
+  its second-order reflection across the fold (as :mod:`planner.ik` does for 3 joints) and steps
+  of ±0.25, ±0.5, ±1 rad along the fold's direction; until a round finds nothing new. A sample
+  with no in-limit solution then gets runs projected onto the limits (as in :mod:`planner.ik`),
+  from the seeds and from its point's solutions at the other samples moved into the limits.
+  Two end points of one branch within 0.1 rad of each other (in every joint) are one solution.
+  Limitation: at poses within a few degrees of a double singularity (e.g. the UR's shoulder and
+  wrist at once, ``σ_min/σ_max ~ 1e-5``) some siblings can be missed; generic poses are complete
+  (see tests/planner/test_pose_ik.py and tests/benchmarks/bench_pose_ik.py).
 * Redundant arms (more than 6 joints): every run is projected onto the limits, and the solutions
   are a *sample* of a continuum (:attr:`PoseIKResult.sampled`), at most
   ``max_redundant_solutions`` per spin sample, never a complete set.
@@ -133,11 +142,16 @@ SpinMode = Literal["free", "fixed", "range"]
 ApproachAxis = str | Sequence[float] | FloatArray
 
 _TWO_PI = 2.0 * math.pi
-_STALL_PATIENCE = 4
+_STALL_PATIENCE = 8
 _STALL_RATIO = 1.0 - 1e-6
 _MU_MAX = 1e8
+_MU_MIN = 1e-3
+_MU_SHRINK = 0.1
 _POLISH_ITERATIONS = 30  # extra iterations of runs already below _POLISH_BELOW
 _POLISH_BELOW = 1e-4
+_MERGE_RAD = 0.1  # same-branch end points closer than this (rad, every joint) are one
+_FOLD_STEPS = (0.25, 0.5, 1.0)  # rad, along the near-null direction of a near-fold solution
+_FOLD_RATIO = 1e-2  # σ_min / σ_max below which a solution is near a fold
 _AXIS_WEIGHTS_M = (1e2, 1e4, 1e6)  # position weights against the axis, diagnosis of a miss
 _EYE3 = np.eye(3)
 
@@ -987,10 +1001,15 @@ class _Solver:
         eye6 = np.eye(6)
         check_active = bool(clamped.any())
         for it in range(max_iterations + _POLISH_ITERATIONS):
+            if it == max_iterations:
+                # Past the budget only runs that are nearly there go on, to full accuracy, with
+                # a fresh damping (a run that stalled near a singularity gets another chance:
+                # its end point may otherwise be off by much more than its pose error says).
+                near = (err > prm.converge_tol) & (err < _POLISH_BELOW)
+                stall[near] = 0
+                mu[near] = _MU_MIN
+                stall[~near] = _STALL_PATIENCE
             live = (err > prm.converge_tol) & (stall < _STALL_PATIENCE)
-            if it >= max_iterations:
-                # Past the budget only runs that are nearly there go on (to full accuracy).
-                live &= err < _POLISH_BELOW
             act = np.flatnonzero(live)
             if not act.size:
                 break
@@ -1015,13 +1034,53 @@ class _Solver:
             slow = errn[better] > _STALL_RATIO * err[acc]
             stall[acc] = np.where(slow, stall[acc] + 1, 0)
             q[acc], e[acc], J[acc], err[acc] = qn[better], en[better], Jn[better], errn[better]
-            mu[acc] = np.maximum(1.0, mu[acc] * 0.25)
+            mu[acc] = np.maximum(_MU_MIN, mu[acc] * _MU_SHRINK)
             stall[rej] += 1
             mu[rej] = np.minimum(_MU_MAX, mu[rej] * 4.0)
         if free:
             q[:, kin.revolute] = _wrap(q[:, kin.revolute])
         scale = weight if kind == "axis" else 1.0
         return q, np.linalg.norm(e[:, :3], axis=1) / scale, np.linalg.norm(e[:, 3:], axis=1)
+
+    def fold_siblings(
+        self, found: Sequence[tuple[int, FloatArray]]
+    ) -> list[tuple[int, FloatArray]]:
+        """Seeds across the nearest fold singularity of solutions close to one.
+
+        As in :mod:`planner.ik`, but on the 6×n pose Jacobian: along the smallest right singular
+        vector ``v`` (``J v = σ u``) the residual ``u · (f(q + t v) - f(q)) ≈ σ t + c t² / 2``
+        (``c`` by central differences) vanishes again at ``t = -2σ / c``: the sibling solution
+        that merges with this one at the fold, whose basin is too thin for random seeds. Only
+        solutions with ``σ < 1e-2 σ_max``.
+        """
+        qs = np.array([q for _, q in found])
+        _, _, J, _, _ = self.chain.jacobian(qs)
+        U, S, Vt = np.linalg.svd(J)
+        near = np.flatnonzero(S[:, -1] < _FOLD_RATIO * S[:, 0])
+        if not near.size:
+            return []
+        qs, U, S, Vt = qs[near], U[near], S[near], Vt[near]
+        v, u, sigma = Vt[:, -1, :], U[:, :, -1], S[:, -1]
+        h = 1e-3
+        R0, p0, _, _ = self.chain.frames(qs)
+        Rp, pp, _, _ = self.chain.frames(qs + h * v)
+        Rm, pm, _, _ = self.chain.frames(qs - h * v)
+        R0t = np.transpose(R0, (0, 2, 1))
+        curv = np.empty((len(qs), 6))
+        curv[:, :3] = (pp + pm - 2.0 * p0) / (h * h)
+        curv[:, 3:] = (_log3(Rp @ R0t) + _log3(Rm @ R0t)) / (h * h)
+        c = np.einsum("ij,ij->i", u, curv)
+        ok = np.abs(c) > 1e-9
+        t = np.clip(-2.0 * sigma[ok] / np.where(ok, c, 1.0)[ok], -math.pi, math.pi)
+        seeds = qs[ok] + t[:, None] * v[ok]
+        out = [(found[int(i)][0], q) for i, q in zip(near[ok], seeds, strict=True)]
+        # Where the fold is not quadratic (two singularities at once), steps along v.
+        for step in _FOLD_STEPS:
+            for sign in (1.0, -1.0):
+                out.extend(
+                    (found[int(i)][0], q) for i, q in zip(near, qs + sign * step * v, strict=True)
+                )
+        return out
 
 
 def _dls(J: FloatArray, e: FloatArray, lam: FloatArray, eye6: FloatArray) -> FloatArray:
@@ -1150,6 +1209,8 @@ def _search(
             for nb in poses[k].neighbours:
                 seeds.append((nb, q))
             seeds.extend((k, r) for r in reflections(q))
+        if new and free:
+            seeds.extend(solver.fold_siblings(new))
         if not seeds:
             break
         new = run_round(seeds, kind, free_run=free, into_limits=not free, follow=True)
@@ -1324,6 +1385,24 @@ def _collect(
     keep = (ep <= prm.tol_m) & (er <= ang_tol) & (ea <= goals.cone[g] + ang_tol)
     reps, pose_of, ep, ea = reps[keep], pose_of[keep], ep[keep], np.degrees(ea[keep])
     labels = solver.chain.labels(reps, kin) if len(reps) else []
+    if solver.chain.six_r and len(reps):
+        # Near a singularity a run may stall within the tolerance yet off the solution: two
+        # end points of one branch close together are one solution (the more accurate kept).
+        err = ep + np.radians(ea)
+        drop = np.zeros(len(reps), dtype=bool)
+        for i in range(len(reps)):
+            for j in range(i):
+                if drop[j] or pose_of[i] != pose_of[j] or labels[i] != labels[j]:
+                    continue
+                if _turn_diff(reps[i] - reps[j], kin.revolute).max() < _MERGE_RAD:
+                    worse = i if err[i] >= err[j] else j
+                    drop[worse] = True
+                    if worse == i:
+                        break
+        if drop.any():
+            keep_idx = np.flatnonzero(~drop)
+            reps, pose_of, ep, ea = reps[keep_idx], pose_of[keep_idx], ep[keep_idx], ea[keep_idx]
+            labels = [labels[i] for i in keep_idx]
     rank = {label: i for i, label in enumerate(POSE_BRANCH_LABELS)}
     order = sorted(
         range(len(reps)),
