@@ -137,6 +137,25 @@ def main() -> None:
     same = sum(a.n_candidates == b.n_candidates for a, b in zip(res, single, strict=True))
     print(f"per-point solve finds the same candidate count at {same}/{len(targets)} points")
 
+    # Random reachable poses, not filtered for genericity (some lie near singularities).
+    rng = np.random.default_rng(args.seed)
+    rtargets = []
+    for _ in range(args.points):
+        R, p = forward_pose(ur5, rng.uniform(-math.pi, math.pi, 6))
+        rtargets.append(PoseTarget(p, R[:, 2]))
+    t0 = time.perf_counter()
+    rres = solve_poses(ur5, rtargets, params=params)
+    t_r = time.perf_counter() - t0
+    total, missing, extra = _completeness(rtargets, rres)
+    bad_pts = sum(_completeness([t], [r])[1] > 0 for t, r in zip(rtargets, rres, strict=True))
+    sr = _stats(rres)
+    print(
+        f"\n{args.points} random reachable UR5 poses (unfiltered) × spins: {t_r:.3f} s, "
+        f"{sr['configs_per_pose']:.2f} configurations per pose; closed-form solutions {total}: "
+        f"missing {missing}, extra {extra} (at {bad_pts} points); largest errors "
+        f"{sr['max_position_error_m']:.1e} m, {sr['max_axis_error_deg']:.1e}°"
+    )
+
     panda = load_robot(vendor_urdf(PANDA), active_joints=PANDA_ARM, tool_frame="panda_hand")
     rng = np.random.default_rng(args.seed)
     ptargets = []

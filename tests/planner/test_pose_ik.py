@@ -499,6 +499,19 @@ def test_approach_axis_x_of_ee_link(ur5: Robot) -> None:
     assert len(res.branches) == 8
 
 
+def test_preferred_seeds(ur5: Robot) -> None:
+    """A caller's seed is tried first: with one random seed and none at the other samples, the
+    configuration a fixed-spin pose was made from is still found (modulo 2π)."""
+    q0 = np.array([0.4, -1.1, 1.3, -1.6, -1.2, 0.5])
+    R, p = forward_pose(ur5, q0)
+    probe = PoseTarget(p, R[:, 2])
+    t = PoseTarget(p, R[:, 2], spin_deg=measure_spin_deg(probe, R))
+    res = solve_pose_ik(ur5, t, PoseIKParams(n_seeds=1, n_follow_seeds=0), seeds=q0)
+    assert np.any(np.max(np.abs(_wrap(res.q - q0)), axis=1) < 1e-8)
+    with pytest.raises(IKError):
+        solve_pose_ik(ur5, t, seeds=np.zeros(5))
+
+
 def test_solutions_records(ur5_solved: Any) -> None:
     _, results = ur5_solved
     res = results[0]
