@@ -60,6 +60,8 @@ EXHAUSTIVE_MAX_ORDERS = 40_320
 EXHAUSTIVE_MAX_WORK = 3e7
 """Largest work (orders × DP multiply-adds) of an exhaustive search."""
 
+_ANCHOR_MIN_CANDIDATES = 8  # smallest cluster size from which closed DPs keep their start
+
 _NEIGHBOURS = 10  # candidate successors / predecessors of the local search
 
 
@@ -71,15 +73,22 @@ class GTSPParams:
     ----------
     restarts
         Kicked restarts after the first local optimum.
+    warm_restarts
+        The same for a warm start (a later lazy round: a few costs changed).
     max_iterations
         Most alternations (DP, ATSP, re-insertion) per start.
     exhaustive
         Search tiny instances exhaustively (at most :data:`EXHAUSTIVE_MAX_ORDERS` orders).
+    work_budget
+        Multiply-adds of configuration DPs the restarts of a cold solve may spend (a warm one
+        a quarter): on a 40-point task with 96 candidates per point about 15 restarts.
     """
 
     restarts: int = 30
+    warm_restarts: int = 8
     max_iterations: int = 50
     exhaustive: bool = True
+    work_budget: float = 2e9
 
 
 def _groups(clusters: IntArray) -> list[IntArray]:
@@ -187,19 +196,18 @@ def _dp_layers(
             b0 = offsets[t]
             kt = offsets[t + 1] - b0
             for v in range(kt):
-                nv = flat[b0 + v]
-                bv = np.inf
-                bu = 0
-                for u in range(k_prev):
-                    du = d[u]
-                    if du == np.inf:
-                        continue
-                    c = du + cost[flat[a0 + u], nv]
-                    if c < bv:
-                        bv = c
-                        bu = u
-                nd[v] = bv
-                back[t, v] = bu
+                nd[v] = np.inf
+                back[t, v] = 0
+            for u in range(k_prev):  # row by row: cost[u, :] is read along its row
+                du = d[u]
+                if du == np.inf:
+                    continue
+                row = cost[flat[a0 + u]]
+                for v in range(kt):
+                    c = du + row[flat[b0 + v]]
+                    if c < nd[v]:
+                        nd[v] = c
+                        back[t, v] = u
             for v in range(kt):
                 d[v] = nd[v]
             k_prev = kt
@@ -341,23 +349,40 @@ def solve_gtsp(
 
     rng = np.random.default_rng(params.seed)
 
-    def improve(order: list[int]) -> tuple[IntArray, float]:
+    cheap = int(sizes.min()) <= _ANCHOR_MIN_CANDIDATES  # closed DPs cost little: never anchor
+
+    def select(order: list[int], anchor: int | None) -> tuple[IntArray, float]:
+        # Inside the loop a closed tour keeps its start candidate (``anchor``: one DP instead
+        # of one per start candidate); the first and the last DP of a start free it.
+        if anchor is None or cheap or not closed:
+            return select_configurations(cost, groups, order, closed, start_nodes)
+        return select_configurations(cost, groups, order, closed, np.array([anchor]))
+
+    best_c = math.inf
+
+    def improve(order: list[int], anchor: int | None = None) -> tuple[IntArray, float]:
         """Alternate DP / ATSP local search / re-insertion until nothing improves."""
-        nodes, c = select_configurations(cost, groups, order, closed, start_nodes)
+        nodes, c = select(order, anchor)
         for _ in range(gtsp.max_iterations):
             improved = False
+            anchor = int(nodes[0])
             perm = _atsp_polish(cost[np.ix_(nodes, nodes)], closed)
             c1 = _cost(cost, nodes[perm], closed)
             if c1 < c - 1e-12:
                 order = [int(cl[v]) for v in nodes[perm]]
-                nodes, c = select_configurations(cost, groups, order, closed, start_nodes)
+                nodes, c = select(order, anchor)
                 improved = True
             nodes2, c2 = _reinsert(cost, groups, cl, nodes, closed, c)
             if c2 < c - 1e-12:
                 order = [int(cl[v]) for v in nodes2]
-                nodes, c = select_configurations(cost, groups, order, closed, start_nodes)
+                nodes, c = select(order, anchor)
                 improved = True
             if not improved:
+                if closed and c <= 1.02 * best_c:  # a promising tour: free its start candidate
+                    nodes3, c3 = select([int(cl[v]) for v in nodes], None)
+                    if c3 < c - 1e-12:
+                        nodes, c = nodes3, c3
+                        continue
                 break
         return nodes, c
 
@@ -376,11 +401,17 @@ def solve_gtsp(
         )
         first = list(seq.order)
     best_nodes, best = improve(first)
-    for _ in range(gtsp.restarts):
+    best_c = best
+    # Restarts within a work budget (multiply-adds of the DPs: deterministic, unlike a clock).
+    budget = gtsp.work_budget if initial is None else gtsp.work_budget / 4
+    n_restarts = gtsp.restarts if initial is None else gtsp.warm_restarts
+    n_restarts = max(1, min(n_restarts, int(budget // max(1.0, 4.0 * dp_work))))
+    for _ in range(n_restarts):
         order = [int(cl[v]) for v in best_nodes]
         nodes, c = improve(_double_bridge(order, rng))
         if c < best - 1e-12:
             best_nodes, best = nodes, c
+            best_c = best
     return result(best_nodes, best, "gtsp-alternating", False)
 
 
@@ -430,6 +461,18 @@ def _reinsert(
 ) -> tuple[IntArray, float]:
     """First-improvement cluster re-insertion: each non-start cluster taken out and put back at
     the gap and with the candidate of least added time. Returns the nodes and their time."""
+    with np.errstate(invalid="ignore"):  # inf - inf: a move through an unusable pair
+        return _reinsert_pass(cost, groups, cl, nodes, closed, c)
+
+
+def _reinsert_pass(
+    cost: FloatArray,
+    groups: Sequence[IntArray],
+    cl: IntArray,
+    nodes: IntArray,
+    closed: bool,
+    c: float,
+) -> tuple[IntArray, float]:
     nodes = nodes.copy()
     m = len(nodes)
     for pos in range(1, m):

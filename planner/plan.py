@@ -774,6 +774,12 @@ def _rounds(
     return seq
 
 
+def _moving(matrix: TransferMatrix, seq: SequenceResult, closed: bool) -> float:
+    """The exact moving time of an order, s (``inf`` if a leg is not exact or failed)."""
+    t = sum(float(matrix.duration_s[i, j]) for i, j in leg_pairs(seq.order, closed))
+    return t if math.isfinite(t) else math.inf
+
+
 def _node_mask(n: int, nodes: IntArray | None) -> np.ndarray[Any, np.dtype[np.bool_]]:
     mask = np.zeros(n, dtype=bool)
     if nodes is not None:
@@ -896,6 +902,10 @@ def plan(
         if missing:  # a lazy matrix: the conventional order's legs, exact too (in this stage)
             run.compute(missing, None)
         matrix = source.matrix()
+        if fixed_seq is not None and _moving(matrix, fixed_seq, closed) < _moving(
+            matrix, seq, closed
+        ):  # the search missed the one-per-point plan: never return worse than it
+            seq = dataclasses.replace(fixed_seq, method=seq.method, optimal=False)
         legs_ij = leg_pairs(seq.order, closed)
         moving = float(sum(matrix.duration_s[i, j] for i, j in legs_ij))
         minimum = moving + task.dwell_s * task.n_points

@@ -24,7 +24,9 @@ def _instance(seed: int, m: int, kmax: int) -> tuple[np.ndarray, np.ndarray]:
     k = rng.integers(1, kmax + 1, size=m)
     cl = np.repeat(np.arange(m), k)
     pts = np.repeat(rng.random((m, 3)), k, axis=0) + 0.3 * rng.random((len(cl), 3))
-    cost = np.linalg.norm(pts[:, None] - pts[None], axis=-1) * (1 + 0.3 * rng.random((len(cl),) * 2))
+    cost = np.linalg.norm(pts[:, None] - pts[None], axis=-1) * (
+        1 + 0.3 * rng.random((len(cl),) * 2)
+    )
     return cost, cl
 
 
@@ -51,7 +53,7 @@ def test_heuristic_equals_exhaustive_on_tiny_instances(seed: int, closed: bool) 
     m = 3 + seed % 2
     cost, cl = _instance(seed, m, 3)
     ref = _brute(cost, cl, closed)
-    ex_nodes, ex = exhaustive_gtsp(cost, cl, 0, closed)
+    _, ex = exhaustive_gtsp(cost, cl, 0, closed)
     assert ex == pytest.approx(ref, rel=1e-12)
     r = solve_gtsp(cost, cl, start_cluster=0, closed=closed, gtsp=GTSPParams(exhaustive=False))
     assert r.cost_s == pytest.approx(ref, rel=1e-9)

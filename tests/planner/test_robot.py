@@ -297,12 +297,13 @@ def test_panda_seven_arm_joints_fingers_locked() -> None:
     assert_allclose(robot.tau_upper, [87, 87, 87, 87, 12, 12, 12], rtol=0, atol=0)
 
 
-def test_panda_default_excludes_mimic_finger() -> None:
-    """By default the Panda's mimic finger joint is not active (the driving finger is)."""
+def test_panda_default_is_the_arm_to_the_hand_fingers_locked() -> None:
+    """By default the active joints are those on the chain to the tool frame, which is the
+    hand (the trunk ends where the fingers branch off): the fingers are locked at 0."""
     robot = load_robot(vendor_urdf(PANDA))
-    assert "panda_finger_joint2" not in robot.joint_names
-    assert robot.joint_names == (*PANDA_ARM, "panda_finger_joint1")
-    assert robot.joint_types[-1] == "prismatic"
+    assert robot.joint_names == tuple(PANDA_ARM)
+    assert robot.tool_frame.startswith("panda_hand")
+    assert dict(robot.locked_joints) == {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}
 
 
 def test_kinova_continuous_joints() -> None:

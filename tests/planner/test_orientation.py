@@ -1,0 +1,182 @@
+"""Tool axes on a six-axis robot: the task fields, the default active joints, and a plan whose
+configurations are chosen with the order (policy gtsp) against its fixed-spin baseline."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from planner import PlannerError
+from planner.examples import example_task, oriented_panel_task
+from planner.plan import plan
+from planner.result import PlanResult
+from planner.robot import load_builtin_robot, load_robot
+from planner.task import Task
+
+PANDA = next(
+    Path(__file__).resolve().parents[2].glob(".venv/lib/python3*/site-packages/cmeel.prefix/share/"
+                                             "example-robot-data/robots/panda_description/urdf/"
+                                             "panda.urdf"),
+    None,
+)  # fmt: skip
+
+
+def _doc(points: list[dict[str, Any]], **options: Any) -> dict[str, Any]:
+    return {"robot": {"builtin": "ur5"}, "points": points, "options": options}
+
+
+# ---- the task document -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("point", "field", "words"),
+    [
+        ({"axis": [0, 0, 0]}, "points[0].axis", "non-zero"),
+        ({"axis": [0, 0, float("nan")]}, "points[0].axis[2]", "finite"),
+        ({"axis": [0, 0, -1], "spin": "fixed"}, "points[0].spin_deg", "needs"),
+        ({"axis": [0, 0, -1], "spin": "sideways"}, "points[0].spin", "one of"),
+        ({"axis": [0, 0, -1], "spin_range_deg": [30, 10]}, "points[0].spin_range_deg", "lo"),
+        ({"axis": [0, 0, -1], "spin_deg": 5, "spin_range_deg": [0, 9]}, "points[0].spin_deg",
+         "both"),
+        ({"axis": [0, 0, -1], "axis_tolerance_deg": 120}, "points[0].axis_tolerance_deg", "90"),
+        ({"spin_deg": 10}, "points[0].axis", "no axis"),
+    ],
+)  # fmt: skip
+def test_bad_axis_fields_name_the_field(point: dict[str, Any], field: str, words: str) -> None:
+    doc = _doc([{"id": "a", "position": [0.45, 0.0, 0.0], **point}])
+    with pytest.raises(PlannerError) as info:
+        Task.from_dict(doc)
+    assert info.value.field == field
+    assert words in str(info.value)
+
+
+def test_axis_is_normalized_and_spin_inferred() -> None:
+    t = Task.from_dict(
+        _doc(
+            [
+                {"id": "a", "position": [0.45, 0, 0], "axis": [0, 0, -2]},
+                {"id": "b", "position": [0.5, 0, 0], "axis": [0, 0, -1], "spin_deg": 30},
+                {"id": "c", "position": [0.55, 0, 0], "axis": [0, 0, -1],
+                 "spin_range_deg": [0, 90]},
+            ],
+            tool={"approach_axis": "-z"},
+        )
+    )  # fmt: skip
+    assert t.points[0].axis == (0.0, 0.0, -1.0)
+    assert (t.points[1].spin, t.points[2].spin) == ("fixed", "range")
+    assert t.options.tool.approach_axis == (0.0, 0.0, -1.0)
+    again = Task.from_dict(t.as_dict())
+    assert again.points == t.points and again.options.tool == t.options.tool
+
+
+def test_position_point_on_a_six_axis_robot_needs_an_axis_or_free_orientation() -> None:
+    doc = _doc([{"id": "a", "position": [0.45, 0.1, 0.05]}])
+    with pytest.raises(PlannerError) as info:
+        plan(doc)
+    assert info.value.field == "points[0].axis"
+    assert "orientation" in str(info.value)
+
+
+def test_bad_tool_options() -> None:
+    for tool, field in (
+        ({"approach_axis": "w"}, "options.tool.approach_axis"),
+        ({"approach_axis": [0, 0, 0]}, "options.tool.approach_axis"),
+        ({"orientation": "any"}, "options.tool.orientation"),
+        ({"colour": 1}, "options.tool.colour"),
+    ):
+        with pytest.raises(PlannerError) as info:
+            Task.from_dict(_doc([{"id": "a", "position": [0.45, 0, 0], "axis": [0, 0, -1]}],
+                                tool=tool))  # fmt: skip
+        assert info.value.field == field
+
+
+# ---- active joints -------------------------------------------------------------------------
+
+
+@pytest.mark.skipif(PANDA is None, reason="example-robot-data is not installed")
+def test_gripper_fingers_are_locked_and_reported() -> None:
+    r = load_robot(str(PANDA))
+    assert r.dof == 7 and all(n.startswith("panda_joint") for n in r.joint_names)
+    assert r.tool_frame == "panda_hand_tcp"
+    assert set(r.locked_joints) == {"panda_finger_joint1", "panda_finger_joint2"}
+    assert all(v == 0.0 for v in r.locked_joints.values())
+
+
+def test_ur5_builtin_has_six_active_joints_and_tool0() -> None:
+    r = load_builtin_robot("ur5")
+    assert r.dof == 6 and r.tool_frame == "tool0" and not r.locked_joints
+    assert np.all(r.v_upper < 3.3) and r.tau_upper[3] == 28.0
+
+
+# ---- planning with axes --------------------------------------------------------------------
+
+
+def _fk(robot_name: str, q: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+    robot = load_builtin_robot(robot_name)
+    m, d = robot.model, robot.model.createData()
+    pin.framesForwardKinematics(m, d, robot.to_pinocchio_q(np.asarray(q)))
+    f = d.oMf[m.getFrameId(robot.tool_frame)]
+    return np.array(f.translation), np.array(f.rotation)
+
+
+@pytest.fixture(scope="module")
+def oriented_plan() -> tuple[dict[str, Any], PlanResult]:
+    doc = oriented_panel_task(5, seed=3)
+    doc["options"]["transfer"] = {"max_evaluations": 40}
+    doc["options"]["ik"] = {"spin_step_deg": 90}
+    return doc, plan(doc)
+
+
+def test_chosen_configurations_meet_position_and_axis(
+    oriented_plan: tuple[dict[str, Any], PlanResult],
+) -> None:
+    doc, r = oriented_plan
+    for p, res, ik in zip(doc["points"], r.points, r.ik, strict=True):
+        pos, rot = _fk("ur5", res.q)
+        assert np.linalg.norm(pos - p["position"]) <= 1e-6
+        axis = rot[:, 2]
+        err = math.degrees(math.acos(min(1.0, float(axis @ np.asarray(p["axis"])))))
+        assert err <= 0.01
+        assert res.axis is not None and np.allclose(res.axis, axis, atol=1e-9)
+        assert ik.spin_deg in (0.0, 90.0, 180.0, 270.0)
+        assert ik.n_candidates is not None and 1 <= ik.n_candidates <= 8 * 4
+        assert ik.axis_error_deg is not None and ik.axis_error_deg <= 0.01
+
+
+def test_gtsp_plan_is_never_slower_than_its_fixed_spin_baseline(
+    oriented_plan: tuple[dict[str, Any], PlanResult],
+) -> None:
+    _, r = oriented_plan
+    fixed = r.baselines.fixed_spin
+    assert fixed is not None and fixed.cycle_time_s is not None
+    assert r.cycle_time_s <= fixed.cycle_time_s + 1e-9
+    assert r.baselines.saving_vs_fixed_spin_pct is not None
+    assert r.verified
+    assert r.robot.tool_frame == "tool0" and r.robot.locked_joints == {}
+    # The legs join the chosen configurations, in the order.
+    by_id = {p.id: p.q for p in r.points}
+    for leg in r.legs:
+        assert leg.q_from == by_id[leg.from_id] and leg.q_to == by_id[leg.to_id]
+    again = PlanResult.from_dict(r.as_dict())
+    assert again.as_dict() == r.as_dict()
+
+
+def test_fixed_spin_restricts_the_candidates() -> None:
+    doc = oriented_panel_task(3, seed=1)
+    for p in doc["points"]:
+        p["spin_deg"] = 45.0
+    doc["options"]["transfer"] = {"max_evaluations": 30}
+    r = plan(doc)
+    for ik in r.ik:
+        assert ik.spin_deg == 45.0
+        assert ik.n_candidates is not None and ik.n_candidates <= 8
+
+
+def test_ur5_panel_example_is_reachable() -> None:
+    task = Task.from_dict(example_task("ur5-panel"))
+    assert task.n_points == 40 and all(p.axis is not None for p in task.points)
