@@ -4,7 +4,7 @@ Subcommands:
 
 * ``transfer`` — the fastest rest-to-rest transfer between two joint configurations.
 * ``plan`` — plan a whole task document: the minimum-cycle-time order and its verified legs.
-* ``example`` — print a built-in example task (``plate``, ``door``).
+* ``example`` — print a built-in example task (``plate``, ``door``, ``panel-N``, ``ur5-panel``).
 * ``plot`` — draw a plan result: points and orders in 3-D, limit usage over the cycle.
 * ``robot inspect`` — what a URDF holds: joints and limits, frames, the tool chain, mass.
 * ``serve`` — run the REST service (settings from ``CYCLETIME_*`` environment variables).
@@ -126,7 +126,11 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
     ex = sub.add_parser("example", help="print a built-in example task document")
-    ex.add_argument("name", help="example name: plate, door or panel-N (N holes, e.g. panel-245)")
+    ex.add_argument(
+        "name",
+        help="example name: plate, door, panel-N (N holes, e.g. panel-245), ur5-panel or "
+        "ur5-panel-N (six-axis drilling along the surface normals)",
+    )
 
     pt = sub.add_parser(
         "plot", help="draw a plan result to a PNG", description="Draw a result JSON of `plan`."

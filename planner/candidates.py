@@ -53,6 +53,8 @@ class PointCandidates:
         Distinct solutions found (IK), or 1 (given).
     spin_deg, position_error_m, axis_error_deg
         (c,) spin (deg) and errors (m, deg) of each candidate (axis points only).
+    sampled
+        The candidates are a sample of a continuum (a redundant arm).
     """
 
     q: FloatArray
@@ -64,6 +66,7 @@ class PointCandidates:
     spin_deg: FloatArray | None = None
     position_error_m: FloatArray | None = None
     axis_error_deg: FloatArray | None = None
+    sampled: bool = False
 
     @property
     def n(self) -> int:
@@ -200,6 +203,7 @@ def point_candidates(
                 np.asarray(r.spin_deg, dtype=float),
                 np.asarray(r.position_error_m, dtype=float),
                 np.asarray(r.axis_error_deg, dtype=float),
+                bool(r.sampled),
             )
     if unreachable:
         unreachable.sort(key=lambda u: int(u["index"]))  # type: ignore[call-overload]

@@ -520,6 +520,7 @@ def _point_ik(task: Task, k: int, c: PointCandidates, i: int) -> PointIK:
         position_error_m=float(c.position_error_m[i]) if axis else None,  # type: ignore[index]
         axis_error_deg=float(c.axis_error_deg[i]) if axis else None,  # type: ignore[index]
         n_candidates=c.n if axis else None,
+        sampled=True if c.sampled else None,
     )
 
 

@@ -258,6 +258,8 @@ class PointIK(Document):
         checked by forward kinematics (axis points only).
     n_candidates
         Candidate configurations of the point: reachable branches × spin samples (axis points).
+    sampled
+        True on a redundant arm: the solutions are a sample of a continuum, not all of them.
     """
 
     id: str
@@ -271,6 +273,7 @@ class PointIK(Document):
     position_error_m: float | None = field(default=None, metadata=OMIT_NONE)
     axis_error_deg: float | None = field(default=None, metadata=OMIT_NONE)
     n_candidates: int | None = field(default=None, metadata=OMIT_NONE)
+    sampled: bool | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True, slots=True)
