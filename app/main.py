@@ -3,6 +3,9 @@
 The lifespan opens the job store, starts the helper processes and the job manager (which
 requeues jobs a previous server left running), and stops them in reverse order at shutdown.
 ``uvicorn --factory app.main:create_app`` or :func:`app.serve.serve` run it.
+
+The interactive docs (Swagger UI at ``/docs``, ReDoc at ``/redoc``) load everything from this
+server, never from the internet (:mod:`app.api.docs`).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from fastapi import FastAPI
 
 from app.api.body_limit import BodyLimitMiddleware
 from app.api.deps import ApiKeyMiddleware
+from app.api.docs import install_docs
 from app.api.errors import install_error_handlers
 from app.api.fast_reads import FastReadsMiddleware
 from app.api.main import api_router
@@ -118,6 +122,8 @@ def create_app(settings: Settings | None = None, *, fast_reads: bool = True) -> 
         description=DESCRIPTION,
         openapi_tags=TAGS,
         lifespan=lifespan,
+        docs_url=None,  # app.api.docs serves them, without the internet
+        redoc_url=None,
     )
     app.state.settings = settings
     app.add_middleware(
@@ -132,6 +138,7 @@ def create_app(settings: Settings | None = None, *, fast_reads: bool = True) -> 
     # Added last, so outermost: a /v1 request without the key never gets its body read.
     app.add_middleware(ApiKeyMiddleware, settings=settings, prefix=API_PREFIX)
     install_error_handlers(app)
+    install_docs(app)
     app.include_router(health.router)
     app.include_router(api_router, prefix=API_PREFIX)
     return app

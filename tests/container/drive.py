@@ -125,6 +125,16 @@ def main() -> int:
             return finish(check)
         check("/readyz names the scheduler", "Dask scheduler tcp://scheduler:8786" in str(body))
         check("/healthz", c.get("/healthz").json() == {"status": "ok"})
+        # The docs pages take their scripts and styles from the image, not from a CDN.
+        assets = ["swagger-ui-bundle.js", "swagger-ui.css", "redoc.standalone.js"]
+        got = {a: c.get(f"/docs-assets/{a}") for a in assets}
+        check(
+            "/docs and /redoc are served with their assets from the image",
+            "/docs-assets/swagger-ui-bundle.js" in c.get("/docs").text
+            and "/docs-assets/redoc.standalone.js" in c.get("/redoc").text
+            and all(r.status_code == 200 and len(r.content) > 100_000 for r in got.values()),
+            {a: (r.status_code, len(r.content)) for a, r in got.items()},
+        )
 
         # 1. The built-in arm, by a stored-robot reference.
         points = [
