@@ -16,6 +16,7 @@ from contextlib import asynccontextmanager
 from importlib import metadata
 
 from fastapi import FastAPI
+from fastapi.routing import APIRoute
 
 from app.api.body_limit import BodyLimitMiddleware
 from app.api.deps import ApiKeyMiddleware
@@ -59,6 +60,13 @@ TAGS = [
     {"name": "robots", "description": "Robots from URDF, stored for jobs to name by id."},
     {"name": "health", "description": "Liveness and readiness probes (never need a key)."},
 ]
+
+
+def _operation_id(route: APIRoute) -> str:
+    """An operation's id is its route's name (the function's: ``submit_job``, ``get_plot``),
+    not FastAPI's default of name, path and method (``submit_job_v1_jobs_post``): generated
+    clients name their functions and types after it."""
+    return route.name
 
 
 def _version() -> str:
@@ -116,6 +124,7 @@ def create_app(settings: Settings | None = None, *, fast_reads: bool = True) -> 
             stop_logging()
 
     app = FastAPI(
+        generate_unique_id_function=_operation_id,
         title="cycletime",
         version=_version(),
         summary="Minimum cycle time planning for drilling and spot-welding robots.",
