@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from datetime import datetime
 from typing import Any
 
 from pydantic import BaseModel, Field
@@ -32,7 +33,9 @@ class RobotOut(BaseModel):
     fingerprint: str = Field(description="Equal for equal models and limits.")
     options: dict[str, Any] = Field(description="The load options it was built with.")
     urdf_bytes: int
-    created_at: float | None = Field(None, description="Unix time, s (null for built-ins).")
+    created_at: datetime | None = Field(
+        None, description="When it was stored: ISO 8601, UTC (null for built-ins)."
+    )
     urdf: str | None = Field(None, description="The URDF text (with ?include_urdf=true).")
 
 

@@ -80,14 +80,15 @@ def robot_out(
     created_at: float | None,
     include_urdf: bool = False,
 ) -> RobotOut:
-    """The API view of a robot from its summary and where it comes from."""
+    """The API view of a robot from its summary and where it comes from (``created_at``: Unix
+    time, s, as stored; the view has it in ISO 8601 like every timestamp of the API)."""
     return RobotOut(
         id=robot_id,
         name=name,
         builtin=builtin,
         options=dict(options),
         urdf_bytes=len(urdf.encode("utf-8")),
-        created_at=created_at,
+        created_at=_iso(created_at),
         urdf=urdf if include_urdf else None,
         **{k: v for k, v in summary.items() if k != "name"},
     )
