@@ -25,7 +25,13 @@ from app.services.convert import validation_issues
 from app.services.limits import LimitError
 from app.services.offload import HelperError
 
-__all__ = ["ERROR_RESPONSES", "JSON_BODY_RESPONSES", "AsciiJSONResponse", "install_error_handlers"]
+__all__ = [
+    "ERROR_RESPONSES",
+    "HELPER_RESPONSES",
+    "JSON_BODY_RESPONSES",
+    "AsciiJSONResponse",
+    "install_error_handlers",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -50,6 +56,15 @@ JSON_BODY_RESPONSES: dict[int | str, dict[str, Any]] = {
     },
 }
 """What the routes taking a JSON body (:func:`app.api.deps.require_json_body`) also document."""
+
+HELPER_RESPONSES: dict[int | str, dict[str, Any]] = {
+    503: {
+        "model": ErrorResponse,
+        "description": "A helper process crashed or timed out on this request; try again.",
+    },
+}
+"""What the routes that hand work to a helper process (:mod:`app.services.offload`) also
+document."""
 
 
 class AsciiJSONResponse(JSONResponse):

@@ -1,4 +1,5 @@
-"""``/v1/jobs``: submit a task, follow it, fetch its result, legs and picture, cancel it."""
+"""``/v1/jobs``: submit a task, follow it, fetch its result, legs (JSON or CSV) and picture,
+cancel it."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ from fastapi import APIRouter, Body, Depends, HTTPException, Path, Query, Reques
 
 import planner
 from app.api.deps import HelpersDep, ManagerDep, SettingsDep, StoreDep, require_json_body
-from app.api.errors import JSON_BODY_RESPONSES
+from app.api.errors import HELPER_RESPONSES, JSON_BODY_RESPONSES
+from app.core.config import Settings
 from app.jobs.models import JobRecord, JobState
 from app.jobs.store import JobStore
 from app.schemas.errors import ErrorResponse
@@ -16,7 +18,7 @@ from app.schemas.jobs import LIST_LIMIT_DEFAULT, LIST_LIMIT_MAX, JobList, JobSta
 from app.schemas.planning import CHEAP_OPTIONS, EXAMPLE_TASK, PlanResultDoc, TaskIn
 from app.services import convert
 from app.services.limits import check_document_limits, check_task_limits
-from app.services.offload import check_task, leg_document, render_plot
+from app.services.offload import HelperPool, check_task, leg_document, render_plot
 from app.services.robots import resolve_robot
 
 __all__ = ["router"]
@@ -87,6 +89,7 @@ def _succeeded(store: StoreDep, job_id: str) -> tuple[JobRecord, str]:
     responses={
         413: {"model": ErrorResponse, "description": "The body or URDF is too large."},
         **JSON_BODY_RESPONSES,
+        **HELPER_RESPONSES,
     },
     dependencies=[Depends(require_json_body)],
 )
@@ -173,63 +176,122 @@ def get_result(job_id: str, store: StoreDep) -> Response:
     return Response(content=result, media_type="application/json")
 
 
+_NON_JSON = Response
+"""The response class of the routes that answer other than JSON: Starlette's ``Response`` has
+no media type, so the schema lists only the one its ``responses`` name for 200 (FastAPI would
+add ``application/json`` beside it, and list the error bodies under the route's media type
+instead of as JSON)."""
+
+LegIndex = Annotated[int, Path(ge=0, le=1_000_000, description="Leg index in the order, from 0.")]
+SamplingStep = Annotated[float, Query(ge=1e-4, le=1.0, description="Sampling step, s.")]
+
+_NO_LEG: dict[int | str, dict[str, Any]] = {
+    **_NOT_READY,
+    404: {"model": ErrorResponse, "description": "No job with this id, or no leg k in its plan."},
+}
+
+
+def _leg(
+    job_id: str,
+    k: int,
+    dt: float,
+    fmt: Literal["json", "csv"],
+    settings: Settings,
+    store: JobStore,
+    helpers: HelperPool,
+) -> str:
+    """Leg k of a succeeded job as JSON or CSV text, made by a helper process."""
+    _, result = _succeeded(store, job_id)
+    task = store.get_task_text(job_id)
+    assert task is not None
+    out = helpers.call(
+        leg_document, task, result, job_id, k, dt, settings.max_trajectory_samples, fmt
+    )
+    if "error" in out:
+        raise HTTPException(out.get("status", 422), detail=out["error"])
+    text: str = out["ok"]
+    return text
+
+
 @router.get(
     "/{job_id}/legs/{k}/trajectory",
     response_model=None,
     responses={
-        200: {
-            "model": LegTrajectory,
-            "description": "Leg k of the order, as JSON, or as CSV with `Accept: text/csv`.",
-            "content": {"text/csv": {"schema": {"type": "string"}}},
-        },
-        **_NOT_READY,
+        200: {"model": LegTrajectory, "description": "Leg k of the order, as JSON."},
+        **_NO_LEG,
+        **HELPER_RESPONSES,
     },
 )
 def get_leg_trajectory(
     job_id: str,
-    k: Annotated[int, Path(ge=0, le=1_000_000, description="Leg index in the order, from 0.")],
+    k: LegIndex,
     request: Request,
     settings: SettingsDep,
     store: StoreDep,
     helpers: HelpersDep,
-    dt: Annotated[float, Query(ge=1e-4, le=1.0, description="Sampling step, s.")] = 0.004,
-    format: Annotated[
-        Literal["json", "csv"] | None,
-        Query(description="json or csv (default: from the Accept header)."),
-    ] = None,
+    dt: SamplingStep = 0.004,
+    format: Annotated[Literal["json", "csv"] | None, Query(include_in_schema=False)] = None,
 ) -> Response:
-    """Leg k re-timed exactly and sampled every dt: t, q, qd, qdd, tau (JSON or CSV)."""
-    _, result = _succeeded(store, job_id)
+    """Leg k re-timed exactly and sampled every dt: t, q, qd, qdd, tau, as JSON.
+
+    The same samples as CSV: `GET /v1/jobs/{job_id}/legs/{k}/trajectory.csv`. (This route also
+    answers CSV to `Accept: text/csv` or `?format=csv`, for the clients written before; a
+    generated client uses the CSV route, since it parses each operation's answer one way.)
+    """
+    # Undocumented on purpose: one operation answering two media types is a trap for generated
+    # clients (openapi-python-client parses a 200 as the first media type it lists).
     fmt = format or ("csv" if "text/csv" in request.headers.get("accept", "") else "json")
-    task = store.get_task_text(job_id)
-    assert task is not None
-    out = helpers.call(
-        leg_document,
-        task,
-        result,
-        job_id,
-        k,
-        dt,
-        settings.max_trajectory_samples,
-        fmt,
-    )
-    if "error" in out:
-        raise HTTPException(out.get("status", 422), detail=out["error"])
     if fmt == "csv":
-        return Response(
-            content=out["ok"],
-            media_type="text/csv",
-            headers={"Content-Disposition": f'inline; filename="{job_id}-leg{k}.csv"'},
-        )
-    return Response(content=out["ok"], media_type="application/json")
+        return _csv_response(job_id, k, _leg(job_id, k, dt, "csv", settings, store, helpers))
+    return Response(
+        content=_leg(job_id, k, dt, "json", settings, store, helpers),
+        media_type="application/json",
+    )
+
+
+def _csv_response(job_id: str, k: int, text: str) -> Response:
+    return Response(
+        content=text,
+        media_type="text/csv",
+        headers={"Content-Disposition": f'inline; filename="{job_id}-leg{k}.csv"'},
+    )
+
+
+@router.get(
+    "/{job_id}/legs/{k}/trajectory.csv",
+    response_class=_NON_JSON,
+    responses={
+        200: {
+            "content": {"text/csv": {"schema": {"type": "string"}}},
+            "description": "Leg k of the order as CSV: a header row (t_s, then q_, qd_, qdd_ "
+            "and tau_ of each joint, in SI units), then one row per sample.",
+        },
+        **_NO_LEG,
+        **HELPER_RESPONSES,
+    },
+)
+def get_leg_trajectory_csv(
+    job_id: str,
+    k: LegIndex,
+    settings: SettingsDep,
+    store: StoreDep,
+    helpers: HelpersDep,
+    dt: SamplingStep = 0.004,
+) -> Response:
+    """Leg k re-timed exactly and sampled every dt, as CSV (the JSON route's samples)."""
+    return _csv_response(job_id, k, _leg(job_id, k, dt, "csv", settings, store, helpers))
 
 
 @router.get(
     "/{job_id}/plot.png",
-    response_model=None,
+    response_class=_NON_JSON,
     responses={
-        200: {"content": {"image/png": {}}, "description": "The plan picture."},
+        200: {
+            "content": {"image/png": {"schema": {"type": "string", "format": "binary"}}},
+            "description": "The plan picture.",
+        },
         **_NOT_READY,
+        **HELPER_RESPONSES,
     },
 )
 def get_plot(job_id: str, store: StoreDep, helpers: HelpersDep) -> Response:

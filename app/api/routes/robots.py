@@ -7,7 +7,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Body, Depends, HTTPException, Query, Response, status
 
 from app.api.deps import BuiltinsDep, HelpersDep, SettingsDep, StoreDep, require_json_body
-from app.api.errors import JSON_BODY_RESPONSES
+from app.api.errors import HELPER_RESPONSES, JSON_BODY_RESPONSES
 from app.jobs.models import RobotRecord
 from app.schemas.errors import ErrorResponse
 from app.schemas.planning import EXAMPLE_URDF, RobotIn
@@ -76,6 +76,7 @@ def _builtin(name: str, out: dict[str, Any], include_urdf: bool = False) -> Robo
     responses={
         413: {"model": ErrorResponse, "description": "The URDF is too large."},
         **JSON_BODY_RESPONSES,
+        **HELPER_RESPONSES,
     },
     dependencies=[Depends(require_json_body)],
 )
@@ -100,7 +101,7 @@ def create_robot(
     return _stored(rec)
 
 
-@router.get("", response_model=RobotList)
+@router.get("", response_model=RobotList, responses=HELPER_RESPONSES)
 def list_robots(store: StoreDep, helpers: HelpersDep, builtins: BuiltinsDep) -> RobotList:
     """List the built-in robots, then the stored ones."""
     robots = [_builtin(n, builtins.get(n, helpers)) for n in builtins.names]
@@ -108,7 +109,7 @@ def list_robots(store: StoreDep, helpers: HelpersDep, builtins: BuiltinsDep) -> 
     return RobotList(robots=robots)
 
 
-@router.get("/{robot_id}", response_model=RobotOut, responses=_NOT_FOUND)
+@router.get("/{robot_id}", response_model=RobotOut, responses={**_NOT_FOUND, **HELPER_RESPONSES})
 def get_robot(
     robot_id: str,
     store: StoreDep,
