@@ -3,6 +3,9 @@
 The lifespan opens the job store, starts the helper processes and the job manager (which
 requeues jobs a previous server left running), and stops them in reverse order at shutdown.
 ``uvicorn --factory app.main:create_app`` or :func:`app.serve.serve` run it.
+
+The interactive docs (Swagger UI at ``/docs``, ReDoc at ``/redoc``) load everything from this
+server, never from the internet (:mod:`app.api.docs`).
 """
 
 from __future__ import annotations
@@ -13,9 +16,11 @@ from contextlib import asynccontextmanager
 from importlib import metadata
 
 from fastapi import FastAPI
+from fastapi.routing import APIRoute
 
 from app.api.body_limit import BodyLimitMiddleware
 from app.api.deps import ApiKeyMiddleware
+from app.api.docs import install_docs
 from app.api.errors import install_error_handlers
 from app.api.fast_reads import FastReadsMiddleware
 from app.api.main import api_router
@@ -55,6 +60,13 @@ TAGS = [
     {"name": "robots", "description": "Robots from URDF, stored for jobs to name by id."},
     {"name": "health", "description": "Liveness and readiness probes (never need a key)."},
 ]
+
+
+def _operation_id(route: APIRoute) -> str:
+    """An operation's id is its route's name (the function's: ``submit_job``, ``get_plot``),
+    not FastAPI's default of name, path and method (``submit_job_v1_jobs_post``): generated
+    clients name their functions and types after it."""
+    return route.name
 
 
 def _version() -> str:
@@ -112,12 +124,15 @@ def create_app(settings: Settings | None = None, *, fast_reads: bool = True) -> 
             stop_logging()
 
     app = FastAPI(
+        generate_unique_id_function=_operation_id,
         title="cycletime",
         version=_version(),
         summary="Minimum cycle time planning for drilling and spot-welding robots.",
         description=DESCRIPTION,
         openapi_tags=TAGS,
         lifespan=lifespan,
+        docs_url=None,  # app.api.docs serves them, without the internet
+        redoc_url=None,
     )
     app.state.settings = settings
     app.add_middleware(
@@ -132,6 +147,7 @@ def create_app(settings: Settings | None = None, *, fast_reads: bool = True) -> 
     # Added last, so outermost: a /v1 request without the key never gets its body read.
     app.add_middleware(ApiKeyMiddleware, settings=settings, prefix=API_PREFIX)
     install_error_handlers(app)
+    install_docs(app)
     app.include_router(health.router)
     app.include_router(api_router, prefix=API_PREFIX)
     return app
