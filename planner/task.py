@@ -146,17 +146,14 @@ class ToolOptions:
 
     def as_dict(self) -> dict[str, Any]:
         """The ``options.tool`` object."""
-        out: dict[str, Any] = {
+        return {
             "approach_axis": list(self.approach_axis),
             "orientation": self.orientation,
             "spin": self.spin,
+            "spin_deg": self.spin_deg,
+            "spin_range_deg": None if self.spin_range_deg is None else list(self.spin_range_deg),
             "axis_tolerance_deg": self.axis_tolerance_deg,
         }
-        if self.spin_deg is not None:
-            out["spin_deg"] = self.spin_deg
-        if self.spin_range_deg is not None:
-            out["spin_range_deg"] = list(self.spin_range_deg)
-        return out
 
 
 @dataclass(frozen=True, slots=True)

@@ -13,7 +13,7 @@ import dataclasses
 import re
 import types
 import typing
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, create_model, field_validator, model_validator
 from pydantic.json_schema import SkipJsonSchema
@@ -23,6 +23,7 @@ import planner
 
 __all__ = [
     "CHEAP_OPTIONS",
+    "EXAMPLE_AXIS_TASK",
     "EXAMPLE_TASK",
     "EXAMPLE_URDF",
     "JointLimitsIn",
@@ -34,6 +35,7 @@ __all__ = [
     "StartIn",
     "TaskIn",
     "TaskPointIn",
+    "ToolOptionsIn",
 ]
 
 STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
@@ -159,12 +161,60 @@ class TaskPointIn(BaseModel):
         None, description="Tool-frame origin [x, y, z] in the base frame, m."
     )
     q: Vector | None = Field(None, description="Joint configuration, rad (m for prismatic).")
+    axis: Annotated[list[float], Field(min_length=3, max_length=3)] | None = Field(
+        None,
+        description="Direction [nx, ny, nz] (base frame; normalized) the tool's approach axis "
+        "must point along at this position: into the surface for a hole or a weld. Needed on "
+        "robots with more than 3 active joints unless options.tool.orientation is 'free'.",
+    )
+    spin: Literal["free", "fixed", "range"] | None = Field(
+        None,
+        description="The rotation about the axis: chosen by the planner ('free', sampled every "
+        "options.ik.spin_step_deg), 'fixed' (spin_deg) or bounded ('range', spin_range_deg). "
+        "Default: options.tool.spin, or inferred from spin_deg / spin_range_deg.",
+    )
+    spin_deg: float | None = Field(
+        None,
+        description="Fixed spin about the axis, deg, from the reference direction (base x "
+        "projected onto the plane normal to the axis, or base y when the axis is closer to x).",
+    )
+    spin_range_deg: Annotated[list[float], Field(min_length=2, max_length=2)] | None = Field(
+        None, description="Allowed spins [lo, hi], deg (lo <= hi <= lo + 360)."
+    )
+    axis_tolerance_deg: float | None = Field(
+        None, description="Half-angle of the cone the approach axis may lie in, deg [0, 90]."
+    )
 
     @model_validator(mode="after")
     def _one_of(self) -> TaskPointIn:
         if (self.position is None) == (self.q is None):
             raise ValueError("give exactly one of 'position' (m) or 'q' (rad)")
         return self
+
+
+class ToolOptionsIn(BaseModel):
+    """The tool's approach axis and the task-wide orientation defaults."""
+
+    model_config = STRICT
+
+    approach_axis: str | Annotated[list[float], Field(min_length=3, max_length=3)] = Field(
+        default_factory=lambda: [0.0, 0.0, 1.0],
+        description="The tool-frame axis that must point along each point's axis: 'x', 'y', "
+        "'z' (optionally signed, '-z') or a vector in the tool frame; default the z-axis.",
+    )
+    orientation: Literal["axis", "free"] = Field(
+        "axis",
+        description="'axis': on robots with more than 3 active joints every position point "
+        "needs an axis; 'free': position-only points leave the orientation to the planner.",
+    )
+    spin: Literal["free", "fixed", "range"] = Field(
+        "free", description="Default spin mode of the axis points."
+    )
+    spin_deg: float | None = Field(None, description="Default fixed spin, deg.")
+    spin_range_deg: Annotated[list[float], Field(min_length=2, max_length=2)] | None = Field(
+        None, description="Default spin range [lo, hi], deg."
+    )
+    axis_tolerance_deg: float = Field(0.0, description="Default half-angle of the axis cone, deg.")
 
 
 class StartIn(BaseModel):
@@ -257,7 +307,12 @@ def _build_options_model() -> type[BaseModel]:
         extra={"exact_max_n": (filled["sequencer"]["exact_max_n"], plan_docs["exact_max_n"])},
     )
     ik = _option_model(
-        "IKOptions", defaults.ik, extra={"policy": (defaults.ik_policy, plan_docs["ik_policy"])}
+        "IKOptions",
+        defaults.ik,
+        extra={
+            "policy": (defaults.ik_policy, plan_docs["ik_policy"]),
+            "spin_step_deg": (defaults.spin_step_deg, plan_docs["spin_step_deg"]),
+        },
     )
     output_fields: dict[str, Any] = {
         key: (type(value), Field(default=value, description=plan_docs.get(key)))
@@ -276,6 +331,13 @@ def _build_options_model() -> type[BaseModel]:
         matrix=(
             matrix,
             Field(default_factory=matrix, description="How T_ij is computed: full or lazy."),
+        ),
+        tool=(
+            ToolOptionsIn,
+            Field(
+                default_factory=lambda: ToolOptionsIn.model_validate({}),
+                description="Tool axis, orientation.",
+            ),
         ),
     )
     model.__doc__ = "Planner options; every field is optional (defaults shown)."
@@ -338,6 +400,22 @@ EXAMPLE_TASK: dict[str, Any] = {
     "dwell_s": 0.0,
     "options": CHEAP_OPTIONS,
 }
+
+EXAMPLE_AXIS_TASK: dict[str, Any] = {
+    "name": "six-axis drilling",
+    "robot": {"builtin": "ur5"},
+    "points": [
+        {"id": "d1", "position": [0.40, -0.10, 0.0], "axis": [0.0, 0.0, -1.0]},
+        {"id": "d2", "position": [0.45, 0.05, 0.0], "axis": [0.0, 0.0, -1.0]},
+        {"id": "d3", "position": [0.50, -0.05, -0.02], "axis": [0.2, 0.0, -0.98]},
+        {"id": "d4", "position": [0.42, 0.12, 0.0], "axis": [0.0, 0.0, -1.0],
+         "spin_deg": 90.0},
+    ],
+    "return_to_start": True,
+    "options": {**CHEAP_OPTIONS, "ik": {"spin_step_deg": 90.0}},
+}  # fmt: skip
+"""A cheap six-axis task: holes with drilling axes on the built-in UR5, spin free (one fixed),
+sampled every 90 degrees."""
 """A small, fast, valid task on the built-in arm (the example of ``POST /v1/jobs``)."""
 
 

@@ -15,7 +15,7 @@ from fastapi.testclient import TestClient
 import planner
 from app.jobs.store import JobStore
 from app.main import create_app
-from app.schemas.planning import EXAMPLE_TASK
+from app.schemas.planning import EXAMPLE_AXIS_TASK, EXAMPLE_TASK
 from tests.app.conftest import make_settings
 
 MakeClient = Callable[..., TestClient]
@@ -182,3 +182,22 @@ def test_job_process_is_niced(make_client: MakeClient) -> None:
     assert nice == os.nice(0) + 7
     client.delete(f"/v1/jobs/{jid}")
     _final(client, jid)
+
+
+def test_six_axis_example_runs_and_returns_the_orientation(make_client: MakeClient) -> None:
+    """The six-axis OpenAPI example plans through the service: every point gets its chosen
+    spin, branch and reached axis, and the fixed-spin baseline is reported."""
+    client = make_client()
+    job = _wait(client, _submit(client, EXAMPLE_AXIS_TASK), lambda j: j["state"] in FINAL, 300)
+    assert job["state"] == "succeeded", job
+    res = client.get(f"/v1/jobs/{job['id']}/result").json()
+    assert res["robot"]["tool_frame"] == "tool0" and res["robot"]["locked_joints"] == {}
+    for given, point, ik in zip(EXAMPLE_AXIS_TASK["points"], res["points"], res["ik"], strict=True):
+        axis = given["axis"]
+        norm = sum(c * c for c in axis) ** 0.5
+        assert sum(a * b / norm for a, b in zip(axis, point["axis"], strict=True)) > 1 - 1e-9
+        assert ik["spin_deg"] in (0.0, 90.0, 180.0, 270.0) and ik["n_candidates"] >= 1
+    assert res["ik"][3]["spin_deg"] == 90.0
+    fixed = res["baselines"]["fixed_spin"]
+    assert res["cycle_time_s"] <= fixed["cycle_time_s"] + 1e-9
+    assert res["options"]["tool"]["approach_axis"] == [0.0, 0.0, 1.0]

@@ -15,7 +15,13 @@ from app.jobs.models import JobRecord, JobState
 from app.jobs.store import JobStore
 from app.schemas.errors import ErrorResponse
 from app.schemas.jobs import LIST_LIMIT_DEFAULT, LIST_LIMIT_MAX, JobList, JobStatus, LegTrajectory
-from app.schemas.planning import CHEAP_OPTIONS, EXAMPLE_TASK, PlanResultDoc, TaskIn
+from app.schemas.planning import (
+    CHEAP_OPTIONS,
+    EXAMPLE_AXIS_TASK,
+    EXAMPLE_TASK,
+    PlanResultDoc,
+    TaskIn,
+)
 from app.services import convert
 from app.services.limits import check_document_limits, check_task_limits
 from app.services.offload import HelperPool, check_task, leg_document, render_plot
@@ -52,6 +58,10 @@ JOB_EXAMPLES: dict[str, Any] = {
             "dwell_s": 0.5,
             "options": CHEAP_OPTIONS,
         },
+    },
+    "six_axis": {
+        "summary": "Four holes with drilling axes on the built-in UR5 (spin free, one fixed)",
+        "value": EXAMPLE_AXIS_TASK,
     },
     "plate": {
         "summary": "The built-in 'plate' example: 20 holes, default options (about a minute)",
