@@ -82,6 +82,9 @@ logger = logging.getLogger(__name__)
 METHODS = ("trivial", "held-karp", "memetic-ga")
 """Values of :attr:`SequenceResult.method`."""
 
+WARM_SEARCHES = ("ils", "ga")
+"""Values of :attr:`GAParams.warm_search`."""
+
 
 @dataclass(frozen=True, slots=True)
 class GAParams:
@@ -133,6 +136,18 @@ class GAParams:
         Stop after this many generations without a better best order.
     seed
         Seed of the random generator; the same seed gives the same order.
+    warm_search
+        What a warm start (``initial`` of :func:`solve_sequence`) runs: ``"ga"`` (default), the
+        GA with the warm order in its initial population, or ``"ils"``, an iterated local search
+        on the warm order alone (its local search, then generations of kicks on the current
+        order, under the same stopping criteria as the GA): the fastest, but it cannot leave
+        the warm order's basin and ends slightly longer (see
+        ``tests/benchmarks/bench_sequencer.py``). Without ``local_search`` it is ``"ga"``.
+    warm_ils_iterations
+        ``ils_iterations`` of a warm-started solve (``None``: the same as cold). A matrix that
+        changed a little since the warm order was found (the rounds of a lazy matrix) needs
+        fewer kicks per offspring: the crossover of near-optimal parents does the rest, at a
+        fraction of the time.
     """
 
     population_size: int = 6
@@ -150,6 +165,8 @@ class GAParams:
     max_runtime_s: float | None = 30.0
     no_improvement_generations: int = 30
     seed: int = 0
+    warm_search: str = "ga"
+    warm_ils_iterations: int | None = 150
 
     def __post_init__(self) -> None:
         def bad(name: str, what: str) -> SequencingError:
@@ -194,6 +211,11 @@ class GAParams:
             raise bad("no_improvement_generations", "must be an integer >= 1")
         if not is_int(self.seed) or self.seed < 0:
             raise bad("seed", "must be an integer >= 0")
+        if self.warm_search not in WARM_SEARCHES:
+            raise bad("warm_search", f"must be one of {', '.join(WARM_SEARCHES)}")
+        warm_ils = self.warm_ils_iterations
+        if warm_ils is not None and (not is_int(warm_ils) or not 0 <= warm_ils <= 1_000_000):
+            raise bad("warm_ils_iterations", "must be an integer in [0, 1000000] or None")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> GAParams:
@@ -389,8 +411,10 @@ def solve_sequence(
         GA hooks (:class:`SequencerCallbacks`).
     initial
         (n,) an order to warm-start from (e.g. the last round's on a matrix that changed a
-        little): it joins the GA's initial population, so the result is never worse than it
-        on ``cost_s``. Ignored by the exact methods.
+        little): it joins the GA's initial population (``params.warm_search = "ga"``) or the
+        iterated local search starts from it (``"ils"``), with ``params.warm_ils_iterations``
+        kicks per individual; either way the result is never worse than it on ``cost_s``.
+        Ignored by the exact methods.
 
     Returns
     -------
@@ -495,6 +519,13 @@ def _memetic_ga(
     rng = np.random.default_rng(params.seed)
     size = params.population_size
     use_ls = params.local_search
+    steps = params.ils_iterations if use_ls else 0
+    if initial is not None and params.warm_ils_iterations is not None and use_ls:
+        steps = params.warm_ils_iterations
+    if initial is not None and use_ls and params.warm_search == "ils":
+        return _warm_ils(
+            kern, work, search, neigh, eps, start, initial, steps, params, stop, callbacks, rng
+        )
 
     # Initial population: the patched assignment tour, nearest-neighbour tours from the start
     # and from other first nodes, then random permutations of the non-start nodes.
@@ -516,7 +547,6 @@ def _memetic_ga(
         else:
             pop[k, 0] = start
             pop[k, 1:] = rng.permutation(others)
-    steps = params.ils_iterations if use_ls else 0
     costs = kern.improve_all(
         search,
         neigh,
@@ -570,6 +600,41 @@ def _memetic_ga(
         history.append(best_cost)
         callbacks.on_generation(generation, best_cost)
     return best, generation, history
+
+
+def _warm_ils(
+    kern: SimpleNamespace,
+    work: FloatArray,
+    search: FloatArray,
+    neigh: IntArray,
+    eps: float,
+    start: int,
+    initial: IntArray,
+    steps: int,
+    params: GAParams,
+    stop: StopCriterion,
+    callbacks: SequencerCallbacks,
+    rng: np.random.Generator,
+) -> tuple[IntArray, int, list[float]]:
+    """The warm start's iterated local search: the order is repaired by the local search, then
+    each generation kicks it ``steps`` times (a kick is kept when the order is not longer, so
+    its length never grows). Returns what :func:`_memetic_ga` returns."""
+    n = work.shape[0]
+    steps = max(1, steps)
+    tour = initial.astype(np.int64).copy()
+    kern.rotate(tour, start, np.empty(n, dtype=np.int64))
+    kern.improve(search, neigh, tour, start, eps, np.zeros((0, 4), dtype=np.int64))
+    best_cost = float(kern.tour_length(work, tour))
+    history = [best_cost]
+    generation = 0
+    while not stop(best_cost):
+        generation += 1
+        kicks = _draw_kicks(rng, 1, steps, n, params.kick_length)[0]
+        kern.improve(search, neigh, tour, start, eps, kicks)
+        best_cost = float(kern.tour_length(work, tour))
+        history.append(best_cost)
+        callbacks.on_generation(generation, best_cost)
+    return tour, generation, history
 
 
 def _assignment_relaxation(work: FloatArray) -> tuple[IntArray, FloatArray]:

@@ -232,6 +232,7 @@ def test_tour_cost() -> None:
         ("no_improvement_generations", 0),
         ("seed", -1),
         ("seed", True),
+        ("warm_search", "lkh"),
     ],
 )
 def test_params_validation_names_field_and_value(field: str, value: object) -> None:
@@ -340,3 +341,55 @@ def test_local_search_reaches_a_local_optimum(rng: np.random.Generator) -> None:
         for i, j, k in itertools.combinations(range(1, n + 1), 3):
             moved = np.concatenate([tour[:i], tour[j:k], tour[i:j], tour[k:]])
             assert tour_cost(cost, moved, closed=True) >= after - 1e-9
+
+
+@pytest.mark.parametrize("warm_search", ["ils", "ga"])
+@pytest.mark.parametrize("closed", [False, True])
+def test_warm_start_never_worse_and_deterministic(
+    rng: np.random.Generator, warm_search: str, closed: bool
+) -> None:
+    """A warm start (either search) returns an order no longer than the warm one, from the
+    start node, the same for the same seed; its history is non-increasing."""
+    n = 60
+    cost = _robot_like(rng, n)
+    params = GAParams(**{**FAST.as_dict(), "warm_search": warm_search})
+    cold = solve_sequence(cost, start=3, closed=closed, params=params)
+    changed = cost * rng.uniform(0.97, 1.03, size=cost.shape)  # the next round's matrix
+    warm = rng.permutation(n).tolist()  # a poor warm order, rotated by the solver
+    a = solve_sequence(changed, start=3, closed=closed, params=params, initial=warm)
+    b = solve_sequence(changed, start=3, closed=closed, params=params, initial=warm)
+    assert a.order == b.order and a.history == b.history
+    assert a.order[0] == 3 and sorted(a.order) == list(range(n))
+    assert all(y <= x for x, y in itertools.pairwise(a.history))
+    assert len(a.history) == a.generations + 1
+    for start_order in (warm, cold.order):
+        res = solve_sequence(changed, start=3, closed=closed, params=params, initial=start_order)
+        assert res.cost_s <= tour_cost(changed, start_order, closed=closed) + 1e-12
+        assert_allclose(res.cost_s, tour_cost(changed, res.order, closed=closed), rtol=1e-12)
+
+
+def test_warm_ils_matches_the_ga_on_a_changed_matrix(rng: np.random.Generator) -> None:
+    """Warm-started from the last optimum on a slightly changed matrix, the iterated local
+    search finds an order as short as a cold GA's (within 0.5 %), in fewer kicks."""
+    n = 80
+    cost = _robot_like(rng, n)
+    first = solve_sequence(cost, closed=True, params=FAST)
+    changed = cost * rng.uniform(0.95, 1.05, size=cost.shape)
+    cold = solve_sequence(changed, closed=True, params=FAST)
+    warm = solve_sequence(changed, closed=True, params=FAST, initial=first.order)
+    assert warm.cost_s <= cold.cost_s * 1.005
+    offspring = FAST.population_size - FAST.elite_count
+    cold_kicks = (FAST.population_size + offspring * cold.generations) * FAST.ils_iterations
+    assert warm.generations * FAST.ils_iterations < cold_kicks
+
+
+def test_warm_search_without_local_search_is_the_ga(rng: np.random.Generator) -> None:
+    """Without the local search, a warm start joins the plain GA's population either way."""
+    cost = _uniform(rng, 30)
+    plain = GAParams(local_search=False, generations=20, population_size=10)
+    warm = list(range(30))
+    a = solve_sequence(cost, params=plain, initial=warm)
+    b = solve_sequence(
+        cost, params=GAParams(**{**plain.as_dict(), "warm_search": "ga"}), initial=warm
+    )
+    assert a.order == b.order and a.history == b.history
