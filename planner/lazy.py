@@ -95,7 +95,8 @@ class MatrixParams:
         TOPP-RA stages of the straight-line estimate.
     warm_generations
         Generations without improvement that stop the GA of a warm-started round (the first
-        round runs ``options.sequencer`` as given; later ones start from the last order).
+        round runs ``options.sequencer`` as given; later ones start from the last order, with
+        ``options.sequencer.warm_ils_iterations`` kicks per offspring).
     """
 
     mode: MatrixMode = "auto"

@@ -22,6 +22,17 @@ It prints three tables:
    cache load) time is excluded and printed apart.
 3. The paper's classical GA (no local search, random initial population) on the n = 50
    instances, for comparison.
+4. With ``--lkh-sizes`` (e.g. ``245,1000``): **the sequencer at scale against LKH-3** (elkai,
+   ``pip install elkai``, benchmark only) on the same matrices: the transfer-like ``robot``
+   matrices from scratch, and the matrices a lazy plan hands the sequencer round by round
+   (exact and estimated edges mixed; seeded panels of ``planner.examples.panel_task``, captured
+   from one lazy plan per size and seed with the SQLite pair store of ``bench_lazy.py`` and
+   cached under ``/tmp/bench``), plus the full exact matrix of a panel whose pairs are all in
+   the store. The rounds are replayed as the plan runs them: the first from scratch, every
+   later one warm-started from the previous round's order, once with ``warm_search = "ga"``
+   (the whole GA on a warm population, the former behaviour) and once with the default
+   iterated local search, side by side; the table gives the gap to LKH-3 on each matrix and
+   the seconds, the summary the median gap and the seconds summed over a plan's rounds.
 
 The targets (exit code 0): Held-Karp exact, the GA within 1 % of the GLS reference
 (``--strict``: of the better reference), and at most 2 s per solve at n = 100. Reference
@@ -32,6 +43,8 @@ run spends about 30 minutes on them.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import hashlib
 import json
 import math
 import statistics
@@ -44,6 +57,7 @@ import numpy as np
 import pytest
 
 from planner.exact import HELD_KARP_MAX_N, brute_force, held_karp
+from planner.lazy import MatrixParams
 from planner.sequencer import GAParams, SequenceResult, solve_sequence, tour_cost
 from planner.types import FloatArray
 
@@ -185,6 +199,253 @@ def cached_reference(
         )
         cache[key] = {"cost_s": cost, "wall_s": wall}
     return float(cache[key]["cost_s"]), float(cache[key]["wall_s"])
+
+
+LKH_MAX_WEIGHT = 5_000_000
+"""Largest integer weight handed to LKH-3. Its ATSP transformation and forbidden edges use
+``M = INT_MAX / 2 / PRECISION`` (PRECISION = 100: about 1.07e7), and it works on
+``PRECISION * d + pi``: weights must stay well below M. Times are scaled to integer
+microseconds unless that exceeds this bound (then the scale shrinks to fit)."""
+
+
+def lkh_reference(
+    cost_s: FloatArray, *, start: int, closed: bool, runs: int = 1
+) -> tuple[tuple[int, ...], float, float]:
+    """LKH-3 (elkai): (order from start, its cost on cost_s, wall time s).
+
+    elkai writes a TSPLIB ``FULL_MATRIX`` problem of type ATSP (TSP when the matrix is
+    symmetric); LKH-3 solves an ATSP as a symmetric problem of 2n nodes (each city split in
+    two, joined by a fixed edge). The open path is the closed tour with zero-cost arcs into the
+    start; infinite entries become ten times the largest finite one. The order is re-priced on
+    the float matrix.
+    """
+    import elkai
+
+    work = np.array(cost_s, dtype=np.float64)
+    if not closed:
+        work[:, start] = 0.0
+    np.fill_diagonal(work, 0.0)
+    finite = np.isfinite(work)
+    work[~finite] = 10.0 * float(work[finite].max())
+    scale = min(SCALE, LKH_MAX_WEIGHT / max(float(work.max()), 1e-12))
+    ints = np.rint(work * scale).astype(np.int64)
+    t0 = time.perf_counter()
+    tour = elkai.DistanceMatrix(ints.tolist()).solve_tsp(runs=runs)
+    wall = time.perf_counter() - t0
+    cyc = tour[:-1]  # elkai repeats the first city at the end
+    k = cyc.index(start)
+    order = tuple(int(x) for x in cyc[k:] + cyc[:k])
+    return order, tour_cost(cost_s, order, closed=closed), wall
+
+
+def cached_lkh(
+    cache: dict[str, Any], cost_s: FloatArray, *, start: int, closed: bool, runs: int = 1
+) -> dict[str, Any]:
+    """LKH-3's result (cost_s, wall_s) on a matrix, from the cache (keyed by its content)."""
+    digest = hashlib.sha1(np.ascontiguousarray(cost_s, dtype=np.float64).tobytes()).hexdigest()
+    key = f"lkh3-{digest}-s{start}-{'closed' if closed else 'open'}-r{runs}"
+    if key not in cache:
+        _, cost, wall = lkh_reference(cost_s, start=start, closed=closed, runs=runs)
+        cache[key] = {"cost_s": cost, "wall_s": wall}
+    return dict(cache[key])
+
+
+def lazy_round_matrices(
+    n: int, seed: int, mode: str, store_path: str, workers: int = 2
+) -> dict[str, Any] | None:
+    """The matrices a plan of ``panel_task(n, seed)`` hands the sequencer, round by round.
+
+    Plans once with ``options.matrix.mode = mode`` through the SQLite pair store of
+    ``bench_lazy.py`` (pairs found there are reused, new ones stored) and records every call of
+    the sequencing stage: its matrix, start, tour kind and whether it was warm-started, and the
+    plan's own result and seconds. Cached in ``/tmp/bench`` as npz. ``mode = "full"`` is only
+    run when the store already holds the panel's pairs: the plan is cancelled (and ``None``
+    returned) as soon as it would compute more than 100 of them.
+    """
+    import concurrent.futures as cf
+    import importlib
+
+    import planner
+    from planner.examples import panel_task
+    from tests.benchmarks.bench_lazy import SqlitePairs
+
+    path = Path(f"/tmp/bench/plan-rounds-{mode}-n{n}-s{seed}.npz")
+    if path.exists():
+        with np.load(path) as z:
+            return {k: z[k] for k in z.files}
+    plan_mod = importlib.import_module("planner.plan")
+    calls: list[dict[str, Any]] = []
+    inner = plan_mod._sequence
+
+    def recorded(task: Any, nodes: Any, cost: FloatArray, failures: Any, warm: Any) -> Any:
+        t0 = time.perf_counter()
+        res = inner(task, nodes, cost, failures, warm)
+        calls.append(
+            {
+                "cost": np.array(cost, dtype=np.float64),
+                "start": nodes.start,
+                "closed": task.return_to_start,
+                "warm": warm is not None,
+                "order": np.array(res.order),
+                "wall": time.perf_counter() - t0,
+            }
+        )
+        return res
+
+    class Guard(planner.PlanCallbacks):
+        computed = 0
+
+        def on_pair(self, i: int, j: int, outcome: Any) -> None:
+            self.computed += 1
+
+        def should_cancel(self) -> bool:
+            return mode == "full" and self.computed > 100
+
+    doc = panel_task(n, seed)
+    doc["options"]["matrix"] = {"mode": mode}
+    plan_mod._sequence = recorded
+    try:
+        t0 = time.perf_counter()
+        with planner.make_executor(workers) as ex:
+            r = planner.plan(doc, executor=ex, store=SqlitePairs(store_path), callbacks=Guard())
+        total = time.perf_counter() - t0
+    except cf.CancelledError:
+        return None
+    finally:
+        plan_mod._sequence = inner
+    out = {
+        "costs": np.stack([c["cost"] for c in calls]),
+        "start": np.array(calls[0]["start"]),
+        "closed": np.array(calls[0]["closed"]),
+        "warm": np.array([c["warm"] for c in calls]),
+        "orders": np.stack([c["order"] for c in calls]),
+        "walls": np.array([c["wall"] for c in calls]),
+        "plan_total_s": np.array(total),
+        "plan_cycle_s": np.array(r.cycle_time_s),
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(path, **out)
+    return out
+
+
+def warm_params(params: GAParams) -> GAParams:
+    """The settings of a warm-started round, as ``planner.plan`` derives them."""
+    quiet = min(params.no_improvement_generations, MatrixParams().warm_generations)
+    return dataclasses.replace(params, no_improvement_generations=quiet)
+
+
+def bench_lkh(
+    sizes: Sequence[int],
+    seeds: Sequence[int],
+    plan_seeds: Sequence[int],
+    cache: dict[str, Any],
+    cache_path: Path | None,
+    store_path: str,
+) -> list[dict[str, Any]]:
+    """Table 4: the sequencer against LKH-3 at scale (see the module docstring)."""
+    variants = {
+        "before": GAParams(warm_ils_iterations=None),  # the whole GA, as cold
+        "after": GAParams(),  # the defaults: the GA with fewer kicks per offspring
+        "ils": GAParams(warm_search="ils"),
+    }
+
+    def save() -> None:
+        if cache_path is not None:
+            cache_path.parent.mkdir(parents=True, exist_ok=True)
+            cache_path.write_text(json.dumps(cache, indent=1, sort_keys=True))
+
+    print("\n4. the sequencer vs LKH-3 (elkai, RUNS = 1) on the same matrices")
+    print(
+        f"{'n':>5} {'matrix':>14} {'rnd':>3} {'LKH-3 s':>10} {'LKH t':>6} | "
+        + " | ".join(f"{v:>6} gap % {'t s':>6}" for v in variants)
+    )
+    rows: list[dict[str, Any]] = []
+
+    def row(
+        n: int,
+        label: str,
+        rnd: int,
+        cost: FloatArray,
+        start: int,
+        closed: bool,
+        results: dict[str, tuple[SequenceResult, float]],
+    ) -> None:
+        ref = cached_lkh(cache, cost, start=start, closed=closed)
+        save()
+        cells = []
+        for v, (res, wall) in results.items():
+            gap = 100.0 * (res.cost_s - ref["cost_s"]) / ref["cost_s"]
+            rows.append(
+                {"n": n, "matrix": label, "round": rnd, "variant": v, "gap": gap, "wall": wall}
+            )
+            cells.append(f"{gap:>+12.3f} {wall:>6.2f}")
+        print(
+            f"{n:>5} {label:>14} {rnd:>3} {ref['cost_s']:>10.4f} {ref['wall_s']:>6.1f} | "
+            + " | ".join(cells),
+            flush=True,
+        )
+
+    def timed_solve(
+        cost: FloatArray,
+        start: int,
+        closed: bool,
+        params: GAParams,
+        initial: Sequence[int] | None = None,
+    ) -> tuple[SequenceResult, float]:
+        t0 = time.perf_counter()
+        res = solve_sequence(cost, start=start, closed=closed, params=params, initial=initial)
+        return res, time.perf_counter() - t0
+
+    for n in sizes:
+        for seed in seeds:  # transfer-like synthetic matrices, from scratch (one solve)
+            cost = robot_matrix(n, seed)
+            res = timed_solve(cost, 0, True, GAParams())
+            row(n, f"robot s{seed}", 1, cost, 0, True, {v: res for v in variants})
+        for seed in plan_seeds:
+            for mode in ("full", "lazy"):
+                cap = lazy_round_matrices(n, seed, mode, store_path)
+                if cap is None:
+                    print(f"{n:>5} {mode + ' s' + str(seed):>14}: pairs not in the store, skipped")
+                    continue
+                start, closed = int(cap["start"]), bool(cap["closed"])
+                first = timed_solve(cap["costs"][0], start, closed, GAParams())
+                label = f"{mode} s{seed}"
+                row(n, label, 1, cap["costs"][0], start, closed, {v: first for v in variants})
+                prev = {v: first[0] for v in variants}
+                for rnd in range(1, len(cap["costs"])):
+                    cost = cap["costs"][rnd]
+                    results = {}
+                    for v, params in variants.items():
+                        results[v] = timed_solve(
+                            cost, start, closed, warm_params(params), prev[v].order
+                        )
+                        prev[v] = results[v][0]
+                    row(n, label, rnd + 1, cost, start, closed, results)
+                print(
+                    f"{'':>5} {'':>14} as planned: {len(cap['costs'])} sequencing calls, "
+                    f"{float(cap['walls'].sum()):.1f} s in them, plan "
+                    f"{float(cap['plan_total_s']):.1f} s"
+                )
+    print("\nsummary: gap to LKH-3 (median, worst) and seconds per plan (rounds summed)")
+    for n in sizes:
+        for v in variants:
+            sel = [r for r in rows if r["n"] == n and r["variant"] == v]
+            if not sel:
+                continue
+            per_plan: dict[str, float] = {}
+            for r in sel:
+                per_plan[r["matrix"]] = per_plan.get(r["matrix"], 0.0) + r["wall"]
+            lazy = [t for m, t in per_plan.items() if m.startswith("lazy")]
+            gaps = [r["gap"] for r in sel]
+            plans = (
+                f"{statistics.median(lazy):.1f} s (median), max {max(lazy):.1f} s" if lazy else "-"
+            )
+            print(
+                f"  n = {n:>4} {v:>6}: gap median {statistics.median(gaps):+.3f} %, worst "
+                f"{max(gaps):+.3f} %; lazy plan's rounds {plans}; largest single call "
+                f"{max(r['wall'] for r in sel):.1f} s"
+            )
+    return rows
 
 
 def warm_up() -> float:
@@ -340,6 +601,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--quick", action="store_true", help="1 seed, 1 repeat, no plain GA")
     parser.add_argument("--skip-exact", action="store_true", help="skip table 1")
+    parser.add_argument("--skip-ga", action="store_true", help="skip tables 2 and 3")
+    parser.add_argument(
+        "--lkh-sizes", default="", help="table 4 (LKH-3 at scale): sizes, e.g. 245,1000"
+    )
+    parser.add_argument("--lkh-seeds", default="0", help="table 4: robot matrix seeds")
+    parser.add_argument("--plan-seeds", default="1", help="table 4: panel seeds of the plans")
+    parser.add_argument(
+        "--store", default="/tmp/cycletime-bench-pairs.sqlite", help="table 4: pair store"
+    )
     parser.add_argument(
         "--strict",
         action="store_true",
@@ -368,6 +638,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     ok = True
     if not args.skip_exact:
         ok &= bench_exact(seeds)
+    if args.lkh_sizes:
+        lkh_rows = bench_lkh(
+            [int(x) for x in args.lkh_sizes.split(",") if x],
+            [int(x) for x in args.lkh_seeds.split(",") if x],
+            [int(x) for x in args.plan_seeds.split(",") if x],
+            cache,
+            cache_path,
+            args.store,
+        )
+        ok &= all(r["gap"] <= 0.5 for r in lkh_rows if r["variant"] == "after")
+    if args.skip_ga:
+        total = time.perf_counter() - t_start
+        print(f"\ntargets {'met' if ok else 'NOT met'}; total wall time {total:.1f} s")
+        return 0 if ok else 1
     rows = bench_ga(
         sizes,
         seeds,
