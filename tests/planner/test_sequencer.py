@@ -233,6 +233,8 @@ def test_tour_cost() -> None:
         ("seed", -1),
         ("seed", True),
         ("warm_search", "lkh"),
+        ("warm_ils_iterations", -1),
+        ("warm_ils_iterations", 2.0),
     ],
 )
 def test_params_validation_names_field_and_value(field: str, value: object) -> None:
@@ -393,3 +395,19 @@ def test_warm_search_without_local_search_is_the_ga(rng: np.random.Generator) ->
         cost, params=GAParams(**{**plain.as_dict(), "warm_search": "ga"}), initial=warm
     )
     assert a.order == b.order and a.history == b.history
+
+
+def test_warm_ils_iterations_replace_ils_iterations_when_warm(rng: np.random.Generator) -> None:
+    """A warm-started solve runs ``warm_ils_iterations`` kicks per individual (``None``: the
+    cold ``ils_iterations``); a cold solve ignores it."""
+    cost = _robot_like(rng, 40)
+    warm = rng.permutation(40).tolist()
+    base = FAST.as_dict()
+    no_kicks = GAParams(**{**base, "ils_iterations": 0, "warm_ils_iterations": None})
+    warm_zero = GAParams(**{**base, "warm_ils_iterations": 0})
+    a = solve_sequence(cost, params=no_kicks, initial=warm)
+    b = solve_sequence(cost, params=warm_zero, initial=warm)
+    assert a.order == b.order and a.history == b.history
+    cold_a = solve_sequence(cost, params=FAST)
+    cold_b = solve_sequence(cost, params=warm_zero)
+    assert cold_a.order == cold_b.order and cold_a.history == cold_b.history
