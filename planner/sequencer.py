@@ -144,10 +144,11 @@ class GAParams:
         the warm order's basin and ends slightly longer (see
         ``tests/benchmarks/bench_sequencer.py``). Without ``local_search`` it is ``"ga"``.
     warm_ils_iterations
-        ``ils_iterations`` of a warm-started solve (``None``: the same as cold). A matrix that
-        changed a little since the warm order was found (the rounds of a lazy matrix) needs
-        fewer kicks per offspring: the crossover of near-optimal parents does the rest, at a
-        fraction of the time.
+        ``ils_iterations`` of a warm-started solve; its initial population then also skips the
+        patched assignment tour (``None``: a warm solve runs as a cold one, the warm order
+        added). A matrix that changed a little since the warm order was found (the rounds of
+        a lazy matrix) needs fewer kicks per offspring: the crossover of near-optimal parents
+        does the rest, at a fraction of the time.
     """
 
     population_size: int = 6
@@ -534,8 +535,8 @@ def _memetic_ga(
     seeds: list[IntArray] = []
     if initial is not None:
         seeds.append(initial.astype(np.int64).copy())
-    if succ is not None:
-        seeds.append(_patched_tour(work, succ))
+    if succ is not None and not (initial is not None and params.warm_ils_iterations is not None):
+        seeds.append(_patched_tour(work, succ))  # a cold start's best seed; a warm one has its own
     n_greedy = min(params.greedy_starts, n)
     firsts = [start, *rng.choice(others, size=max(0, n_greedy - 1), replace=False).tolist()]
     seeds += [kern.nearest_neighbour(work, first, start) for first in firsts[:n_greedy]]
@@ -744,9 +745,26 @@ def _neighbour_lists(ranked: FloatArray, count: int) -> IntArray:
 
     ``ranked`` is the (n, n) working matrix with ``inf`` on the diagonal.
     """
-    succ = np.argsort(ranked, axis=1, kind="stable")[:, :count]
-    pred = np.argsort(ranked.T, axis=1, kind="stable")[:, :count]
-    return np.ascontiguousarray(np.stack([succ, pred]), dtype=np.int64)
+    return np.ascontiguousarray(np.stack([_cheapest(ranked, count), _cheapest(ranked.T, count)]))
+
+
+def _cheapest(ranked: FloatArray, count: int) -> IntArray:
+    """(n, count) column indices of each row's ``count`` smallest entries, smallest first, ties
+    by index (as a stable sort of the rows): a partial selection, then a sort of the selected
+    only, about 3 times faster at n = 1000; a row with a tie across the selection's edge is
+    sorted whole."""
+    n = ranked.shape[1]
+    if count >= n:
+        return np.argsort(ranked, axis=1, kind="stable").astype(np.int64)
+    part = np.argpartition(ranked, count, axis=1)[:, : count + 1]
+    vals = np.take_along_axis(ranked, part, axis=1)
+    keep = np.lexsort((part, vals), axis=1)
+    part = np.take_along_axis(part, keep, axis=1)
+    vals = np.take_along_axis(vals, keep, axis=1)
+    out = part[:, :count].astype(np.int64)
+    for i in np.nonzero(vals[:, count - 1] == vals[:, count])[0]:
+        out[i] = np.argsort(ranked[i], kind="stable")[:count]
+    return out
 
 
 def _draw_kicks(

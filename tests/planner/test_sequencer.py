@@ -398,16 +398,31 @@ def test_warm_search_without_local_search_is_the_ga(rng: np.random.Generator) ->
 
 
 def test_warm_ils_iterations_replace_ils_iterations_when_warm(rng: np.random.Generator) -> None:
-    """A warm-started solve runs ``warm_ils_iterations`` kicks per individual (``None``: the
-    cold ``ils_iterations``); a cold solve ignores it."""
+    """A warm-started solve runs ``warm_ils_iterations`` kicks per individual, whatever the
+    cold ``ils_iterations``; a cold solve ignores it."""
     cost = _robot_like(rng, 40)
     warm = rng.permutation(40).tolist()
     base = FAST.as_dict()
-    no_kicks = GAParams(**{**base, "ils_iterations": 0, "warm_ils_iterations": None})
-    warm_zero = GAParams(**{**base, "warm_ils_iterations": 0})
+    no_kicks = GAParams(**{**base, "ils_iterations": 0, "warm_ils_iterations": 0})
+    warm_zero = GAParams(**{**base, "ils_iterations": 50, "warm_ils_iterations": 0})
     a = solve_sequence(cost, params=no_kicks, initial=warm)
     b = solve_sequence(cost, params=warm_zero, initial=warm)
     assert a.order == b.order and a.history == b.history
-    cold_a = solve_sequence(cost, params=FAST)
+    cold_a = solve_sequence(cost, params=GAParams(**{**base, "ils_iterations": 50}))
     cold_b = solve_sequence(cost, params=warm_zero)
     assert cold_a.order == cold_b.order and cold_a.history == cold_b.history
+
+
+def test_neighbour_lists_equal_a_stable_sort(rng: np.random.Generator) -> None:
+    """The partial selection of the candidate lists gives a stable sort's first entries, ties
+    across the selection's edge included."""
+    from planner.sequencer import _neighbour_lists
+
+    for trial in range(100):
+        n = int(rng.integers(3, 50))
+        k = int(rng.integers(1, n))
+        ranked = rng.integers(0, 3 if trial % 2 else 1000, size=(n, n)).astype(float)
+        np.fill_diagonal(ranked, np.inf)
+        got = _neighbour_lists(ranked, k)
+        assert np.array_equal(got[0], np.argsort(ranked, axis=1, kind="stable")[:, :k])
+        assert np.array_equal(got[1], np.argsort(ranked.T, axis=1, kind="stable")[:, :k])
