@@ -27,12 +27,14 @@ It prints three tables:
    matrices from scratch, and the matrices a lazy plan hands the sequencer round by round
    (exact and estimated edges mixed; seeded panels of ``planner.examples.panel_task``, captured
    from one lazy plan per size and seed with the SQLite pair store of ``bench_lazy.py`` and
-   cached under ``/tmp/bench``), plus the full exact matrix of a panel whose pairs are all in
-   the store. The rounds are replayed as the plan runs them: the first from scratch, every
-   later one warm-started from the previous round's order, once with ``warm_search = "ga"``
-   (the whole GA on a warm population, the former behaviour) and once with the default
-   iterated local search, side by side; the table gives the gap to LKH-3 on each matrix and
-   the seconds, the summary the median gap and the seconds summed over a plan's rounds.
+   cached under ``/tmp/bench``), plus (n <= 400) the full exact matrix of a panel whose pairs
+   are all in the store. The rounds are replayed as the plan runs them: the first from
+   scratch, every later one warm-started from the variant's own previous order, side by side:
+   ``before`` (``warm_ils_iterations = None``: the whole GA, the warm order in its population,
+   the former behaviour), ``after`` (the defaults: 150 kicks per offspring, no patched seed),
+   ``w300`` (300 kicks) and ``ils`` (``warm_search = "ils"``); the table gives the gap to
+   LKH-3 on each matrix and the seconds, the summary the median gap and the seconds summed
+   over a plan's rounds. The target (exit code): ``after`` within 0.5 % of LKH-3 everywhere.
 
 The targets (exit code 0): Held-Karp exact, the GA within 1 % of the GLS reference
 (``--strict``: of the better reference), and at most 2 s per solve at n = 100. Reference
@@ -346,6 +348,7 @@ def bench_lkh(
     variants = {
         "before": GAParams(warm_ils_iterations=None),  # the whole GA, as cold
         "after": GAParams(),  # the defaults: the GA with fewer kicks per offspring
+        "w300": GAParams(warm_ils_iterations=300),
         "ils": GAParams(warm_search="ils"),
     }
 
@@ -402,7 +405,7 @@ def bench_lkh(
             res = timed_solve(cost, 0, True, GAParams())
             row(n, f"robot s{seed}", 1, cost, 0, True, {v: res for v in variants})
         for seed in plan_seeds:
-            for mode in ("full", "lazy"):
+            for mode in ("full", "lazy") if n <= 400 else ("lazy",):  # full: 25 min at 245
                 cap = lazy_round_matrices(n, seed, mode, store_path)
                 if cap is None:
                     print(f"{n:>5} {mode + ' s' + str(seed):>14}: pairs not in the store, skipped")
