@@ -30,6 +30,13 @@ differ by a constant) but point the candidate lists and gain tests at the arcs t
 likes. On the benchmark this reaches the proven optimum or OR-Tools' best for n <= 100 and stays
 within about 1 % of the optimum at n = 200 (see ``tests/benchmarks/bench_sequencer.py``).
 
+A warm start (``initial``: the last round's order of a lazy matrix, on a matrix that changed a
+little) joins the initial population in place of the patched tour, and every individual then
+gets ``warm_ils_iterations`` kicks instead of ``ils_iterations``: on the lazy plans of the
+benchmark, a quarter of the kicks cost a third of the time per round at n = 245 and 1000 and
+stay within 0.15 % of LKH-3 (``warm_search = "ils"``, the local search on the warm order alone,
+is faster still and slightly longer).
+
 The open path is solved as a closed tour on a copy of the matrix whose arcs into the start cost
 zero. Infinite entries become a finite penalty larger than any finite tour
 (:func:`planner.exact.penalized_matrix`); an order that still needs one is returned with
