@@ -30,6 +30,13 @@ differ by a constant) but point the candidate lists and gain tests at the arcs t
 likes. On the benchmark this reaches the proven optimum or OR-Tools' best for n <= 100 and stays
 within about 1 % of the optimum at n = 200 (see ``tests/benchmarks/bench_sequencer.py``).
 
+A warm start (``initial``: the last round's order of a lazy matrix, on a matrix that changed a
+little) joins the initial population in place of the patched tour, and every individual then
+gets ``warm_ils_iterations`` kicks instead of ``ils_iterations``: on the lazy plans of the
+benchmark, a quarter of the kicks cost a third of the time per round at n = 245 and 1000 and
+stay within 0.15 % of LKH-3 (``warm_search = "ils"``, the local search on the warm order alone,
+is faster still and slightly longer).
+
 The open path is solved as a closed tour on a copy of the matrix whose arcs into the start cost
 zero. Infinite entries become a finite penalty larger than any finite tour
 (:func:`planner.exact.penalized_matrix`); an order that still needs one is returned with
@@ -82,6 +89,9 @@ logger = logging.getLogger(__name__)
 METHODS = ("trivial", "held-karp", "memetic-ga", "gtsp-exhaustive", "gtsp-alternating")
 """Values of :attr:`SequenceResult.method`."""
 
+WARM_SEARCHES = ("ils", "ga")
+"""Values of :attr:`GAParams.warm_search`."""
+
 
 @dataclass(frozen=True, slots=True)
 class GAParams:
@@ -133,6 +143,19 @@ class GAParams:
         Stop after this many generations without a better best order.
     seed
         Seed of the random generator; the same seed gives the same order.
+    warm_search
+        What a warm start (``initial`` of :func:`solve_sequence`) runs: ``"ga"`` (default), the
+        GA with the warm order in its initial population, or ``"ils"``, an iterated local search
+        on the warm order alone (its local search, then generations of kicks on the current
+        order, under the same stopping criteria as the GA): the fastest, but it cannot leave
+        the warm order's basin and ends slightly longer (see
+        ``tests/benchmarks/bench_sequencer.py``). Without ``local_search`` it is ``"ga"``.
+    warm_ils_iterations
+        ``ils_iterations`` of a warm-started solve; its initial population then also skips the
+        patched assignment tour (``None``: a warm solve runs as a cold one, the warm order
+        added). A matrix that changed a little since the warm order was found (the rounds of
+        a lazy matrix) needs fewer kicks per offspring: the crossover of near-optimal parents
+        does the rest, at a fraction of the time.
     """
 
     population_size: int = 6
@@ -150,6 +173,8 @@ class GAParams:
     max_runtime_s: float | None = 30.0
     no_improvement_generations: int = 30
     seed: int = 0
+    warm_search: str = "ga"
+    warm_ils_iterations: int | None = 150
 
     def __post_init__(self) -> None:
         def bad(name: str, what: str) -> SequencingError:
@@ -194,6 +219,11 @@ class GAParams:
             raise bad("no_improvement_generations", "must be an integer >= 1")
         if not is_int(self.seed) or self.seed < 0:
             raise bad("seed", "must be an integer >= 0")
+        if self.warm_search not in WARM_SEARCHES:
+            raise bad("warm_search", f"must be one of {', '.join(WARM_SEARCHES)}")
+        warm_ils = self.warm_ils_iterations
+        if warm_ils is not None and (not is_int(warm_ils) or not 0 <= warm_ils <= 1_000_000):
+            raise bad("warm_ils_iterations", "must be an integer in [0, 1000000] or None")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> GAParams:
@@ -389,8 +419,10 @@ def solve_sequence(
         GA hooks (:class:`SequencerCallbacks`).
     initial
         (n,) an order to warm-start from (e.g. the last round's on a matrix that changed a
-        little): it joins the GA's initial population, so the result is never worse than it
-        on ``cost_s``. Ignored by the exact methods.
+        little): it joins the GA's initial population (``params.warm_search = "ga"``) or the
+        iterated local search starts from it (``"ils"``), with ``params.warm_ils_iterations``
+        kicks per individual; either way the result is never worse than it on ``cost_s``.
+        Ignored by the exact methods.
 
     Returns
     -------
@@ -495,6 +527,13 @@ def _memetic_ga(
     rng = np.random.default_rng(params.seed)
     size = params.population_size
     use_ls = params.local_search
+    steps = params.ils_iterations if use_ls else 0
+    if initial is not None and params.warm_ils_iterations is not None and use_ls:
+        steps = params.warm_ils_iterations
+    if initial is not None and use_ls and params.warm_search == "ils":
+        return _warm_ils(
+            kern, work, search, neigh, eps, start, initial, steps, params, stop, callbacks, rng
+        )
 
     # Initial population: the patched assignment tour, nearest-neighbour tours from the start
     # and from other first nodes, then random permutations of the non-start nodes.
@@ -503,8 +542,8 @@ def _memetic_ga(
     seeds: list[IntArray] = []
     if initial is not None:
         seeds.append(initial.astype(np.int64).copy())
-    if succ is not None:
-        seeds.append(_patched_tour(work, succ))
+    if succ is not None and not (initial is not None and params.warm_ils_iterations is not None):
+        seeds.append(_patched_tour(work, succ))  # a cold start's best seed; a warm one has its own
     n_greedy = min(params.greedy_starts, n)
     firsts = [start, *rng.choice(others, size=max(0, n_greedy - 1), replace=False).tolist()]
     seeds += [kern.nearest_neighbour(work, first, start) for first in firsts[:n_greedy]]
@@ -516,7 +555,6 @@ def _memetic_ga(
         else:
             pop[k, 0] = start
             pop[k, 1:] = rng.permutation(others)
-    steps = params.ils_iterations if use_ls else 0
     costs = kern.improve_all(
         search,
         neigh,
@@ -570,6 +608,41 @@ def _memetic_ga(
         history.append(best_cost)
         callbacks.on_generation(generation, best_cost)
     return best, generation, history
+
+
+def _warm_ils(
+    kern: SimpleNamespace,
+    work: FloatArray,
+    search: FloatArray,
+    neigh: IntArray,
+    eps: float,
+    start: int,
+    initial: IntArray,
+    steps: int,
+    params: GAParams,
+    stop: StopCriterion,
+    callbacks: SequencerCallbacks,
+    rng: np.random.Generator,
+) -> tuple[IntArray, int, list[float]]:
+    """The warm start's iterated local search: the order is repaired by the local search, then
+    each generation kicks it ``steps`` times (a kick is kept when the order is not longer, so
+    its length never grows). Returns what :func:`_memetic_ga` returns."""
+    n = work.shape[0]
+    steps = max(1, steps)
+    tour = initial.astype(np.int64).copy()
+    kern.rotate(tour, start, np.empty(n, dtype=np.int64))
+    kern.improve(search, neigh, tour, start, eps, np.zeros((0, 4), dtype=np.int64))
+    best_cost = float(kern.tour_length(work, tour))
+    history = [best_cost]
+    generation = 0
+    while not stop(best_cost):
+        generation += 1
+        kicks = _draw_kicks(rng, 1, steps, n, params.kick_length)[0]
+        kern.improve(search, neigh, tour, start, eps, kicks)
+        best_cost = float(kern.tour_length(work, tour))
+        history.append(best_cost)
+        callbacks.on_generation(generation, best_cost)
+    return tour, generation, history
 
 
 def _assignment_relaxation(work: FloatArray) -> tuple[IntArray, FloatArray]:
@@ -679,9 +752,26 @@ def _neighbour_lists(ranked: FloatArray, count: int) -> IntArray:
 
     ``ranked`` is the (n, n) working matrix with ``inf`` on the diagonal.
     """
-    succ = np.argsort(ranked, axis=1, kind="stable")[:, :count]
-    pred = np.argsort(ranked.T, axis=1, kind="stable")[:, :count]
-    return np.ascontiguousarray(np.stack([succ, pred]), dtype=np.int64)
+    return np.ascontiguousarray(np.stack([_cheapest(ranked, count), _cheapest(ranked.T, count)]))
+
+
+def _cheapest(ranked: FloatArray, count: int) -> IntArray:
+    """(n, count) column indices of each row's ``count`` smallest entries, smallest first, ties
+    by index (as a stable sort of the rows): a partial selection, then a sort of the selected
+    only, about 3 times faster at n = 1000; a row with a tie across the selection's edge is
+    sorted whole."""
+    n = ranked.shape[1]
+    if count >= n:
+        return np.argsort(ranked, axis=1, kind="stable").astype(np.int64)
+    part = np.argpartition(ranked, count, axis=1)[:, : count + 1]
+    vals = np.take_along_axis(ranked, part, axis=1)
+    keep = np.lexsort((part, vals), axis=1)
+    part = np.take_along_axis(part, keep, axis=1)
+    vals = np.take_along_axis(vals, keep, axis=1)
+    out = part[:, :count].astype(np.int64)
+    for i in np.nonzero(vals[:, count - 1] == vals[:, count])[0]:
+        out[i] = np.argsort(ranked[i], kind="stable")[:count]
+    return out
 
 
 def _draw_kicks(
