@@ -372,12 +372,16 @@ def test_active_joints_sorted_in_model_order() -> None:
     assert_allclose(robot.v_upper, [3.15, 3.15, 3.15], rtol=0, atol=0)
 
 
-def test_unlisted_locked_joint_outside_limits_at_zero() -> None:
-    """A movable joint that is neither active nor locked is locked at 0, which must be in range."""
+def test_unlisted_locked_joint_outside_limits_at_the_nearest_limit() -> None:
+    """A movable joint that is neither active nor locked is locked at the URDF neutral 0, or at
+    the limit nearest 0 when 0 is outside its range (panda_joint4: [-3.0718, -0.0698]); the value
+    is reported in ``locked_joints``. A requested value outside the limits is still refused."""
     locked = {k: v for k, v in PANDA_WRIST.items() if k != "panda_joint4"}
+    robot = load_robot(vendor_urdf(PANDA), active_joints=PANDA_ARM[:3], locked_joints=locked)
+    assert robot.locked_joints["panda_joint4"] == pytest.approx(-0.0698)
     with pytest.raises(RobotModelError, match="panda_joint4") as err:
-        load_robot(vendor_urdf(PANDA), active_joints=PANDA_ARM[:3], locked_joints=locked)
-    assert err.value.joint == "panda_joint4"
+        load_robot(vendor_urdf(PANDA), active_joints=PANDA_ARM[:3],
+                   locked_joints={**locked, "panda_joint4": 0.0})  # fmt: skip
     assert err.value.field == "locked_joints.panda_joint4"
     assert err.value.value == 0.0
 
