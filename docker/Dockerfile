@@ -29,6 +29,15 @@ RUN python -m pip wheel --no-cache-dir --no-deps --no-build-isolation -w /tmp/wh
     && /opt/cycletime/bin/pip install --no-cache-dir --no-deps /tmp/wheels/cycletime-*.whl \
     && /opt/cycletime/bin/pip check
 
+# What the service never runs leaves the venv: pip, headers, static libraries, test suites,
+# symbol tables (docker/slim_venv.sh says what and how much). binutils' strip is needed here
+# only; this stage is not shipped.
+# hadolint ignore=DL3008
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends binutils \
+    && rm -rf /var/lib/apt/lists/*
+COPY docker/slim_venv.sh /tmp/slim_venv.sh
+RUN sh /tmp/slim_venv.sh /opt/cycletime
 
 FROM python:3.11-slim
 
@@ -37,7 +46,8 @@ FROM python:3.11-slim
 # hadolint ignore=DL3008
 RUN apt-get update \
     && apt-get install -y --no-install-recommends libgomp1 \
-    && rm -rf /var/lib/apt/lists/*
+    && apt-get clean \
+    && rm -rf /var/lib/apt/lists/* /var/cache/apt/*.bin
 
 # An unprivileged user; /data is the job store (CYCLETIME_DATA_DIR), a volume in compose.
 RUN groupadd --system --gid 10001 cycletime \
@@ -59,10 +69,12 @@ ENV PATH=/opt/cycletime/bin:$PATH \
 USER 10001:10001
 WORKDIR /home/cycletime
 
-# Check that the native libraries load, and compile the numba kernels once into the image's
-# cache: a container's first pair is then as fast as the others (on a CPU unlike the build
-# machine's, numba compiles them again on first use).
-RUN python -c "import numpy as np, planner, matplotlib.pyplot; \
+# Check that the native libraries load (they were stripped in the build stage), and compile
+# the numba kernels once into the image's cache: a container's first pair is then as fast as
+# the others (on a CPU unlike the build machine's, numba compiles them again on first use).
+RUN python -c "import numpy as np, planner, matplotlib.pyplot as plt, io, uvloop, httptools, \
+pydantic_core, distributed, msgpack, yaml, scipy.optimize, PIL.Image; \
+plt.plot([0, 1]); plt.savefig(io.BytesIO(), format='png'); \
 r = planner.load_builtin_robot('arm3'); \
 o = planner.compute_pair(r, np.array([-0.5, 0.3, -1.0]), np.array([0.4, 0.5, -0.8]), \
     planner.TransferParams.from_dict({'max_evaluations': 8})); \
