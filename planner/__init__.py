@@ -51,6 +51,13 @@ from planner.exceptions import (
 from planner.executors import SerialExecutor as SerialExecutor
 from planner.executors import default_workers as default_workers
 from planner.executors import make_executor as make_executor
+from planner.export import CB3_PERIOD_S as CB3_PERIOD_S
+from planner.export import E_SERIES_PERIOD_S as E_SERIES_PERIOD_S
+from planner.export import CycleSetpoints as CycleSetpoints
+from planner.export import ExportParams as ExportParams
+from planner.export import ToolPose as ToolPose
+from planner.export import cycle_setpoints as cycle_setpoints
+from planner.export import tool_pose as tool_pose
 from planner.ik import IKChoice as IKChoice
 from planner.ik import IKParams as IKParams
 from planner.ik import IKResult as IKResult
@@ -132,15 +139,19 @@ from planner.transfer import optimize_transfer as optimize_transfer
 
 __all__ = [
     "BUILTIN_ROBOTS",
+    "CB3_PERIOD_S",
     "EXAMPLES",
+    "E_SERIES_PERIOD_S",
     "STAGES",
     "START_ID",
     "SUBMIT_IK_BUDGET_S",
     "BaselineLeg",
     "Baselines",
     "ConventionalBaseline",
+    "CycleSetpoints",
     "Document",
     "DocumentField",
+    "ExportParams",
     "FirstOf",
     "GAParams",
     "HermitePath",
@@ -192,6 +203,7 @@ __all__ = [
     "TimingParams",
     "TimingResult",
     "TimingStatus",
+    "ToolPose",
     "Trajectory",
     "TrajectorySamples",
     "TransferError",
@@ -203,6 +215,7 @@ __all__ = [
     "Verification",
     "check_task",
     "compute_pair",
+    "cycle_setpoints",
     "default_workers",
     "document_fields",
     "example_task",
@@ -226,6 +239,7 @@ __all__ = [
     "solve_position_ik",
     "solve_sequence",
     "time_path",
+    "tool_pose",
     "tour_cost",
     "verify_trajectory",
 ]
