@@ -18,7 +18,7 @@ import pytest
 from matplotlib.image import imread
 from numpy.testing import assert_allclose
 
-from planner import PlanOptions
+from planner import PlanOptions, Robot
 from planner.exceptions import PlannerError
 from planner.plot import DEFAULT_FIGSIZE, _view, plot_plan, save_plan_plot
 from planner.result import PlanResult
@@ -527,3 +527,123 @@ def test_a_result_document_is_not_a_plan_result(rng: np.random.Generator) -> Non
     """A result document (dict) must be read with PlanResult.from_dict first."""
     with pytest.raises(PlannerError, match="from_dict"):
         plot_plan(_document(3, rng))  # type: ignore[arg-type]
+
+
+# --------------------------------------------------------------------------------------------
+# Swept tool paths, labels, clipping, title
+
+
+def _planned_with(robot: Robot, n: int, rng: np.random.Generator, **kwargs: Any) -> PlanResult:
+    """A synthetic result that names ``robot`` (its fingerprint), so that it can be swept."""
+    from planner import forward_position
+
+    doc = _document(n, rng, **kwargs)
+    doc["robot"]["fingerprint"] = robot.fingerprint
+    # Points where the robot puts the tool, on a panel of the arm's workspace.
+    for p in doc["points"]:
+        p["q"] = [float(rng.uniform(-0.6, 0.6)), float(rng.uniform(0.2, 0.6)), -1.0]
+        p["position"] = forward_position(robot, np.array(p["q"])).tolist()
+    by_id = {p["id"]: p for p in doc["points"]}
+    for leg in doc["legs"]:
+        leg["q_from"], leg["q_to"] = by_id[leg["from"]]["q"], by_id[leg["to"]]["q"]
+    doc["start"].update(
+        q=by_id[doc["start"]["id"]]["q"], position=by_id[doc["start"]["id"]]["position"]
+    )
+    return PlanResult.from_dict(doc)
+
+
+def test_swept_paths_are_the_forward_kinematics_of_the_legs(
+    arm3: Robot, rng: np.random.Generator
+) -> None:
+    """With the robot, each leg is drawn as the tool path of its Hermite joint path and each
+    conventional move as that of its straight joint line: their ends are the tool positions of
+    the end configurations, their middles those of the paths' middles (1e-12 m)."""
+    from planner import HermitePath, forward_position
+
+    result = _planned_with(arm3, 6, rng, closed=True)
+    view = _view(result, arm3)
+    assert len(view.swept) == len(result.legs)
+    for leg, swept in zip(result.legs, view.swept, strict=True):
+        assert swept is not None and swept.shape[1] == 3
+        path = HermitePath.from_vector(
+            np.array(leg.q_from), np.array(leg.q_to), np.array(leg.params), leg.n_via
+        )
+        ends = forward_position(arm3, np.array([leg.q_from, path(0.5), leg.q_to]))
+        assert_allclose(swept[[0, len(swept) // 2, -1]], ends, rtol=0, atol=1e-12)
+    q = {p.id: np.array(p.q) for p in result.points}
+    conv = list(result.baselines.conventional.order)
+    for a, b in itertools.pairwise([*conv, conv[0]]):
+        line = view.conv_swept[(a, b)]
+        mid = forward_position(arm3, (q[a] + q[b]) / 2.0)
+        assert_allclose(line[len(line) // 2], mid, rtol=0, atol=1e-12)
+    assert all(p is None for p in _view(result).swept) and not _view(result).conv_swept
+
+
+def test_another_robot_is_refused(arm3: Robot, rng: np.random.Generator) -> None:
+    """A robot whose fingerprint is not the plan's is an error on field robot."""
+    with pytest.raises(PlannerError) as exc:
+        plot_plan(_result(3, rng), robot=arm3, dpi=20)
+    assert exc.value.field == "robot"
+
+
+def _boxes(ax: Any, renderer: Any) -> list[Any]:
+    out = []
+    for t in ax.texts:
+        patch = t.get_bbox_patch()
+        out.append(patch.get_window_extent(renderer) if patch else t.get_window_extent(renderer))
+    return out
+
+
+@pytest.mark.parametrize("n", [12, 45])
+def test_labels_do_not_overlap_and_nothing_is_clipped(
+    arm3: Robot, rng: np.random.Generator, n: int
+) -> None:
+    """At 12 and 45 points: point ids and leg numbers overlap no other label, most points are
+    labelled, every text is inside the figure, and the 3-D panels' axis labels clear the strip
+    below them (the x label used to hang into it)."""
+    from matplotlib.text import Text
+
+    from planner.plot import _build_figure
+
+    fig = _build_figure(_planned_with(arm3, n, rng), robot=arm3, dpi=80, figsize=None)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    ax_min, ax_conv, ax_strip = fig.axes[:3]
+    for ax in (ax_min, ax_conv):
+        boxes = _boxes(ax, renderer)
+        for a, b in itertools.combinations(boxes, 2):
+            assert not a.overlaps(b), (a, b)
+        ids = [t.get_text() for t in ax.texts if t.get_text().startswith("h")]
+        assert len(ids) >= 0.6 * n and len(set(ids)) == len(ids)
+        assert ax.get_tightbbox(renderer).y0 >= ax_strip.bbox.y1
+    numbers = [t.get_text() for t in ax_min.texts if t.get_text().isdigit()]
+    assert len(numbers) >= 0.4 * n  # a random order crosses itself: some legs stay unnumbered
+    frame = fig.bbox
+    texts: list[Text] = [fig._suptitle] if fig._suptitle else []  # type: ignore[attr-defined]
+    for ax in fig.axes:
+        texts += [*ax.texts, ax.title, ax.xaxis.label, ax.yaxis.label]
+        if hasattr(ax, "zaxis"):
+            texts.append(ax.zaxis.label)
+        legend = ax.get_legend()
+        if legend is not None:
+            texts += legend.get_texts()
+    for t in texts:
+        if t.get_visible() and t.get_text().strip():
+            e = t.get_window_extent(renderer)
+            assert frame.x0 - 1 <= e.x0 and e.x1 <= frame.x1 + 1, t.get_text()
+            assert frame.y0 - 1 <= e.y0 and e.y1 <= frame.y1 + 1, t.get_text()
+
+
+def test_one_title_carries_the_cycle_time(arm3: Robot, rng: np.random.Generator) -> None:
+    """The cycle time and the savings are written once, in the figure's title; the panels
+    carry their tool path lengths (swept and by chords)."""
+    from planner.plot import _build_figure
+
+    result = _planned_with(arm3, 8, rng)
+    fig = _build_figure(result, robot=arm3, dpi=40, figsize=None)
+    titles = [fig.get_suptitle(), *(ax.get_title() for ax in fig.axes)]
+    cycle = f"{result.cycle_time_s:.2f} s"
+    assert sum(t.count(cycle) for t in titles) == 1 and cycle in fig.get_suptitle()
+    pct = f"{result.baselines.saving_vs_conventional_pct:.1f} %"
+    assert sum(t.count(pct) for t in titles) == 1
+    assert "swept tool path" in fig.axes[0].get_title() and "chords" in fig.axes[1].get_title()
