@@ -5,7 +5,9 @@ Subcommands:
 * ``transfer`` — the fastest rest-to-rest transfer between two joint configurations.
 * ``plan`` — plan a whole task document: the minimum-cycle-time order and its verified legs.
 * ``example`` — print a built-in example task (``plate``, ``door``).
-* ``plot`` — draw a plan result: points and orders in 3-D, limit usage over the cycle.
+* ``plot`` — draw a plan result: points and swept tool paths in 3-D, limit usage over the cycle.
+* ``export`` — a plan result as a controller program: URScript (``servoj`` at the controller
+  period) or CSV joint set-points.
 * ``robot inspect`` — what a URDF holds: joints and limits, frames, the tool chain, mass.
 * ``serve`` — run the REST service (settings from ``CYCLETIME_*`` environment variables).
 
@@ -27,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 from planner import PlanCallbacks
 
 if TYPE_CHECKING:
-    from planner import Task
+    from planner import PlanResult, Robot, Task
 
 __all__ = ["main"]
 
@@ -134,6 +136,35 @@ def _parser() -> argparse.ArgumentParser:
     pt.add_argument("result", help="result JSON file written by `cycletime plan`")
     pt.add_argument("-o", "--output", default="plan.png", help="PNG file [plan.png]")
     pt.add_argument("--dpi", type=int, default=110, help="resolution [dots per inch]")
+    _robot_arguments(pt, "to draw the swept tool paths (default: chords between the points)")
+
+    xp = sub.add_parser(
+        "export",
+        help="write a plan result as a URScript program or CSV set-points",
+        description="Replay a plan's whole cycle (legs as planned and verified, dwell "
+        "included) as joint set-points every --period seconds: a URScript program (one servoj "
+        "per controller period, after a movej to the start; UR e-Series 0.002 s, CB3 0.008 s) "
+        "or CSV (t [s], q [rad or m], qd [rad/s or m/s], tool position [m] and approach axis, "
+        "segment) for any other controller.",
+    )
+    xp.add_argument("result", help="result JSON file written by `cycletime plan`")
+    xp.add_argument(
+        "--format", choices=("urscript", "csv"), default="urscript", help="output [urscript]"
+    )
+    xp.add_argument(
+        "--period",
+        type=float,
+        default=0.002,
+        help="set-point period [s] (default 0.002, UR e-Series; 0.008 for a CB3)",
+    )
+    xp.add_argument(
+        "--joints",
+        metavar="J1,J2,...",
+        help="the controller's joints in its order (default: the URDF's, locked ones at their "
+        "values)",
+    )
+    xp.add_argument("-o", "--output", help="write the program here (default: stdout)")
+    _robot_arguments(xp, "the plan was made with")
 
     rb = sub.add_parser(
         "robot",
@@ -166,6 +197,28 @@ def _parser() -> argparse.ArgumentParser:
     sv.add_argument("--host", default="127.0.0.1", help="interface to listen on [127.0.0.1]")
     sv.add_argument("--port", type=int, default=8000, help="TCP port [8000]")
     return parser
+
+
+def _robot_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+    """--task / --robot / --active / --lock / --tool: the robot of a plan result."""
+    g = parser.add_argument_group(
+        "robot",
+        f"The robot {what}: the task file that was planned (--task), or a built-in robot name "
+        "or URDF with the same joints, locks and tool as planned. A plan of a built-in robot "
+        "with its default options needs none of these.",
+    )
+    g.add_argument("--task", help="task JSON file of the plan (its robot is used)")
+    g.add_argument("--robot", help="built-in robot name or URDF file")
+    g.add_argument("--active", help="comma-separated names of the active joints")
+    g.add_argument(
+        "--lock",
+        action="append",
+        type=_lock,
+        default=[],
+        metavar="NAME=VALUE",
+        help="lock a joint at a value [rad or m] (repeatable)",
+    )
+    g.add_argument("--tool", help="tool frame name")
 
 
 def _join_negative_values(argv: list[str]) -> list[str]:
@@ -366,16 +419,82 @@ def _example(args: argparse.Namespace) -> int:
     return 0
 
 
-def _plot(args: argparse.Namespace) -> int:
-    from planner import PlanResult, save_plan_plot
+def _load_result(path: str) -> PlanResult:
+    from planner import PlanResult
 
-    with open(args.result, encoding="utf-8") as fh:
+    with open(path, encoding="utf-8") as fh:
         try:
             doc = json.load(fh)
         except json.JSONDecodeError as exc:
-            raise ValueError(f"{args.result}: not valid JSON: {exc}") from None
-    save_plan_plot(PlanResult.from_dict(doc), args.output, dpi=args.dpi)
+            raise ValueError(f"{path}: not valid JSON: {exc}") from None
+    return PlanResult.from_dict(doc)
+
+
+def _result_robot(args: argparse.Namespace, result: PlanResult, *, required: bool) -> Robot | None:
+    """The robot of a plan result, from --task or --robot (with --active, --lock, --tool), or
+    the built-in robot the result names when its fingerprint matches; ``None`` if none given
+    and not ``required``."""
+    from planner import BUILTIN_ROBOTS, load_builtin_robot, load_robot, robot_from_spec
+
+    if args.task and args.robot:
+        raise ValueError("give --task or --robot, not both")
+    if args.task:
+        if args.active or args.lock or args.tool:
+            raise ValueError("--active, --lock and --tool go with --robot; --task has its robot")
+        return robot_from_spec(_load_task(args.task).robot)
+    options: dict[str, Any] = {
+        "active_joints": args.active.split(",") if args.active else None,
+        "locked_joints": dict(args.lock) or None,
+        "tool_frame": args.tool,
+    }
+    if args.robot:
+        if args.robot in BUILTIN_ROBOTS:
+            return load_builtin_robot(args.robot, **options)
+        return load_robot(args.robot, **options)
+    if result.robot.name in BUILTIN_ROBOTS:
+        robot = load_builtin_robot(result.robot.name, **options)
+        if robot.fingerprint == result.robot.fingerprint:
+            return robot
+    if required:
+        raise ValueError(
+            f"the result's robot {result.robot.name!r} is not a built-in robot with its default "
+            "options: name the task file that was planned (--task TASK.json) or the robot "
+            "(--robot URDF --active ... --lock ... --tool ...)"
+        )
+    return None
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from planner import save_plan_plot
+
+    result = _load_result(args.result)
+    robot = _result_robot(args, result, required=False)
+    save_plan_plot(result, args.output, dpi=args.dpi, robot=robot)
     print(f"cycletime: plan picture written to {args.output}", file=sys.stderr)
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from planner import ExportParams, cycle_setpoints
+
+    result = _load_result(args.result)
+    robot = _result_robot(args, result, required=True)
+    assert robot is not None
+    joints = [j for j in args.joints.replace(" ", "").split(",") if j] if args.joints else None
+    params = ExportParams(period_s=args.period, joints=tuple(joints) if joints else None)
+    setpoints = cycle_setpoints(robot, result, params)
+    text = setpoints.urscript() if args.format == "urscript" else setpoints.csv()
+    if args.output:
+        with open(args.output, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        print(
+            f"cycletime: {args.format} of the {setpoints.cycle_time_s:.3f} s cycle, "
+            f"{setpoints.n_samples} set-points every {setpoints.period_s:g} s "
+            f"({', '.join(setpoints.joint_names)}), written to {args.output}",
+            file=sys.stderr,
+        )
+    else:
+        sys.stdout.write(text)
     return 0
 
 
@@ -455,6 +574,7 @@ _COMMANDS = {
     "plan": _plan,
     "example": _example,
     "plot": _plot,
+    "export": _export,
     "robot": _robot,
     "serve": _serve,
 }

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from app.cli import main
@@ -142,7 +144,17 @@ def test_plan_reports_bad_task_fields(tmp_path: Any, capsys: pytest.CaptureFixtu
 
 @pytest.mark.parametrize(
     "command",
-    [[], ["transfer"], ["plan"], ["example"], ["plot"], ["serve"], ["robot"], ["robot", "inspect"]],
+    [
+        [],
+        ["transfer"],
+        ["plan"],
+        ["example"],
+        ["plot"],
+        ["export"],
+        ["serve"],
+        ["robot"],
+        ["robot", "inspect"],
+    ],
 )
 def test_help_text_shows_plain_percent_signs(
     capsys: pytest.CaptureFixture[str], command: list[str]
@@ -266,3 +278,79 @@ def test_robot_inspect_bad_names_list_the_alternatives(
     assert len(err) == 1 and needle in err[0]
     assert main(["robot", "inspect", "/no/such/arm.urdf"]) == 2
     assert "/no/such/arm.urdf" in capsys.readouterr().err
+
+
+def _ur5_cell(tmp_path: Path) -> Path:
+    """A task file for the UR5 (arm joints active, wrist locked) naming its URDF by path."""
+    from tests.app.conftest import UR5, UR5_ARM, UR5_WRIST
+    from tests.helpers import vendor_urdf
+
+    task = {
+        "name": "ur5 cli",
+        "robot": {
+            "urdf_file": str(vendor_urdf(UR5)),
+            "active_joints": UR5_ARM,
+            "locked_joints": UR5_WRIST,
+        },
+        "points": [
+            {"id": "p0", "q": [-1.2, -1.6, 1.0]},
+            {"id": "p1", "q": [-0.8, -1.3, 0.8]},
+            {"id": "p2", "q": [-0.4, -1.0, 0.6]},
+        ],
+        "dwell_s": 0.2,
+        "options": {"transfer": {"max_evaluations": 30}},
+    }
+    path = tmp_path / "ur5.json"
+    path.write_text(json.dumps(task))
+    return path
+
+
+def test_export_urscript_and_csv(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`export --task` writes a URScript program whose servoj set-points cover the cycle at the
+    period (parsed back, dwell included) and a CSV at another period; `plot --task` draws the
+    swept paths; without --task a UR5 result names what to give."""
+    from tests.urscript import parse_urscript
+
+    task = _ur5_cell(tmp_path)
+    result = tmp_path / "result.json"
+    assert main(["plan", str(task), "-o", str(result), "--workers", "1", "--no-progress"]) == 0
+    cycle = json.loads(result.read_text())["cycle_time_s"]
+    prog = tmp_path / "cycle.script"
+    rc = main(["export", str(result), "--task", str(task), "-o", str(prog)])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    assert str(prog) in err and "0.002 s" in err
+    parsed = parse_urscript(prog.read_text())
+    assert parsed.period_s == 0.002
+    assert len(parsed.setpoints) == math.ceil(cycle / 0.002 - 1e-9)
+    assert parsed.setpoints.shape[1] == 6 and np.all(parsed.setpoints[:, 3:] == [-1.2, 0.7, 0.3])
+    rc = main(["export", str(result), "--task", str(task), "--format", "csv", "--period", "0.008"])
+    out = capsys.readouterr().out.splitlines()
+    assert rc == 0 and out[0].startswith("t_s,q_shoulder_pan_joint,")
+    assert len(out) - 1 == math.ceil(cycle / 0.008 - 1e-9) + 1
+    png = tmp_path / "plan.png"
+    assert main(["plot", str(result), "--task", str(task), "-o", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    capsys.readouterr()
+    assert main(["export", str(result)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--task" in err and len(err.splitlines()) == 1
+
+
+def test_export_of_a_builtin_robot_needs_no_task(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A plan of the built-in arm exports to CSV by itself; URScript explains it needs six
+    joints; a bad period names the field."""
+    task = tmp_path / "task.json"
+    task.write_text(json.dumps(SMALL_TASK))
+    result = tmp_path / "result.json"
+    assert main(["plan", str(task), "-o", str(result), "--workers", "1", "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main(["export", str(result), "--format", "csv", "--period", "0.05"]) == 0
+    rows = capsys.readouterr().out.splitlines()
+    assert rows[0].split(",")[:4] == ["t_s", "q_waist", "q_shoulder", "q_elbow"]
+    assert main(["export", str(result)]) == 2
+    assert "6 joints" in capsys.readouterr().err
+    assert main(["export", str(result), "--period", "0"]) == 2
+    assert "period_s" in capsys.readouterr().err
