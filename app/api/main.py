@@ -6,10 +6,11 @@ from fastapi import APIRouter, Depends
 
 from app.api.deps import require_api_key
 from app.api.errors import ERROR_RESPONSES
-from app.api.routes import jobs, robots
+from app.api.routes import jobs, program, robots
 
 __all__ = ["api_router"]
 
 api_router = APIRouter(dependencies=[Depends(require_api_key)], responses=ERROR_RESPONSES)
 api_router.include_router(robots.router)
 api_router.include_router(jobs.router)
+api_router.include_router(program.router)

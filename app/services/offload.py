@@ -37,6 +37,7 @@ __all__ = [
     "check_task",
     "inspect_robot",
     "leg_document",
+    "program_document",
     "render_plot",
     "warm_up",
 ]
@@ -199,10 +200,33 @@ def leg_document(
     return {"ok": json.dumps(doc, allow_nan=False, separators=(",", ":"))}
 
 
-def render_plot(result_json: str) -> Outcome:
-    """The plan picture (PNG bytes) of a result document."""
+def render_plot(result_json: str, task_json: str | None = None) -> Outcome:
+    """The plan picture (PNG bytes) of a result document; with the job's task, the 3-D views
+    draw the tool paths the legs sweep (the task's robot), else chords."""
     try:
-        return {"ok": planner.plot_plan(planner.PlanResult.from_dict(json.loads(result_json)))}
+        result = planner.PlanResult.from_dict(json.loads(result_json))
+        robot = _robot(json.loads(task_json)["robot"]) if task_json is not None else None
+        return {"ok": planner.plot_plan(result, robot=robot)}
+    except planner.PlannerError as exc:
+        return {"error": exc.as_dict()}
+
+
+def program_document(
+    task_json: str, result_json: str, fmt: str, period_s: float, max_samples: int
+) -> Outcome:
+    """A job's whole cycle as a controller program: URScript or CSV text
+    (:func:`planner.cycle_setpoints` at ``period_s``).
+
+    Returns ``{"ok": text}`` or ``{"error": detail}`` (a robot that URScript cannot drive,
+    more set-points than ``max_samples``, a leg that cannot be re-timed).
+    """
+    try:
+        result = planner.PlanResult.from_dict(json.loads(result_json))
+        robot = _robot(json.loads(task_json)["robot"])
+        setpoints = planner.cycle_setpoints(
+            robot, result, planner.ExportParams(period_s=period_s), max_samples=max_samples
+        )
+        return {"ok": setpoints.urscript() if fmt == "urscript" else setpoints.csv()}
     except planner.PlannerError as exc:
         return {"error": exc.as_dict()}
 

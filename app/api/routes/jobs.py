@@ -237,7 +237,7 @@ def get_plot(job_id: str, store: StoreDep, helpers: HelpersDep) -> Response:
     _, result = _succeeded(store, job_id)
     png = store.get_plot(job_id)
     if png is None:
-        out = helpers.call(render_plot, result)
+        out = helpers.call(render_plot, result, store.get_task_text(job_id))
         if "error" in out:
             raise HTTPException(422, detail=out["error"])
         png = out["ok"]
