@@ -82,3 +82,12 @@ class LegTrajectory(BaseModel):
         description="Joint torques (inverse dynamics plus friction), N·m or N; null for a "
         "zero-length leg."
     )
+    tool_position_m: list[list[float]] | None = Field(
+        default=None,
+        description="With tool_pose=true: the tool frame's origin per sample, (m, 3), m.",
+    )
+    tool_approach: list[list[float]] | None = Field(
+        default=None,
+        description="With tool_pose=true: the tool frame's z axis per sample (the approach "
+        "axis), (m, 3) unit vectors in the base frame.",
+    )

@@ -136,9 +136,18 @@ def check_task(doc: Mapping[str, Any]) -> Outcome:
 
 
 def leg_document(
-    task_json: str, result_json: str, job_id: str, k: int, dt_s: float, max_samples: int, fmt: str
+    task_json: str,
+    result_json: str,
+    job_id: str,
+    k: int,
+    dt_s: float,
+    max_samples: int,
+    fmt: str,
+    tool_pose: bool = False,
 ) -> Outcome:
-    """Leg ``k`` of a job's result, sampled every ``dt_s``, as JSON or CSV text.
+    """Leg ``k`` of a job's result, sampled every ``dt_s``, as JSON or CSV text; with
+    ``tool_pose``, the tool's position (m) and approach axis per sample too
+    (:func:`planner.tool_pose`).
 
     Returns ``{"ok": text}``, or ``{"error": detail, "status": 404 | 422}`` for a leg that does
     not exist or too many samples. Parsing and formatting happen here, not in the server.
@@ -183,6 +192,10 @@ def leg_document(
         }
     else:
         smp = planner.sample_with_torques(robot, traj, dt_s).as_dict()
+    if tool_pose:
+        pose = planner.tool_pose(robot, smp["q"])
+        smp["tool_position_m"] = pose.position_m.tolist()
+        smp["tool_approach"] = pose.approach.tolist()
     names = list(result.robot.joint_names)
     if fmt == "csv":
         return {"ok": samples_csv(names, smp)}

@@ -107,3 +107,30 @@ def test_program_contract(api: Paused) -> None:
     assert set(op["responses"]["200"]["content"]) == {"text/plain", "text/csv"}
     names = {p["name"] for p in op["parameters"]}
     assert names == {"job_id", "format", "period_s"}
+
+
+def test_leg_trajectory_with_the_tool_pose(
+    api: Paused, ur5_job: tuple[str, Any, planner.PlanResult]
+) -> None:
+    """tool_pose=true adds per sample the tool position (forward kinematics, m) and the unit
+    approach axis, to the JSON and as six CSV columns; without it the documents are unchanged."""
+    jid, task, _ = ur5_job
+    url = f"/v1/jobs/{jid}/legs/0/trajectory"
+    plain = api.client.get(url, params={"dt": 0.02}).json()
+    assert "tool_position_m" not in plain
+    doc = api.client.get(url, params={"dt": 0.02, "tool_pose": True}).json()
+    robot = planner.robot_from_spec(task["robot"])
+    pos = np.array(doc["tool_position_m"])
+    np.testing.assert_allclose(pos, planner.forward_position(robot, np.array(doc["q"])), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(doc["tool_approach"], axis=1), 1.0, atol=1e-12)
+    r = api.client.get(url, params={"dt": 0.02, "tool_pose": True, "format": "csv"})
+    rows = list(csv.reader(io.StringIO(r.text)))
+    assert rows[0][-6:] == [
+        "tool_x_m",
+        "tool_y_m",
+        "tool_z_m",
+        "approach_x",
+        "approach_y",
+        "approach_z",
+    ]
+    np.testing.assert_array_equal(np.array(rows[1:], dtype=float)[:, -6:-3], pos)

@@ -197,6 +197,9 @@ def get_leg_trajectory(
         Literal["json", "csv"] | None,
         Query(description="json or csv (default: from the Accept header)."),
     ] = None,
+    tool_pose: Annotated[
+        bool, Query(description="Add the tool pose per sample: position (m), approach axis.")
+    ] = False,
 ) -> Response:
     """Leg k re-timed exactly and sampled every dt: t, q, qd, qdd, tau (JSON or CSV)."""
     _, result = _succeeded(store, job_id)
@@ -212,6 +215,7 @@ def get_leg_trajectory(
         dt,
         settings.max_trajectory_samples,
         fmt,
+        tool_pose,
     )
     if "error" in out:
         raise HTTPException(out.get("status", 422), detail=out["error"])
