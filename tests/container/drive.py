@@ -164,6 +164,16 @@ def main() -> int:
             png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n",
             png.status_code,
         )
+        prog = c.get(f"/v1/jobs/{job['id']}/program", params={"format": "csv", "period_s": 0.008})
+        n_setpoints = math.ceil(res["cycle_time_s"] / 0.008 - 1e-9) + 1
+        check(
+            "program: the cycle's set-points every 0.008 s with the tool pose (CSV)",
+            prog.status_code == 200
+            and prog.headers["content-type"].startswith("text/csv")
+            and "tool_z_m" in prog.text.splitlines()[0]
+            and len(prog.text.splitlines()) == n_setpoints + 1,
+            prog.status_code,
+        )
 
         # 2. Local backend, same task: the plan must be the same.
         local = plan_locally(task)
