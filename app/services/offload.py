@@ -37,6 +37,7 @@ __all__ = [
     "check_task",
     "inspect_robot",
     "leg_document",
+    "program_document",
     "render_plot",
     "warm_up",
 ]
@@ -135,9 +136,18 @@ def check_task(doc: Mapping[str, Any]) -> Outcome:
 
 
 def leg_document(
-    task_json: str, result_json: str, job_id: str, k: int, dt_s: float, max_samples: int, fmt: str
+    task_json: str,
+    result_json: str,
+    job_id: str,
+    k: int,
+    dt_s: float,
+    max_samples: int,
+    fmt: str,
+    tool_pose: bool = False,
 ) -> Outcome:
-    """Leg ``k`` of a job's result, sampled every ``dt_s``, as JSON or CSV text.
+    """Leg ``k`` of a job's result, sampled every ``dt_s``, as JSON or CSV text; with
+    ``tool_pose``, the tool's position (m) and approach axis per sample too
+    (:func:`planner.tool_pose`).
 
     Returns ``{"ok": text}``, or ``{"error": detail, "status": 404 | 422}`` for a leg that does
     not exist or too many samples. Parsing and formatting happen here, not in the server.
@@ -182,6 +192,10 @@ def leg_document(
         }
     else:
         smp = planner.sample_with_torques(robot, traj, dt_s).as_dict()
+    if tool_pose:
+        pose = planner.tool_pose(robot, smp["q"])
+        smp["tool_position_m"] = pose.position_m.tolist()
+        smp["tool_approach"] = pose.approach.tolist()
     names = list(result.robot.joint_names)
     if fmt == "csv":
         return {"ok": samples_csv(names, smp)}
@@ -199,10 +213,33 @@ def leg_document(
     return {"ok": json.dumps(doc, allow_nan=False, separators=(",", ":"))}
 
 
-def render_plot(result_json: str) -> Outcome:
-    """The plan picture (PNG bytes) of a result document."""
+def render_plot(result_json: str, task_json: str | None = None) -> Outcome:
+    """The plan picture (PNG bytes) of a result document; with the job's task, the 3-D views
+    draw the tool paths the legs sweep (the task's robot), else chords."""
     try:
-        return {"ok": planner.plot_plan(planner.PlanResult.from_dict(json.loads(result_json)))}
+        result = planner.PlanResult.from_dict(json.loads(result_json))
+        robot = _robot(json.loads(task_json)["robot"]) if task_json is not None else None
+        return {"ok": planner.plot_plan(result, robot=robot)}
+    except planner.PlannerError as exc:
+        return {"error": exc.as_dict()}
+
+
+def program_document(
+    task_json: str, result_json: str, fmt: str, period_s: float, max_samples: int
+) -> Outcome:
+    """A job's whole cycle as a controller program: URScript or CSV text
+    (:func:`planner.cycle_setpoints` at ``period_s``).
+
+    Returns ``{"ok": text}`` or ``{"error": detail}`` (a robot that URScript cannot drive,
+    more set-points than ``max_samples``, a leg that cannot be re-timed).
+    """
+    try:
+        result = planner.PlanResult.from_dict(json.loads(result_json))
+        robot = _robot(json.loads(task_json)["robot"])
+        setpoints = planner.cycle_setpoints(
+            robot, result, planner.ExportParams(period_s=period_s), max_samples=max_samples
+        )
+        return {"ok": setpoints.urscript() if fmt == "urscript" else setpoints.csv()}
     except planner.PlannerError as exc:
         return {"error": exc.as_dict()}
 

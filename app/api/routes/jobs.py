@@ -194,6 +194,9 @@ instead of as JSON)."""
 
 LegIndex = Annotated[int, Path(ge=0, le=1_000_000, description="Leg index in the order, from 0.")]
 SamplingStep = Annotated[float, Query(ge=1e-4, le=1.0, description="Sampling step, s.")]
+ToolPose = Annotated[
+    bool, Query(description="Add the tool pose per sample: position (m) and approach axis.")
+]
 
 _NO_LEG: dict[int | str, dict[str, Any]] = {
     **_NOT_READY,
@@ -209,13 +212,15 @@ def _leg(
     settings: Settings,
     store: JobStore,
     helpers: HelperPool,
+    tool_pose: bool = False,
 ) -> str:
-    """Leg k of a succeeded job as JSON or CSV text, made by a helper process."""
+    """Leg k of a succeeded job as JSON or CSV text, made by a helper process (with the tool
+    pose per sample when ``tool_pose``)."""
     _, result = _succeeded(store, job_id)
     task = store.get_task_text(job_id)
     assert task is not None
     out = helpers.call(
-        leg_document, task, result, job_id, k, dt, settings.max_trajectory_samples, fmt
+        leg_document, task, result, job_id, k, dt, settings.max_trajectory_samples, fmt, tool_pose
     )
     if "error" in out:
         raise HTTPException(out.get("status", 422), detail=out["error"])
@@ -241,6 +246,7 @@ def get_leg_trajectory(
     helpers: HelpersDep,
     dt: SamplingStep = 0.004,
     format: Annotated[Literal["json", "csv"] | None, Query(include_in_schema=False)] = None,
+    tool_pose: ToolPose = False,
 ) -> Response:
     """Leg k re-timed exactly and sampled every dt: t, q, qd, qdd, tau, as JSON.
 
@@ -252,9 +258,10 @@ def get_leg_trajectory(
     # clients (openapi-python-client parses a 200 as the first media type it lists).
     fmt = format or ("csv" if "text/csv" in request.headers.get("accept", "") else "json")
     if fmt == "csv":
-        return _csv_response(job_id, k, _leg(job_id, k, dt, "csv", settings, store, helpers))
+        text = _leg(job_id, k, dt, "csv", settings, store, helpers, tool_pose)
+        return _csv_response(job_id, k, text)
     return Response(
-        content=_leg(job_id, k, dt, "json", settings, store, helpers),
+        content=_leg(job_id, k, dt, "json", settings, store, helpers, tool_pose),
         media_type="application/json",
     )
 
@@ -287,9 +294,11 @@ def get_leg_trajectory_csv(
     store: StoreDep,
     helpers: HelpersDep,
     dt: SamplingStep = 0.004,
+    tool_pose: ToolPose = False,
 ) -> Response:
     """Leg k re-timed exactly and sampled every dt, as CSV (the JSON route's samples)."""
-    return _csv_response(job_id, k, _leg(job_id, k, dt, "csv", settings, store, helpers))
+    text = _leg(job_id, k, dt, "csv", settings, store, helpers, tool_pose)
+    return _csv_response(job_id, k, text)
 
 
 @router.get(
@@ -309,7 +318,7 @@ def get_plot(job_id: str, store: StoreDep, helpers: HelpersDep) -> Response:
     _, result = _succeeded(store, job_id)
     png = store.get_plot(job_id)
     if png is None:
-        out = helpers.call(render_plot, result)
+        out = helpers.call(render_plot, result, store.get_task_text(job_id))
         if "error" in out:
             raise HTTPException(422, detail=out["error"])
         png = out["ok"]
