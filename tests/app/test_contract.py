@@ -66,10 +66,17 @@ NAMED = {
     ("get", "/v1/jobs/{job_id}/legs/{k}/trajectory"): "get_leg_trajectory",
     ("get", "/v1/jobs/{job_id}/legs/{k}/trajectory.csv"): "get_leg_trajectory_csv",
     ("get", "/v1/jobs/{job_id}/plot.png"): "get_plot",
+    ("get", "/v1/jobs/{job_id}/program"): "get_program",
+    ("get", "/v1/jobs/{job_id}/program.csv"): "get_program_csv",
 }
 """The operation id of each operation this test knows."""
 
-SUCCESS_MEDIA = {"get_plot": ["image/png"], "get_leg_trajectory_csv": ["text/csv"]}
+SUCCESS_MEDIA = {
+    "get_plot": ["image/png"],
+    "get_leg_trajectory_csv": ["text/csv"],
+    "get_program": ["text/plain"],
+    "get_program_csv": ["text/csv"],
+}
 """Success answers that are not JSON (every other success is JSON or empty)."""
 
 ERROR_REF = {"$ref": "#/components/schemas/ErrorResponse"}
@@ -275,6 +282,15 @@ def test_a_generated_client_drives_every_operation(
     np.testing.assert_array_equal(np.array(rows[1:], dtype=float)[:, 0], leg.t)
     np.testing.assert_array_equal(np.array(rows[1:], dtype=float)[:, 1:4], leg.q)
 
+    program = d.op("get_program_csv").sync(job.id, client=c, period_s=0.01)
+    assert isinstance(program, str), program
+    prow = list(csv.reader(io.StringIO(program)))
+    assert prow[0][0] == "t_s" and float(prow[-1][0]) == pytest.approx(
+        result.cycle_time_s, abs=0.011
+    )
+    urscript = d.op("get_program").sync(job.id, client=c)  # arm3 is no UR arm: a 422 model
+    assert isinstance(urscript, error := d.model("ErrorResponse")), urscript
+
     png = d.op("get_plot").sync(job.id, client=c)
     assert isinstance(png, client_pkg.types.File), png
     assert png.payload.read(8) == b"\x89PNG\r\n\x1a\n"
@@ -286,7 +302,6 @@ def test_a_generated_client_drives_every_operation(
     assert _wait(d, other.id, ("succeeded", "cancelled")).state.value in ("succeeded", "cancelled")
 
     # Errors, each parsed into the generated error model.
-    error = d.model("ErrorResponse")
     gone = d.op("cancel_job").sync(job.id, client=c)
     assert isinstance(gone, error) and gone.detail == f"job {job.id} already succeeded"
     missing = d.op("get_job").sync("0" * 32, client=c)

@@ -101,12 +101,16 @@ def test_program_errors(api: Paused, ur5_job: tuple[str, Any, planner.PlanResult
 
 
 def test_program_contract(api: Paused) -> None:
-    """operation id get_program; the 200 documents text/plain and text/csv only."""
-    op = api.client.get("/openapi.json").json()["paths"]["/v1/jobs/{job_id}/program"]["get"]
+    """get_program documents text/plain (URScript) only, get_program_csv text/csv only; the
+    first's ?format=csv stays for the URL the issue names, out of the schema."""
+    paths = api.client.get("/openapi.json").json()["paths"]
+    op = paths["/v1/jobs/{job_id}/program"]["get"]
     assert op["operationId"] == "get_program"
-    assert set(op["responses"]["200"]["content"]) == {"text/plain", "text/csv"}
-    names = {p["name"] for p in op["parameters"]}
-    assert names == {"job_id", "format", "period_s"}
+    assert set(op["responses"]["200"]["content"]) == {"text/plain"}
+    assert {p["name"] for p in op["parameters"]} == {"job_id", "period_s"}
+    csv_op = paths["/v1/jobs/{job_id}/program.csv"]["get"]
+    assert csv_op["operationId"] == "get_program_csv"
+    assert set(csv_op["responses"]["200"]["content"]) == {"text/csv"}
 
 
 def test_leg_trajectory_with_the_tool_pose(

@@ -6,13 +6,16 @@ set-points at any period, from :func:`planner.cycle_setpoints`; built in a helpe
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, HTTPException, Query, Response
 
 from app.api.deps import HelpersDep, SettingsDep, StoreDep
-from app.api.routes.jobs import _NOT_READY, _succeeded
-from app.services.offload import program_document
+from app.api.errors import HELPER_RESPONSES
+from app.api.routes.jobs import _NON_JSON, _NOT_READY, _succeeded
+from app.core.config import Settings
+from app.jobs.store import JobStore
+from app.services.offload import HelperPool, program_document
 
 __all__ = ["router"]
 
@@ -21,46 +24,82 @@ router = APIRouter(prefix="/jobs", tags=["jobs"])
 _MEDIA_TYPES = {"urscript": "text/plain", "csv": "text/csv"}
 _SUFFIXES = {"urscript": "script", "csv": "csv"}
 
-_PROGRAM_RESPONSES: dict[int | str, dict[str, Any]] = {
-    200: {
-        "description": "The program: URScript as `text/plain` (`format=urscript`), set-points "
-        "as `text/csv` (`format=csv`; columns t_s, q_<joint> rad or m, qd_<joint> rad/s or "
-        "m/s, tool_x_m, tool_y_m, tool_z_m, approach_x, approach_y, approach_z, segment).",
-        "content": {
-            "text/plain": {"schema": {"type": "string"}},
-            "text/csv": {"schema": {"type": "string"}},
-        },
-    },
-    **_NOT_READY,
-}
+_CSV_COLUMNS = (
+    "columns t_s, q_<joint> rad or m, qd_<joint> rad/s or m/s, tool_x_m, tool_y_m, tool_z_m, "
+    "approach_x, approach_y, approach_z, segment"
+)
+
+PeriodS = Annotated[
+    float,
+    Query(
+        ge=1e-4,
+        le=1.0,
+        description="Set-point period, s: the controller period for URScript (0.002 e-Series, "
+        "0.008 CB3), any step for CSV.",
+    ),
+]
 
 
 @router.get(
     "/{job_id}/program",
-    operation_id="get_program",
-    response_class=Response,
-    responses=_PROGRAM_RESPONSES,
+    response_class=_NON_JSON,
+    responses={
+        200: {
+            "description": "The cycle as a URScript program (a UR arm's 6 joints): a `movej` "
+            "to the start, then one `servoj` per period, dwell included.",
+            "content": {"text/plain": {"schema": {"type": "string"}}},
+        },
+        **_NOT_READY,
+        **HELPER_RESPONSES,
+    },
 )
 def get_program(
     job_id: str,
     settings: SettingsDep,
     store: StoreDep,
     helpers: HelpersDep,
-    format: Annotated[
-        Literal["urscript", "csv"],
-        Query(description="urscript (a UR arm's 6 joints) or csv (any controller)."),
-    ] = "urscript",
-    period_s: Annotated[
-        float,
-        Query(
-            ge=1e-4,
-            le=1.0,
-            description="Set-point period, s: the controller period for URScript (0.002 "
-            "e-Series, 0.008 CB3), any step for CSV.",
-        ),
-    ] = 0.002,
+    period_s: PeriodS = 0.002,
+    format: Annotated[Literal["urscript", "csv"], Query(include_in_schema=False)] = "urscript",
 ) -> Response:
-    """The whole cycle replayed every period_s (legs as verified, dwell included)."""
+    """The whole cycle replayed every period_s (legs as verified, dwell included), as URScript.
+
+    The same set-points as CSV: `GET /v1/jobs/{job_id}/program.csv`. (`?format=csv` here gives
+    the CSV too; a generated client uses the CSV route, which answers one media type.)
+    """
+    return _program(job_id, format, period_s, settings, store, helpers)
+
+
+@router.get(
+    "/{job_id}/program.csv",
+    response_class=_NON_JSON,
+    responses={
+        200: {
+            "description": f"The cycle's joint set-points at any period, as CSV ({_CSV_COLUMNS}).",
+            "content": {"text/csv": {"schema": {"type": "string"}}},
+        },
+        **_NOT_READY,
+        **HELPER_RESPONSES,
+    },
+)
+def get_program_csv(
+    job_id: str,
+    settings: SettingsDep,
+    store: StoreDep,
+    helpers: HelpersDep,
+    period_s: PeriodS = 0.002,
+) -> Response:
+    """The whole cycle's joint set-points every period_s, with the tool pose, as CSV."""
+    return _program(job_id, "csv", period_s, settings, store, helpers)
+
+
+def _program(
+    job_id: str,
+    format: Literal["urscript", "csv"],
+    period_s: float,
+    settings: Settings,
+    store: JobStore,
+    helpers: HelperPool,
+) -> Response:
     _, result = _succeeded(store, job_id)
     task = store.get_task_text(job_id)
     assert task is not None
