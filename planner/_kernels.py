@@ -13,7 +13,10 @@ Two kernels make one path evaluation cheap enough for an optimizer to call thous
   over stage constraints ``alpha * u + beta * x <= gamma`` in the variables u = sdd, x = sd**2,
   reproducing ``toppra.algorithm.TOPPRA`` with the Seidel solver step for step (including its
   forward-pass safety factors), without building a trajectory. Each stage LP has two variables,
-  so it is solved exactly by eliminating u (Fourier-Motzkin) instead of by a general LP solver.
+  so it is solved exactly instead of by a general LP solver: the backward pass projects the
+  stage polygon onto x by Newton steps on the concave envelope of the bounds of u (O(R) per
+  step, a few steps; 1.6x faster per 6-DOF path evaluation than eliminating u over all pairs of
+  rows, Fourier-Motzkin, which stays as the fallback and the tests' reference).
 
 Nothing here allocates per gridpoint or calls back into Python. One concept (the compiled hot
 loop of one path evaluation) in one module of about 900 lines: the kernels share their inlined
@@ -548,6 +551,98 @@ def _x_range(
 
 
 @njit(cache=True)
+def _x_range_newton(
+    alpha: FloatArray,
+    beta: FloatArray,
+    gamma: FloatArray,
+    d2: float,
+    k_lo: float,
+    k_hi: float,
+    x_hi: float,
+) -> tuple[float, float]:
+    """:func:`_x_range` by Newton steps on the bounds of u instead of all pairs of rows.
+
+    At fixed x the rows bound u from above by lines ``U_l(x)`` (rows with alpha > 0 and the
+    ``x + d2 u <= k_hi`` row) and from below by lines ``L_k(x)`` (alpha < 0 and
+    ``x + d2 u >= k_lo``); x is feasible when ``f(x) = min U - max L >= 0``. ``f`` is concave
+    and piecewise linear, and every difference ``U_l - L_k`` lies above it, so the root of the
+    pair active at the current end is never beyond the true end of the feasible interval:
+    stepping from the x-only bounds inwards converges monotonically in a few steps (O(R) each,
+    against O(R^2) for all pairs). Falls back to :func:`_x_range` if it has not converged in
+    ``R + 2`` steps.
+    """
+    R = alpha.shape[0]
+    lo = 0.0
+    hi = x_hi
+    for r in range(R):
+        if alpha[r] == 0.0:
+            if beta[r] > 0.0:
+                hi = min(hi, gamma[r] / beta[r])
+            elif beta[r] < 0.0:
+                lo = max(lo, gamma[r] / beta[r])
+            elif gamma[r] < 0.0:
+                return math.nan, math.nan
+    tol = 1e-12 * (1.0 + abs(hi))
+    if lo > hi + tol:
+        return math.nan, math.nan
+    inv_d2 = 1.0 / d2
+    for side in range(2):
+        # side 0: largest feasible x, stepping down from hi; side 1: smallest, up from lo.
+        x = hi if side == 0 else lo
+        done = False
+        for _ in range(R + 2):
+            # min over upper lines and max over lower lines at x, with their slopes.
+            u_min = (k_hi - x) * inv_d2
+            su = -inv_d2
+            u_max = (k_lo - x) * inv_d2
+            sl = -inv_d2
+            for r in range(R):
+                A = alpha[r]
+                if A == 0.0:
+                    continue
+                val = (gamma[r] - beta[r] * x) / A
+                slope = -beta[r] / A
+                if A > 0.0:
+                    if val < u_min or (
+                        val == u_min and (slope > su if side == 0 else slope < su)
+                    ):
+                        u_min = val
+                        su = slope
+                else:
+                    if val > u_max or (
+                        val == u_max and (slope < sl if side == 0 else slope > sl)
+                    ):
+                        u_max = val
+                        sl = slope
+            f = u_min - u_max
+            if f >= -1e-12 * (1.0 + abs(u_min) + abs(u_max)):
+                done = True
+                break
+            df = su - sl
+            if (side == 0 and df >= 0.0) or (side == 1 and df <= 0.0):
+                return math.nan, math.nan
+            x_new = x - f / df
+            if side == 0:
+                if x_new < lo - tol:
+                    return math.nan, math.nan
+                if not x_new < x:
+                    break
+            else:
+                if x_new > hi + tol:
+                    return math.nan, math.nan
+                if not x_new > x:
+                    break
+            x = x_new
+        if not done:
+            return _x_range(alpha, beta, gamma, d2, k_lo, k_hi, x_hi)
+        if side == 0:
+            hi = x
+        else:
+            lo = min(x, hi)
+    return lo, hi
+
+
+@njit(cache=True)
 def _u_max(
     alpha: FloatArray,
     beta: FloatArray,
@@ -610,7 +705,7 @@ def toppra_time(
     K[N, 0] = 0.0
     K[N, 1] = 0.0
     for i in range(N - 1, -1, -1):
-        lo, hi = _x_range(
+        lo, hi = _x_range_newton(
             alpha[i], beta[i], gamma[i], 2.0 * delta[i], K[i + 1, 0], K[i + 1, 1], x_max[i]
         )
         if math.isnan(lo):

@@ -127,6 +127,35 @@ def test_time_only_pass_matches_stock_toppra(arm3: Robot, rng: np.random.Generat
         assert ours == pytest.approx(traj.duration, rel=1e-6)
 
 
+
+@pytest.mark.parametrize("n_rows", [4, 12, 24, 26])
+def test_newton_projection_equals_all_pairs(n_rows: int, rng: np.random.Generator) -> None:
+    """The backward pass's Newton projection gives the all-pairs (Fourier-Motzkin) x range.
+
+    Random stage rows (some x-only, some infeasible) and random next-stage sets: both routes
+    agree on emptiness and on the bounds to 1e-12 relative.
+    """
+    n_empty = 0
+    for _ in range(400):
+        alpha = rng.normal(0.0, 1.0, n_rows)
+        alpha[rng.random(n_rows) < 0.1] = 0.0
+        beta = rng.normal(0.0, 1.0, n_rows)
+        gamma = rng.normal(1.0, 1.0, n_rows)
+        d2 = 2.0 / rng.integers(20, 500)
+        k_hi = rng.uniform(0.0, 5.0)
+        k_lo = k_hi * rng.uniform(0.0, 0.8)
+        x_hi = rng.uniform(0.5, 20.0)
+        ref = kernels._x_range(alpha, beta, gamma, d2, k_lo, k_hi, x_hi)
+        got = kernels._x_range_newton(alpha, beta, gamma, d2, k_lo, k_hi, x_hi)
+        assert math.isnan(ref[0]) == math.isnan(got[0])
+        if math.isnan(ref[0]):
+            n_empty += 1
+            continue
+        scale = 1.0 + abs(ref[1])
+        assert abs(got[0] - ref[0]) <= 1e-12 * scale
+        assert abs(got[1] - ref[1]) <= 1e-12 * scale
+    assert 0 < n_empty < 400
+
 @pytest.mark.parametrize("seed", range(6))
 def test_trajectories_are_verified_within_half_a_percent(arm3: Robot, seed: int) -> None:
     """Re-checked with pinocchio.rnea every 1 ms, torques and velocities stay within 0.5 %."""
