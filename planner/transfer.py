@@ -225,10 +225,15 @@ def optimize_transfer(
     q_start: FloatArray,
     q_end: FloatArray,
     params: TransferParams | None = None,
+    *,
+    initial: FloatArray | None = None,
 ) -> TransferResult:
     """Find the fastest rest-to-rest Hermite transfer from ``q_start`` to ``q_end``.
 
     Deterministic: the same inputs give the same result (the search has no random element).
+    The straight line is timed on the final grid by the compiled pass (equal to toppra on the
+    same rows to ~1e-15); toppra times it as well only when it is the answer (or when the
+    search's candidate is not clearly faster), so the reported ``duration_s`` is always toppra's.
 
     Parameters
     ----------
@@ -238,6 +243,13 @@ def optimize_transfer(
         (n_dof,) configurations within the position limits, rad or m.
     params
         Search and timing settings.
+    initial
+        Warm start: a flat parameter vector (``TransferResult.params`` of another transfer with
+        the same ``n_via``, e.g. a nearby pair's; offsets in rad, tangent offsets in rad per unit
+        s) from which the search starts instead of the straight line, with the same initial
+        steps. The line stays the fallback. The result depends on it: a caller that caches
+        results by the pair's content must make ``initial`` a function of that content (or
+        part of the key). Not used by the planner's matrix (see ``bench_transfer6.py``).
 
     Returns
     -------
@@ -248,6 +260,8 @@ def optimize_transfer(
     ------
     RobotModelError
         A configuration has the wrong length, a non-finite value or is outside the limits.
+    TransferError
+        ``initial`` has the wrong length or a non-finite value.
     """
     from scipy.optimize import minimize
 
@@ -264,8 +278,13 @@ def optimize_transfer(
             qa, qb, TransferStatus.OK, 0.0, 0.0, line, k, 0, time.perf_counter() - t0, still
         )
     final_timer = PathTimer(robot, k, params.timing)
-    line_timing = time_path(robot, line, params.timing, timer=final_timer)
-    if not line_timing.ok:
+    # The line's time on the final grid; toppra's timing of it (trajectory and verification)
+    # is only computed when it is needed (the answer, a failure, or a close call).
+    line_fast = final_timer.time(line) if params.optimizer != "none" else math.inf
+    line_timing: TimingResult | None = None
+    if not math.isfinite(line_fast):
+        line_timing = time_path(robot, line, params.timing, timer=final_timer)
+    if line_timing is not None and not line_timing.ok:
         return TransferResult(
             qa,
             qb,
@@ -279,7 +298,7 @@ def optimize_transfer(
             line_timing,
             message=f"the straight line cannot be timed: {line_timing.message}",
         )
-    if params.optimizer == "none":
+    if line_timing is not None and params.optimizer == "none":
         return TransferResult(
             qa,
             qb,
@@ -320,6 +339,8 @@ def optimize_transfer(
         return val
 
     x0 = np.zeros(dim)
+    if initial is not None:
+        x0 = _initial_vector(initial, k, n, free_t)
     steps = np.concatenate(
         [np.full(n_off, params.offset_step_rad), np.full(dim - n_off, params.tangent_step)]
     )
@@ -339,18 +360,46 @@ def optimize_transfer(
         )
     x_best = best[1]
     candidate = HermitePath.from_vector(qa, qb, x_best, k, free_tangents=free_t)
-    chosen, chosen_timing = line, line_timing
+    chosen: HermitePath | None = None
+    chosen_timing: TimingResult | None = None
+    line_s = line_fast
     if candidate.to_vector().any():
         cand_timing = time_path(robot, candidate, params.timing, timer=final_timer)
-        if cand_timing.ok and cand_timing.duration_s < line_timing.duration_s:
-            chosen, chosen_timing = candidate, cand_timing
+        if cand_timing.ok:
+            if line_timing is None and cand_timing.duration_s < line_fast * (1.0 - 1e-9):
+                chosen, chosen_timing = candidate, cand_timing
+            else:
+                line_timing = line_timing or time_path(
+                    robot, line, params.timing, timer=final_timer
+                )
+                line_s = line_timing.duration_s
+                if line_timing.ok and cand_timing.duration_s < line_s:
+                    chosen, chosen_timing = candidate, cand_timing
+    if chosen is None or chosen_timing is None:
+        line_timing = line_timing or time_path(robot, line, params.timing, timer=final_timer)
+        line_s = line_timing.duration_s
+        chosen, chosen_timing = line, line_timing
+        if not line_timing.ok:
+            return TransferResult(
+                qa,
+                qb,
+                TransferStatus.FAILED,
+                math.inf,
+                math.inf,
+                line,
+                k,
+                evals + 1,
+                time.perf_counter() - t0,
+                line_timing,
+                message=f"the straight line cannot be timed: {line_timing.message}",
+            )
     wall = time.perf_counter() - t0
     logger.debug(
         "transfer %s -> %s: %.4f s (line %.4f s), %d evaluations, %.3f s",
         np.round(qa, 3),
         np.round(qb, 3),
         chosen_timing.duration_s,
-        line_timing.duration_s,
+        line_s,
         evals + 1,
         wall,
     )
@@ -359,10 +408,24 @@ def optimize_transfer(
         qb,
         TransferStatus.OK,
         chosen_timing.duration_s,
-        line_timing.duration_s,
+        line_s,
         chosen,
         k,
         evals + 1,
         wall,
         chosen_timing,
     )
+
+
+def _initial_vector(initial: FloatArray, k: int, n: int, free_tangents: bool) -> FloatArray:
+    """The search's start from a warm-start parameter vector (see :func:`optimize_transfer`)."""
+    x = np.asarray(initial, dtype=float).ravel()
+    n_off, n_all = k * n, (2 * k + 2) * n
+    dim = n_all if free_tangents else n_off
+    if x.shape[0] not in (dim, n_all) or not np.all(np.isfinite(x)):
+        raise TransferError(
+            f"initial must be {dim} finite values (offsets, then tangent offsets), "
+            f"got {x.shape[0]}",
+            field="initial",
+        )
+    return x[:dim].copy()

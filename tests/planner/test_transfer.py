@@ -130,3 +130,28 @@ def test_params_are_validated() -> None:
         TransferParams.from_dict({"n_via": 1, "timing": {"n_intervals": 200}}).timing.n_intervals
         == 200
     )
+
+
+def test_line_time_is_toppras_on_the_final_grid(arm3: Robot) -> None:
+    """The line's time (from the compiled pass unless the line is the answer) equals toppra's."""
+    res = optimize_transfer(arm3, QA, QB, FAST)
+    line = optimize_transfer(arm3, QA, QB, TransferParams(n_via=1, optimizer="none"))
+    assert res.line_duration_s == pytest.approx(line.duration_s, rel=1e-12)
+    assert res.duration_s < res.line_duration_s
+
+
+def test_warm_start_from_a_nearby_pair(arm3: Robot) -> None:
+    """``initial`` starts the search at another pair's solution: deterministic, never worse
+    than the line, and, from a near neighbour, at least as good as the cold search."""
+    near = optimize_transfer(arm3, QA + 0.03, QB - 0.02, FAST)
+    cold = optimize_transfer(arm3, QA, QB, FAST)
+    warm = optimize_transfer(arm3, QA, QB, FAST, initial=near.params)
+    again = optimize_transfer(arm3, QA, QB, FAST, initial=near.params)
+    assert warm.duration_s == again.duration_s
+    assert warm.duration_s <= warm.line_duration_s
+    assert warm.duration_s <= cold.duration_s * (1 + 1e-3)
+    assert warm.evaluations <= FAST.max_evaluations
+    with pytest.raises(TransferError, match="initial"):
+        optimize_transfer(arm3, QA, QB, FAST, initial=np.zeros(4))
+    with pytest.raises(TransferError, match="initial"):
+        optimize_transfer(arm3, QA, QB, FAST, initial=np.full(near.params.shape, np.nan))
