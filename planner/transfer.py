@@ -5,6 +5,19 @@ via-point offsets and knot tangents are optimized with adaptive Nelder-Mead (sci
 the TOPP-RA time, starting from — and never returning anything slower than — the straight joint
 line. The search uses the fast time-only timer on a search grid; the answer is re-timed with
 toppra on the (finer) final grid, verified, and compared with the straight line on that same grid.
+
+Search method, by measurement (``tests/benchmarks/bench_transfer.py`` on the 3-axis arm,
+``bench_transfer6.py`` on the six-axis UR5, 24 search parameters at K = 1): at the budgets that
+fit ~0.1-0.2 s per pair, adaptive Nelder-Mead captures as much of the free-path gain as CMA-ES
+(the ``cmaes`` package, several step sizes) and more than Nelder-Mead restarted from its best
+point, at less overhead per evaluation; CMA-ES only pulls ahead at budgets of ~2000 evaluations.
+So Nelder-Mead stays the one method, without a new runtime dependency.
+
+Warm start (``initial``): starting from a nearby pair's solution reaches the cold search's
+quality in about a quarter of the evaluations (UR5, neighbours within ~0.05 rad per joint). It is
+an explicit input, so a result stays a function of its inputs; the planner's matrix does not use
+it, because there the warm start would depend on which other pairs happened to be computed
+first, which content-keyed caching and resume cannot allow (see ``bench_transfer6.py``).
 """
 
 from __future__ import annotations
@@ -13,7 +26,7 @@ import enum
 import logging
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
@@ -39,7 +52,14 @@ __all__ = ["TransferParams", "TransferResult", "TransferStatus", "optimize_trans
 
 logger = logging.getLogger(__name__)
 
-_OPTIMIZERS = ("nelder-mead", "none")
+_OPTIMIZERS = ("nelder-mead", "coarse-nelder-mead", "none")
+
+COARSE_BUDGET_FACTOR = 2
+"""``coarse-nelder-mead``: evaluations of the coarse phase per evaluation of ``max_evaluations``."""
+COARSE_INTERVAL_DIVISOR = 4
+"""``coarse-nelder-mead``: the coarse grid has ``search_intervals`` / this many stages (>= 8)."""
+REFINE_STEP_SCALE = 0.3
+"""``coarse-nelder-mead``: initial steps of the search proper, as a share of the coarse ones."""
 
 
 class TransferStatus(enum.Enum):
@@ -61,7 +81,13 @@ class TransferParams:
     free_tangents
         Optimize the knot tangents (end tangents included) besides the via-point offsets.
     optimizer
-        ``"nelder-mead"`` (adaptive), or ``"none"`` for the straight line only.
+        ``"nelder-mead"`` (adaptive), ``"coarse-nelder-mead"``, or ``"none"`` for the straight
+        line only. ``"coarse-nelder-mead"`` first runs Nelder-Mead for ``2 * max_evaluations``
+        evaluations on a grid of ``search_intervals / 4`` stages (each ~4x cheaper), then the
+        search proper from its best point with steps x 0.3; measured on the six-axis UR5 it
+        captures more of the free-path gain per CPU second than ``"nelder-mead"``
+        (``tests/benchmarks/bench_transfer6.py``). Its coarse evaluations are counted in
+        :attr:`TransferResult.evaluations` besides ``max_evaluations``.
     max_evaluations
         Budget of path evaluations of the search (the line's included).
     offset_step_rad
@@ -263,7 +289,6 @@ def optimize_transfer(
     TransferError
         ``initial`` has the wrong length or a non-finite value.
     """
-    from scipy.optimize import minimize
 
     t0 = time.perf_counter()
     params = params or TransferParams()
@@ -344,20 +369,19 @@ def optimize_transfer(
     steps = np.concatenate(
         [np.full(n_off, params.offset_step_rad), np.full(dim - n_off, params.tangent_step)]
     )
-    simplex = np.vstack([x0, x0 + np.diag(steps)])
-    if dim > 0 and params.max_evaluations > 1:
-        minimize(
-            objective,
-            x0,
-            method="Nelder-Mead",
-            options={
-                "initial_simplex": simplex,
-                "maxfev": params.max_evaluations - 1,
-                "adaptive": True,
-                "xatol": 1e-6,
-                "fatol": 1e-7,
-            },
-        )
+    budget = params.max_evaluations - 1
+    coarse_evals = 0
+    if dim > 0 and params.optimizer == "coarse-nelder-mead":
+        x0, coarse_evals = _coarse_phase(robot, line, chord, x0, steps, params)
+        if x0.any() and budget > 1:
+            objective(x0)  # the coarse point must be feasible on the search grid
+            budget -= 1
+            if not np.array_equal(best[1], x0):
+                x0 = best[1].copy()
+            else:
+                steps = steps * REFINE_STEP_SCALE
+    if dim > 0 and budget > 0:
+        _nelder_mead(objective, x0, steps, budget)
     x_best = best[1]
     candidate = HermitePath.from_vector(qa, qb, x_best, k, free_tangents=free_t)
     chosen: HermitePath | None = None
@@ -388,7 +412,7 @@ def optimize_transfer(
                 math.inf,
                 line,
                 k,
-                evals + 1,
+                evals + 1 + coarse_evals,
                 time.perf_counter() - t0,
                 line_timing,
                 message=f"the straight line cannot be timed: {line_timing.message}",
@@ -411,7 +435,7 @@ def optimize_transfer(
         line_s,
         chosen,
         k,
-        evals + 1,
+        evals + 1 + coarse_evals,
         wall,
         chosen_timing,
     )
@@ -429,3 +453,66 @@ def _initial_vector(initial: FloatArray, k: int, n: int, free_tangents: bool) ->
             field="initial",
         )
     return x[:dim].copy()
+
+
+def _nelder_mead(
+    objective: Callable[[FloatArray], float], x0: FloatArray, steps: FloatArray, budget: int
+) -> None:
+    """Adaptive Nelder-Mead from ``x0`` with an axis simplex of ``steps``, ``budget`` calls."""
+    from scipy.optimize import minimize
+
+    minimize(
+        objective,
+        x0,
+        method="Nelder-Mead",
+        options={
+            "initial_simplex": np.vstack([x0, x0 + np.diag(steps)]),
+            "maxfev": budget,
+            "adaptive": True,
+            "xatol": 1e-6,
+            "fatol": 1e-7,
+        },
+    )
+
+
+def _coarse_phase(
+    robot: Robot,
+    line: HermitePath,
+    chord: FloatArray,
+    x0: FloatArray,
+    steps: FloatArray,
+    params: TransferParams,
+) -> tuple[FloatArray, int]:
+    """The coarse search phase: (its best point, or ``x0`` if none beats it; evaluations)."""
+    k, n = line.n_via, line.dof
+    n_off = k * n
+    free_t = params.free_tangents
+    n_coarse = max(8, params.search_intervals // COARSE_INTERVAL_DIVISOR)
+    timer = PathTimer(robot, k, TimingParams(n_intervals=n_coarse))
+    base = line.points
+    points = base.copy()
+    tangents = line.tangents.copy()
+    evals = 0
+
+    def value(x: FloatArray) -> float:
+        points[1:-1] = base[1:-1] + x[:n_off].reshape(k, n)
+        if free_t:
+            tangents[:] = chord + x[n_off:].reshape(k + 2, n)
+        return timer.time_knots(points, tangents)
+
+    start = value(x0)
+    penalty = 3.0 * start if math.isfinite(start) else 1e3
+    best = (start, x0.copy())
+
+    def objective(x: FloatArray) -> float:
+        nonlocal evals, best
+        evals += 1
+        val = value(x)
+        if not math.isfinite(val):
+            return penalty
+        if val < best[0]:
+            best = (val, x.copy())
+        return val
+
+    _nelder_mead(objective, x0, steps, COARSE_BUDGET_FACTOR * params.max_evaluations - 1)
+    return best[1], evals + 1

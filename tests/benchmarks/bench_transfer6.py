@@ -218,7 +218,7 @@ def search_nelder_mead(
     params: TransferParams,
     initial: FloatArray | None = None,
 ) -> tuple[float, float, int, TransferResult]:
-    """The library's search: (duration s, wall s, evaluations, result)."""
+    """The library's search (``params.optimizer``): (duration s, wall s, evaluations, result)."""
     res = optimize_transfer(robot, qa, qb, params, initial=initial)
     return res.duration_s, res.wall_time_s, res.evaluations, res
 
@@ -310,12 +310,15 @@ def bench_capture6(
     stock = StockToppraTimer(robot)
     rows = []
     for label, method, k, budget in configs:
-        params = TransferParams(n_via=k, max_evaluations=budget)
+        library = method in ("nelder-mead", "coarse-nelder-mead")
+        params = TransferParams(
+            n_via=k, max_evaluations=budget, optimizer=method if library else "nelder-mead"
+        )
         caps, walls, cpus, evals = [], [], [], []
         for i in usable:
             qa, qb = pairs[i]
             c0 = time.process_time()
-            if method == "nelder-mead":
+            if library:
                 dur, wall, ev, _ = search_nelder_mead(robot, qa, qb, params)
             elif method.startswith("restarts"):
                 dur, wall, ev = search_restarts(robot, qa, qb, params, int(method[8:]))
@@ -335,7 +338,7 @@ def bench_capture6(
             [
                 label,
                 str(k),
-                str(budget),
+                f"{budget}" + (f" + {2 * budget} coarse" if method.startswith("coarse") else ""),
                 f"{np.median(c):.3f}",
                 f"{np.percentile(c, 25):.3f}",
                 f"{np.min(c):.3f}",
@@ -522,11 +525,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if "3" not in skip:
         caches = args.free_cache or [DEFAULT_FREE_CACHE]
         free = load_free(robot, pairs, caches, compute=not args.no_free_solve)
-        configs: list[tuple[str, str, int, int]] = [
+        configs: list[tuple[str, str, int, int, int]] = [
             ("nelder-mead", "nelder-mead", 1, 300),
             ("nelder-mead", "nelder-mead", 1, 600),
             ("nelder-mead", "nelder-mead", 1, 1000),
             ("nelder-mead", "nelder-mead", 2, 600),
+            ("coarse-nelder-mead", "coarse-nelder-mead", 1, 300),
+            ("coarse-nelder-mead", "coarse-nelder-mead", 1, 450),
+            ("coarse-nelder-mead", "coarse-nelder-mead", 1, 600),
             ("NM restarts/200", "restarts200", 1, 600),
             ("CMA-ES s=1", "cmaes1.0", 1, 600),
             ("CMA-ES s=0.5", "cmaes0.5", 1, 600),

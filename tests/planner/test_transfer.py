@@ -155,3 +155,16 @@ def test_warm_start_from_a_nearby_pair(arm3: Robot) -> None:
         optimize_transfer(arm3, QA, QB, FAST, initial=np.zeros(4))
     with pytest.raises(TransferError, match="initial"):
         optimize_transfer(arm3, QA, QB, FAST, initial=np.full(near.params.shape, np.nan))
+
+
+def test_coarse_phase(arm3: Robot) -> None:
+    """``coarse-nelder-mead``: verified, never slower than the line, its coarse evaluations
+    counted, deterministic."""
+    params = TransferParams(n_via=1, max_evaluations=100, optimizer="coarse-nelder-mead")
+    res = optimize_transfer(arm3, QA, QB, params)
+    again = optimize_transfer(arm3, QA, QB, params)
+    assert res.ok and res.duration_s <= res.line_duration_s
+    assert res.timing.verification is not None and res.timing.verification.ok
+    assert res.duration_s == again.duration_s
+    assert params.max_evaluations < res.evaluations <= 3 * params.max_evaluations
+    assert TransferParams.from_dict(params.as_dict()) == params
