@@ -6,12 +6,15 @@ the TOPP-RA time, starting from — and never returning anything slower than —
 line. The search uses the fast time-only timer on a search grid; the answer is re-timed with
 toppra on the (finer) final grid, verified, and compared with the straight line on that same grid.
 
-Search method, by measurement (``tests/benchmarks/bench_transfer.py`` on the 3-axis arm,
-``bench_transfer6.py`` on the six-axis UR5, 24 search parameters at K = 1): at the budgets that
-fit ~0.1-0.2 s per pair, adaptive Nelder-Mead captures as much of the free-path gain as CMA-ES
-(the ``cmaes`` package, several step sizes) and more than Nelder-Mead restarted from its best
-point, at less overhead per evaluation; CMA-ES only pulls ahead at budgets of ~2000 evaluations.
-So Nelder-Mead stays the one method, without a new runtime dependency.
+Search method, by measurement (``tests/benchmarks/bench_transfer6.py``: the six-axis UR5,
+24 search parameters at K = 1, 24 seeded pairs; capture = share of the free-path gain, median):
+adaptive Nelder-Mead 0.67 at 600 evaluations (~0.13 s CPU per pair) and 0.75 at 1000 (~0.22 s);
+CMA-ES (the ``cmaes`` package, step 1 or 0.5 in units of the simplex steps) 0.65-0.66 at 600 and
+0.76 at 1000 evaluations, at more overhead; Nelder-Mead restarted every 200 evaluations 0.64.
+``coarse-nelder-mead`` (a cheap coarse-grid phase first) 0.72 at ~0.16 s, 0.75 at ~0.22 s: a
+little more per CPU second than plain Nelder-Mead below ~0.2 s, the same above. So Nelder-Mead
+stays the default (3-axis results unchanged), CMA-ES is not worth a runtime dependency, and the
+coarse variant is an option.
 
 Warm start (``initial``): starting from a nearby pair's solution reaches the cold search's
 quality in about a quarter of the evaluations (UR5, neighbours within ~0.05 rad per joint). It is
@@ -84,10 +87,10 @@ class TransferParams:
         ``"nelder-mead"`` (adaptive), ``"coarse-nelder-mead"``, or ``"none"`` for the straight
         line only. ``"coarse-nelder-mead"`` first runs Nelder-Mead for ``2 * max_evaluations``
         evaluations on a grid of ``search_intervals / 4`` stages (each ~4x cheaper), then the
-        search proper from its best point with steps x 0.3; measured on the six-axis UR5 it
-        captures more of the free-path gain per CPU second than ``"nelder-mead"``
-        (``tests/benchmarks/bench_transfer6.py``). Its coarse evaluations are counted in
-        :attr:`TransferResult.evaluations` besides ``max_evaluations``.
+        search proper from its best point with steps x 0.3; on the six-axis UR5 it captures a
+        little more of the free-path gain than ``"nelder-mead"`` at equal CPU time below ~0.2 s
+        per pair (``tests/benchmarks/bench_transfer6.py``). Its coarse evaluations are counted
+        in :attr:`TransferResult.evaluations` besides ``max_evaluations``.
     max_evaluations
         Budget of path evaluations of the search (the line's included).
     offset_step_rad

@@ -25,6 +25,18 @@ a drilling plate in front of the robot produces. The tables:
    reach the cold search's result, and the final quality at equal budget).
 
 ``T_free`` results are cached in a JSON file (``--free-cache``) keyed by robot, grid and pair.
+
+Warm start and determinism. Table 4 shows the saving is real (from a neighbour within ~0.05 rad
+per joint, 150 evaluations reach the cold 600-evaluation result). The planner's matrix still
+starts every pair cold: a pair's outcome is stored and reused under a content key of (robot,
+q_i, q_j, params), and a warm start taken from whichever nearby pair happens to be done already
+would make the outcome depend on the order of computation (another job's pairs in the store, a
+resume after a kill, the executor's scheduling), so equal keys would no longer give equal
+outcomes. A deterministic version needs the source to be a function of the pair's own content
+(e.g. a cold-solved anchor pair on a fixed lattice in (q_i, q_j) space, whose key is derived
+from the pair's) or the source's key to be part of the pair's key; both are matrix/lazy design
+changes, and the lattice only pays where several pairs share an anchor.
+``optimize_transfer(..., initial=...)`` is the hook for either.
 """
 
 from __future__ import annotations
