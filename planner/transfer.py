@@ -5,6 +5,22 @@ via-point offsets and knot tangents are optimized with adaptive Nelder-Mead (sci
 the TOPP-RA time, starting from — and never returning anything slower than — the straight joint
 line. The search uses the fast time-only timer on a search grid; the answer is re-timed with
 toppra on the (finer) final grid, verified, and compared with the straight line on that same grid.
+
+Search method, by measurement (``tests/benchmarks/bench_transfer6.py``: the six-axis UR5,
+24 search parameters at K = 1, 24 seeded pairs; capture = share of the free-path gain, median):
+adaptive Nelder-Mead 0.67 at 600 evaluations (~0.13 s CPU per pair) and 0.75 at 1000 (~0.22 s);
+CMA-ES (the ``cmaes`` package, step 1 or 0.5 in units of the simplex steps) 0.65-0.66 at 600 and
+0.76 at 1000 evaluations, at more overhead; Nelder-Mead restarted every 200 evaluations 0.64.
+``coarse-nelder-mead`` (a cheap coarse-grid phase first) 0.72 at ~0.16 s, 0.75 at ~0.22 s: a
+little more per CPU second than plain Nelder-Mead below ~0.2 s, the same above. So Nelder-Mead
+stays the default (3-axis results unchanged), CMA-ES is not worth a runtime dependency, and the
+coarse variant is an option.
+
+Warm start (``initial``): starting from a nearby pair's solution reaches the cold search's
+quality in about a quarter of the evaluations (UR5, neighbours within ~0.05 rad per joint). It is
+an explicit input, so a result stays a function of its inputs; the planner's matrix does not use
+it, because there the warm start would depend on which other pairs happened to be computed
+first, which content-keyed caching and resume cannot allow (see ``bench_transfer6.py``).
 """
 
 from __future__ import annotations
@@ -13,7 +29,7 @@ import enum
 import logging
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
@@ -39,7 +55,14 @@ __all__ = ["TransferParams", "TransferResult", "TransferStatus", "optimize_trans
 
 logger = logging.getLogger(__name__)
 
-_OPTIMIZERS = ("nelder-mead", "none")
+_OPTIMIZERS = ("nelder-mead", "coarse-nelder-mead", "none")
+
+COARSE_BUDGET_FACTOR = 2
+"""``coarse-nelder-mead``: evaluations of the coarse phase per evaluation of ``max_evaluations``."""
+COARSE_INTERVAL_DIVISOR = 4
+"""``coarse-nelder-mead``: the coarse grid has ``search_intervals`` / this many stages (>= 8)."""
+REFINE_STEP_SCALE = 0.3
+"""``coarse-nelder-mead``: initial steps of the search proper, as a share of the coarse ones."""
 
 
 class TransferStatus(enum.Enum):
@@ -61,7 +84,13 @@ class TransferParams:
     free_tangents
         Optimize the knot tangents (end tangents included) besides the via-point offsets.
     optimizer
-        ``"nelder-mead"`` (adaptive), or ``"none"`` for the straight line only.
+        ``"nelder-mead"`` (adaptive), ``"coarse-nelder-mead"``, or ``"none"`` for the straight
+        line only. ``"coarse-nelder-mead"`` first runs Nelder-Mead for ``2 * max_evaluations``
+        evaluations on a grid of ``search_intervals / 4`` stages (each ~4x cheaper), then the
+        search proper from its best point with steps x 0.3; on the six-axis UR5 it captures a
+        little more of the free-path gain than ``"nelder-mead"`` at equal CPU time below ~0.2 s
+        per pair (``tests/benchmarks/bench_transfer6.py``). Its coarse evaluations are counted
+        in :attr:`TransferResult.evaluations` besides ``max_evaluations``.
     max_evaluations
         Budget of path evaluations of the search (the line's included).
     offset_step_rad
@@ -225,10 +254,15 @@ def optimize_transfer(
     q_start: FloatArray,
     q_end: FloatArray,
     params: TransferParams | None = None,
+    *,
+    initial: FloatArray | None = None,
 ) -> TransferResult:
     """Find the fastest rest-to-rest Hermite transfer from ``q_start`` to ``q_end``.
 
     Deterministic: the same inputs give the same result (the search has no random element).
+    The straight line is timed on the final grid by the compiled pass (equal to toppra on the
+    same rows to ~1e-15); toppra times it as well only when it is the answer (or when the
+    search's candidate is not clearly faster), so the reported ``duration_s`` is always toppra's.
 
     Parameters
     ----------
@@ -238,6 +272,13 @@ def optimize_transfer(
         (n_dof,) configurations within the position limits, rad or m.
     params
         Search and timing settings.
+    initial
+        Warm start: a flat parameter vector (``TransferResult.params`` of another transfer with
+        the same ``n_via``, e.g. a nearby pair's; offsets in rad, tangent offsets in rad per unit
+        s) from which the search starts instead of the straight line, with the same initial
+        steps. The line stays the fallback. The result depends on it: a caller that caches
+        results by the pair's content must make ``initial`` a function of that content (or
+        part of the key). Not used by the planner's matrix (see ``bench_transfer6.py``).
 
     Returns
     -------
@@ -248,8 +289,9 @@ def optimize_transfer(
     ------
     RobotModelError
         A configuration has the wrong length, a non-finite value or is outside the limits.
+    TransferError
+        ``initial`` has the wrong length or a non-finite value.
     """
-    from scipy.optimize import minimize
 
     t0 = time.perf_counter()
     params = params or TransferParams()
@@ -264,8 +306,13 @@ def optimize_transfer(
             qa, qb, TransferStatus.OK, 0.0, 0.0, line, k, 0, time.perf_counter() - t0, still
         )
     final_timer = PathTimer(robot, k, params.timing)
-    line_timing = time_path(robot, line, params.timing, timer=final_timer)
-    if not line_timing.ok:
+    # The line's time on the final grid; toppra's timing of it (trajectory and verification)
+    # is only computed when it is needed (the answer, a failure, or a close call).
+    line_fast = final_timer.time(line) if params.optimizer != "none" else math.inf
+    line_timing: TimingResult | None = None
+    if not math.isfinite(line_fast):
+        line_timing = time_path(robot, line, params.timing, timer=final_timer)
+    if line_timing is not None and not line_timing.ok:
         return TransferResult(
             qa,
             qb,
@@ -279,7 +326,7 @@ def optimize_transfer(
             line_timing,
             message=f"the straight line cannot be timed: {line_timing.message}",
         )
-    if params.optimizer == "none":
+    if line_timing is not None and params.optimizer == "none":
         return TransferResult(
             qa,
             qb,
@@ -320,37 +367,66 @@ def optimize_transfer(
         return val
 
     x0 = np.zeros(dim)
+    if initial is not None:
+        x0 = _initial_vector(initial, k, n, free_t)
     steps = np.concatenate(
         [np.full(n_off, params.offset_step_rad), np.full(dim - n_off, params.tangent_step)]
     )
-    simplex = np.vstack([x0, x0 + np.diag(steps)])
-    if dim > 0 and params.max_evaluations > 1:
-        minimize(
-            objective,
-            x0,
-            method="Nelder-Mead",
-            options={
-                "initial_simplex": simplex,
-                "maxfev": params.max_evaluations - 1,
-                "adaptive": True,
-                "xatol": 1e-6,
-                "fatol": 1e-7,
-            },
-        )
+    budget = params.max_evaluations - 1
+    coarse_evals = 0
+    if dim > 0 and params.optimizer == "coarse-nelder-mead":
+        x0, coarse_evals = _coarse_phase(robot, line, chord, x0, steps, params)
+        if x0.any() and budget > 1:
+            objective(x0)  # the coarse point must be feasible on the search grid
+            budget -= 1
+            if not np.array_equal(best[1], x0):
+                x0 = best[1].copy()
+            else:
+                steps = steps * REFINE_STEP_SCALE
+    if dim > 0 and budget > 0:
+        _nelder_mead(objective, x0, steps, budget)
     x_best = best[1]
     candidate = HermitePath.from_vector(qa, qb, x_best, k, free_tangents=free_t)
-    chosen, chosen_timing = line, line_timing
+    chosen: HermitePath | None = None
+    chosen_timing: TimingResult | None = None
+    line_s = line_fast
     if candidate.to_vector().any():
         cand_timing = time_path(robot, candidate, params.timing, timer=final_timer)
-        if cand_timing.ok and cand_timing.duration_s < line_timing.duration_s:
-            chosen, chosen_timing = candidate, cand_timing
+        if cand_timing.ok:
+            if line_timing is None and cand_timing.duration_s < line_fast * (1.0 - 1e-9):
+                chosen, chosen_timing = candidate, cand_timing
+            else:
+                line_timing = line_timing or time_path(
+                    robot, line, params.timing, timer=final_timer
+                )
+                line_s = line_timing.duration_s
+                if line_timing.ok and cand_timing.duration_s < line_s:
+                    chosen, chosen_timing = candidate, cand_timing
+    if chosen is None or chosen_timing is None:
+        line_timing = line_timing or time_path(robot, line, params.timing, timer=final_timer)
+        line_s = line_timing.duration_s
+        chosen, chosen_timing = line, line_timing
+        if not line_timing.ok:
+            return TransferResult(
+                qa,
+                qb,
+                TransferStatus.FAILED,
+                math.inf,
+                math.inf,
+                line,
+                k,
+                evals + 1 + coarse_evals,
+                time.perf_counter() - t0,
+                line_timing,
+                message=f"the straight line cannot be timed: {line_timing.message}",
+            )
     wall = time.perf_counter() - t0
     logger.debug(
         "transfer %s -> %s: %.4f s (line %.4f s), %d evaluations, %.3f s",
         np.round(qa, 3),
         np.round(qb, 3),
         chosen_timing.duration_s,
-        line_timing.duration_s,
+        line_s,
         evals + 1,
         wall,
     )
@@ -359,10 +435,87 @@ def optimize_transfer(
         qb,
         TransferStatus.OK,
         chosen_timing.duration_s,
-        line_timing.duration_s,
+        line_s,
         chosen,
         k,
-        evals + 1,
+        evals + 1 + coarse_evals,
         wall,
         chosen_timing,
     )
+
+
+def _initial_vector(initial: FloatArray, k: int, n: int, free_tangents: bool) -> FloatArray:
+    """The search's start from a warm-start parameter vector (see :func:`optimize_transfer`)."""
+    x = np.asarray(initial, dtype=float).ravel()
+    n_off, n_all = k * n, (2 * k + 2) * n
+    dim = n_all if free_tangents else n_off
+    if x.shape[0] not in (dim, n_all) or not np.all(np.isfinite(x)):
+        raise TransferError(
+            f"initial must be {dim} finite values (offsets, then tangent offsets), "
+            f"got {x.shape[0]}",
+            field="initial",
+        )
+    return x[:dim].copy()
+
+
+def _nelder_mead(
+    objective: Callable[[FloatArray], float], x0: FloatArray, steps: FloatArray, budget: int
+) -> None:
+    """Adaptive Nelder-Mead from ``x0`` with an axis simplex of ``steps``, ``budget`` calls."""
+    from scipy.optimize import minimize
+
+    minimize(
+        objective,
+        x0,
+        method="Nelder-Mead",
+        options={
+            "initial_simplex": np.vstack([x0, x0 + np.diag(steps)]),
+            "maxfev": budget,
+            "adaptive": True,
+            "xatol": 1e-6,
+            "fatol": 1e-7,
+        },
+    )
+
+
+def _coarse_phase(
+    robot: Robot,
+    line: HermitePath,
+    chord: FloatArray,
+    x0: FloatArray,
+    steps: FloatArray,
+    params: TransferParams,
+) -> tuple[FloatArray, int]:
+    """The coarse search phase: (its best point, or ``x0`` if none beats it; evaluations)."""
+    k, n = line.n_via, line.dof
+    n_off = k * n
+    free_t = params.free_tangents
+    n_coarse = max(8, params.search_intervals // COARSE_INTERVAL_DIVISOR)
+    timer = PathTimer(robot, k, TimingParams(n_intervals=n_coarse))
+    base = line.points
+    points = base.copy()
+    tangents = line.tangents.copy()
+    evals = 0
+
+    def value(x: FloatArray) -> float:
+        points[1:-1] = base[1:-1] + x[:n_off].reshape(k, n)
+        if free_t:
+            tangents[:] = chord + x[n_off:].reshape(k + 2, n)
+        return timer.time_knots(points, tangents)
+
+    start = value(x0)
+    penalty = 3.0 * start if math.isfinite(start) else 1e3
+    best = (start, x0.copy())
+
+    def objective(x: FloatArray) -> float:
+        nonlocal evals, best
+        evals += 1
+        val = value(x)
+        if not math.isfinite(val):
+            return penalty
+        if val < best[0]:
+            best = (val, x.copy())
+        return val
+
+    _nelder_mead(objective, x0, steps, COARSE_BUDGET_FACTOR * params.max_evaluations - 1)
+    return best[1], evals + 1

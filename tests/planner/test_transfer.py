@@ -130,3 +130,41 @@ def test_params_are_validated() -> None:
         TransferParams.from_dict({"n_via": 1, "timing": {"n_intervals": 200}}).timing.n_intervals
         == 200
     )
+
+
+def test_line_time_is_toppras_on_the_final_grid(arm3: Robot) -> None:
+    """The line's time (from the compiled pass unless the line is the answer) equals toppra's."""
+    res = optimize_transfer(arm3, QA, QB, FAST)
+    line = optimize_transfer(arm3, QA, QB, TransferParams(n_via=1, optimizer="none"))
+    assert res.line_duration_s == pytest.approx(line.duration_s, rel=1e-12)
+    assert res.duration_s < res.line_duration_s
+
+
+def test_warm_start_from_a_nearby_pair(arm3: Robot) -> None:
+    """``initial`` starts the search at another pair's solution: deterministic, never worse
+    than the line, and, from a near neighbour, at least as good as the cold search."""
+    near = optimize_transfer(arm3, QA + 0.03, QB - 0.02, FAST)
+    cold = optimize_transfer(arm3, QA, QB, FAST)
+    warm = optimize_transfer(arm3, QA, QB, FAST, initial=near.params)
+    again = optimize_transfer(arm3, QA, QB, FAST, initial=near.params)
+    assert warm.duration_s == again.duration_s
+    assert warm.duration_s <= warm.line_duration_s
+    assert warm.duration_s <= cold.duration_s * (1 + 1e-3)
+    assert warm.evaluations <= FAST.max_evaluations
+    with pytest.raises(TransferError, match="initial"):
+        optimize_transfer(arm3, QA, QB, FAST, initial=np.zeros(4))
+    with pytest.raises(TransferError, match="initial"):
+        optimize_transfer(arm3, QA, QB, FAST, initial=np.full(near.params.shape, np.nan))
+
+
+def test_coarse_phase(arm3: Robot) -> None:
+    """``coarse-nelder-mead``: verified, never slower than the line, its coarse evaluations
+    counted, deterministic."""
+    params = TransferParams(n_via=1, max_evaluations=100, optimizer="coarse-nelder-mead")
+    res = optimize_transfer(arm3, QA, QB, params)
+    again = optimize_transfer(arm3, QA, QB, params)
+    assert res.ok and res.duration_s <= res.line_duration_s
+    assert res.timing.verification is not None and res.timing.verification.ok
+    assert res.duration_s == again.duration_s
+    assert params.max_evaluations < res.evaluations <= 3 * params.max_evaluations
+    assert TransferParams.from_dict(params.as_dict()) == params
