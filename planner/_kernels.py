@@ -603,15 +603,11 @@ def _x_range_newton(
                 val = (gamma[r] - beta[r] * x) / A
                 slope = -beta[r] / A
                 if A > 0.0:
-                    if val < u_min or (
-                        val == u_min and (slope > su if side == 0 else slope < su)
-                    ):
+                    if val < u_min or (val == u_min and (slope > su if side == 0 else slope < su)):
                         u_min = val
                         su = slope
                 else:
-                    if val > u_max or (
-                        val == u_max and (slope < sl if side == 0 else slope > sl)
-                    ):
+                    if val > u_max or (val == u_max and (slope < sl if side == 0 else slope > sl)):
                         u_max = val
                         sl = slope
             f = u_min - u_max

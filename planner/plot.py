@@ -103,6 +103,7 @@ class _Plan:
     verified: bool
     swept: list[FloatArray | None]  # per leg: (m, 3) swept tool path, None: draw a chord
     conv_swept: dict[tuple[str, str], FloatArray]  # conventional moves' swept tool paths
+    axes: dict[str, FloatArray]  # id -> (3,) the reached tool approach axis (axis points)
 
     @property
     def tour(self) -> list[str]:
@@ -231,6 +232,7 @@ def _view(result: PlanResult, robot: Robot | None = None) -> _Plan:
         verified=result.verified,
         swept=_swept_legs(result, robot),
         conv_swept=_swept_conventional(result, robot),
+        axes={p.id: np.asarray(p.axis, dtype=np.float64) for p in result.points if p.axis},
     )
 
 
@@ -547,6 +549,12 @@ def _draw_tour(
     n = len(task)
     size = 28.0 if n <= 50 else 14.0 if n <= 200 else 7.0
     ax.scatter(*task.T, s=size, c="0.3", depthshade=False, zorder=3, linewidths=0)
+    if plan.axes:  # the tool axis at each point: a stub from where the tool comes in
+        length = 0.1 * float(np.max(limits[:, 1] - limits[:, 0]))
+        ends = np.array([plan.positions[i] for i in plan.axes])
+        dirs = np.array(list(plan.axes.values()))
+        stubs = np.stack([ends - length * dirs, ends], axis=1)
+        ax.add_collection3d(Line3DCollection(stubs, colors="tab:red", linewidths=1.6, zorder=2))
     labels = _Labels(marker_px=max(3.0, 0.5 * float(np.sqrt(size))))
     labels.markers += [p for p in task]
     if n <= _POINT_LABELS_MAX:
@@ -872,6 +880,15 @@ def _suptitle(plan: _Plan) -> str:
             f"conventional order, optimized transfers {opt_s:.2f} s"
             + (f" (saves {pct:.1f} %)" if pct is not None else "")
         )
+    fixed = b.fixed_spin
+    if fixed is not None and fixed.cycle_time_s is not None:
+        pct = b.saving_vs_fixed_spin_pct
+        parts.append(
+            f"fixed spin, one configuration per point {fixed.cycle_time_s:.2f} s"
+            + (f" (saves {pct:.1f} %)" if pct is not None else "")
+        )
+    if len(parts) > 2:  # three comparisons do not fit one line
+        return first + "\nagainst: " + "; ".join(parts[:2]) + ";\n" + "; ".join(parts[2:])
     return first + ("\nagainst: " + "; ".join(parts) if parts else "")
 
 

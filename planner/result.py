@@ -463,6 +463,14 @@ class PlanResult(Document):
             f"   saving {_fmt_pct(b.saving_vs_conventional_pct)}",
             f"  tool-path order, optimized  {_fmt_s(b.conventional_optimized.cycle_time_s)}"
             f"   saving {_fmt_pct(b.saving_vs_conventional_optimized_pct)}",
+            *(
+                [
+                    f"  fixed spin, one config/pt   {_fmt_s(b.fixed_spin.cycle_time_s)}"
+                    f"   saving {_fmt_pct(b.saving_vs_fixed_spin_pct)}"
+                ]
+                if b.fixed_spin is not None
+                else []
+            ),
             f"  dwell {self.dwell_s:.3f} s per point; legs verified: "
             f"{'yes' if self.verified else 'NO'}",
             "  stages: "
