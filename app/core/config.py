@@ -39,7 +39,20 @@ class Settings(BaseSettings):
     workers: int = Field(default_factory=default_workers, ge=1, le=1024)
     """Pair worker processes per running job (default: the cores available)."""
     concurrent_jobs: int = Field(default=1, ge=0, le=64)
-    """Jobs that run at the same time (each with ``workers`` processes); 0 pauses the queue."""
+    """Jobs of any size that run at the same time, oldest first: one warm planning process
+    each (with ``workers`` pair processes of its own); 0 pauses the queue."""
+    small_job_lane: bool = True
+    """Keep one more warm planning process (pairs in itself) for small jobs: it takes the oldest
+    small job while every other planning process runs a large one."""
+    small_job_points: int = Field(default=12, ge=1, le=100_000)
+    """Jobs of at most this many points are small (see ``small_job_lane``)."""
+    max_queued_jobs: int = Field(default=1000, ge=1, le=1_000_000)
+    """Most jobs waiting in the queue; past it ``POST /v1/jobs`` answers 429 with Retry-After."""
+    runner_max_jobs: int = Field(default=200, ge=1, le=1_000_000)
+    """Jobs a warm planning process runs before it is replaced by a fresh one."""
+    runner_max_rss_mb: int = Field(default=1200, ge=50, le=1_000_000)
+    """Resident memory of a planning process and its pair processes, MB, above which it is
+    replaced by a fresh one once its job has ended."""
     api_key: SecretStr | None = None
     """When set, every ``/v1`` route requires it in the ``X-API-Key`` header."""
     executor: str = "local"

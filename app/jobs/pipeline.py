@@ -1,12 +1,12 @@
 """One run of a job: task -> robot -> IK -> T_ij (through the pair store) -> sequence -> result.
 
-:func:`run_job` is the entry point of the job process the manager starts for every run
-(:mod:`app.jobs.worker`); :func:`run` does the work and can be called in-process as well.
+:func:`run` does the work; a warm planning process (:mod:`app.jobs.runner`) calls it for each
+job the manager sends it, and it can be called in-process as well.
 Everything a run writes is fenced by its attempt number (see :mod:`app.jobs.store`), and every
 pair outcome goes to the shared pair store as it arrives, so a run that is killed at any point
 is resumed by the next one without recomputing a stored pair.
 
-Test hook (never set it in production): ``CYCLETIME_TEST_PAUSE_AT`` makes a job process stop
+Test hook (never set it in production): ``CYCLETIME_TEST_PAUSE_AT`` makes a planning process stop
 and sleep (``CYCLETIME_TEST_PAUSE_S`` seconds, default 600) at given points of a run, so that a
 test can kill the server exactly there. It is a comma-separated list of ``POINT`` or
 ``POINT@RUN`` (only on that attempt), where ``POINT`` is a stage (``ik``, ``matrix``,
@@ -22,56 +22,18 @@ import concurrent.futures as cf
 import logging
 import os
 import time
-from dataclasses import dataclass
-from pathlib import Path
 
 import planner
-from app.core.logging import configure_logging
 from app.jobs.models import JobState
-from app.jobs.procs import die_with_parent, make_pair_executor, watch_parent
+from app.jobs.procs import make_pair_executor
 from app.jobs.store import JobStore, SqlitePairStore, dumps_result
 
-__all__ = ["TEST_PAUSE_ENV", "RunContext", "run", "run_job"]
+__all__ = ["TEST_PAUSE_ENV", "run"]
 
 logger = logging.getLogger(__name__)
 
 TEST_PAUSE_ENV = "CYCLETIME_TEST_PAUSE_AT"
 """The test hook's variable (see the module docstring)."""
-
-
-@dataclass(frozen=True, slots=True)
-class RunContext:
-    """What a job process needs to know (picklable; no secrets).
-
-    Attributes
-    ----------
-    db_path
-        The job store's SQLite file.
-    job_id, attempt
-        The job and the number of this run.
-    workers
-        Pair worker processes.
-    executor
-        The ``CYCLETIME_EXECUTOR`` setting.
-    parent_pid
-        The server process (the job process dies with it).
-    progress_interval_s
-        Least time between two progress writes, s.
-    log_level
-        Log level name.
-    nice
-        Niceness to add to the job process (its pair workers inherit it).
-    """
-
-    db_path: str
-    job_id: str
-    attempt: int
-    workers: int
-    executor: str
-    parent_pid: int
-    progress_interval_s: float = 0.2
-    log_level: str = "INFO"
-    nice: int = 0
 
 
 class _TestPause:
@@ -145,6 +107,11 @@ class _Reporter(planner.PlanCallbacks):
         logger.info("job %s (run %d): %s", self.job_id, self.attempt, shown)
         if self.pause is not None:
             self.pause.at(name)
+        # A cancel between stages stops the run here, so that a warm planning process need not
+        # be killed for it (the manager kills it only if a stage takes too long to end).
+        self._last_poll = 0.0
+        if self.should_cancel():
+            raise cf.CancelledError(f"the job was cancelled before its {name} stage")
 
     def on_progress(self, done: int, total: int) -> None:
         self._pending = (done, total)
@@ -179,11 +146,16 @@ def run(
     workers: int = 1,
     executor: str = "local",
     progress_interval_s: float = 0.2,
+    pool: cf.Executor | None = None,
 ) -> JobState | None:
     """Run a claimed job to its end and record that end.
 
     Returns the state written (``succeeded``, ``failed`` or ``cancelled``), or ``None`` when the
     run was fenced off (the job is no longer this run's) and wrote nothing final.
+
+    ``pool`` is the pair executor of a warm planning process (:mod:`app.jobs.runner`), used
+    and left running; without it the run makes its own from ``workers`` and ``executor`` and
+    shuts it down at its end.
     """
     task = store.get_task(job_id)
     if task is None:
@@ -193,10 +165,11 @@ def run(
     spec = os.environ.get(TEST_PAUSE_ENV, "")
     pause = _TestPause(spec, job_id, attempt, pairs) if spec else None
     rep = _Reporter(store, job_id, attempt, progress_interval_s, pause)
-    pool: cf.Executor | None = None
+    own_pool = pool is None
     t0 = time.perf_counter()
     try:
-        pool = make_pair_executor(workers, executor)
+        if pool is None:
+            pool = make_pair_executor(workers, executor)
         result = planner.plan(
             task,
             executor=pool,
@@ -236,26 +209,5 @@ def run(
         ok = store.fail(job_id, attempt, error)
         return JobState.FAILED if ok else None
     finally:
-        if pool is not None:
+        if own_pool and pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
-
-
-def run_job(ctx: RunContext) -> None:
-    """Entry point of a job process: die with the server, run the job, close the store."""
-    die_with_parent(ctx.parent_pid)
-    watch_parent(ctx.parent_pid)
-    if ctx.nice:
-        os.nice(ctx.nice)
-    configure_logging(ctx.log_level)
-    store = JobStore(Path(ctx.db_path))
-    try:
-        run(
-            store,
-            ctx.job_id,
-            ctx.attempt,
-            workers=ctx.workers,
-            executor=ctx.executor,
-            progress_interval_s=ctx.progress_interval_s,
-        )
-    finally:
-        store.close()

@@ -30,7 +30,7 @@ from app.jobs.models import ClaimedJob, JobRecord, JobState, RobotRecord
 from planner import PairOutcome
 from planner.exceptions import json_safe
 
-__all__ = ["JobStore", "SqlitePairStore", "dumps_result", "json_safe", "new_id"]
+__all__ = ["JobStore", "QueueFullError", "SqlitePairStore", "dumps_result", "json_safe", "new_id"]
 
 logger = logging.getLogger(__name__)
 
@@ -83,6 +83,16 @@ _JOB_COLUMNS = (
     "n_points, robot_id, robot_name, created_at, started_at, finished_at, updated_at, pid"
 )
 _IN_CHUNK = 500  # keys per SELECT ... IN (...): well below SQLite's variable limit
+
+
+class QueueFullError(RuntimeError):
+    """The queue holds its bound of jobs (``CYCLETIME_MAX_QUEUED_JOBS``): a submission is
+    refused, not queued."""
+
+    def __init__(self, queued: int, bound: int) -> None:
+        super().__init__(f"{queued} jobs are queued, the bound is {bound}")
+        self.queued = queued
+        self.bound = bound
 
 
 def new_id() -> str:
@@ -239,10 +249,24 @@ class JobStore:
         name: str = "",
         robot_id: str | None = None,
         robot_name: str = "",
+        max_queued: int | None = None,
     ) -> JobRecord:
-        """Queue a job for ``task`` (its robot already resolved); returns the new record."""
+        """Queue a job for ``task`` (its robot already resolved); returns the new record.
+
+        Raises
+        ------
+        QueueFullError
+            ``max_queued`` jobs are already queued (counted in the insert's transaction, so
+            concurrent submissions never exceed the bound).
+        """
         jid, now = new_id(), time.time()
         with self._write() as con:
+            if max_queued is not None:
+                queued = int(
+                    con.execute("SELECT COUNT(*) FROM jobs WHERE state = 'queued'").fetchone()[0]
+                )
+                if queued >= max_queued:
+                    raise QueueFullError(queued, max_queued)
             con.execute(
                 "INSERT INTO jobs (id, state, n_points, name, robot_id, robot_name, task, "
                 "created_at, updated_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
@@ -295,15 +319,33 @@ class JobStore:
         row = self._con.execute("SELECT task FROM jobs WHERE id = ?", (job_id,)).fetchone()
         return None if row is None else str(row["task"])
 
-    def count_jobs(self, state: JobState) -> int:
-        """Number of jobs in ``state``."""
-        row = self._con.execute("SELECT COUNT(*) FROM jobs WHERE state = ?", (state.value,))
+    def count_jobs(self, state: JobState, *, reader: bool = False) -> int:
+        """Number of jobs in ``state`` (``reader``: see :meth:`get_job`)."""
+        con = self._reader if reader else self._con
+        row = con.execute("SELECT COUNT(*) FROM jobs WHERE state = ?", (state.value,))
         return int(row.fetchone()[0])
 
-    def claim_next(self) -> ClaimedJob | None:
-        """Atomically move the oldest queued job to ``running`` (attempt + 1) and return it."""
+    def recent_run_time_s(self, n: int = 20) -> float | None:
+        """Median wall time of the last ``n`` succeeded runs, s (``None`` before the first)."""
+        rows = self._reader.execute(
+            "SELECT finished_at - started_at FROM jobs WHERE state = 'succeeded' "
+            "AND started_at IS NOT NULL ORDER BY finished_at DESC LIMIT ?",
+            (n,),
+        ).fetchall()
+        times = sorted(float(r[0]) for r in rows if r[0] is not None)
+        return times[len(times) // 2] if times else None
+
+    def claim_next(self, *, max_points: int | None = None) -> ClaimedJob | None:
+        """Atomically move the oldest queued job to ``running`` (attempt + 1) and return it.
+
+        ``max_points``: the oldest queued job of at most that many points (a small job).
+        """
+        size = "" if max_points is None else " AND n_points <= ?"
+        size_args: tuple[int, ...] = () if max_points is None else (max_points,)
         # A read first: an idle manager polling the queue should not take the write lock.
-        queued = self._con.execute("SELECT 1 FROM jobs WHERE state = 'queued' LIMIT 1")
+        queued = self._con.execute(
+            f"SELECT 1 FROM jobs WHERE state = 'queued'{size} LIMIT 1", size_args
+        )
         if queued.fetchone() is None:
             return None
         now = time.time()
@@ -311,9 +353,9 @@ class JobStore:
             row = con.execute(
                 "UPDATE jobs SET state = 'running', attempt = attempt + 1, stage = NULL, "
                 "pid = NULL, started_at = ?, updated_at = ? "
-                "WHERE seq = (SELECT seq FROM jobs WHERE state = 'queued' ORDER BY seq LIMIT 1) "
-                "AND state = 'queued' RETURNING id, attempt, task",
-                (now, now),
+                "WHERE seq = (SELECT seq FROM jobs WHERE state = 'queued'"
+                f"{size} ORDER BY seq LIMIT 1) AND state = 'queued' RETURNING id, attempt, task",
+                (now, now, *size_args),
             ).fetchone()
         if row is None:
             return None

@@ -10,6 +10,7 @@ import planner
 from app.api.deps import HelpersDep, ManagerDep, SettingsDep, StoreDep, require_json_body
 from app.api.errors import JSON_BODY_RESPONSES
 from app.jobs.models import JobRecord, JobState
+from app.jobs.queue import QUEUE_FULL_RESPONSES, check_room, enqueue
 from app.jobs.store import JobStore
 from app.schemas.errors import ErrorResponse
 from app.schemas.jobs import LIST_LIMIT_DEFAULT, LIST_LIMIT_MAX, JobList, JobStatus, LegTrajectory
@@ -86,6 +87,7 @@ def _succeeded(store: StoreDep, job_id: str) -> tuple[JobRecord, str]:
     response_model=JobStatus,
     responses={
         413: {"model": ErrorResponse, "description": "The body or URDF is too large."},
+        **QUEUE_FULL_RESPONSES,
         **JSON_BODY_RESPONSES,
     },
     dependencies=[Depends(require_json_body)],
@@ -105,6 +107,7 @@ def submit_job(
     lengths, options), the robot, every joint configuration against the limits, and whether
     every position can be reached.
     """
+    check_room(store, settings)  # a flood is refused before the costly checks
     raw = convert.task_document(body, {})
     check_document_limits(raw, settings)
     robot = resolve_robot(body.robot, store=store, settings=settings)
@@ -114,7 +117,9 @@ def submit_job(
     checked = helpers.call(check_task, doc)
     if "error" in checked:
         raise HTTPException(422, detail=checked["error"])
-    job = store.create_job(
+    job = enqueue(
+        store,
+        settings,
         task=doc,
         n_points=task.n_points,
         name=task.name,

@@ -1,0 +1,117 @@
+"""The queue's policy: which jobs run where, and when a submission is refused.
+
+**Order.** The job manager keeps ``CYCLETIME_CONCURRENT_JOBS`` warm planning processes
+(:mod:`app.jobs.runner`). Each takes the oldest queued job when it is free, except the last
+one (when there are two or more), which takes only the oldest *small* job: at most
+``CYCLETIME_SMALL_JOB_POINTS`` points. So small jobs never wait behind a large one (at worst
+behind the small jobs ahead of them), and large jobs run in submission order without being
+starved by a stream of small ones (the other processes take jobs of any size, oldest first).
+Processes share the cores: a small job that runs beside a large one gets its share of them.
+
+**Bound.** At most ``CYCLETIME_MAX_QUEUED_JOBS`` jobs wait in the queue. Past it
+``POST /v1/jobs`` answers 429 with ``Retry-After`` (the time a queued job takes to start,
+estimated from recent runs) and a body naming the bound; a job that was accepted (202) is in
+the store and is never dropped. The bound is checked before the submission's checks (a flood
+is refused cheaply) and again in the insert's transaction (never exceeded).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Any
+
+from fastapi import HTTPException
+
+from app.core.config import Settings
+from app.jobs.models import JobRecord, JobState
+from app.jobs.store import JobStore, QueueFullError
+from app.schemas.errors import ErrorResponse
+
+__all__ = [
+    "QUEUE_FULL_RESPONSES",
+    "QueueFull",
+    "check_room",
+    "enqueue",
+    "refusal",
+    "retry_after_s",
+]
+
+RETRY_AFTER_MIN_S = 1
+RETRY_AFTER_MAX_S = 600
+
+_cache_lock = threading.Lock()
+_cache: dict[str, tuple[float, float | None]] = {}  # db path -> (read at, median run time)
+
+
+QUEUE_FULL_RESPONSES: dict[int | str, dict[str, Any]] = {
+    429: {
+        "model": ErrorResponse,
+        "description": "The queue is full (CYCLETIME_MAX_QUEUED_JOBS): nothing was queued; "
+        "try again after Retry-After seconds.",
+        "headers": {
+            "Retry-After": {
+                "description": "Seconds to wait before submitting again.",
+                "schema": {"type": "integer"},
+            }
+        },
+    }
+}
+"""The OpenAPI entry of the 429 of ``POST /v1/jobs``."""
+
+
+class QueueFull(HTTPException):
+    """The 429 answer to a submission past the bound (``Retry-After`` and the bound named)."""
+
+    def __init__(self, exc: QueueFullError, retry_after: int) -> None:
+        super().__init__(
+            429, detail=refusal(exc, retry_after), headers={"Retry-After": str(retry_after)}
+        )
+
+
+def check_room(store: JobStore, settings: Settings) -> None:
+    """Refuse (:class:`QueueFull`) when the queue holds its bound: one cheap indexed count."""
+    queued = store.count_jobs(JobState.QUEUED, reader=True)
+    if queued >= settings.max_queued_jobs:
+        exc = QueueFullError(queued, settings.max_queued_jobs)
+        raise QueueFull(exc, retry_after_s(store, settings))
+
+
+def enqueue(store: JobStore, settings: Settings, **job: Any) -> JobRecord:
+    """Queue a job (:meth:`JobStore.create_job` with ``job``), or refuse it with
+    :class:`QueueFull` when the queue holds its bound at the insert."""
+    try:
+        return store.create_job(max_queued=settings.max_queued_jobs, **job)
+    except QueueFullError as exc:
+        raise QueueFull(exc, retry_after_s(store, settings)) from None
+
+
+def retry_after_s(store: JobStore, settings: Settings) -> int:
+    """When to try again, s: about the time until a queued job starts (median recent run time
+    over the processes running jobs), between 1 and 600."""
+    key = str(store.path)
+    now = time.monotonic()
+    with _cache_lock:
+        hit = _cache.get(key)
+    if hit is None or now - hit[0] > 1.0:
+        hit = (now, store.recent_run_time_s())
+        with _cache_lock:
+            _cache[key] = hit
+    run_s = hit[1] if hit[1] is not None else 1.0
+    per_slot = run_s / max(1, settings.concurrent_jobs)
+    return int(min(RETRY_AFTER_MAX_S, max(RETRY_AFTER_MIN_S, math.ceil(per_slot))))
+
+
+def refusal(exc: QueueFullError, retry_after: int) -> dict[str, Any]:
+    """The 429 body's ``detail``: what was refused, the bound, its setting."""
+    return {
+        "type": "QueueFull",
+        "message": f"the queue is full: {exc.queued} jobs are waiting, this service's bound "
+        f"(CYCLETIME_MAX_QUEUED_JOBS) is {exc.bound}; nothing was queued, try again in "
+        f"{retry_after} s",
+        "field": "CYCLETIME_MAX_QUEUED_JOBS",
+        "value": exc.bound,
+        "queued": exc.queued,
+        "retry_after_s": retry_after,
+    }
