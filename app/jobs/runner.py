@@ -59,6 +59,13 @@ _WARM_TASK: dict[str, Any] = {
 }
 """A plan that touches every stage (IK on given configurations, fill, sequencing, baselines,
 legs) in well under a second once the kernels are loaded."""
+_WARM_LAZY_OPTIONS: dict[str, Any] = {
+    "transfer": {"max_evaluations": 4},
+    "sequencer": {"exact_max_n": 2},
+    "matrix": {"mode": "lazy"},
+}
+"""The same points through the lazy matrix's estimates and the memetic GA (a job of more than
+12 points uses them: their kernels are loaded at warm-up too)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -161,6 +168,7 @@ def _warm(pool: cf.Executor | None, workers: int) -> None:
         futures = [pool.submit(time.sleep, 0.05) for _ in range(workers)]
         cf.wait(futures)
     planner.plan(_WARM_TASK, executor=pool)
+    planner.plan({**_WARM_TASK, "options": _WARM_LAZY_OPTIONS}, executor=pool)
     logger.info("planning process %d warm in %.2f s", os.getpid(), time.perf_counter() - t0)
 
 
