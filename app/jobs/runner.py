@@ -53,12 +53,12 @@ _WARM_TASK: dict[str, Any] = {
     "points": [
         {"id": "w1", "q": [-0.4, 0.3, -1.0]},
         {"id": "w2", "q": [0.0, 0.5, -1.2]},
-        {"id": "w3", "q": [0.4, 0.2, -0.8]},
+        {"id": "w3", "position": [0.95, 0.0, 0.65]},
     ],
     "options": {"transfer": {"max_evaluations": 4}},
 }
-"""A plan that touches every stage (IK on given configurations, fill, sequencing, baselines,
-legs) in well under a second once the kernels are loaded."""
+"""A plan that touches every stage (IK on a position and on given configurations, fill,
+sequencing, baselines, legs) in well under a second once the kernels are loaded."""
 _WARM_LAZY_OPTIONS: dict[str, Any] = {
     "transfer": {"max_evaluations": 4},
     "sequencer": {"exact_max_n": 2},
