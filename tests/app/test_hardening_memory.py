@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 
 import planner
-from tests.app._hardening import Server, descendants, memory_kb, wait_job
+from tests.app._hardening import Server, descendants, memory_kb, store_of, wait_job
 
 SERVER_MB = 200
 JOB_MB = 800
@@ -51,14 +51,15 @@ def _points(n: int) -> list[dict[str, Any]]:
 class Sampler:
     """Samples the resident memory of a server's process tree every ``interval_s`` in a thread.
 
-    Processes are told apart by when and where they appear: the server's children that exist
-    when sampling starts are its helpers, later children are job processes, and their children
-    are pair workers (multiprocessing's resource trackers are left out).
+    Processes are told apart by where they appear: the planning process that runs the job (its
+    pid, read from the job store: :meth:`watch_job`) is the job process, its children are pair
+    workers, the server's other children are helpers (and the idle planning process of the
+    small-job lane), and multiprocessing's resource trackers are left out.
     """
 
     def __init__(self, pid: int, interval_s: float = 0.2) -> None:
         self.pid, self.interval_s = pid, interval_s
-        self.helpers = descendants(pid)
+        self.job_pid: int | None = None
         self.peak_kb: dict[int, int] = {}
         self.roles: dict[int, str] = {}
         self._stop = threading.Event()
@@ -82,9 +83,27 @@ class Sampler:
             return "gone"
         if b"resource_tracker" in cmd:
             return "resource tracker"
-        if pid in self.helpers:
+        if pid == self.job_pid:
+            return "job"
+        if ppid == self.pid:
             return "helper"
-        return "job" if ppid == self.pid else "pair worker"
+        return "pair worker" if ppid == self.job_pid else "helper's child"
+
+    def watch_job(self, server: Server, jid: str) -> None:
+        """Wait until the job runs, and tell its planning process apart from then on."""
+        t0 = time.monotonic()
+        while True:
+            store = store_of(server)
+            try:
+                job = store.get_job(jid)
+            finally:
+                store.close()
+            if job is not None and job.pid is not None:
+                self.job_pid = job.pid
+                self.roles = {p: r for p, r in self.roles.items() if r == "server"}
+                return
+            assert time.monotonic() - t0 < 120, job
+            time.sleep(0.05)
 
     def _run(self) -> None:
         while not self._stop.is_set():
@@ -110,6 +129,7 @@ def _run(server: Server, n: int, capsys: pytest.CaptureFixture[str]) -> None:
         assert r.status_code == 202, r.text[:2000]
         t_submit = time.perf_counter() - t0
         jid = r.json()["id"]
+        sampler.watch_job(server, jid)
         while (job := c.get(f"/v1/jobs/{jid}").json())["state"] in ("queued", "running"):
             assert c.get("/v1/jobs").status_code == 200
             assert time.perf_counter() - t0 < 3600, job

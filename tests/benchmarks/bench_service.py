@@ -26,7 +26,10 @@ Parts (each prints its figures; all of them side by side at the end):
   pairs: requests/s, latency percentiles, errors, requests over 1 s.
 
 Speed targets (issue 15) are printed beside the figures; nothing here asserts. The machine is
-shared: quote medians, and run the parts you compare in the same run.
+shared: quote medians, and run the parts you compare in the same run. The servers run their
+planning processes at the benchmark's own priority (``CYCLETIME_JOB_NICE=0``; set
+``BENCH_JOB_NICE`` to change it), so that the service and the in-process reference compete
+for the same share of a machine that other work also uses.
 """
 
 from __future__ import annotations
@@ -108,7 +111,11 @@ def end_to_end(c: httpx.Client, doc: dict[str, Any]) -> float:
 def start_server(root: Path, name: str, **env: str) -> Server:
     d = root / name
     d.mkdir(parents=True, exist_ok=True)
-    base = {"CYCLETIME_WORKERS": "2", "CYCLETIME_JOB_NICE": "10", "CYCLETIME_LOG_LEVEL": "WARNING"}
+    base = {
+        "CYCLETIME_WORKERS": "2",
+        "CYCLETIME_JOB_NICE": os.environ.get("BENCH_JOB_NICE", "0"),
+        "CYCLETIME_LOG_LEVEL": "WARNING",
+    }
     return Server(d / "data", d / "server.log", **(base | env)).start()
 
 
@@ -196,7 +203,9 @@ def part_fair(root: Path, n: int) -> dict[str, Any]:
         with server.client(key=None) as c:
             big = submit(c, panel_task(245, 7) | {"name": "panel-245"})
             t0 = time.monotonic()
-            while c.get(f"/v1/jobs/{big}").json()["stage"] not in ("matrix", "matrix (round 1)"):
+            while not (c.get(f"/v1/jobs/{big}").json()["stage"] or "").startswith(
+                ("estimates", "sequencing", "matrix")
+            ):
                 time.sleep(0.05)
                 if time.monotonic() - t0 > 120:
                     raise TimeoutError("the large job did not start")
