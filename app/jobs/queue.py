@@ -1,12 +1,16 @@
 """The queue's policy: which jobs run where, and when a submission is refused.
 
 **Order.** The job manager keeps ``CYCLETIME_CONCURRENT_JOBS`` warm planning processes
-(:mod:`app.jobs.runner`). Each takes the oldest queued job when it is free, except the last
-one (when there are two or more), which takes only the oldest *small* job: at most
-``CYCLETIME_SMALL_JOB_POINTS`` points. So small jobs never wait behind a large one (at worst
-behind the small jobs ahead of them), and large jobs run in submission order without being
-starved by a stream of small ones (the other processes take jobs of any size, oldest first).
-Processes share the cores: a small job that runs beside a large one gets its share of them.
+(:mod:`app.jobs.runner`) that take the oldest queued job, whatever its size, when they are
+free. With ``CYCLETIME_SMALL_JOB_LANE`` there is one more (its pairs run in itself): it takes
+the oldest *small* job (at most ``CYCLETIME_SMALL_JOB_POINTS`` points) whenever every other
+planning process is running a large job. So a small job never waits behind a large one (at
+worst behind the small jobs queued before it), and large jobs run in submission order without
+being starved by a stream of small ones.
+
+While the lane runs a small job, the pair processes of the large jobs are paused (at most
+5 s per small job, and at most half of the time: a stream of small jobs slows a large job down
+by half at worst, and never stops it), so that the small job has the cores.
 
 **Bound.** At most ``CYCLETIME_MAX_QUEUED_JOBS`` jobs wait in the queue. Past it
 ``POST /v1/jobs`` answers 429 with ``Retry-After`` (the time a queued job takes to start,

@@ -17,6 +17,9 @@ order is :mod:`app.jobs.queue`'s) and sends it the job; it supervises every run 
   segfault in a native library) costs that job only: it is requeued while it has runs left
   (``CYCLETIME_JOB_MAX_ATTEMPTS``), else ``failed`` with the exit code or signal; a fresh runner
   takes the dead one's place;
+* **preemption** — while the small-job lane runs a job, the pair processes of the large jobs
+  are paused (SIGSTOP, then SIGCONT), for ``PREEMPT_MAX_S`` at most and never more than half of
+  the time (see :meth:`JobManager._pause_large`);
 * **recycling** — a runner is replaced by a fresh one after ``CYCLETIME_RUNNER_MAX_JOBS`` jobs,
   or once a job has ended with the runner and its pair processes above
   ``CYCLETIME_RUNNER_MAX_RSS_MB`` of resident memory.
@@ -55,6 +58,8 @@ logger = logging.getLogger(__name__)
 
 CANCEL_GRACE_S = 0.5
 """Time a flagged run outside the fill gets to stop by itself before its runner is killed, s."""
+PREEMPT_MAX_S = 5.0
+"""Longest the pair processes of large jobs are paused for one small job of the lane, s."""
 
 
 class DataDirLockedError(RuntimeError):
@@ -130,6 +135,11 @@ class JobManager:
         self.last_tick: float = 0.0
         self.recycled: int = 0
         """Runners replaced after their job count or memory bound (for tests and logs)."""
+        self.preemptions: int = 0
+        """Times the large jobs' pair processes were paused for the lane (for tests and logs)."""
+        self._paused: list[int] = []  # pair processes of large jobs paused for the lane
+        self._paused_at = 0.0
+        self._no_pause_before = 0.0
 
     # ---------------------------------------------------------------------------- lifecycle
 
@@ -157,6 +167,7 @@ class JobManager:
         self.wake()
         if self._thread is not None:
             self._thread.join(timeout_s)
+        self._resume_large()
         for runner in self._live_runners():
             run = runner.run
             self._kill(runner.process)
@@ -251,6 +262,7 @@ class JobManager:
         self._receive()
         self._reap()
         self._supervise()
+        self._check_pause()
         if not self._stopping.is_set():
             self._spawn_missing()
             self._start_runs()
@@ -445,10 +457,56 @@ class JobManager:
                 claimed.attempt,
                 runner.pid,
             )
-            if not runner.small_only:
+            if runner.small_only:
+                self._pause_large()
+            else:
                 large_everywhere = all(
                     r.run is not None and r.run.large for r in runners if not r.small_only
                 )
+
+    # ------------------------------------------------------------------ preemption by the lane
+
+    def _pause_large(self) -> None:
+        """Pause (SIGSTOP) the pair processes of the large jobs while the lane runs a small one.
+
+        Only pair processes: they hold no lock of the store (their planning process writes).
+        A pause lasts until the small job ends, ``PREEMPT_MAX_S`` at most, and the pauses take
+        at most half of the time (a stream of small jobs slows a large one down by half, at
+        worst, and never stops it). SIGKILL, which takes a paused process down too, still
+        reaches them when their planning process or the server dies.
+        """
+        now = time.monotonic()
+        if self._paused or now < self._no_pause_before:
+            return
+        for runner in self._live_runners():
+            if runner.small_only or runner.run is None or not runner.run.large:
+                continue
+            for pid in _children(runner.pid):
+                with contextlib.suppress(ProcessLookupError, PermissionError):
+                    os.kill(pid, signal.SIGSTOP)
+                    self._paused.append(pid)
+        if self._paused:
+            self._paused_at = now
+            self.preemptions += 1
+            logger.info("large jobs' pair processes %s paused for a small job", self._paused)
+
+    def _resume_large(self) -> None:
+        if not self._paused:
+            return
+        for pid in self._paused:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.kill(pid, signal.SIGCONT)
+        now = time.monotonic()
+        self._no_pause_before = now + (now - self._paused_at)
+        logger.info("large jobs' pair processes %s resumed", self._paused)
+        self._paused = []
+
+    def _check_pause(self) -> None:
+        if not self._paused:
+            return
+        lane_busy = any(r.small_only and r.run is not None for r in self._live_runners())
+        if not lane_busy or time.monotonic() - self._paused_at > PREEMPT_MAX_S:
+            self._resume_large()
 
     @staticmethod
     def _kill(proc: BaseProcess) -> None:
@@ -456,6 +514,26 @@ class JobManager:
             proc.kill()
         with contextlib.suppress(ValueError, AssertionError):
             proc.join(5.0)
+
+
+def _children(pid: int | None) -> list[int]:
+    """The pair processes of a planning process ``pid``: its children but multiprocessing's
+    resource tracker (from ``/proc``; none if it is gone)."""
+    if pid is None:
+        return []
+    try:
+        text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
+    except OSError:
+        return []
+    out = []
+    for child in (int(p) for p in text.split()):
+        try:
+            if b"resource_tracker" in Path(f"/proc/{child}/cmdline").read_bytes():
+                continue  # multiprocessing's bookkeeping, not a pair process
+        except OSError:
+            continue
+        out.append(child)
+    return out
 
 
 def _exit_text(code: int | None) -> str:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -53,6 +54,24 @@ def _wait(
             return job
         assert time.monotonic() - t0 < timeout_s, job
         time.sleep(0.02)
+
+
+def _state(pid: int) -> str:
+    """A process's state letter (R, S, T = stopped...), from /proc ("gone" when it is)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return "gone"
+    return stat[stat.rindex(")") + 2]
+
+
+def _pair_processes(pid: int | None) -> list[int]:
+    children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    return [
+        int(c)
+        for c in children
+        if b"resource_tracker" not in Path(f"/proc/{c}/cmdline").read_bytes()
+    ]
 
 
 def _pid(client: TestClient, jid: str) -> int | None:
@@ -100,10 +119,11 @@ def test_a_small_job_does_not_wait_behind_a_large_one(
     make_client: MakeClient, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """A large job held in its T_ij fill (the test hook) keeps the only general planning
-    process; a small job submitted then runs in the small-job lane and succeeds meanwhile."""
+    process; a small job submitted then runs in the small-job lane and succeeds meanwhile, the
+    large job's pair processes paused while it runs and resumed after."""
     monkeypatch.setenv(TEST_PAUSE_ENV, "matrix:40")  # small jobs have fewer pairs than 40
     monkeypatch.setenv("CYCLETIME_TEST_PAUSE_S", "60")
-    client = make_client(small_job_points=6)
+    client = make_client(small_job_points=6, workers=2)
     large = _submit(client, _task(14, 1))
     _wait(client, large, lambda j: j["progress"]["pairs_done"] >= 40)
     t0 = time.monotonic()
@@ -114,6 +134,15 @@ def test_a_small_job_does_not_wait_behind_a_large_one(
     big = client.get(f"/v1/jobs/{large}").json()
     assert big["state"] == "running" and big["progress"]["pairs_done"] == 40
     assert _pid(client, small) != _pid(client, large)
+    manager = client.app.state.manager  # type: ignore[attr-defined]
+    assert manager.preemptions == 1
+    t1 = time.monotonic()
+    while True:  # resumed once the small job has ended (the next tick)
+        states = [_state(p) for p in _pair_processes(_pid(client, large))]
+        if states and "T" not in states:
+            break
+        assert time.monotonic() - t1 < 5, states
+        time.sleep(0.05)
     print(f"small job behind a held large one: {elapsed:.2f} s")
 
 

@@ -20,8 +20,8 @@ Parts (each prints its figures; all of them side by side at the end):
   ``CYCLETIME_MAX_QUEUED_JOBS=--flood-bound``; the server is SIGKILLed half-way and restarted:
   every answer is 202 or 429 (with Retry-After), every accepted job ends ``succeeded``, none is
   lost; the server's and its children's peak resident memory.
-* ``memory`` — ``--memory-jobs`` consecutive cheap jobs: resident memory of each planning
-  process and its pair processes every 50 jobs, and the recycles.
+* ``memory`` — ``--memory-jobs`` consecutive cheap jobs (the flood's): resident memory of each
+  planning process and its pair processes every 50 jobs, and the recycles.
 * ``wrk`` — ``wrk -t2 -c200`` on ``GET /v1/jobs/{id}`` (no think time) while a job computes
   pairs: requests/s, latency percentiles, errors, requests over 1 s.
 
@@ -347,9 +347,7 @@ def part_memory(root: Path, n: int) -> dict[str, Any]:
         with server.client(key=None) as c:
             samples.append((0, _runner_rss(server)))
             for k in range(n):
-                job = wait_final(
-                    c, submit(c, small_task(40000 + k, {"transfer": {"max_evaluations": 20}}))
-                )
+                job = wait_final(c, submit(c, cheap_task(40000 + k)))
                 if job["state"] != "succeeded":
                     raise RuntimeError(job)
                 if (k + 1) % 50 == 0:
@@ -387,7 +385,9 @@ def part_wrk(root: Path, seconds: int) -> dict[str, Any]:
     if shutil.which("wrk") is None:
         print("wrk: not installed (apt-get install wrk)")
         return {}
-    server = start_server(root, "wrk", CYCLETIME_LOG_LEVEL="WARNING")
+    # The service's defaults for what decides a read's latency: jobs at nice 10, INFO log with
+    # uvicorn's access log.
+    server = start_server(root, "wrk", CYCLETIME_LOG_LEVEL="INFO", CYCLETIME_JOB_NICE="10")
     try:
         wait_ready(server)
         with server.client(key=None) as c:
