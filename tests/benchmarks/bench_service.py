@@ -129,23 +129,22 @@ def wait_ready(server: Server, timeout_s: float = 120) -> None:
 
 
 def part_small(root: Path, n: int) -> dict[str, Any]:
-    ref_serial, ref_pool = [], []
-    planner.plan(small_task(-1))  # load everything
-    for k in range(min(n, 15)):
-        t0 = time.perf_counter()
-        planner.plan(small_task(-2 - k))
-        ref_serial.append(time.perf_counter() - t0)
-    with planner.make_executor(2) as ex:
-        planner.plan(small_task(-100), executor=ex)
-        for k in range(min(n, 15)):
-            t0 = time.perf_counter()
-            planner.plan(small_task(-200 - k), executor=ex)
-            ref_pool.append(time.perf_counter() - t0)
+    ref_serial, ref_pool, e2e = [], [], []
     server = start_server(root, "small")
     try:
         wait_ready(server)
-        with server.client(key=None) as c:
-            e2e = [end_to_end(c, small_task(k)) for k in range(n)]
+        planner.plan(small_task(-1))  # load everything here too
+        with planner.make_executor(2) as ex, server.client(key=None) as c:
+            planner.plan(small_task(-2), executor=ex)
+            # Interleaved, so that the three see the same load of a shared machine.
+            for k in range(n):
+                t0 = time.perf_counter()
+                planner.plan(small_task(-10 - k))
+                ref_serial.append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                planner.plan(small_task(-1000 - k), executor=ex)
+                ref_pool.append(time.perf_counter() - t0)
+                e2e.append(end_to_end(c, small_task(k)))
     finally:
         server.stop()
     out = {
@@ -241,15 +240,16 @@ def part_flood(root: Path, n: int, bound: int) -> dict[str, Any]:
     bad: list[str] = []
     retry_after: list[int] = []
     lock = threading.Lock()
-    peak_kb = [0]
+    peak_kb = [0, 0]  # the server and its children, the server process alone
     stop_sampling = threading.Event()
 
     def sample() -> None:
         while not stop_sampling.is_set():
             proc = server.proc
             if proc is not None and proc.poll() is None:
-                total = sum(cur for cur, _ in family_memory(proc.pid).values())
-                peak_kb[0] = max(peak_kb[0], total)
+                mem = family_memory(proc.pid)
+                peak_kb[0] = max(peak_kb[0], sum(cur for cur, _ in mem.values()))
+                peak_kb[1] = max(peak_kb[1], mem.get(proc.pid, (0, 0))[0])
             time.sleep(0.2)
 
     def one(k: int) -> None:
@@ -307,6 +307,7 @@ def part_flood(root: Path, n: int, bound: int) -> dict[str, Any]:
         "unexpected": bad[:5],
         "retry_after_s": sorted(set(retry_after))[:10],
         "peak_family_rss_mb": peak_kb[0] / 1024,
+        "peak_server_rss_mb": peak_kb[1] / 1024,
         "flood_s": t_flood,
         "drained_s": wall,
     }
@@ -315,7 +316,8 @@ def part_flood(root: Path, n: int, bound: int) -> dict[str, Any]:
         f"{killed_at} accepted: answers {codes} (−1: connection cut by the kill), "
         f"{len(accepted)} accepted, {out['succeeded']} succeeded, {out['other_ends']} other ends "
         f"(lost: {len(accepted) - len(ends)}); Retry-After values {out['retry_after_s']}; "
-        f"server + children peak {out['peak_family_rss_mb']:.0f} MB; flood {t_flood:.0f} s, "
+        f"server + children peak {out['peak_family_rss_mb']:.0f} MB (server process "
+        f"{out['peak_server_rss_mb']:.0f} MB); flood {t_flood:.0f} s, "
         f"all ended after {wall:.0f} s",
         flush=True,
     )
