@@ -43,7 +43,8 @@ class Settings(BaseSettings):
     each (with ``workers`` pair processes of its own); 0 pauses the queue."""
     small_job_lane: bool = True
     """Keep one more warm planning process (pairs in itself) for small jobs: it takes the oldest
-    small job while every other planning process runs a large one."""
+    small job while every other planning process runs a large one, or while two or more small
+    jobs wait."""
     small_job_points: int = Field(default=12, ge=1, le=100_000)
     """Jobs of at most this many points are small (see ``small_job_lane``)."""
     max_queued_jobs: int = Field(default=1000, ge=1, le=1_000_000)

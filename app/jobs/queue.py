@@ -4,9 +4,9 @@
 (:mod:`app.jobs.runner`) that take the oldest queued job, whatever its size, when they are
 free. With ``CYCLETIME_SMALL_JOB_LANE`` there is one more (its pairs run in itself): it takes
 the oldest *small* job (at most ``CYCLETIME_SMALL_JOB_POINTS`` points) whenever every other
-planning process is running a large job. So a small job never waits behind a large one (at
-worst behind the small jobs queued before it), and large jobs run in submission order without
-being starved by a stream of small ones.
+planning process is running a large job, or two or more small jobs are waiting. So a small
+job never waits behind a large one (at worst behind the small jobs queued before it), and large
+jobs run in submission order without being starved by a stream of small ones.
 
 While the lane runs a small job, the pair processes of the large jobs are paused (at most
 5 s per small job, and at most half of the time: a stream of small jobs slows a large job down

@@ -325,6 +325,15 @@ class JobStore:
         row = con.execute("SELECT COUNT(*) FROM jobs WHERE state = ?", (state.value,))
         return int(row.fetchone()[0])
 
+    def count_queued(self, *, max_points: int | None = None) -> int:
+        """Number of queued jobs (of at most ``max_points`` points)."""
+        if max_points is None:
+            return self.count_jobs(JobState.QUEUED)
+        row = self._con.execute(
+            "SELECT COUNT(*) FROM jobs WHERE state = 'queued' AND n_points <= ?", (max_points,)
+        )
+        return int(row.fetchone()[0])
+
     def recent_run_time_s(self, n: int = 20) -> float | None:
         """Median wall time of the last ``n`` succeeded runs, s (``None`` before the first)."""
         rows = self._reader.execute(

@@ -436,8 +436,12 @@ class JobManager:
         for runner in runners:
             if runner.run is not None or not runner.ready or not runner.process.is_alive():
                 continue
-            if runner.small_only and not large_everywhere:
-                continue  # the lane only serves small jobs that would wait behind large ones
+            if (
+                runner.small_only
+                and not large_everywhere
+                and self.store.count_queued(max_points=self.settings.small_job_points) < 2
+            ):
+                continue  # the lane serves small jobs behind large ones, or a backlog of them
             max_points = self.settings.small_job_points if runner.small_only else None
             claimed = self.store.claim_next(max_points=max_points)
             if claimed is None:
