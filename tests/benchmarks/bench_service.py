@@ -60,7 +60,7 @@ SMALL_OPTIONS: dict[str, Any] = {"transfer": {"max_evaluations": 60}}
 def small_task(k: int, options: dict[str, Any] | None = None) -> dict[str, Any]:
     """The k-th variant of the 6-point job: plate's first six holes, moved by <= 4 mm."""
     doc = planner.example_task("plate")
-    rng = np.random.default_rng(1000 + k)
+    rng = np.random.default_rng(1000 + k if k >= 0 else 10**7 - k)
     pts = doc["points"][:6]
     for p in pts:
         moves = rng.uniform(-4e-3, 4e-3, 3)
