@@ -90,7 +90,11 @@ class MatrixParams:
     estimate_quantile
         Quantile of the measured ratio optimized / line time used to scale the line-time
         estimates (0.5: unbiased; lower: optimistic, more pairs confirmed, closer to the full
-        matrix's plan).
+        matrix's plan). ``None`` (default): 0.25 with one configuration per point, 0.5 when the
+        nodes are clusters of candidates (``gtsp``: with dozens of near-equal candidates per
+        point an optimistic estimate keeps confirming near-duplicates; measured on a 15-hole
+        UR5 panel, 0.5 gave a cycle 0.1 % longer with 77 exact pairs in 4 rounds instead of 203
+        in 12).
     line_intervals
         TOPP-RA stages of the straight-line estimate.
     warm_generations
@@ -104,7 +108,7 @@ class MatrixParams:
     candidates: int = 5
     prefilter: int = 16
     max_rounds: int = 12
-    estimate_quantile: float = 0.25
+    estimate_quantile: float | None = None
     line_intervals: int = 60
     warm_generations: int = 10
 
@@ -127,8 +131,10 @@ class MatrixParams:
         if not is_int(self.max_rounds) or not 1 <= self.max_rounds <= 1000:
             raise bad("max_rounds", "must be an integer in [1, 1000]")
         q = self.estimate_quantile
-        if not isinstance(q, int | float) or isinstance(q, bool) or not 0.0 <= q <= 1.0:
-            raise bad("estimate_quantile", "must be a number in [0, 1]")
+        if q is not None and (
+            not isinstance(q, int | float) or isinstance(q, bool) or not 0.0 <= q <= 1.0
+        ):
+            raise bad("estimate_quantile", "must be a number in [0, 1] or null")
         if not is_int(self.line_intervals) or not 8 <= self.line_intervals <= 5000:
             raise bad("line_intervals", "must be an integer in [8, 5000]")
         if not is_int(self.warm_generations) or not 1 <= self.warm_generations <= 100_000:
@@ -262,6 +268,8 @@ class LazyMatrix:
         The lazy settings.
     needed
         (n, n) bool: the ordered pairs the plan may use (an open path never enters its start).
+    clustered
+        The nodes are clusters of candidate configurations (a ``gtsp`` plan).
     """
 
     robot: Robot
@@ -269,6 +277,7 @@ class LazyMatrix:
     transfer: TransferParams
     params: MatrixParams
     needed: np.ndarray[Any, np.dtype[np.bool_]]
+    clustered: bool = False
     outcomes: dict[Pair, PairOutcome] = field(default_factory=dict)
     rounds: int = 0
     pairs_estimated: int = 0
@@ -335,7 +344,10 @@ class LazyMatrix:
         ]
         if len(r) < 8:  # too few to measure: the benchmark's quantile
             return 1.0 / 1.027
-        return float(np.quantile(r, self.params.estimate_quantile))
+        q = self.params.estimate_quantile
+        if q is None:
+            q = 0.5 if self.clustered else 0.25
+        return float(np.quantile(r, q))
 
     def _refresh(self) -> None:
         """Estimates from the line times and the current ratio; exact times where known."""

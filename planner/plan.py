@@ -62,6 +62,7 @@ if TYPE_CHECKING:
     from planner.robot import Robot
 
 __all__ = [
+    "MAX_CANDIDATE_NODES",
     "STAGES",
     "SUBMIT_IK_BUDGET_S",
     "Nodes",
@@ -78,6 +79,10 @@ STAGES = ("ik", "estimates", "matrix", "sequencing", "baselines", "legs")
 """The stages of :func:`plan`, in order (reported to :meth:`PlanCallbacks.on_stage`). A full
 matrix skips ``estimates``; a lazy one repeats ``matrix`` and ``sequencing`` once per round
 (:meth:`PlanCallbacks.on_round`), and the conventional baseline may add a last ``matrix``."""
+
+MAX_CANDIDATE_NODES = 6000
+"""Most candidate configurations (nodes) of a ``gtsp`` plan: its lazy matrix keeps a few dense
+(n, n) arrays over them (6000 nodes: about 0.3 GB each)."""
 
 SUBMIT_IK_BUDGET_S = 2.0
 """Default time :func:`check_task` spends on IK runs, s."""
@@ -450,6 +455,18 @@ def resolve_nodes(
             }
             raise _unreachable(task, robot, bad, _n_solved(task), axis_error_deg=axis_err) from None
         raise _task_ik_error(exc) from None
+    total = sum(c.n for c in cands)
+    if gtsp and total > MAX_CANDIDATE_NODES:
+        raise TaskError(
+            f"{task.n_points} points have {total} candidate configurations in all, more than "
+            f"the {MAX_CANDIDATE_NODES} the configuration-choosing plan holds (its matrices are "
+            "dense over the candidates): sample the spin more coarsely "
+            f"(options.ik.spin_step_deg, now {task.options.spin_step_deg:g}), bound it "
+            "(spin_range_deg), or choose one configuration per point (options.ik.policy "
+            "'fixed')",
+            field="options.ik.spin_step_deg",
+            value=total,
+        )
     has_axes = any(p.axis is not None for p in task.points)
     shift = 1 if task.start_kind == "q" else 0
     pids = [p.id for p in task.points]
@@ -588,7 +605,7 @@ def _matrix_source(task: Task, robot: Robot, nodes: Nodes) -> MatrixSource:
     n = nodes.n
     opts = task.options
     if opts.matrix.lazy_for(n):
-        return LazyMatrix(robot, nodes.q, opts.transfer, opts.matrix, needed)
+        return LazyMatrix(robot, nodes.q, opts.transfer, opts.matrix, needed, nodes.gtsp)
     return FullMatrix(robot, nodes.q, opts.transfer, needed)
 
 

@@ -73,6 +73,8 @@ _BOUNDS: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
      "max_population", "CYCLETIME_MAX_POPULATION"),
     ("options.sequencer.ils_iterations", ("sequencer", "ils_iterations"),
      "max_ils_iterations", "CYCLETIME_MAX_ILS_ITERATIONS"),
+    ("options.sequencer.warm_ils_iterations", ("sequencer", "warm_ils_iterations"),
+     "max_ils_iterations", "CYCLETIME_MAX_ILS_ITERATIONS"),
     ("options.sequencer.max_runtime_s", ("sequencer", "max_runtime_s"),
      "max_sequencer_runtime_s", "CYCLETIME_MAX_SEQUENCER_RUNTIME_S"),
     ("options.ik.n_seeds", ("ik", "n_seeds"), "max_ik_seeds", "CYCLETIME_MAX_IK_SEEDS"),
@@ -122,6 +124,11 @@ def check_task_limits(task: planner.Task, settings: Settings) -> None:
         ("sequencer", "generations"): o.sequencer.generations,
         ("sequencer", "population_size"): o.sequencer.population_size,
         ("sequencer", "ils_iterations"): o.sequencer.ils_iterations,
+        ("sequencer", "warm_ils_iterations"): (
+            o.sequencer.ils_iterations
+            if o.sequencer.warm_ils_iterations is None
+            else o.sequencer.warm_ils_iterations
+        ),
         ("sequencer", "max_runtime_s"): o.sequencer.max_runtime_s,
         ("ik", "n_seeds"): o.ik.n_seeds,
         ("ik", "max_iterations"): o.ik.max_iterations,
