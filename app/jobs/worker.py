@@ -436,12 +436,18 @@ class JobManager:
         for runner in runners:
             if runner.run is not None or not runner.ready or not runner.process.is_alive():
                 continue
-            if (
-                runner.small_only
-                and not large_everywhere
-                and self.store.count_queued(max_points=self.settings.small_job_points) < 2
+            # The lane serves small jobs behind large ones, or a backlog of them, and only once
+            # every general process is busy: a free (or still warming) one takes the next job,
+            # so the lane never overtakes it (at a restart the lane is ready first).
+            general_busy = all(r.run is not None for r in runners if not r.small_only)
+            if runner.small_only and (
+                not general_busy
+                or (
+                    not large_everywhere
+                    and self.store.count_queued(max_points=self.settings.small_job_points) < 2
+                )
             ):
-                continue  # the lane serves small jobs behind large ones, or a backlog of them
+                continue
             max_points = self.settings.small_job_points if runner.small_only else None
             claimed = self.store.claim_next(max_points=max_points)
             if claimed is None:
