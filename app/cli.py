@@ -546,7 +546,7 @@ def _robot(args: argparse.Namespace) -> int:
     print(f"frames       {', '.join(info.frames)}")
     print(
         f"default active joints  {', '.join(info.default_active_joints) or 'none'} "
-        "(every movable joint that is not a mimic joint)"
+        "(the movable joints on the chain to the tool frame, mimic joints excepted)"
     )
     if active is not None:
         print(f"active joints          {', '.join(info.active_joints)}")

@@ -96,13 +96,13 @@ class RobotInspection:
     frames
         Every frame name a ``tool_frame`` may be: the links and the joints, in pinocchio's order.
     tool_frame
-        The tool frame given, or the default (the last link, as :func:`~planner.load_robot`
-        chooses it).
+        The tool frame given, or the default (as :func:`~planner.load_robot` chooses it: the
+        last body frame on the trunk's last joint).
     tool_chain
         The joints from the root link to the tool frame, in order.
     default_active_joints
-        The active joints when ``active_joints`` is not given: every movable joint that is not
-        a mimic joint, in pinocchio's depth-first order.
+        The active joints when ``active_joints`` is not given: the movable joints on the chain
+        to the tool frame that are not mimic joints, in pinocchio's depth-first order.
     active_joints
         The active set inspected: the one given (checked and put in that order), or the default.
     total_mass_kg
@@ -184,7 +184,8 @@ def inspect_robot(
         URDF XML text, or the path of a URDF file (as :func:`planner.load_robot` takes it).
     tool_frame
         The tool frame whose chain to report (default: the one :func:`~planner.load_robot`
-        would choose, the last link).
+        would choose: the last body frame on the trunk's last joint, the hand of an arm with a
+        gripper rather than a finger).
     active_joints
         An active set to check and report (default: the default one).
 
@@ -205,17 +206,19 @@ def inspect_robot(
         for n in (str(full.names[j]) for j in range(1, full.njoints))
         if n in info and info[n].type in MOVABLE_JOINT_TYPES
     ]
-    default_active = [n for n in movable if not info[n].mimic]
+    links = [el.attrib["name"] for el in root.findall("link")]
+    children = {ji.child for ji in info.values()}
+    root_link = next(lk for lk in links if lk not in children)
+    chain = _chain(info, links, tool)
+    on_chain = set(chain)
+    # As load_robot: the movable joints on the chain to the tool frame, mimic joints excepted.
+    default_active = [n for n in movable if not info[n].mimic and n in on_chain]
     active = (
         default_active
         if active_joints is None
         else _active_joints(list(active_joints), movable, info)
     )
-    links = [el.attrib["name"] for el in root.findall("link")]
-    children = {ji.child for ji in info.values()}
-    root_link = next(lk for lk in links if lk not in children)
-    chain = _chain(info, links, tool)
-    on_chain, is_active = set(chain), set(active)
+    is_active = set(active)
     joints = tuple(
         JointInspection(
             name=ji.name,

@@ -256,7 +256,7 @@ def test_robot_inspect_notes_active_joints_off_the_tool_chain(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     """An active joint that does not move the tool frame gets a note saying so."""
-    assert main(["robot", "inspect", "arm3", "--tool", "upper_arm"]) == 0
+    assert main(["robot", "inspect", "arm3", "--tool", "upper_arm", "--active", "waist,elbow"]) == 0
     out = capsys.readouterr().out
     assert "note: active joint(s) elbow are not on the chain to upper_arm" in out
 

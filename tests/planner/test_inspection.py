@@ -68,23 +68,28 @@ def test_tool_frame_and_active_set_mark_the_chain(arm3: Robot) -> None:
     assert info.default_active_joints == ("waist", "shoulder", "elbow")
     at_joint = inspect_robot(arm3.urdf, tool_frame="shoulder")
     assert at_joint.tool_chain == ("waist", "shoulder")
-    assert at_joint.active_off_chain == ("elbow",)
+    assert at_joint.default_active_joints == ("waist", "shoulder")  # the chain, as load_robot
+    assert at_joint.active_off_chain == ()
+    given = inspect_robot(arm3.urdf, tool_frame="shoulder", active_joints=["waist", "elbow"])
+    assert given.active_off_chain == ("elbow",)
 
 
 def test_panda_mimic_finger_and_joints_off_the_chain() -> None:
-    """Panda: the default tool frame is load_robot's; the default active set is every movable
-    joint but the mimic finger; the fingers are off the chain to the hand's TCP, so the
-    default active set has one joint that moves no task point."""
+    """Panda: the default tool frame is load_robot's (the hand, where the trunk branches into
+    the fingers); the default active set is the arm, the chain to it: the fingers (one a mimic)
+    are off the chain and locked; an active set with a finger has one joint off the chain."""
     path = vendor_urdf(PANDA)
     info = inspect_robot(path)
-    assert info.tool_frame == load_robot(path, active_joints=PANDA_ARM).tool_frame
+    assert info.tool_frame == load_robot(path).tool_frame
     joints = {j.name: j for j in info.joints}
     assert joints["panda_finger_joint2"].mimic and not joints["panda_finger_joint2"].active
-    assert info.default_active_joints == (*PANDA_ARM, "panda_finger_joint1")
+    assert info.default_active_joints == tuple(PANDA_ARM)
+    assert info.default_active_joints == load_robot(path).joint_names
     assert not joints["panda_finger_joint1"].on_tool_chain
     assert all(joints[n].on_tool_chain for n in PANDA_ARM)
-    assert info.active_off_chain == ("panda_finger_joint1",)
-    assert inspect_robot(path, active_joints=PANDA_ARM).active_off_chain == ()
+    assert info.active_off_chain == ()
+    with_finger = inspect_robot(path, active_joints=[*PANDA_ARM, "panda_finger_joint1"])
+    assert with_finger.active_off_chain == ("panda_finger_joint1",)
 
 
 def test_a_urdf_that_needs_overrides_is_inspected_as_it_is(tmp_path: Path) -> None:

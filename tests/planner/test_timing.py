@@ -127,7 +127,6 @@ def test_time_only_pass_matches_stock_toppra(arm3: Robot, rng: np.random.Generat
         assert ours == pytest.approx(traj.duration, rel=1e-6)
 
 
-
 @pytest.mark.parametrize("n_rows", [4, 12, 24, 26])
 def test_newton_projection_equals_all_pairs(n_rows: int, rng: np.random.Generator) -> None:
     """The backward pass's Newton projection gives the all-pairs (Fourier-Motzkin) x range.
@@ -155,6 +154,7 @@ def test_newton_projection_equals_all_pairs(n_rows: int, rng: np.random.Generato
         assert abs(got[0] - ref[0]) <= 1e-12 * scale
         assert abs(got[1] - ref[1]) <= 1e-12 * scale
     assert 0 < n_empty < 400
+
 
 @pytest.mark.parametrize("seed", range(6))
 def test_trajectories_are_verified_within_half_a_percent(arm3: Robot, seed: int) -> None:
