@@ -55,6 +55,9 @@ class PointCandidates:
         (c,) spin (deg) and errors (m, deg) of each candidate (axis points only).
     sampled
         The candidates are a sample of a continuum (a redundant arm).
+    solutions
+        (k, n_dof) every IK solution of a position point when only the chosen one is a
+        candidate (``None``: the candidates are all of them).
     """
 
     q: FloatArray
@@ -67,6 +70,7 @@ class PointCandidates:
     position_error_m: FloatArray | None = None
     axis_error_deg: FloatArray | None = None
     sampled: bool = False
+    solutions: FloatArray | None = None
 
     @property
     def n(self) -> int:
@@ -167,12 +171,16 @@ def point_candidates(
                     out[k] = PointCandidates(qs, labels, ch.index, ch.fallback, False,
                                              ch.n_solutions)  # fmt: skip
                 else:
-                    out[k] = PointCandidates(ch.q[None, :].copy(), (ch.branch,), 0, ch.fallback,
-                                             False, ch.n_solutions)  # fmt: skip
+                    out[k] = PointCandidates(
+                        ch.q[None, :].copy(), (ch.branch,), 0, ch.fallback, False,
+                        ch.n_solutions, solutions=np.array(ch.all_q, dtype=float),
+                    )  # fmt: skip
     if by_pose:
         targets = pose_targets(task, by_pose)
-        params = PoseIKParams(spin_step_deg=task.options.spin_step_deg, include_copies=False,
-                              seed=task.options.ik.seed)  # fmt: skip
+        params = PoseIKParams(
+            spin_step_deg=task.options.spin_step_deg, include_copies=False,
+            seed=task.options.ik.seed, tol_m=task.options.ik.tol_m,
+        )  # fmt: skip
         res = solve_poses(
             robot,
             targets,

@@ -487,16 +487,21 @@ def _reinsert_pass(
             w = w[:-1]
             u = u[:-1]
         cand = groups[int(cl[v])]
-        # Inserting candidate x between u and w adds cost[u, x] + cost[x, w] - cost[u, w].
+        # Inserting candidate x between u and w adds cost[u, x] + cost[x, w] - cost[u, w]; a
+        # gap whose own leg is unusable (inf) or that needs an unusable leg is no place.
         add = cost[np.ix_(u, cand)] + cost[np.ix_(cand, w)].T - cost[u, w][:, None]
+        add[~np.isfinite(add) | ~np.isfinite(cost[u, w])[:, None]] = math.inf
         if not closed:  # or at the end of an open path
             tail = cost[rest[-1], cand][None, :]
             add = np.vstack([add, tail])
         g, x = np.unravel_index(int(np.argmin(add)), add.shape)
-        gain = removed - float(add[g, x])
-        if math.isfinite(gain) and gain > 1e-12:
+        best_add = float(add[g, x])
+        if not math.isfinite(best_add):
+            continue
+        gain = removed - best_add  # inf when the node's own legs are unusable: always repair
+        if not math.isnan(gain) and gain > 1e-12:
             nodes = np.insert(rest, int(g) + 1, int(cand[x]))
-            c -= gain
+            c = c - gain if math.isfinite(gain) else _cost(cost, nodes, closed)
     return nodes, float(_cost(cost, nodes, closed)) if math.isfinite(c) else c
 
 

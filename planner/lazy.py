@@ -310,13 +310,13 @@ class LazyMatrix:
         n, p = self.n, self.params
         bound = velocity_bound(self.q, self.q, self.robot.v_lower, self.robot.v_upper)
         np.fill_diagonal(bound, math.inf)
-        bound = np.where(self.needed, bound, math.inf)  # the nearest *usable* pairs
+        usable = np.where(self.needed, bound, math.inf)  # the nearest *usable* pairs
         k = min(p.prefilter, n - 1)
         pre = np.zeros((n, n), dtype=bool)
         if k > 0:
-            rows = np.argpartition(bound, k - 1, axis=1)[:, :k]
+            rows = np.argpartition(usable, k - 1, axis=1)[:, :k]
             pre[np.repeat(np.arange(n), k), rows.ravel()] = True
-            cols = np.argpartition(bound, k - 1, axis=0)[:k, :]
+            cols = np.argpartition(usable, k - 1, axis=0)[:k, :]
             pre[cols.ravel(), np.tile(np.arange(n), k)] = True
         pre &= self.needed
         if self._reversible:
@@ -330,7 +330,7 @@ class LazyMatrix:
             if self._reversible:
                 self._line[j, i] = t
         self.pairs_estimated = int(pre.sum())
-        known = np.isfinite(self._line) & pre
+        known = np.isfinite(self._line) & pre & self.needed & np.isfinite(bound) & (bound > 0)
         ratio = float(np.median(self._line[known] / bound[known])) if known.any() else 1.0
         self._far = bound * ratio  # outside the prefilter: far pairs, never in a good schedule
         self._refresh()

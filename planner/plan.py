@@ -243,6 +243,17 @@ def _prelude(
 def _check_orientation(task: Task, robot: Robot) -> None:
     """On a robot with more than 3 active joints every position point needs an axis, unless
     ``options.tool.orientation`` is ``"free"``."""
+    policy = task.options.ik_policy
+    if policy not in ("auto", "gtsp", "fixed", "consistent") and any(
+        p.axis is not None for p in task.points
+    ):
+        raise TaskError(
+            f"options.ik.policy {policy!r} chooses among position solutions; a task with axis "
+            "points takes 'auto', 'gtsp' (configurations chosen with the order) or 'fixed' "
+            "(the consistent branch at the reference spin)",
+            field="options.ik.policy",
+            value=policy,
+        )
     if robot.dof <= 3 or task.options.tool.orientation == "free":
         return
     for k, p in enumerate(task.points):
@@ -471,6 +482,9 @@ def resolve_nodes(
     shift = 1 if task.start_kind == "q" else 0
     pids = [p.id for p in task.points]
     cluster_ids = ((START_ID,) if shift else ()) + tuple(pids)
+    sep = "#"  # candidate i of point p is node "p#i" (more '#' if a point id has that form)
+    while any(sep in pid for pid in pids):
+        sep += "#"
     q_rows: list[FloatArray] = []
     clusters: list[int] = []
     ids: list[str] = []
@@ -486,7 +500,7 @@ def resolve_nodes(
         if gtsp:
             q_rows.append(c.q)
             clusters += [k + shift] * c.n
-            ids += [pids[k]] if c.n == 1 else [f"{pids[k]}#{i}" for i in range(c.n)]
+            ids += [pids[k]] if c.n == 1 else [f"{pids[k]}{sep}{i}" for i in range(c.n)]
             fixed.append(base + c.fixed)
         else:
             q_rows.append(c.q[c.fixed][None, :])
@@ -532,7 +546,9 @@ def _point_ik(task: Task, k: int, c: PointCandidates, i: int) -> PointIK:
         n_solutions=c.n_solutions,
         branch=c.branch[i],
         fallback=c.fallback if i == c.fixed else False,
-        solutions=None if axis else tuple(tuple(row.tolist()) for row in c.q),
+        solutions=None
+        if axis
+        else tuple(tuple(row.tolist()) for row in (c.q if c.solutions is None else c.solutions)),
         spin_deg=float(c.spin_deg[i]) if axis else None,  # type: ignore[index]
         position_error_m=float(c.position_error_m[i]) if axis else None,  # type: ignore[index]
         axis_error_deg=float(c.axis_error_deg[i]) if axis else None,  # type: ignore[index]

@@ -739,6 +739,8 @@ def _unit(x: Any, where: str, index: int | None) -> tuple[float, float, float]:
     """A 3-vector normalized; zero or non-finite raises :class:`TaskError` naming ``where``."""
     v = _vector(x, where, index, length=3)
     norm = math.sqrt(sum(c * c for c in v))
+    if abs(norm - 1.0) <= 1e-15:  # already unit: kept as given (documents round-trip exactly)
+        return (v[0], v[1], v[2])
     if not math.isfinite(norm) or norm < 1e-9:
         raise TaskError(
             f"{where} must be a non-zero direction, got {list(v)}",

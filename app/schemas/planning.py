@@ -400,6 +400,7 @@ EXAMPLE_TASK: dict[str, Any] = {
     "dwell_s": 0.0,
     "options": CHEAP_OPTIONS,
 }
+"""A small, fast, valid task on the built-in arm (the example of ``POST /v1/jobs``)."""
 
 EXAMPLE_AXIS_TASK: dict[str, Any] = {
     "name": "six-axis drilling",
@@ -416,7 +417,6 @@ EXAMPLE_AXIS_TASK: dict[str, Any] = {
 }  # fmt: skip
 """A cheap six-axis task: holes with drilling axes on the built-in UR5, spin free (one fixed),
 sampled every 90 degrees."""
-"""A small, fast, valid task on the built-in arm (the example of ``POST /v1/jobs``)."""
 
 
 class TaskIn(BaseModel):

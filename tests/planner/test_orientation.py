@@ -180,3 +180,33 @@ def test_fixed_spin_restricts_the_candidates() -> None:
 def test_ur5_panel_example_is_reachable() -> None:
     task = Task.from_dict(example_task("ur5-panel"))
     assert task.n_points == 40 and all(p.axis is not None for p in task.points)
+
+
+def test_position_only_plan_keeps_every_ik_solution() -> None:
+    # The one-per-point policies report every solution found, not only the chosen one.
+    doc = example_task("plate")
+    doc["points"] = doc["points"][:3]
+    doc["options"]["transfer"] = {"max_evaluations": 20}
+    r = plan(doc)
+    assert r.sequencer.method != "gtsp-alternating"
+    for ik in r.ik:
+        assert ik.solutions is not None and len(ik.solutions) == ik.n_solutions >= 1
+        assert ik.q in ik.solutions
+
+
+def test_axis_points_refuse_position_only_policies() -> None:
+    doc = oriented_panel_task(2, seed=0)
+    doc["options"]["ik"] = {"policy": "nearest"}
+    with pytest.raises(PlannerError) as info:
+        plan(doc)
+    assert info.value.field == "options.ik.policy"
+
+
+def test_candidate_node_ids_never_collide_with_point_ids() -> None:
+    doc = oriented_panel_task(3, seed=2)
+    doc["points"][1]["id"] = doc["points"][0]["id"] + "#1"
+    doc["options"]["transfer"] = {"max_evaluations": 20}
+    doc["options"]["ik"] = {"spin_step_deg": 120}
+    r = plan(doc)
+    assert len(set(r.nodes)) == len(r.nodes)
+    assert sorted(r.order) == sorted(p["id"] for p in doc["points"])
