@@ -19,9 +19,12 @@ returns a fresh task document.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from planner.exceptions import TaskError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = ["EXAMPLES", "example_task", "oriented_panel_task", "panel_task"]
 
@@ -126,6 +129,38 @@ def _panel_x(y: float, z: float) -> float:
     return 0.98 - 0.18 * (y / 0.65) ** 2 - 0.06 * ((z - 0.62) / 0.44) ** 2
 
 
+def _grid(n_points: int, width: float, height: float) -> tuple[int, int, float, float]:
+    """Cells of a patch (m) for ``n_points`` holes, about 1.3 cells per hole, as square as the
+    patch allows: their counts along the two sides and their sizes, m."""
+    want = max(n_points, math.ceil(1.3 * n_points))
+    nu = max(1, round(width * math.sqrt(want / (width * height))))
+    nv = max(1, math.ceil(want / nu))
+    return nu, nv, width / nu, height / nv  # the cells fill the patch
+
+
+def _jittered_cells(
+    rng: np.random.Generator,
+    origin: tuple[float, float],
+    counts: tuple[int, int],
+    sizes: tuple[float, float],
+    n_points: int,
+) -> list[tuple[float, float]]:
+    """``n_points`` (fewer if the grid is smaller) random cells of a grid, each a hole at its
+    centre jittered so that neighbours stay :data:`PANEL_MIN_SPACING_M` apart, in cell order,
+    rounded to the micrometre (m)."""
+    (u0, v0), (nu, nv), (cu, cv) = origin, counts, sizes
+    jitter = max(0.0, (min(cu, cv) - PANEL_MIN_SPACING_M) / 2.0)
+    cells = [(a, b) for a in range(nu) for b in range(nv)]
+    pick = rng.choice(len(cells), size=min(n_points, len(cells)), replace=False)
+    out = []
+    for c in sorted(int(i) for i in pick):
+        a, b = cells[c]
+        u = u0 + (a + 0.5) * cu + float(rng.uniform(-jitter, jitter))
+        v = v0 + (b + 0.5) * cv + float(rng.uniform(-jitter, jitter))
+        out.append((round(u, 6), round(v, 6)))
+    return out
+
+
 def panel_task(n_points: int, seed: int = 0, *, dwell_s: float = 0.0) -> dict[str, Any]:
     """An irregular drilling panel for the reference arm: ``n_points`` holes on a doubly curved
     patch (1.24 m wide, 0.88 m high, bulging towards the arm), at least
@@ -151,23 +186,14 @@ def panel_task(n_points: int, seed: int = 0, *, dwell_s: float = 0.0) -> dict[st
     rng = np.random.default_rng(seed)
     (y0, y1), (z0, z1) = _PANEL_Y, _PANEL_Z
     width, height = y1 - y0, z1 - z0
-    want = max(n_points, math.ceil(1.3 * n_points))
-    ny = max(1, round(width * math.sqrt(want / (width * height))))
-    nz = max(1, math.ceil(want / ny))
-    cy, cz = width / ny, height / nz  # the cells fill the patch
+    ny, nz, cy, cz = _grid(n_points, width, height)
     if min(cy, cz) < PANEL_MIN_SPACING_M + 1e-3:  # dense: cells at the spacing
         cy = cz = PANEL_MIN_SPACING_M + 1e-3
         ny, nz = int(width // cy), int(height // cz)
-    jitter = max(0.0, (min(cy, cz) - PANEL_MIN_SPACING_M) / 2.0)  # neighbours stay apart
-    cells = [(a, b) for a in range(ny) for b in range(nz)]
-    pick = rng.choice(len(cells), size=min(n_points, len(cells)), replace=False)
-    points = []
-    for k, c in enumerate(sorted(int(i) for i in pick)):
-        a, b = cells[c]
-        y = y0 + (a + 0.5) * cy + float(rng.uniform(-jitter, jitter))
-        z = z0 + (b + 0.5) * cz + float(rng.uniform(-jitter, jitter))
-        y, z = round(y, 6), round(z, 6)
-        points.append({"id": f"p{k + 1}", "position": [round(_panel_x(y, z), 6), y, z]})
+    points = [
+        {"id": f"p{k + 1}", "position": [round(_panel_x(y, z), 6), y, z]}
+        for k, (y, z) in enumerate(_jittered_cells(rng, (y0, z0), (ny, nz), (cy, cz), n_points))
+    ]
     if len(points) < n_points:
         raise TaskError(
             f"only {len(points)} holes fit the panel at {PANEL_MIN_SPACING_M} m spacing",
@@ -224,25 +250,15 @@ def oriented_panel_task(n_points: int, seed: int = 0, *, dwell_s: float = 0.0) -
         )
     rng = np.random.default_rng(seed)
     (x0, x1), (y0, y1) = _OPANEL_X, _OPANEL_Y
-    dx, dy = x1 - x0, y1 - y0
-    want = max(n_points, math.ceil(1.3 * n_points))
-    nx = max(1, round(dx * math.sqrt(want / (dx * dy))))
-    ny = max(1, math.ceil(want / nx))
-    cx, cy = dx / nx, dy / ny
-    jitter = max(0.0, (min(cx, cy) - PANEL_MIN_SPACING_M) / 2.0)
-    cells = [(a, b) for a in range(nx) for b in range(ny)]
-    if min(cx, cy) < PANEL_MIN_SPACING_M or len(cells) < n_points:
+    nx, ny, cx, cy = _grid(n_points, x1 - x0, y1 - y0)
+    if min(cx, cy) < PANEL_MIN_SPACING_M or nx * ny < n_points:
         raise TaskError(
             f"{n_points} holes do not fit the panel at {PANEL_MIN_SPACING_M} m spacing",
             field="n_points",
             value=n_points,
         )
-    pick = rng.choice(len(cells), size=n_points, replace=False)
     points = []
-    for k, c in enumerate(sorted(int(i) for i in pick)):
-        a, b = cells[c]
-        x = round(x0 + (a + 0.5) * cx + float(rng.uniform(-jitter, jitter)), 6)
-        y = round(y0 + (b + 0.5) * cy + float(rng.uniform(-jitter, jitter)), 6)
+    for k, (x, y) in enumerate(_jittered_cells(rng, (x0, y0), (nx, ny), (cx, cy), n_points)):
         z, normal = _opanel_surface(x, y)
         points.append({
             "id": f"p{k + 1}",
