@@ -39,9 +39,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from planner.exact import penalized_matrix
+from planner.exact import order_cost, penalized_matrix
 from planner.exceptions import PlannerError
-from planner.sequencer import GAParams, SequenceResult, solve_sequence
+from planner.sequencer import GAParams, SequenceResult, _neighbour_lists, solve_sequence
 from planner.types import FloatArray, IntArray
 
 __all__ = [
@@ -367,7 +367,7 @@ def solve_gtsp(
             improved = False
             anchor = int(nodes[0])
             perm = _atsp_polish(cost[np.ix_(nodes, nodes)], closed)
-            c1 = _cost(cost, nodes[perm], closed)
+            c1 = order_cost(cost, nodes[perm], closed=closed)
             if c1 < c - 1e-12:
                 order = [int(cl[v]) for v in nodes[perm]]
                 nodes, c = select(order, anchor)
@@ -430,10 +430,7 @@ def _atsp_polish(sub: FloatArray, closed: bool) -> IntArray:
     np.fill_diagonal(work, 0.0)
     ranked = work.copy()
     np.fill_diagonal(ranked, np.inf)
-    count = min(_NEIGHBOURS, m - 1)
-    succ = np.argsort(ranked, axis=1, kind="stable")[:, :count]
-    pred = np.argsort(ranked.T, axis=1, kind="stable")[:, :count]
-    neigh = np.ascontiguousarray(np.stack([succ, pred]), dtype=np.int64)
+    neigh = _neighbour_lists(ranked, min(_NEIGHBOURS, m - 1))
     t = np.arange(m, dtype=np.int64)
     eps = 1e-12 * m * max(1.0, float(work.max()))
     kern.local_search(work, neigh, t, eps)
@@ -461,25 +458,14 @@ def _reinsert(
 ) -> tuple[IntArray, float]:
     """First-improvement cluster re-insertion: each non-start cluster taken out and put back at
     the gap and with the candidate of least added time. Returns the nodes and their time."""
-    with np.errstate(invalid="ignore"):  # inf - inf: a move through an unusable pair
-        return _reinsert_pass(cost, groups, cl, nodes, closed, c)
-
-
-def _reinsert_pass(
-    cost: FloatArray,
-    groups: Sequence[IntArray],
-    cl: IntArray,
-    nodes: IntArray,
-    closed: bool,
-    c: float,
-) -> tuple[IntArray, float]:
     nodes = nodes.copy()
     m = len(nodes)
     for pos in range(1, m):
         v = int(nodes[pos])
         prev = int(nodes[pos - 1])
         nxt = int(nodes[pos + 1]) if pos + 1 < m else (int(nodes[0]) if closed else -1)
-        removed = cost[prev, v] + (cost[v, nxt] - cost[prev, nxt] if nxt >= 0 else 0.0)
+        with np.errstate(invalid="ignore"):  # inf - inf: a move through an unusable pair
+            removed = cost[prev, v] + (cost[v, nxt] - cost[prev, nxt] if nxt >= 0 else 0.0)
         rest = np.delete(nodes, pos)
         u = rest
         w = np.roll(rest, -1)
@@ -489,7 +475,8 @@ def _reinsert_pass(
         cand = groups[int(cl[v])]
         # Inserting candidate x between u and w adds cost[u, x] + cost[x, w] - cost[u, w]; a
         # gap whose own leg is unusable (inf) or that needs an unusable leg is no place.
-        add = cost[np.ix_(u, cand)] + cost[np.ix_(cand, w)].T - cost[u, w][:, None]
+        with np.errstate(invalid="ignore"):
+            add = cost[np.ix_(u, cand)] + cost[np.ix_(cand, w)].T - cost[u, w][:, None]
         add[~np.isfinite(add) | ~np.isfinite(cost[u, w])[:, None]] = math.inf
         if not closed:  # or at the end of an open path
             tail = cost[rest[-1], cand][None, :]
@@ -501,13 +488,5 @@ def _reinsert_pass(
         gain = removed - best_add  # inf when the node's own legs are unusable: always repair
         if not math.isnan(gain) and gain > 1e-12:
             nodes = np.insert(rest, int(g) + 1, int(cand[x]))
-            c = c - gain if math.isfinite(gain) else _cost(cost, nodes, closed)
-    return nodes, float(_cost(cost, nodes, closed)) if math.isfinite(c) else c
-
-
-def _cost(cost: FloatArray, nodes: IntArray, closed: bool) -> float:
-    """Summed time of a node order, s (the return leg included when closed)."""
-    total = float(cost[nodes[:-1], nodes[1:]].sum())
-    if closed and len(nodes) > 1:
-        total += float(cost[nodes[-1], nodes[0]])
-    return total
+            c = c - gain if math.isfinite(gain) else order_cost(cost, nodes, closed=closed)
+    return nodes, float(order_cost(cost, nodes, closed=closed)) if math.isfinite(c) else c
