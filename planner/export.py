@@ -146,8 +146,8 @@ class ToolPose:
     position_m
         (m, 3) origin of the tool frame in the base frame, m.
     approach
-        (m, 3) the tool frame's z axis in the base frame (unit vectors): the approach axis,
-        by the usual TCP convention (the direction the tool points).
+        (m, 3) the approach axis in the base frame (unit vectors): the tool frame's z axis by
+        default, by the usual TCP convention (the direction the tool points).
     """
 
     position_m: FloatArray
@@ -330,7 +330,9 @@ class CycleSetpoints:
         return "\n".join(lines) + "\n"
 
 
-def tool_pose(robot: Robot, q: Any) -> ToolPose:
+def tool_pose(
+    robot: Robot, q: Any, *, approach_axis: Sequence[float] = (0.0, 0.0, 1.0)
+) -> ToolPose:
     """Forward kinematics of the tool frame: position and approach axis per configuration.
 
     Parameters
@@ -339,6 +341,8 @@ def tool_pose(robot: Robot, q: Any) -> ToolPose:
         The robot; the tool is ``robot.tool_frame``.
     q
         (m, n_dof) or (n_dof,) joint coordinates of the active joints, rad or m.
+    approach_axis
+        (3,) the approach axis in the tool frame (default its z axis).
 
     Returns
     -------
@@ -367,13 +371,14 @@ def tool_pose(robot: Robot, q: Any) -> ToolPose:
     data = model.createData()
     fid = int(model.getFrameId(robot.tool_frame))
     qp = robot.to_pinocchio_q(arr)
+    axis = np.asarray(approach_axis, dtype=np.float64)
     pos = np.empty((arr.shape[0], 3))
     app = np.empty((arr.shape[0], 3))
     for i in range(arr.shape[0]):
         pin.forwardKinematics(model, data, qp[i])
         frame = pin.updateFramePlacement(model, data, fid)
         pos[i] = frame.translation
-        app[i] = frame.rotation[:, 2]
+        app[i] = frame.rotation @ axis
     return ToolPose(position_m=pos, approach=app)
 
 

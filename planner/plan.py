@@ -34,6 +34,7 @@ import numpy as np
 
 from planner.candidates import PointCandidates, point_candidates
 from planner.exceptions import IKError, PlannerError, TaskError, TransferError
+from planner.export import tool_pose
 from planner.gtsp import solve_gtsp
 from planner.ik import forward_position, solve_points, solve_position_ik
 from planner.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
@@ -53,7 +54,7 @@ from planner.result import (
     SequencerInfo,
     StartInfo,
 )
-from planner.sequencer import SequenceResult, solve_sequence
+from planner.sequencer import GAParams, SequenceResult, solve_sequence
 from planner.task import START_ID, Task, robot_from_spec
 from planner.types import FloatArray, IntArray
 
@@ -419,22 +420,6 @@ def position_policy(task: Task) -> str:
     return "consistent" if policy in ("auto", "gtsp", "fixed") else policy
 
 
-def tool_axes(robot: Robot, q: FloatArray, approach: Sequence[float]) -> FloatArray:
-    """(n, 3) the tool's approach axis (a unit vector of the tool frame) in the base frame at
-    each of the (n, n_dof) configurations ``q``."""
-    import pinocchio as pin
-
-    model = robot.model
-    data = model.createData()
-    fid = model.getFrameId(robot.tool_frame)
-    a = np.asarray(approach, dtype=float)
-    out = np.empty((len(q), 3))
-    for k, qk in enumerate(q):
-        pin.framesForwardKinematics(model, data, robot.to_pinocchio_q(qk))
-        out[k] = data.oMf[fid].rotation @ a
-    return out
-
-
 def resolve_nodes(
     task: Task,
     robot: Robot,
@@ -508,7 +493,11 @@ def resolve_nodes(
             ids.append(pids[k])
             fixed.append(base)
     q_nodes = np.vstack(q_rows)
-    axes = tool_axes(robot, q_nodes, task.options.tool.approach_axis) if has_axes else None
+    axes = (
+        tool_pose(robot, q_nodes, approach_axis=task.options.tool.approach_axis).approach
+        if has_axes
+        else None
+    )
     ik = tuple(_point_ik(task, k, c, c.fixed) for k, c in enumerate(cands))
     if gtsp:
         start = fixed[0] if shift else fixed[task.start_point]
@@ -557,19 +546,27 @@ def _point_ik(task: Task, k: int, c: PointCandidates, i: int) -> PointIK:
     )
 
 
+def _round_params(task: Task, warm: SequenceResult | None) -> GAParams:
+    """The GA settings of a round: the task's, or for a later round of a lazy matrix (a few
+    changed pairs, a warm start) stopped after ``options.matrix.warm_generations`` quiet ones."""
+    params = task.options.sequencer
+    if warm is None:
+        return params
+    quiet = min(params.no_improvement_generations, task.options.matrix.warm_generations)
+    return dataclasses.replace(params, no_improvement_generations=quiet)
+
+
 def _sequence(
     task: Task,
     nodes: Nodes,
     cost: FloatArray,
-    failures: Sequence[tuple[int, int, str]],
+    failures: Callable[[], Sequence[tuple[int, int, str]]],
     warm: SequenceResult | None,
 ) -> SequenceResult:
-    """The ``sequencing`` stage: the order on T; an error if every order needs a failed pair."""
+    """The ``sequencing`` stage: the order on T; an error naming the failed pairs (read from
+    ``failures`` only then) if every order needs one."""
     opts = task.options
-    params = opts.sequencer
-    if warm is not None:  # a later round of a lazy matrix: a few changed pairs, a warm start
-        quiet = min(params.no_improvement_generations, opts.matrix.warm_generations)
-        params = dataclasses.replace(params, no_improvement_generations=quiet)
+    params = _round_params(task, warm)
     if nodes.clusters is not None:
         seq = solve_gtsp(
             cost,
@@ -590,11 +587,12 @@ def _sequence(
             initial=None if warm is None else warm.order,
         )
     if not math.isfinite(seq.cost_s):
-        fails = "; ".join(f"{nodes.ids[i]}->{nodes.ids[j]}: {why}" for i, j, why in failures[:10])
+        failed = failures()
+        fails = "; ".join(f"{nodes.ids[i]}->{nodes.ids[j]}: {why}" for i, j, why in failed[:10])
         raise TransferError(
-            f"no visiting order avoids the {len(failures)} transfer(s) that failed: {fails}",
+            f"no visiting order avoids the {len(failed)} transfer(s) that failed: {fails}",
             field="points",
-            value=len(failures),
+            value=len(failed),
         )
     return seq
 
@@ -834,10 +832,7 @@ def _fixed_sequencer(
 
     def sequence(cost: FloatArray, warm: SequenceResult | None) -> SequenceResult:
         sub = cost[np.ix_(fixed, fixed)]
-        params = opts.sequencer
-        if warm is not None:
-            quiet = min(params.no_improvement_generations, opts.matrix.warm_generations)
-            params = dataclasses.replace(params, no_improvement_generations=quiet)
+        params = _round_params(task, warm)
         seq = solve_sequence(
             sub,
             start=start,
@@ -919,10 +914,10 @@ def plan(
     run = _Run(source, stage, progress, cb, executor, known, store)
 
     def sequence(cost: FloatArray, warm: SequenceResult | None) -> SequenceResult:
-        return _sequence(task, nodes, cost, source.matrix().failures, warm)
+        # The failed pairs only for the error: the exact matrix is dense over the nodes.
+        return _sequence(task, nodes, cost, lambda: source.matrix().failures, warm)
 
     seq = _rounds(run, task, sequence, rounds=True)
-    matrix = source.matrix()
 
     # The baselines compare against the plan's own legs' sum: the matrix times of its order.
     with stage("baselines"):
@@ -932,7 +927,8 @@ def plan(
                                 allowed=_node_mask(nodes.n, nodes.fixed))  # fmt: skip
         base = nodes.fixed if nodes.gtsp else None
         euclid = _euclidean_order(task, nodes, base)
-        missing = [p for p in leg_pairs(euclid.order, closed) if not _known(source.matrix(), p)]
+        exact = source.matrix()
+        missing = [p for p in leg_pairs(euclid.order, closed) if not _known(exact, p)]
         if missing:  # a lazy matrix: the conventional order's legs, exact too (in this stage)
             run.compute(missing, None)
         matrix = source.matrix()
