@@ -32,5 +32,6 @@ def serve(host: str = "127.0.0.1", port: int = 8000) -> int:
         port=port,
         log_level=settings.log_level.lower(),
         timeout_graceful_shutdown=10,
+        loop=settings.event_loop,
     )
     return 0

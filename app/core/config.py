@@ -11,6 +11,7 @@ import logging
 import re
 from functools import lru_cache
 from pathlib import Path
+from typing import Literal
 
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -54,6 +55,11 @@ class Settings(BaseSettings):
     runner_max_rss_mb: int = Field(default=1200, ge=50, le=1_000_000)
     """Resident memory of a planning process and its pair processes, MB, above which it is
     replaced by a fresh one once its job has ended."""
+    event_loop: Literal["asyncio", "uvloop"] = "asyncio"
+    """The server's event loop. ``asyncio`` by default: with 200 connections polling with no
+    think time, uvloop served a few reads per connection late (p99 0.98 s, max 1.9 s; the
+    standard loop: max tens of ms, at 95 % of uvloop's request rate; see README, "Speed of
+    reads"). ``uvloop`` trades that tail for a few percent of throughput."""
     api_key: SecretStr | None = None
     """When set, every ``/v1`` route requires it in the ``X-API-Key`` header."""
     executor: str = "local"

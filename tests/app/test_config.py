@@ -32,6 +32,7 @@ def test_defaults(env: pytest.MonkeyPatch, tmp_path: Path) -> None:
     assert s.api_key is None and s.executor == "local"
     assert (s.max_points, s.max_urdf_bytes) == (500, 2_000_000)
     assert s.max_body_bytes == 16 * 1024 * 1024 and s.job_time_limit_s == 3600.0
+    assert s.event_loop == "asyncio"
 
 
 def test_environment(env: pytest.MonkeyPatch, tmp_path: Path) -> None:
@@ -43,7 +44,9 @@ def test_environment(env: pytest.MonkeyPatch, tmp_path: Path) -> None:
     env.setenv("CYCLETIME_JOB_TIME_LIMIT_S", "12.5")
     env.setenv("CYCLETIME_LOG_LEVEL", "debug")
     env.setenv("CYCLETIME_MAX_GENERATIONS", "")
+    env.setenv("CYCLETIME_EVENT_LOOP", "uvloop")
     s = Settings()
+    assert s.event_loop == "uvloop"
     assert s.data_dir == tmp_path / "d" and s.workers == 3 and s.max_points == 20
     assert s.api_key is not None and s.api_key.get_secret_value() == "s3cret-key"
     assert "s3cret" not in repr(s)
@@ -60,6 +63,7 @@ def test_environment(env: pytest.MonkeyPatch, tmp_path: Path) -> None:
         ("CYCLETIME_EXECUTOR", "threads", "must be 'local'"),
         ("CYCLETIME_LOG_LEVEL", "chatty", "CYCLETIME_LOG_LEVEL must be one of"),
         ("CYCLETIME_JOB_TIME_LIMIT_S", "0", "greater than 0"),
+        ("CYCLETIME_EVENT_LOOP", "trio", "'asyncio' or 'uvloop'"),
     ],
 )
 def test_bad_values(env: pytest.MonkeyPatch, var: str, value: str, message: str) -> None:
