@@ -520,7 +520,7 @@ def cycle_setpoints(
         t_s=ts,
         q=q_out,
         qd=qd_out,
-        tool=tool_pose(robot, q),
+        tool=tool_pose(robot, q, approach_axis=result.options.tool.approach_axis),
         segment=tuple(labels),
         cycle_time_s=total,
         params=p,

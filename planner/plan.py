@@ -32,13 +32,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from planner.candidates import PointCandidates, point_candidates
+from planner.candidates import PointCandidates, point_candidates, pose_targets
 from planner.exceptions import IKError, PlannerError, TaskError, TransferError
 from planner.export import tool_pose
 from planner.gtsp import solve_gtsp
 from planner.ik import forward_position, solve_points, solve_position_ik
 from planner.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
 from planner.legs import build_leg, saving_pct
+from planner.pose_ik import PoseIKParams, solve_poses
 from planner.result import (
     BaselineLeg,
     Baselines,
@@ -190,7 +191,8 @@ class TaskCheck:
     robot
         Its robot, loaded.
     points_checked
-        Position points whose reachability was checked within the budget.
+        Position points (axis points included) whose reachability was checked within the
+        budget.
     complete
         True when every position point was checked.
     """
@@ -362,13 +364,18 @@ def check_task(
     budget_s: float = SUBMIT_IK_BUDGET_S,
 ) -> TaskCheck:
     """Check a task up front, as :func:`plan` would: the same parsing, robot, configuration and
-    IK-option checks, then the reachability of its position points within ``budget_s``.
+    IK-option checks, then the reachability of its position points (with their tool axes,
+    where they have one) within ``budget_s``.
 
     Each point is solved by the plan's own solver and options (the start configuration tried
     first), first with only the first three seeds of its run: a solution found from a prefix of
     the seeds is one the full run finds too, and for a reachable point three nearly always
     suffice; a point they leave open gets the full run. Points are checked in order until
     ``budget_s`` is spent; an error then lists the unreachable points found so far and says so.
+    A point with an ``axis`` is solved by the plan's full-pose IK (every branch, the spin
+    sampled as ``options.ik.spin_step_deg`` says); one whose position is reached but no
+    configuration takes its axis is reported with its best axis error
+    (``field`` ``points[k].axis``).
 
     Raises
     ------
@@ -381,9 +388,15 @@ def check_task(
     task, robot, start_q, _ = _prelude(task, robot)
     params = task.options.ik
     quick = dataclasses.replace(params, n_seeds=min(params.n_seeds, _QUICK_SEEDS))
-    positions = [(k, p.position) for k, p in enumerate(task.points) if p.position is not None]
+    positions = [
+        (k, p.position)
+        for k, p in enumerate(task.points)
+        if p.position is not None and p.axis is None
+    ]
+    posed = [k for k, p in enumerate(task.points) if p.axis is not None]
     deadline = time.monotonic() + budget_s
     bad: list[tuple[int, float]] = []
+    axis_err: dict[int, float] = {}
     checked = 0
     for k, pos in positions:
         if time.monotonic() > deadline:
@@ -394,10 +407,41 @@ def check_task(
         if not res.solutions:
             bad.append((k, float(res.residual_m)))
         checked += 1
-    complete = checked == len(positions)
+    if posed:
+        # Axis points: the plan's full-pose IK (every branch at the sampled spins), one point
+        # at a time so that the budget holds.
+        pose_params = PoseIKParams(
+            spin_step_deg=task.options.spin_step_deg, include_copies=False,
+            seed=params.seed, tol_m=params.tol_m,
+        )  # fmt: skip
+        for k in posed:
+            if time.monotonic() > deadline:
+                break
+            (r,) = solve_poses(
+                robot,
+                pose_targets(task, [k]),
+                [task.points[k].id],
+                pose_params,
+                approach_axis=np.asarray(task.options.tool.approach_axis),
+                seeds=None if start_q is None else start_q[None, :],
+                index_offsets=[k],
+                raise_unreachable=False,
+            )
+            if not r.reachable:
+                bad.append((k, float(r.best_position_error_m)))
+                axis_err[k] = float(r.best_axis_error_deg)
+            checked += 1
+    n_solved = len(positions) + len(posed)
+    complete = checked == n_solved
     if bad:
+        bad.sort()
         raise _unreachable(
-            task, robot, bad, len(positions), stopped_after_s=None if complete else budget_s
+            task,
+            robot,
+            bad,
+            n_solved,
+            stopped_after_s=None if complete else budget_s,
+            axis_error_deg=axis_err,
         )
     return TaskCheck(task, robot, checked, complete)
 

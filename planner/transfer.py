@@ -8,13 +8,17 @@ toppra on the (finer) final grid, verified, and compared with the straight line 
 
 Search method, by measurement (``tests/benchmarks/bench_transfer6.py``: the six-axis UR5,
 24 search parameters at K = 1, 24 seeded pairs; capture = share of the free-path gain, median):
-adaptive Nelder-Mead 0.67 at 600 evaluations (~0.13 s CPU per pair) and 0.75 at 1000 (~0.22 s);
-CMA-ES (the ``cmaes`` package, step 1 or 0.5 in units of the simplex steps) 0.65-0.66 at 600 and
-0.76 at 1000 evaluations, at more overhead; Nelder-Mead restarted every 200 evaluations 0.64.
-``coarse-nelder-mead`` (a cheap coarse-grid phase first) 0.72 at ~0.16 s, 0.75 at ~0.22 s: a
-little more per CPU second than plain Nelder-Mead below ~0.2 s, the same above. So Nelder-Mead
-stays the default (3-axis results unchanged), CMA-ES is not worth a runtime dependency, and the
-coarse variant is an option.
+the initial simplex matters most. With steps of 0.1 rad (offsets) and 0.3 (tangents) adaptive
+Nelder-Mead captured 0.67 at 600 evaluations; with 0.3 rad and 1.0, the defaults now, 0.75 at
+600 (~0.11 s per pair) and ``coarse-nelder-mead`` (a cheap coarse-grid phase first) 0.82 at 600
+(~0.16 s). On the three-axis ``arm3`` (12 parameters, 40 seeded pairs) the larger steps are
+also a little faster (mean -0.07 %), while the coarse phase is not (+0.03 %: there 600
+evaluations already converge). Hence ``auto``, the default: ``nelder-mead`` for a search of at
+most :data:`AUTO_COARSE_ABOVE` parameters (three joints at K = 1), ``coarse-nelder-mead``
+above. CMA-ES (the ``cmaes`` package) captured 0.65-0.66 at 600 and 0.76 at 1000 evaluations,
+at more overhead; COBYQA (scipy, a model-based trust region) 0.74 at 600 evaluations but at
+~2-4 s of its own overhead per pair; L-BFGS-B on finite differences and Powell 0.57-0.58:
+none is worth it.
 
 Warm start (``initial``): starting from a nearby pair's solution reaches the cold search's
 quality in about a quarter of the evaluations (UR5, neighbours within ~0.05 rad per joint). It is
@@ -55,7 +59,9 @@ __all__ = ["TransferParams", "TransferResult", "TransferStatus", "optimize_trans
 
 logger = logging.getLogger(__name__)
 
-_OPTIMIZERS = ("nelder-mead", "coarse-nelder-mead", "none")
+_OPTIMIZERS = ("auto", "nelder-mead", "coarse-nelder-mead", "none")
+AUTO_COARSE_ABOVE = 12
+"""``auto``: searches of more parameters than this use ``coarse-nelder-mead`` (see above)."""
 
 COARSE_BUDGET_FACTOR = 2
 """``coarse-nelder-mead``: evaluations of the coarse phase per evaluation of ``max_evaluations``."""
@@ -84,12 +90,13 @@ class TransferParams:
     free_tangents
         Optimize the knot tangents (end tangents included) besides the via-point offsets.
     optimizer
-        ``"nelder-mead"`` (adaptive), ``"coarse-nelder-mead"``, or ``"none"`` for the straight
-        line only. ``"coarse-nelder-mead"`` first runs Nelder-Mead for ``2 * max_evaluations``
-        evaluations on a grid of ``search_intervals / 4`` stages (each ~4x cheaper), then the
-        search proper from its best point with steps x 0.3; on the six-axis UR5 it captures a
-        little more of the free-path gain than ``"nelder-mead"`` at equal CPU time below ~0.2 s
-        per pair (``tests/benchmarks/bench_transfer6.py``). Its coarse evaluations are counted
+        ``"auto"`` (the default: ``"nelder-mead"`` for a search of at most
+        :data:`AUTO_COARSE_ABOVE` parameters, else ``"coarse-nelder-mead"``; see the module
+        docstring), ``"nelder-mead"`` (adaptive), ``"coarse-nelder-mead"``, or ``"none"`` for
+        the straight line only. ``"coarse-nelder-mead"`` first runs Nelder-Mead for
+        ``2 * max_evaluations`` evaluations on a grid of ``search_intervals / 4`` stages (each
+        ~4x cheaper), then the search proper from its best point with steps x 0.3 (about 1.5x
+        the time of ``"nelder-mead"`` at the same budget). Its coarse evaluations are counted
         in :attr:`TransferResult.evaluations` besides ``max_evaluations``.
     max_evaluations
         Budget of path evaluations of the search (the line's included).
@@ -105,12 +112,19 @@ class TransferParams:
 
     n_via: int = 1
     free_tangents: bool = True
-    optimizer: str = "nelder-mead"
+    optimizer: str = "auto"
     max_evaluations: int = 600
-    offset_step_rad: float = 0.1
-    tangent_step: float = 0.3
+    offset_step_rad: float = 0.3
+    tangent_step: float = 1.0
     search_intervals: int = 120
     timing: TimingParams = field(default_factory=lambda: TimingParams(n_intervals=480))
+
+    def method(self, dof: int) -> str:
+        """The search method for a robot of ``dof`` joints (``auto`` resolved)."""
+        if self.optimizer != "auto":
+            return self.optimizer
+        dim = self.n_via * dof + ((self.n_via + 2) * dof if self.free_tangents else 0)
+        return "coarse-nelder-mead" if dim > AUTO_COARSE_ABOVE else "nelder-mead"
 
     def __post_init__(self) -> None:
         def bad(name: str, what: str) -> TransferError:
@@ -295,6 +309,7 @@ def optimize_transfer(
 
     t0 = time.perf_counter()
     params = params or TransferParams()
+    method = params.method(robot.dof)
     qa = robot.check_configuration(q_start, field="q_start")
     qb = robot.check_configuration(q_end, field="q_end")
     n, k = robot.dof, params.n_via
@@ -308,7 +323,7 @@ def optimize_transfer(
     final_timer = PathTimer(robot, k, params.timing)
     # The line's time on the final grid; toppra's timing of it (trajectory and verification)
     # is only computed when it is needed (the answer, a failure, or a close call).
-    line_fast = final_timer.time(line) if params.optimizer != "none" else math.inf
+    line_fast = final_timer.time(line) if method != "none" else math.inf
     line_timing: TimingResult | None = None
     if not math.isfinite(line_fast):
         line_timing = time_path(robot, line, params.timing, timer=final_timer)
@@ -326,7 +341,7 @@ def optimize_transfer(
             line_timing,
             message=f"the straight line cannot be timed: {line_timing.message}",
         )
-    if line_timing is not None and params.optimizer == "none":
+    if line_timing is not None and method == "none":
         return TransferResult(
             qa,
             qb,
@@ -374,7 +389,7 @@ def optimize_transfer(
     )
     budget = params.max_evaluations - 1
     coarse_evals = 0
-    if dim > 0 and params.optimizer == "coarse-nelder-mead":
+    if dim > 0 and method == "coarse-nelder-mead":
         x0, coarse_evals = _coarse_phase(robot, line, chord, x0, steps, params)
         if x0.any() and budget > 1:
             objective(x0)  # the coarse point must be feasible on the search grid

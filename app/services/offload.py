@@ -193,7 +193,7 @@ def leg_document(
     else:
         smp = planner.sample_with_torques(robot, traj, dt_s).as_dict()
     if tool_pose:
-        pose = planner.tool_pose(robot, smp["q"])
+        pose = planner.tool_pose(robot, smp["q"], approach_axis=result.options.tool.approach_axis)
         smp["tool_position_m"] = pose.position_m.tolist()
         smp["tool_approach"] = pose.approach.tolist()
     names = list(result.robot.joint_names)

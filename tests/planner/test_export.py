@@ -196,6 +196,25 @@ def test_tool_pose_matches_pinocchio(ur5: Robot) -> None:
     assert exc.value.field == "q"
 
 
+def test_setpoints_use_the_plans_approach_axis(ur5: Robot, ur5_plan: PlanResult) -> None:
+    """The replayed tool axis is the one the plan was made with (``options.tool.approach_axis``),
+    not always the tool frame's z axis: here its -x axis."""
+    import dataclasses
+
+    import pinocchio as pin
+
+    from planner.task import ToolOptions
+
+    tool = ToolOptions(approach_axis=(-1.0, 0.0, 0.0))
+    result = dataclasses.replace(ur5_plan, options=dataclasses.replace(ur5_plan.options, tool=tool))
+    sp = cycle_setpoints(ur5, result, ExportParams(period_s=0.05))
+    data = ur5.model.createData()
+    fid = ur5.model.getFrameId(ur5.tool_frame)
+    for i in (0, len(sp.t_s) // 2, len(sp.t_s) - 1):
+        pin.framesForwardKinematics(ur5.model, data, ur5.to_pinocchio_q(sp.q[i, :3]))
+        assert_allclose(sp.tool.approach[i], -data.oMf[fid].rotation[:, 0], atol=1e-12)
+
+
 def test_controller_joint_order_can_be_chosen(ur5: Robot, ur5_plan: PlanResult) -> None:
     """ExportParams.joints orders the columns; unknown names and a missing active joint are
     errors naming the field and listing the robot's joints."""

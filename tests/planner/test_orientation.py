@@ -210,3 +210,41 @@ def test_candidate_node_ids_never_collide_with_point_ids() -> None:
     r = plan(doc)
     assert len(set(r.nodes)) == len(r.nodes)
     assert sorted(r.order) == sorted(p["id"] for p in doc["points"])
+
+
+def test_check_task_reports_an_axis_no_configuration_takes() -> None:
+    """check_task solves axis points with the plan's full-pose IK: a reachable position whose
+    axis is out of the joint limits' reach (a UR5 boxed to +-1 mrad around q0, the axis tilted
+    by 20 deg) is reported by id with its best axis error, as plan reports it."""
+    from planner import check_task
+    from planner.export import tool_pose
+
+    q0 = np.array([0.3, -1.2, 1.4, -1.5, -1.3, 0.4])
+    ur5 = load_builtin_robot("ur5")
+    limits = {
+        n: {"lower": q0[i] - 1e-3, "upper": q0[i] + 1e-3} for i, n in enumerate(ur5.joint_names)
+    }
+    pose = tool_pose(ur5, q0[None, :])
+    p, a = pose.position_m[0], pose.approach[0]
+    perp = np.cross(a, [0.0, 0.0, 1.0])
+    perp /= np.linalg.norm(perp)
+    tilted = math.cos(math.radians(20.0)) * a + math.sin(math.radians(20.0)) * perp
+    doc = {
+        "robot": {"builtin": "ur5", "limits": limits},
+        "points": [
+            {"id": "fine", "q": q0.tolist()},
+            {"id": "hole-7", "position": p.tolist(), "axis": tilted.tolist()},
+        ],
+        "options": {"transfer": {"max_evaluations": 20}},
+    }
+    for run in (check_task, plan):
+        with pytest.raises(PlannerError) as info:
+            run(doc)
+        err = info.value
+        assert err.field == "points[1].axis", run
+        assert "'hole-7' (index 1) cannot take its axis" in str(err)
+        assert "fine" not in str(err).split("reached within")[1]
+        (u,) = err.unreachable  # type: ignore[attr-defined]
+        assert u["id"] == "hole-7" and 18.0 <= u["axis_error_deg"] <= 20.0 + 1e-6
+    ok = check_task(example_task("ur5-panel"))
+    assert ok.complete and ok.points_checked == 40
