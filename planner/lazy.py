@@ -422,7 +422,11 @@ class LazyMatrix:
         the full matrix). Returns False when cancelled."""
         if not pairs:
             return True
-        m = fill_transfer_matrix(self.robot, self.q, self.transfer, pairs=pairs, **fill)
+        # Earlier rounds' pairs serve as the cold partners of warm-started ones.
+        known = {**self.outcomes, **(fill.pop("known", None) or {})}
+        m = fill_transfer_matrix(
+            self.robot, self.q, self.transfer, pairs=pairs, known=known, **fill
+        )
         self.outcomes.update(m.outcomes)
         self.pairs_computed += m.pairs_computed
         self.pairs_reused += m.pairs_reused

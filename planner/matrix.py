@@ -7,6 +7,19 @@ parameters, not the trajectory: a leg used by the final plan is re-timed from it
 which gives the same duration bit for bit. For a time-reversible robot only one direction of each
 unordered pair is computed and T_ji = T_ij (the j→i transfer is the i→j one played backwards).
 
+For any other robot (friction, or limits not symmetric about zero) both directions are
+searched, but the second one is warm-started: of the two directions of a pair, the one whose
+(q_from, q_to) is lexicographically smaller (:func:`searched_cold`) is searched from the straight
+line as usual, and the other starts from the first one's solution played backwards, with half
+of the evaluation budget (:data:`WARM_REVERSE_BUDGET_DIVISOR`). Measured
+(``tests/benchmarks/bench_transfer6.py``, table 5, Coulomb friction at 8 % of the efforts): the
+warm search with half the budget ends where the cold one does (arm3, 20 pairs: median -0.08 %,
+mean -0.15 %; UR5, 12 pairs: median +0.00 %, mean -0.02 %; with a third, the UR5 lost 0.11 %),
+so a pair costs 1.5 instead of 2 searches. The rule depends only on the pair's own content, never
+on what else was computed first, so equal content keys keep giving equal outcomes (stores,
+resume and reuse across jobs are unchanged). A fill that needs only the warm direction computes
+its partner too, and keeps it: it is an exact pair as well.
+
 A pair that fails (or whose worker raises) is recorded as ``inf`` with its reason; the fill goes
 on. The fill reports progress, can be cancelled between pairs, reuses outcomes it is given
 (``known``) and hands every new outcome to ``on_pair`` as soon as it is in, so that a caller can
@@ -23,7 +36,7 @@ import logging
 import math
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
@@ -43,6 +56,7 @@ __all__ = [
     "PairStore",
     "TransferMatrix",
     "compute_pair",
+    "compute_pair_and_reverse",
     "fill_transfer_matrix",
     "pair_key",
 ]
@@ -50,6 +64,11 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 Pair = tuple[int, int]
+WARM_REVERSE_BUDGET_DIVISOR = 2
+"""The warm direction of a pair searches ``max_evaluations`` / this many evaluations (see the
+module docstring)."""
+PAIR_RULE = "warm-reverse/2"
+"""Part of every :func:`pair_key`: outcomes computed under another rule are not reused."""
 ProgressCallback = Callable[[int, int], None]
 """``progress(pairs_done, pairs_total)``; called from the thread running the fill."""
 
@@ -154,17 +173,69 @@ def _finite_or_none(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
+def searched_cold(q_start: FloatArray, q_end: FloatArray) -> bool:
+    """Whether the transfer ``q_start`` -> ``q_end`` is searched from the straight line (its
+    endpoints lexicographically ordered), not warm from its reverse (see the module docstring)."""
+    return tuple(np.asarray(q_start, dtype=float).tolist()) <= tuple(
+        np.asarray(q_end, dtype=float).tolist()
+    )
+
+
 def compute_pair(
-    robot: Robot, q_start: FloatArray, q_end: FloatArray, params: TransferParams
+    robot: Robot,
+    q_start: FloatArray,
+    q_end: FloatArray,
+    params: TransferParams,
+    *,
+    reverse: PairOutcome | None = None,
 ) -> PairOutcome:
     """Optimize one transfer; never raises for a planning failure (the outcome says why).
 
     Top-level and picklable, so that any executor can run it. The robot pickles by its source
     and is rebuilt once per worker process.
+
+    On a robot that is not time-reversible the direction that is not :func:`searched_cold`
+    starts from the reverse transfer's solution played backwards with half the budget:
+    ``reverse`` is that transfer's outcome (``q_end`` -> ``q_start``), computed here when not
+    given. The outcome is the same either way.
     """
+    if robot.is_time_reversible or searched_cold(q_start, q_end):
+        return _search(robot, q_start, q_end, params, None)
+    if reverse is None:
+        reverse = _search(robot, q_end, q_start, params, None)
+    return _search(robot, q_start, q_end, params, reverse)
+
+
+def compute_pair_and_reverse(
+    robot: Robot, q_start: FloatArray, q_end: FloatArray, params: TransferParams
+) -> tuple[PairOutcome, PairOutcome]:
+    """Both directions of a pair: ``(q_start -> q_end, q_end -> q_start)``, each as
+    :func:`compute_pair` computes it (the cold one first, the other warm from it)."""
+    if searched_cold(q_start, q_end):
+        first = _search(robot, q_start, q_end, params, None)
+        return first, compute_pair(robot, q_end, q_start, params, reverse=first)
+    back = _search(robot, q_end, q_start, params, None)
+    return compute_pair(robot, q_start, q_end, params, reverse=back), back
+
+
+def _search(
+    robot: Robot,
+    q_start: FloatArray,
+    q_end: FloatArray,
+    params: TransferParams,
+    reverse: PairOutcome | None,
+) -> PairOutcome:
+    """One search: cold, or warm from ``reverse`` (q_end -> q_start) when it has a path."""
     t0 = time.perf_counter()
+    initial: FloatArray | None = None
+    if reverse is not None and reverse.ok and reverse.params:
+        back = reverse.path(np.asarray(q_end, dtype=float), np.asarray(q_start, dtype=float))
+        initial = back.reversed().to_vector(free_tangents=True)
+        params = replace(
+            params, max_evaluations=max(1, params.max_evaluations // WARM_REVERSE_BUDGET_DIVISOR)
+        )
     try:
-        res = optimize_transfer(robot, q_start, q_end, params)
+        res = optimize_transfer(robot, q_start, q_end, params, initial=initial)
     except PlannerError as exc:
         return PairOutcome(
             PairStatus.FAILED,
@@ -200,6 +271,7 @@ def pair_key(robot: Robot, q_start: FloatArray, q_end: FloatArray, params: Trans
             "from": [float(x).hex() for x in np.asarray(q_start, dtype=float)],
             "to": [float(x).hex() for x in np.asarray(q_end, dtype=float)],
             "params": params.as_dict(),
+            "rule": PAIR_RULE,
         },
         sort_keys=True,
     )
@@ -243,7 +315,8 @@ class TransferMatrix:
     failures
         ``(i, j, reason)`` of every failed cell.
     pairs_total
-        Distinct computations the fill needed.
+        Distinct pair outcomes of the fill: reused, or computed (the cold partners of
+        warm-started pairs included, see the module docstring).
     pairs_computed, pairs_reused
         Of those, how many were computed now and how many came from ``known``.
     wall_time_s
@@ -362,33 +435,67 @@ def fill_transfer_matrix(
             seen.add(key)
             jobs.append(key)
     known = dict(known or {})
+
+    def partner(p: Pair) -> Pair | None:
+        """The cold pair a warm-started one starts from (None: ``p`` is searched cold)."""
+        if rev or robot.is_time_reversible or searched_cold(q[p[0]], q[p[1]]):
+            return None
+        return (p[1], p[0])
+
+    partners = {p: c for p in jobs if (c := partner(p)) is not None}
     keys: dict[Pair, str] = {}
     if store is not None:
-        keys = {p: pair_key(robot, q[p[0]], q[p[1]], params) for p in jobs}
-        stored = store.get_many([keys[p] for p in jobs if p not in known])
-        for p in jobs:
+        wanted = list(dict.fromkeys([*jobs, *partners.values()]))
+        keys = {p: pair_key(robot, q[p[0]], q[p[1]], params) for p in wanted}
+        stored = store.get_many([keys[p] for p in wanted if p not in known])
+        for p in wanted:
             if p not in known and keys[p] in stored:
                 known[p] = stored[keys[p]]
     outcomes: dict[Pair, PairOutcome] = {p: known[p] for p in jobs if p in known}
-    todo = [p for p in jobs if p not in outcomes]
-    total = len(jobs)
+    # The computations, each producing one pair or a cold pair and its warm reverse (tasks
+    # in the order of their first needed pair).
+    tasks: list[tuple[Pair, ...]] = []
+    paired: set[Pair] = set()
+    for p in jobs:
+        if p in outcomes:
+            continue
+        c = partners.get(p)
+        if c is not None and c not in known:
+            tasks.append((c, p))
+            paired.add(c)
+    for p in jobs:
+        if p not in outcomes and p not in paired and not (p in partners and partners[p] in paired):
+            tasks.append((p,))
+    first = {p: k for k, p in reversed(list(enumerate(jobs)))}
+    tasks.sort(key=lambda t: min(first.get(p, len(jobs)) for p in t))
+    total = len(outcomes) + sum(len(t) for t in tasks)
     reused = len(outcomes)
     done = reused
     if progress:
         progress(done, total)
     ex = executor or SerialExecutor()
     window = max_in_flight or max(2, 2 * int(getattr(ex, "_max_workers", default_workers())))
-    in_flight: dict[cf.Future[PairOutcome], Pair] = {}
-    next_job = 0
+    in_flight: dict[cf.Future[Any], tuple[Pair, ...]] = {}
+    next_task = 0
     cancelled = False
 
-    def record(fut: cf.Future[PairOutcome], pair: Pair) -> None:
+    def submit(task: tuple[Pair, ...]) -> cf.Future[Any]:
+        if len(task) == 2:
+            (i, j), _ = task
+            return ex.submit(compute_pair_and_reverse, robot, q[i], q[j], params)
+        ((i, j),) = task
+        c = partners.get((i, j))
+        reverse = None if c is None else known[c]
+        return ex.submit(compute_pair, robot, q[i], q[j], params, reverse=reverse)
+
+    def record(fut: cf.Future[Any], task: tuple[Pair, ...]) -> None:
         nonlocal done
         try:
-            out = fut.result()
+            res = fut.result()
+            outs = tuple(res) if len(task) == 2 else (res,)
         except Exception as exc:  # a worker that died or raised: the pair fails, the fill goes on
-            logger.warning("pair %s failed in its worker: %r", pair, exc)
-            out = PairOutcome(
+            logger.warning("pair %s failed in its worker: %r", task, exc)
+            err = PairOutcome(
                 PairStatus.ERROR,
                 math.inf,
                 math.inf,
@@ -398,30 +505,33 @@ def fill_transfer_matrix(
                 0.0,
                 f"worker error: {exc!r}",
             )
-        outcomes[pair] = out
-        done += 1
-        if store is not None and out.status is not PairStatus.ERROR:
-            store.put(keys[pair], out)
-        if on_pair:
-            on_pair(pair[0], pair[1], out)
-        if progress:
-            progress(done, total)
+            outs = (err,) * len(task)
+        for pair, out in zip(task, outs, strict=True):
+            outcomes[pair] = out
+            done += 1
+            if store is not None and out.status is not PairStatus.ERROR:
+                key = keys.get(pair) or pair_key(robot, q[pair[0]], q[pair[1]], params)
+                store.put(key, out)
+            if on_pair:
+                on_pair(pair[0], pair[1], out)
+            if progress:
+                progress(done, total)
 
-    while next_job < len(todo) or in_flight:
+    while next_task < len(tasks) or in_flight:
         if cancel is not None and not cancelled and cancel():
             cancelled = True
             for fut in list(in_flight):
                 if fut.cancel():
                     del in_flight[fut]
-        while not cancelled and next_job < len(todo) and len(in_flight) < window:
-            i, j = todo[next_job]
-            next_job += 1
+        while not cancelled and next_task < len(tasks) and len(in_flight) < window:
+            task = tasks[next_task]
+            next_task += 1
             try:
-                fut = ex.submit(compute_pair, robot, q[i], q[j], params)
+                fut = submit(task)
             except RuntimeError as exc:  # executor shut down under us
                 fut = cf.Future()
                 fut.set_exception(exc)
-            in_flight[fut] = (i, j)
+            in_flight[fut] = task
             if fut.done():  # serial executors finish on submit: poll cancel between pairs
                 record(fut, in_flight.pop(fut))
                 if cancel is not None and cancel():
@@ -432,10 +542,10 @@ def fill_transfer_matrix(
             continue
         finished, _ = cf.wait(list(in_flight), return_when=cf.FIRST_COMPLETED, timeout=0.25)
         for fut in finished:
-            pair = in_flight.pop(fut)
+            task = in_flight.pop(fut)
             if fut.cancelled():
                 continue
-            record(fut, pair)
+            record(fut, task)
 
     dur = np.full((n, n), math.nan)
     line = np.full((n, n), math.nan)

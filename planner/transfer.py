@@ -22,9 +22,10 @@ none is worth it.
 
 Warm start (``initial``): starting from a nearby pair's solution reaches the cold search's
 quality in about a quarter of the evaluations (UR5, neighbours within ~0.05 rad per joint). It is
-an explicit input, so a result stays a function of its inputs; the planner's matrix does not use
-it, because there the warm start would depend on which other pairs happened to be computed
-first, which content-keyed caching and resume cannot allow (see ``bench_transfer6.py``).
+an explicit input, so a result stays a function of its inputs. The planner's matrix warm-starts
+only from a pair's own reverse transfer (robots that are not time-reversible; see
+:mod:`planner.matrix`): a neighbour would be whichever pair happened to be computed first,
+which content-keyed caching and resume cannot allow (see ``bench_transfer6.py``).
 """
 
 from __future__ import annotations
@@ -292,7 +293,8 @@ def optimize_transfer(
         s) from which the search starts instead of the straight line, with the same initial
         steps. The line stays the fallback. The result depends on it: a caller that caches
         results by the pair's content must make ``initial`` a function of that content (or
-        part of the key). Not used by the planner's matrix (see ``bench_transfer6.py``).
+        part of the key), as :func:`planner.matrix.compute_pair` does with the reverse
+        transfer.
 
     Returns
     -------

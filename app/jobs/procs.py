@@ -177,7 +177,8 @@ class DaskPairExecutor(cf.Executor):
     * **Window.** ``_max_workers`` is the cluster's thread count at the start of the run; the
       fill keeps twice that many pairs in flight.
 
-    The computation is the one a local worker runs (:func:`planner.compute_pair`, same inputs),
+    The computation is the one a local worker runs (:func:`planner.compute_pair` or
+    :func:`planner.matrix.compute_pair_and_reverse`, same inputs),
     so the results are the same bit for bit, provided the workers run the same cycletime.
 
     Parameters

@@ -26,17 +26,17 @@ a drilling plate in front of the robot produces. The tables:
 
 ``T_free`` results are cached in a JSON file (``--free-cache``) keyed by robot, grid and pair.
 
-Warm start and determinism. Table 4 shows the saving is real (from a neighbour within ~0.05 rad
-per joint, 150 evaluations reach the cold 600-evaluation result). The planner's matrix still
-starts every pair cold: a pair's outcome is stored and reused under a content key of (robot,
-q_i, q_j, params), and a warm start taken from whichever nearby pair happens to be done already
-would make the outcome depend on the order of computation (another job's pairs in the store, a
-resume after a kill, the executor's scheduling), so equal keys would no longer give equal
-outcomes. A deterministic version needs the source to be a function of the pair's own content
-(e.g. a cold-solved anchor pair on a fixed lattice in (q_i, q_j) space, whose key is derived
-from the pair's) or the source's key to be part of the pair's key; both are matrix/lazy design
-changes, and the lattice only pays where several pairs share an anchor.
-``optimize_transfer(..., initial=...)`` is the hook for either.
+5. **Warm start from the reverse transfer** on robots with friction (not time-reversible, so
+   both directions of a pair are searched): the second direction searched from the first one's
+   solution played backwards, with a share of the budget, against its own cold search. This is
+   the rule of :func:`planner.matrix.fill_transfer_matrix` (``WARM_REVERSE_BUDGET_DIVISOR``).
+
+Warm start and determinism. Table 4 shows the saving from a neighbour is real (within ~0.05 rad
+per joint, 150 evaluations reach the cold 600-evaluation result), but a warm start taken from
+whichever nearby pair happens to be done already would make a pair's outcome depend on the
+order of computation (another job's pairs in the store, a resume after a kill, the executor's
+scheduling), so equal content keys would no longer give equal outcomes. The reverse transfer
+of table 5 is a function of the pair's own content, so the matrix uses that one.
 """
 
 from __future__ import annotations
@@ -63,6 +63,7 @@ try:
         free_times,
         print_table,
     )
+    from tests.benchmarks.bench_transfer import sample_pairs as sample_pairs3
 except ImportError:  # run as a script
     from bench_transfer import (  # type: ignore[import-not-found,no-redef]
         FreeEntry,
@@ -70,6 +71,7 @@ except ImportError:  # run as a script
         free_times,
         print_table,
     )
+    from bench_transfer import sample_pairs as sample_pairs3  # type: ignore[import-not-found,no-redef]
 
 UR5_URDF_REL = "ur_description/urdf/ur5_robot.urdf"
 DEFAULT_FREE_CACHE = Path("/tmp/bench/free_cache6.json")
@@ -476,6 +478,76 @@ def bench_warm(
 # --------------------------------------------------------------------------------------------
 
 
+# --------------------------------------------------------------------------------------------
+# 5. Warm start from the reverse transfer (robots with friction)
+
+
+def with_friction(robot_name: str) -> Robot:
+    """A built-in robot with Coulomb friction at 8 % of each joint's effort and viscous
+    friction reaching 5 % of it at full speed: not time-reversible, so both directions of a
+    pair are searched."""
+    from planner.robot import load_builtin_robot
+
+    base = load_builtin_robot(robot_name)
+    limits = {
+        name: {
+            "friction": float(0.08 * base.tau_upper[j]),
+            "damping": float(0.05 * base.tau_upper[j] / base.v_upper[j]),
+        }
+        for j, name in enumerate(base.joint_names)
+    }
+    return load_builtin_robot(robot_name, limits=limits)
+
+
+def bench_warm_reverse(
+    robot: Robot, pairs: Sequence[Pair], divisors: Sequence[int] = (6, 3, 2, 1)
+) -> None:
+    """Table 5: the second direction of a pair searched from the first one's solution played
+    backwards with max_evaluations / d, against its own cold search (the fill's rule)."""
+    from dataclasses import replace
+
+    from planner.matrix import _search, searched_cold
+
+    params = TransferParams()
+    rows_raw = []
+    asym = []
+    for qa, qb in pairs:
+        a, b = (qa, qb) if searched_cold(qa, qb) else (qb, qa)
+        first = _search(robot, a, b, params, None)
+        cold = _search(robot, b, a, params, None)
+        asym.append(100 * (cold.duration_s - first.duration_s) / first.duration_s)
+        init = first.path(a, b).reversed().to_vector(free_tangents=True)
+        row = [cold.duration_s, cold.evaluations]
+        for d in divisors:
+            w = optimize_transfer(
+                robot, b, a, replace(params, max_evaluations=params.max_evaluations // d),
+                initial=init,
+            )  # fmt: skip
+            row += [w.duration_s, w.evaluations]
+        rows_raw.append(row)
+    r = np.array(rows_raw)
+    rows = []
+    for k, d in enumerate(divisors):
+        rel = 100 * (r[:, 2 + 2 * k] - r[:, 0]) / r[:, 0]
+        rows.append(
+            [
+                f"1/{d}",
+                f"{int(np.median(r[:, 3 + 2 * k]))} of {int(np.median(r[:, 1]))}",
+                f"{np.median(rel):+.3f}",
+                f"{np.mean(rel):+.3f}",
+                f"{np.max(rel):+.3f}",
+                f"{np.min(rel):+.3f}",
+            ]
+        )
+    print_table(
+        f"5. Warm start from the reverse transfer, {robot.name} with friction ({robot.dof} dof, "
+        f"{len(pairs)} pairs; T_ji vs T_ij cold: median {np.median(asym):+.2f} %, max |.| "
+        f"{np.max(np.abs(asym)):.2f} %): the warm search against the cold one",
+        ["budget", "evaluations", "median [%]", "mean [%]", "max [%]", "min [%]"],
+        rows,
+    )
+
+
 def load_free(robot: Robot, pairs: Sequence[Pair], caches: Sequence[Path], compute: bool):
     """T_free per pair from the JSON caches; computed (and cached in the first) if asked."""
     import json
@@ -516,7 +588,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         action="store_true",
         help="use only cached T_free (pairs without one are left out of table 3)",
     )
-    parser.add_argument("--skip", default="", help="comma-separated tables to skip (1,2,3,4)")
+    parser.add_argument("--skip", default="", help="comma-separated tables to skip (1,2,3,4,5)")
     args = parser.parse_args(argv)
     skip = {s for s in args.skip.split(",") if s}
     logging.getLogger("toppra").setLevel(logging.WARNING)
@@ -561,6 +633,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             (0.02, 0.05, 0.15),
             (150, 300, 600),
         )
+    if "5" not in skip:
+        arm3 = with_friction("arm3")
+        bench_warm_reverse(arm3, sample_pairs3(arm3, 20, np.random.default_rng(args.seed + 1)))
+        bench_warm_reverse(with_friction("ur5"), sample_pairs(12, args.seed + 1))
     print(f"\ntotal wall time {time.perf_counter() - t_start:.1f} s")
     return 0
 

@@ -276,3 +276,61 @@ def test_a_pair_store_serves_repeated_and_grown_fills(arm3: Robot, serial_matrix
     errs = fill_transfer_matrix(arm3, Q4[1:], FAST, store=fresh, executor=_BrokenExecutor())
     n_err = sum(o.status is PairStatus.ERROR for o in errs.outcomes.values())
     assert n_err == 1 and len(fresh.data) == len(errs.outcomes) - n_err
+
+
+def _same(a: PairOutcome, b: PairOutcome) -> bool:
+    """Equal outcomes but for the wall time."""
+    return (a.status, a.duration_s, a.params, a.evaluations) == (
+        b.status, b.duration_s, b.params, b.evaluations
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def rough3() -> Robot:
+    """arm3 with Coulomb and viscous friction: not time-reversible."""
+    base = load_builtin_robot("arm3")
+    limits = {
+        name: {"friction": 0.08 * float(base.tau_upper[j]), "damping": 2.0}
+        for j, name in enumerate(base.joint_names)
+    }
+    robot = load_builtin_robot("arm3", limits=limits)
+    assert not robot.is_time_reversible
+    return robot
+
+
+def test_the_warm_direction_is_a_function_of_the_pair_alone(rough3: Robot) -> None:
+    """Without time reversibility the direction that is not searched cold starts from its
+    reverse's solution with half the budget: its outcome is the same whether the fill computes
+    every pair, only that one, or finds the reverse in a store; compute_pair alone agrees."""
+    from planner.matrix import WARM_REVERSE_BUDGET_DIVISOR, compute_pair, searched_cold
+
+    q = Q4[:3]
+    full = fill_transfer_matrix(rough3, q, FAST)
+    assert full.pairs_total == 6 and sorted(full.outcomes) == [
+        (0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1)
+    ]  # fmt: skip
+    warm = [(i, j) for (i, j) in full.outcomes if not searched_cold(q[i], q[j])]
+    assert len(warm) == 3
+    for i, j in full.outcomes:
+        alone = compute_pair(rough3, q[i], q[j], FAST)
+        assert alone.duration_s == full.outcomes[(i, j)].duration_s
+        assert alone.params == full.outcomes[(i, j)].params
+    for i, j in warm:
+        budget = FAST.max_evaluations // WARM_REVERSE_BUDGET_DIVISOR
+        assert full.outcomes[(i, j)].evaluations <= budget + 1
+        assert full.outcomes[(j, i)].evaluations > budget + 1
+    # Only a warm pair needed: its cold partner is computed too, and kept.
+    i, j = warm[0]
+    one = fill_transfer_matrix(rough3, q, FAST, pairs=[(i, j)])
+    assert sorted(one.outcomes) == sorted([(i, j), (j, i)]) and one.pairs_computed == 2
+    assert _same(one.outcomes[(i, j)], full.outcomes[(i, j)])
+    assert math.isnan(one.duration_s[j, i])  # not needed: not in the matrix
+    # The partner from a store: only the warm pair is searched, with the same outcome.
+    store = _DictStore()
+    fill_transfer_matrix(rough3, q, FAST, pairs=[(j, i)], store=store)
+    assert len(store.data) == 1
+    again = fill_transfer_matrix(rough3, q, FAST, pairs=[(i, j)], store=store)
+    assert again.pairs_computed == 1 and _same(again.outcomes[(i, j)], full.outcomes[(i, j)])
+    # A resubmission recomputes nothing.
+    assert fill_transfer_matrix(rough3, q, FAST, store=store).pairs_computed == 4
+    assert fill_transfer_matrix(rough3, q, FAST, store=store).pairs_computed == 0
