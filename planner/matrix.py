@@ -59,6 +59,7 @@ __all__ = [
     "compute_pair_and_reverse",
     "fill_transfer_matrix",
     "pair_key",
+    "polish_pair",
 ]
 
 logger = logging.getLogger(__name__)
@@ -218,6 +219,45 @@ def compute_pair_and_reverse(
     return compute_pair(robot, q_start, q_end, params, reverse=back), back
 
 
+def polish_pair(
+    robot: Robot,
+    q_start: FloatArray,
+    q_end: FloatArray,
+    params: TransferParams,
+    base: PairOutcome,
+) -> PairOutcome:
+    """Continue the search of a computed pair from its solution ``base`` for
+    :meth:`TransferParams.polish_budget` more evaluations (the plan's final legs); returns the
+    faster of the two (``base`` itself when nothing faster is found or there is no budget).
+    Deterministic in (``base``, the inputs), so its outcome is stored by content too."""
+    budget = params.polish_budget(robot.dof)
+    if budget < 1 or not base.ok or not base.params:
+        return base
+    t0 = time.perf_counter()
+    try:
+        res = optimize_transfer(
+            robot,
+            q_start,
+            q_end,
+            replace(params, max_evaluations=budget),
+            initial=np.asarray(base.params, dtype=float),
+        )
+    except PlannerError:
+        return base
+    if not res.ok or not res.duration_s < base.duration_s:
+        return replace(base, evaluations=base.evaluations + res.evaluations)
+    return PairOutcome(
+        status=PairStatus.OK,
+        duration_s=float(res.duration_s),
+        line_duration_s=float(res.line_duration_s),
+        params=tuple(float(x) for x in res.params),
+        n_via=res.n_via,
+        evaluations=base.evaluations + res.evaluations,
+        wall_time_s=base.wall_time_s + time.perf_counter() - t0,
+        message=res.message,
+    )
+
+
 def _search(
     robot: Robot,
     q_start: FloatArray,
@@ -259,19 +299,30 @@ def _search(
     )
 
 
-def pair_key(robot: Robot, q_start: FloatArray, q_end: FloatArray, params: TransferParams) -> str:
+def pair_key(
+    robot: Robot,
+    q_start: FloatArray,
+    q_end: FloatArray,
+    params: TransferParams,
+    *,
+    rule: str = PAIR_RULE,
+) -> str:
     """Content key of one transfer computation: robot model and limits, endpoints, options.
 
     Equal keys give equal outcomes (the computation is deterministic), so an outcome stored under
-    its key can be reused across jobs.
+    its key can be reused across jobs. ``polish_evaluations`` is not part of it (it changes no
+    pair, only the final legs, which :func:`polish_pair` computes under ``rule`` ``"polish"``).
     """
+    options = params.as_dict()
+    if rule != "polish":
+        options.pop("polish_evaluations", None)
     blob = json.dumps(
         {
             "robot": robot.fingerprint,
             "from": [float(x).hex() for x in np.asarray(q_start, dtype=float)],
             "to": [float(x).hex() for x in np.asarray(q_end, dtype=float)],
-            "params": params.as_dict(),
-            "rule": PAIR_RULE,
+            "params": options,
+            "rule": rule if rule != "polish" else f"polish/{PAIR_RULE}",
         },
         sort_keys=True,
     )
@@ -368,6 +419,7 @@ def fill_transfer_matrix(
     store: PairStore | None = None,
     reversible: bool | None = None,
     max_in_flight: int | None = None,
+    polish_from: Mapping[Pair, PairOutcome] | None = None,
 ) -> TransferMatrix:
     """Compute T_ij for the needed ordered pairs of ``configurations``.
 
@@ -402,6 +454,9 @@ def fill_transfer_matrix(
         Compute one direction per unordered pair; default ``robot.is_time_reversible``.
     max_in_flight
         Pairs submitted ahead of completion; default twice the executor's workers.
+    polish_from
+        Polish instead of compute: every pair (in the computed direction) continues from the
+        outcome given here (:func:`polish_pair`), stored by content under the polish rule.
 
     Returns
     -------
@@ -438,15 +493,22 @@ def fill_transfer_matrix(
 
     def partner(p: Pair) -> Pair | None:
         """The cold pair a warm-started one starts from (None: ``p`` is searched cold)."""
-        if rev or robot.is_time_reversible or searched_cold(q[p[0]], q[p[1]]):
+        if rev or polish_from is not None or robot.is_time_reversible:
+            return None
+        if searched_cold(q[p[0]], q[p[1]]):
             return None
         return (p[1], p[0])
 
     partners = {p: c for p in jobs if (c := partner(p)) is not None}
+    rule = "polish" if polish_from is not None else PAIR_RULE
+
+    def key_of(p: Pair) -> str:
+        return pair_key(robot, q[p[0]], q[p[1]], params, rule=rule)
+
     keys: dict[Pair, str] = {}
     if store is not None:
         wanted = list(dict.fromkeys([*jobs, *partners.values()]))
-        keys = {p: pair_key(robot, q[p[0]], q[p[1]], params) for p in wanted}
+        keys = {p: key_of(p) for p in wanted}
         stored = store.get_many([keys[p] for p in wanted if p not in known])
         for p in wanted:
             if p not in known and keys[p] in stored:
@@ -480,6 +542,9 @@ def fill_transfer_matrix(
     cancelled = False
 
     def submit(task: tuple[Pair, ...]) -> cf.Future[Any]:
+        if polish_from is not None:
+            ((i, j),) = task
+            return ex.submit(polish_pair, robot, q[i], q[j], params, polish_from[(i, j)])
         if len(task) == 2:
             (i, j), _ = task
             return ex.submit(compute_pair_and_reverse, robot, q[i], q[j], params)
@@ -510,7 +575,7 @@ def fill_transfer_matrix(
             outcomes[pair] = out
             done += 1
             if store is not None and out.status is not PairStatus.ERROR:
-                key = keys.get(pair) or pair_key(robot, q[pair[0]], q[pair[1]], params)
+                key = keys.get(pair) or key_of(pair)
                 store.put(key, out)
             if on_pair:
                 on_pair(pair[0], pair[1], out)

@@ -39,6 +39,7 @@ from planner.gtsp import solve_gtsp
 from planner.ik import forward_position, solve_points, solve_position_ik
 from planner.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
 from planner.legs import build_leg, saving_pct
+from planner.matrix import fill_transfer_matrix
 from planner.pose_ik import PoseIKParams, solve_poses
 from planner.result import (
     BaselineLeg,
@@ -62,6 +63,7 @@ from planner.types import FloatArray, IntArray
 if TYPE_CHECKING:
     from planner.matrix import PairOutcome, PairStore, TransferMatrix
     from planner.robot import Robot
+    from planner.transfer import TransferParams
 
 __all__ = [
     "MAX_CANDIDATE_NODES",
@@ -77,7 +79,7 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-STAGES = ("ik", "estimates", "matrix", "sequencing", "baselines", "legs")
+STAGES = ("ik", "estimates", "matrix", "sequencing", "baselines", "polish", "legs")
 """The stages of :func:`plan`, in order (reported to :meth:`PlanCallbacks.on_stage`). A full
 matrix skips ``estimates``; a lazy one repeats ``matrix`` and ``sequencing`` once per round
 (:meth:`PlanCallbacks.on_round`), and the conventional baseline may add a last ``matrix``."""
@@ -981,16 +983,61 @@ def plan(
         ):  # the search missed the one-per-point plan: never return worse than it
             seq = dataclasses.replace(fixed_seq, method=seq.method, optimal=False)
         legs_ij = leg_pairs(seq.order, closed)
+
+    if opts.transfer.polish_budget(robot.dof) > 0:
+        with stage("polish"):
+            matrix = _polish(run, robot, nodes, opts.transfer, matrix, legs_ij)
+
+    with stage("legs"):
         moving = float(sum(matrix.duration_s[i, j] for i, j in legs_ij))
         minimum = moving + task.dwell_s * task.n_points
         baselines = _baselines(task, nodes, matrix, minimum, seq.order, euclid, fixed_seq)
-
-    with stage("legs"):
         point_ids = tuple(nodes.point_id(v) for v in range(nodes.n))
         legs = tuple(build_leg(robot, matrix, point_ids, i, j, opts) for i, j in legs_ij)
     timings["total"] = time.perf_counter() - t_total
 
     return _result(task, robot, nodes, source, matrix, seq, baselines, legs, timings)
+
+
+def _polish(
+    run: _Run,
+    robot: Robot,
+    nodes: Nodes,
+    transfer: TransferParams,
+    matrix: TransferMatrix,
+    legs_ij: Sequence[tuple[int, int]],
+) -> TransferMatrix:
+    """The ``polish`` stage: the search of every leg of the order continued from its solution
+    (:func:`planner.matrix.polish_pair`, ``options.transfer.polish_evaluations``), through the
+    same executor and pair store (under the polish rule); the matrix with those cells faster."""
+    computed = sorted({matrix.source[p][0] for p in legs_ij if p in matrix.source})
+    base = {p: matrix.outcomes[p] for p in computed if matrix.outcomes[p].ok}
+    if not base:
+        return matrix
+    run.progress.begin()
+    polished = fill_transfer_matrix(
+        robot,
+        nodes.q,
+        transfer,
+        pairs=list(base),
+        executor=run.executor,
+        progress=run.progress,
+        cancel=run.cb.should_cancel,
+        store=run.store,
+        polish_from=base,
+    )
+    if polished.cancelled:
+        raise cf.CancelledError("the plan was cancelled while polishing its legs")
+    better = {
+        p: o for p, o in polished.outcomes.items() if o.ok and o.duration_s < base[p].duration_s
+    }
+    if not better:
+        return matrix
+    dur = matrix.duration_s.copy()
+    for cell, (src, _) in matrix.source.items():
+        if src in better:
+            dur[cell] = better[src].duration_s
+    return dataclasses.replace(matrix, outcomes={**matrix.outcomes, **better}, duration_s=dur)
 
 
 def _result(

@@ -63,6 +63,9 @@ logger = logging.getLogger(__name__)
 _OPTIMIZERS = ("auto", "nelder-mead", "coarse-nelder-mead", "none")
 AUTO_COARSE_ABOVE = 12
 """``auto``: searches of more parameters than this use ``coarse-nelder-mead`` (see above)."""
+AUTO_POLISH_FACTOR = 2.5
+"""``polish_evaluations`` ``None``: the legs of the final order get this many times
+``max_evaluations`` more, where the search has more than :data:`AUTO_COARSE_ABOVE` parameters."""
 
 COARSE_BUDGET_FACTOR = 2
 """``coarse-nelder-mead``: evaluations of the coarse phase per evaluation of ``max_evaluations``."""
@@ -107,6 +110,13 @@ class TransferParams:
         Initial simplex step of each tangent component, rad per unit path parameter.
     search_intervals
         TOPP-RA stages of the search grid (fast evaluations).
+    polish_evaluations
+        Evaluations by which the plan continues the search of every leg of its final order,
+        from that leg's solution (0: none). ``None`` (the default): 2.5 x ``max_evaluations``
+        where the search has more than 12 parameters (more than three joints at K = 1), where
+        600 evaluations leave the search short of converged, else 0. Measured on the UR5's
+        40-hole panel (seed 0): 1500 more evaluations per leg cut the legs' sum by 0.58 % for
+        ~0.5 s of CPU per leg. Only the n legs of the order are polished, never the matrix.
     timing
         Final timing and verification settings (its ``n_intervals`` is the final grid).
     """
@@ -118,14 +128,27 @@ class TransferParams:
     offset_step_rad: float = 0.3
     tangent_step: float = 1.0
     search_intervals: int = 120
+    polish_evaluations: int | None = None
     timing: TimingParams = field(default_factory=lambda: TimingParams(n_intervals=480))
 
     def method(self, dof: int) -> str:
         """The search method for a robot of ``dof`` joints (``auto`` resolved)."""
         if self.optimizer != "auto":
             return self.optimizer
-        dim = self.n_via * dof + ((self.n_via + 2) * dof if self.free_tangents else 0)
-        return "coarse-nelder-mead" if dim > AUTO_COARSE_ABOVE else "nelder-mead"
+        return "coarse-nelder-mead" if self._dimension(dof) > AUTO_COARSE_ABOVE else "nelder-mead"
+
+    def polish_budget(self, dof: int) -> int:
+        """The evaluations of the final legs' polish for a robot of ``dof`` joints."""
+        if self.optimizer == "none":
+            return 0
+        if self.polish_evaluations is not None:
+            return self.polish_evaluations
+        if self._dimension(dof) <= AUTO_COARSE_ABOVE:
+            return 0
+        return int(AUTO_POLISH_FACTOR * self.max_evaluations)
+
+    def _dimension(self, dof: int) -> int:
+        return self.n_via * dof + ((self.n_via + 2) * dof if self.free_tangents else 0)
 
     def __post_init__(self) -> None:
         def bad(name: str, what: str) -> TransferError:
@@ -147,6 +170,11 @@ class TransferParams:
                 raise bad(name, "must be in (0, 10]")
         if not isinstance(self.search_intervals, int) or not 8 <= self.search_intervals <= 5000:
             raise bad("search_intervals", "must be an integer in [8, 5000]")
+        polish = self.polish_evaluations
+        if polish is not None and (
+            not isinstance(polish, int) or isinstance(polish, bool) or not 0 <= polish <= 100_000
+        ):
+            raise bad("polish_evaluations", "must be null or an integer in [0, 100000]")
         if not isinstance(self.timing, TimingParams):
             raise bad("timing", "must be a TimingParams")
 

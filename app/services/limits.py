@@ -63,6 +63,8 @@ def _at_most(field: str, value: float | None, bound: float, setting: str) -> Non
 _BOUNDS: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
     ("options.transfer.max_evaluations", ("transfer", "max_evaluations"),
      "max_evaluations", "CYCLETIME_MAX_EVALUATIONS"),
+    ("options.transfer.polish_evaluations", ("transfer", "polish_evaluations"),
+     "max_evaluations", "CYCLETIME_MAX_EVALUATIONS"),
     ("options.transfer.search_intervals", ("transfer", "search_intervals"),
      "max_intervals", "CYCLETIME_MAX_INTERVALS"),
     ("options.transfer.timing.n_intervals", ("transfer", "timing", "n_intervals"),
@@ -119,6 +121,10 @@ def check_task_limits(task: planner.Task, settings: Settings) -> None:
     o = task.options
     values = {
         ("transfer", "max_evaluations"): o.transfer.max_evaluations,
+        # null (the default) is 2.5 x max_evaluations or 0: bounded by the same bound.
+        ("transfer", "polish_evaluations"): (
+            0 if o.transfer.polish_evaluations is None else o.transfer.polish_evaluations
+        ),
         ("transfer", "search_intervals"): o.transfer.search_intervals,
         ("transfer", "timing", "n_intervals"): o.transfer.timing.n_intervals,
         ("sequencer", "generations"): o.sequencer.generations,

@@ -11,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+import planner
 from planner import PlannerError
 from planner.examples import example_task, oriented_panel_task
 from planner.plan import plan
@@ -248,3 +249,58 @@ def test_check_task_reports_an_axis_no_configuration_takes() -> None:
         assert u["id"] == "hole-7" and 18.0 <= u["axis_error_deg"] <= 20.0 + 1e-6
     ok = check_task(example_task("ur5-panel"))
     assert ok.complete and ok.points_checked == 40
+
+
+def test_six_axis_plans_polish_their_legs() -> None:
+    """On a six-axis robot (24 search parameters) the legs of the final order are searched
+    further from their solutions (the ``polish`` stage): never slower than without, every leg
+    verified and equal to its matrix cell, and a stored polish is reused, not recomputed."""
+    from planner.matrix import PairOutcome, polish_pair
+
+    doc = oriented_panel_task(4, seed=2)
+    doc["options"]["transfer"] = {"max_evaluations": 40}
+
+    class Stages(planner.PlanCallbacks):
+        def __init__(self) -> None:
+            self.names: list[str] = []
+
+        def on_stage(self, name: str) -> None:
+            self.names.append(name)
+
+    class Store:
+        def __init__(self) -> None:
+            self.data: dict[str, PairOutcome] = {}
+
+        def get_many(self, keys: Any) -> dict[str, PairOutcome]:
+            return {k: self.data[k] for k in keys if k in self.data}
+
+        def put(self, key: str, outcome: PairOutcome) -> None:
+            self.data[key] = outcome
+
+    cheap = {"max_evaluations": 40, "polish_evaluations": 0}
+    unpolished = dict(doc, options={**doc["options"], "transfer": cheap})
+    s0 = Stages()
+    plain = plan(unpolished, callbacks=s0)
+    assert "polish" not in s0.names
+    store, s1 = Store(), Stages()
+    polished = plan(doc, callbacks=s1, store=store)
+    assert s1.names[-2:] == ["polish", "legs"]
+    assert polished.verified
+    assert polished.cycle_time_s < plain.cycle_time_s
+    cells = [t for _, _, t, _ in polished.matrix_pairs_s or () if t is not None]
+    for leg in polished.legs:  # the matrix reports the polished times
+        assert leg.verification is not None and leg.verification.ok
+        assert min(abs(t - leg.duration_s) for t in cells) <= 1e-12
+    n_stored = len(store.data)
+    again = plan(doc, store=store)
+    assert len(store.data) == n_stored and again.cycle_time_s == polished.cycle_time_s
+    # polish_pair never returns anything slower than its base.
+    leg = polished.legs[0]
+    ur5 = load_builtin_robot("ur5")
+    base = PairOutcome("ok", leg.duration_s, leg.line_duration_s, tuple(leg.params), leg.n_via,
+                       leg.evaluations, 0.0)  # fmt: skip
+    from planner import TransferParams
+
+    out = polish_pair(ur5, np.array(leg.q_from), np.array(leg.q_to),
+                      TransferParams(max_evaluations=40), base)  # fmt: skip
+    assert out.duration_s <= base.duration_s and out.evaluations > base.evaluations
