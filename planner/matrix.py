@@ -522,8 +522,8 @@ def fill_transfer_matrix(
         if p in outcomes:
             continue
         c = partners.get(p)
-        if c is not None and c not in known:
-            tasks.append((c, p))
+        if c is not None and (c not in known or known[c].status is PairStatus.ERROR):
+            tasks.append((c, p))  # an errored partner is computed again, never used
             paired.add(c)
     for p in jobs:
         if p not in outcomes and p not in paired and not (p in partners and partners[p] in paired):
