@@ -286,6 +286,49 @@ def test_cancelled_fill_keeps_the_pairs_in_flight(cluster: Cluster) -> None:
     assert all(o.status is planner.PairStatus.OK for o in m.outcomes.values()), m.outcomes
 
 
+FILL_DEADLINE_S = 180.0
+"""A fill through a cluster whose worker is killed must end within this (it takes seconds)."""
+
+
+def _fill_within(
+    deadline_s: float,
+    ex: DaskPairExecutor,
+    robot: planner.Robot,
+    qs: np.ndarray,
+    params: planner.TransferParams,
+    progress: Callable[[int, int], None],
+) -> planner.TransferMatrix:
+    """The fill in a thread: a fill that does not end within ``deadline_s`` fails the test with
+    the state of its pairs and of the cluster, instead of hanging the run (seen once in a full
+    suite, never reproduced alone; the shutdown in the caller's ``finally`` releases it)."""
+    import threading
+
+    out: dict[str, Any] = {}
+
+    def run() -> None:
+        try:
+            out["m"] = planner.fill_transfer_matrix(
+                robot, qs, params, executor=ex, progress=progress
+            )
+        except BaseException as exc:  # re-raised in the test's thread
+            out["exc"] = exc
+
+    t = threading.Thread(target=run, daemon=True)
+    t.start()
+    t.join(deadline_s)
+    if t.is_alive():
+        pending = {repr(o): repr(i) for o, i in ex._pending.items()}
+        robots = {k: f.status for k, f in ex.robot_futures.items()}
+        workers = list(ex.client.scheduler_info().get("workers", {}))
+        pytest.fail(
+            f"the fill did not end within {deadline_s:g} s: pending {pending}, robots {robots}, "
+            f"workers {workers}"
+        )
+    if "exc" in out:
+        raise out["exc"]
+    return out["m"]  # type: ignore[no-any-return]
+
+
 def test_lost_robot_is_scattered_again(tmp_path: Path) -> None:
     """The only worker holding the robot dies mid-fill and another joins: the scheduler drops the
     pairs that needed the lost robot, the executor scatters it again and resubmits them, and the
@@ -303,7 +346,7 @@ def test_lost_robot_is_scattered_again(tmp_path: Path) -> None:
     try:
         ex = DaskPairExecutor(small.address, timeout_s=30)
         try:
-            m = planner.fill_transfer_matrix(robot, qs, params, executor=ex, progress=progress)
+            m = _fill_within(FILL_DEADLINE_S, ex, robot, qs, params, progress)
             scatters = [e for e in _events(ex.client, "scatter") if e["client"] == ex.client.id]
         finally:
             ex.shutdown(wait=True, cancel_futures=True)
