@@ -423,7 +423,7 @@ class LazyMatrix:
         if not pairs:
             return True
         # Earlier rounds' pairs serve as the cold partners of warm-started ones.
-        known = {**self.outcomes, **(fill.pop("known", None) or {})}
+        known = {**(fill.pop("known", None) or {}), **self.outcomes}
         m = fill_transfer_matrix(
             self.robot, self.q, self.transfer, pairs=pairs, known=known, **fill
         )

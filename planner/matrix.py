@@ -226,8 +226,9 @@ def polish_pair(
     params: TransferParams,
     base: PairOutcome,
 ) -> PairOutcome:
-    """Continue the search of a computed pair from its solution ``base`` for
-    :meth:`TransferParams.polish_budget` more evaluations (the plan's final legs); returns the
+    """Continue the search of a computed pair from its solution ``base`` for a budget of
+    :meth:`TransferParams.polish_budget` evaluations (the plan's final legs; on top of it the
+    coarse phase of ``coarse-nelder-mead`` where that is the method); returns the
     faster of the two (``base`` itself when nothing faster is found or there is no budget).
     Deterministic in (``base``, the inputs), so its outcome is stored by content too."""
     budget = params.polish_budget(robot.dof)
@@ -245,7 +246,11 @@ def polish_pair(
     except PlannerError:
         return base
     if not res.ok or not res.duration_s < base.duration_s:
-        return replace(base, evaluations=base.evaluations + res.evaluations)
+        return replace(
+            base,
+            evaluations=base.evaluations + res.evaluations,
+            wall_time_s=base.wall_time_s + time.perf_counter() - t0,
+        )
     return PairOutcome(
         status=PairStatus.OK,
         duration_s=float(res.duration_s),
@@ -444,9 +449,12 @@ def fill_transfer_matrix(
         ``cancelled=True``.
     known
         Outcomes already computed, by pair in the computed direction (for a reversible robot:
-        (min, max)); they are reused, not recomputed.
+        (min, max)); they are reused, not recomputed (except errored ones). They must be the
+        outcomes this fill would compute (a warm-started pair starts from its partner's, and
+        is stored by content).
     on_pair
-        ``on_pair(i, j, outcome)`` for every newly computed pair, as it arrives.
+        ``on_pair(i, j, outcome)`` for every newly computed pair, as it arrives (the cold
+        partners of warm-started pairs included, needed or not).
     store
         A :class:`PairStore`: outcomes found there by :func:`pair_key` are reused like ``known``,
         and every new ``ok`` / ``failed`` outcome is put there as it arrives.
@@ -489,7 +497,8 @@ def fill_transfer_matrix(
         if key not in seen:
             seen.add(key)
             jobs.append(key)
-    known = dict(known or {})
+    # An errored outcome is worth retrying (PairStatus.ERROR): it is computed again, never used.
+    known = {p: o for p, o in (known or {}).items() if o.status is not PairStatus.ERROR}
 
     def partner(p: Pair) -> Pair | None:
         """The cold pair a warm-started one starts from (None: ``p`` is searched cold)."""
@@ -522,8 +531,8 @@ def fill_transfer_matrix(
         if p in outcomes:
             continue
         c = partners.get(p)
-        if c is not None and (c not in known or known[c].status is PairStatus.ERROR):
-            tasks.append((c, p))  # an errored partner is computed again, never used
+        if c is not None and c not in known:
+            tasks.append((c, p))
             paired.add(c)
     for p in jobs:
         if p not in outcomes and p not in paired and not (p in partners and partners[p] in paired):

@@ -8,7 +8,10 @@ what the later ones need:
   configuration);
 - ``matrix``: T_ij over the pairs the plan can use, over any executor and pair store;
 - ``sequencing``: the visiting order on T;
-- ``baselines``: the shortest tool path's order, with line moves and with optimized transfers;
+- ``baselines``: the shortest tool path's order, with line moves and with optimized transfers
+  (and the fixed-spin plan for configuration-choosing plans);
+- ``polish`` (six-axis robots, ``options.transfer.polish_evaluations``): the search of every leg
+  of the order continued from its solution;
 - ``legs``: every leg of the order re-timed with toppra, verified at a fine step.
 
 :func:`check_task` runs the same prelude (task, robot, given configurations, IK options) and a
@@ -372,11 +375,12 @@ def check_task(
     Each point is solved by the plan's own solver and options (the start configuration tried
     first), first with only the first three seeds of its run: a solution found from a prefix of
     the seeds is one the full run finds too, and for a reachable point three nearly always
-    suffice; a point they leave open gets the full run. Points are checked in order until
-    ``budget_s`` is spent; an error then lists the unreachable points found so far and says so.
-    A point with an ``axis`` is solved by the plan's full-pose IK (every branch, the spin
-    sampled as ``options.ik.spin_step_deg`` says); one whose position is reached but no
-    configuration takes its axis is reported with its best axis error
+    suffice; a point they leave open gets the full run. Position-only points are checked first,
+    then axis points, each group in order, until ``budget_s`` is spent; an error then lists the
+    unreachable points found so far and says so. A point with an ``axis`` is solved by the
+    plan's full-pose IK (every branch, the spin sampled as ``options.ik.spin_step_deg`` says);
+    one whose position is reached but no configuration takes its axis is reported with its best
+    axis error
     (``field`` ``points[k].axis``).
 
     Raises
@@ -749,8 +753,9 @@ def _baselines(
     euclid: SequenceResult,
     fixed_seq: SequenceResult | None = None,
 ) -> Baselines:
-    """The ``baselines`` stage: the shortest tool path's order, line moves and optimized; and
-    for a ``gtsp`` plan the one-configuration-per-point plan."""
+    """The baselines (computed in the ``legs`` stage, from the matrix the sequencer saw, never
+    polished): the shortest tool path's order, line moves and optimized; and for a ``gtsp``
+    plan the one-configuration-per-point plan. ``minimum_s`` is the plan's own cycle."""
     closed = task.return_to_start
     legs = leg_pairs(euclid.order, closed)
     dwell = task.dwell_s * task.n_points
@@ -984,16 +989,20 @@ def plan(
             seq = dataclasses.replace(fixed_seq, method=seq.method, optimal=False)
         legs_ij = leg_pairs(seq.order, closed)
 
+    # The legs' own matrix: the final order's cells polished (six-axis robots). The result's
+    # matrix and the baselines keep the times the sequencer saw, so that every baseline is a
+    # function of its own order; the plan's cycle is the sum of its (polished) legs.
+    legs_matrix = matrix
     if opts.transfer.polish_budget(robot.dof) > 0:
         with stage("polish"):
-            matrix = _polish(run, robot, nodes, opts.transfer, matrix, legs_ij)
+            legs_matrix = _polish(run, robot, nodes, opts.transfer, matrix, legs_ij)
 
     with stage("legs"):
-        moving = float(sum(matrix.duration_s[i, j] for i, j in legs_ij))
+        moving = float(sum(legs_matrix.duration_s[i, j] for i, j in legs_ij))
         minimum = moving + task.dwell_s * task.n_points
         baselines = _baselines(task, nodes, matrix, minimum, seq.order, euclid, fixed_seq)
         point_ids = tuple(nodes.point_id(v) for v in range(nodes.n))
-        legs = tuple(build_leg(robot, matrix, point_ids, i, j, opts) for i, j in legs_ij)
+        legs = tuple(build_leg(robot, legs_matrix, point_ids, i, j, opts) for i, j in legs_ij)
     timings["total"] = time.perf_counter() - t_total
 
     return _result(task, robot, nodes, source, matrix, seq, baselines, legs, timings)
@@ -1009,7 +1018,8 @@ def _polish(
 ) -> TransferMatrix:
     """The ``polish`` stage: the search of every leg of the order continued from its solution
     (:func:`planner.matrix.polish_pair`, ``options.transfer.polish_evaluations``), through the
-    same executor and pair store (under the polish rule); the matrix with those cells faster."""
+    same executor and pair store (under the polish rule); a copy of the matrix with those cells
+    faster, for the legs only."""
     computed = sorted({matrix.source[p][0] for p in legs_ij if p in matrix.source})
     base = {p: matrix.outcomes[p] for p in computed if matrix.outcomes[p].ok}
     if not base:
@@ -1144,11 +1154,17 @@ def _finite_or_none(x: float) -> float | None:
 def _full_computations(task: Task, nodes: Nodes, robot: Robot) -> int:
     """Computations of the full matrix: the ordered pairs a plan may use (an open path never
     enters the start; no pair within a point's candidates), one per unordered pair for a
-    time-reversible robot."""
+    time-reversible robot, and the cold partners of warm-started pairs (see
+    :mod:`planner.matrix`) otherwise."""
     needed = _needed(task, nodes)
     if robot.is_time_reversible:
         return int(np.triu(needed | needed.T, 1).sum())
-    return int(needed.sum())
+    # A needed pair searched warm brings its cold reverse along (planner.matrix): count those
+    # reverses that are not needed themselves (an open path's moves into the start).
+    rank = np.empty(nodes.n, dtype=np.int64)
+    rank[np.lexsort(nodes.q.T[::-1])] = np.arange(nodes.n)
+    warm = rank[:, None] > rank[None, :]
+    return int(needed.sum() + (needed & warm & ~needed.T).sum())
 
 
 def _candidate_index(nodes: Nodes, cluster: int, node: int) -> int:

@@ -386,8 +386,10 @@ class PlanResult(Document):
         Node ids: the points in input order, preceded by ``"start"`` when the start is a
         separate configuration. ``matrix_s`` rows and columns follow them.
     matrix_s
-        (n, n) optimized transfer times T_ij, s (``None`` where not computed or failed); a lazy
-        plan writes it only when ``options.output.dense_matrix`` asks.
+        (n, n) optimized transfer times T_ij, s (``None`` where not computed or failed), as the
+        sequencer saw them; a lazy plan writes it only when ``options.output.dense_matrix``
+        asks. A polished leg (``options.transfer.polish_evaluations``, six-axis robots) is
+        faster than its cell.
     line_matrix_s
         (n, n) straight joint-line times, s (same rule).
     matrix_pairs_s

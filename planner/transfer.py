@@ -112,7 +112,8 @@ class TransferParams:
         TOPP-RA stages of the search grid (fast evaluations).
     polish_evaluations
         Evaluations by which the plan continues the search of every leg of its final order,
-        from that leg's solution (0: none). ``None`` (the default): 2.5 x ``max_evaluations``
+        from that leg's solution (0: none; the coarse phase of ``coarse-nelder-mead`` comes on
+        top, as in the search). ``None`` (the default): 2.5 x ``max_evaluations``
         where the search has more than 12 parameters (more than three joints at K = 1), where
         600 evaluations leave the search short of converged, else 0. Measured on the UR5's
         40-hole panel (seed 0): 1500 more evaluations per leg cut the legs' sum by 0.58 % for
@@ -145,7 +146,7 @@ class TransferParams:
             return self.polish_evaluations
         if self._dimension(dof) <= AUTO_COARSE_ABOVE:
             return 0
-        return int(AUTO_POLISH_FACTOR * self.max_evaluations)
+        return min(100_000, int(AUTO_POLISH_FACTOR * self.max_evaluations))
 
     def _dimension(self, dof: int) -> int:
         return self.n_via * dof + ((self.n_via + 2) * dof if self.free_tangents else 0)

@@ -56,10 +56,11 @@ class Settings(BaseSettings):
     """Resident memory of a planning process and its pair processes, MB, above which it is
     replaced by a fresh one once its job has ended."""
     event_loop: Literal["asyncio", "uvloop"] = "asyncio"
-    """The server's event loop. ``asyncio`` by default: with 200 connections polling with no
-    think time, uvloop served a few reads per connection late (p99 0.98 s, max 1.9 s; the
-    standard loop: max tens of ms, at 95 % of uvloop's request rate; see README, "Speed of
-    reads"). ``uvloop`` trades that tail for a few percent of throughput."""
+    """The event loop of ``cycletime serve``. ``asyncio`` by default: with 200 connections
+    polling a status with no think time, uvloop served a few reads per connection very late
+    (p99 1.59 s, max 2.95 s at 6,184 requests/s), the standard loop did not (p99 56 ms, max
+    74 ms at 6,394 requests/s; README, "Speed of reads"). A server started some other way
+    (``uvicorn --factory app.main:create_app``) chooses its loop itself."""
     api_key: SecretStr | None = None
     """When set, every ``/v1`` route requires it in the ``X-API-Key`` header."""
     executor: str = "local"

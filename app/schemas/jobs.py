@@ -40,7 +40,7 @@ class JobStatus(BaseModel):
     state: JobState
     stage: str | None = Field(
         description="Planner stage of the current run: ik, estimates, matrix, sequencing, "
-        "baselines, legs; a lazy matrix shows its round, e.g. 'matrix (round 2)'."
+        "baselines, polish, legs; a lazy matrix shows its round, e.g. 'matrix (round 2)'."
     )
     progress: JobProgress
     n_points: int
@@ -88,6 +88,7 @@ class LegTrajectory(BaseModel):
     )
     tool_approach: list[list[float]] | None = Field(
         default=None,
-        description="With tool_pose=true: the tool frame's z axis per sample (the approach "
-        "axis), (m, 3) unit vectors in the base frame.",
+        description="With tool_pose=true: the tool's approach axis per sample (the plan's "
+        "options.tool.approach_axis, by default the tool frame's z axis), (m, 3) unit vectors "
+        "in the base frame.",
     )

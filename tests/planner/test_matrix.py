@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+import planner
 from planner import (
     PairOutcome,
     PairStatus,
@@ -334,3 +335,35 @@ def test_the_warm_direction_is_a_function_of_the_pair_alone(rough3: Robot) -> No
     # A resubmission recomputes nothing.
     assert fill_transfer_matrix(rough3, q, FAST, store=store).pairs_computed == 4
     assert fill_transfer_matrix(rough3, q, FAST, store=store).pairs_computed == 0
+
+
+def test_errored_known_outcomes_are_computed_again(rough3: Robot) -> None:
+    """A known ERROR outcome (a worker that died) is retried, not reused: counted as computed,
+    and a warm pair never starts from it."""
+    from planner.matrix import searched_cold
+
+    q = Q4[:2]
+    i, j = (0, 1) if searched_cold(q[0], q[1]) else (1, 0)  # (i, j) cold, (j, i) warm
+    err = PairOutcome(PairStatus.ERROR, math.inf, math.inf, (), 1, 0, 0.0, "worker died")
+    m = fill_transfer_matrix(rough3, q, FAST, known={(i, j): err})
+    assert m.pairs_reused == 0 and m.pairs_computed == 2 == m.pairs_total
+    assert all(o.ok for o in m.outcomes.values())
+    ref = fill_transfer_matrix(rough3, q, FAST)
+    assert _same(m.outcomes[(j, i)], ref.outcomes[(j, i)])
+
+
+def test_full_share_counts_the_warm_pairs_partners(rough3: Robot) -> None:
+    """An open path never enters its start, yet a warm move out of it brings its cold reverse
+    along: the full matrix's share stays exactly 1."""
+    doc = {
+        "robot": {"builtin": "arm3", "limits": {
+            n: {"friction": 0.08 * float(rough3.tau_upper[k]), "damping": 2.0}
+            for k, n in enumerate(rough3.joint_names)
+        }},
+        "points": [{"id": f"p{k}", "q": Q4[k].tolist()} for k in range(4)],
+        "options": {"transfer": {"max_evaluations": 30}, "matrix": {"mode": "full"}},
+    }  # fmt: skip
+    r = planner.plan(doc)
+    assert not r.robot.time_reversible
+    assert r.matrix.exact_share == pytest.approx(1.0)
+    assert r.matrix.pairs_total >= 4 * 3 - 3  # every ordered pair but those into the start

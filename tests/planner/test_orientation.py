@@ -287,10 +287,15 @@ def test_six_axis_plans_polish_their_legs() -> None:
     assert s1.names[-2:] == ["polish", "legs"]
     assert polished.verified
     assert polished.cycle_time_s < plain.cycle_time_s
-    cells = [t for _, _, t, _ in polished.matrix_pairs_s or () if t is not None]
-    for leg in polished.legs:  # the matrix reports the polished times
+    # The matrix and the baselines keep the sequencer's times: the same with or without polish.
+    assert polished.matrix_pairs_s == plain.matrix_pairs_s
+    assert polished.baselines.fixed_spin == plain.baselines.fixed_spin
+    assert polished.baselines.conventional_optimized == plain.baselines.conventional_optimized
+    assert polished.baselines.minimum_time.cycle_time_s == polished.cycle_time_s
+    assert polished.order == plain.order
+    for leg, before in zip(polished.legs, plain.legs, strict=True):
         assert leg.verification is not None and leg.verification.ok
-        assert min(abs(t - leg.duration_s) for t in cells) <= 1e-12
+        assert leg.duration_s <= before.duration_s
     n_stored = len(store.data)
     again = plan(doc, store=store)
     assert len(store.data) == n_stored and again.cycle_time_s == polished.cycle_time_s
