@@ -38,6 +38,7 @@ import numpy as np
 
 from planner.exceptions import PlannerError
 from planner.params import params_as_dict, params_from_dict
+from planner.robot import frame_id
 from planner.types import FloatArray
 
 if TYPE_CHECKING:
@@ -369,7 +370,7 @@ def tool_pose(
         raise PlannerError("q contains a non-finite value", field="q")
     model = robot.model
     data = model.createData()
-    fid = int(model.getFrameId(robot.tool_frame))
+    fid = frame_id(model, robot.tool_frame)
     qp = robot.to_pinocchio_q(arr)
     axis = np.asarray(approach_axis, dtype=np.float64)
     pos = np.empty((arr.shape[0], 3))

@@ -83,6 +83,7 @@ import numpy.typing as npt
 
 from planner.exceptions import IKError
 from planner.params import params_as_dict, params_from_dict
+from planner.robot import frame_id
 from planner.types import BoolArray, FloatArray
 
 if TYPE_CHECKING:
@@ -380,7 +381,7 @@ class _Kinematics:
 
         self.model = robot.model
         self.data = self.model.createData()
-        self.fid = int(self.model.getFrameId(robot.tool_frame))
+        self.fid = frame_id(self.model, robot.tool_frame)
         self.lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         self.jac = pin.computeFrameJacobian
         self.fk = pin.forwardKinematics

@@ -22,6 +22,7 @@ import json
 import logging
 import math
 import os
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
@@ -198,7 +199,7 @@ class Robot:
         prismatic joint: no configuration puts the tool point farther out.
         """
         model = self.model
-        frame = model.frames[model.getFrameId(self.tool_frame)]
+        frame = model.frames[frame_id(model, self.tool_frame)]
         total = float(np.linalg.norm(frame.placement.translation))
         j = int(frame.parentJoint)
         while j > 0:
@@ -427,7 +428,9 @@ def _build(text: str, info: dict[str, JointInfo], options: dict[str, Any], pin_t
     locked = _locked_joints(options["locked_joints"] or {}, movable, set(active), info, overrides)
     model = _reduced_model(full, locked)
     arrays, types = _joint_limits(active, info, overrides)
-    tool = _tool_frame(model, options["tool_frame"])
+    # The default tool frame is chosen on the whole joint tree (a locked gripper joint's jaw
+    # would otherwise become the end of the trunk).
+    tool = _tool_frame(model, options["tool_frame"] or _default_tool_frame(full))
     kernel = _kernel_model(model, active)
     for a in arrays.values():
         a.setflags(write=False)
@@ -485,7 +488,7 @@ def _tool_chain(full: pin.Model, tool: str | None, movable: list[str]) -> set[st
     the end of the trunk, before the tree branches into fingers.
     """
     name = _tool_frame(full, tool) if tool is not None else _default_tool_frame(full)
-    joint = full.frames[full.getFrameId(name)].parentJoint
+    joint = full.frames[frame_id(full, name)].parentJoint
     chain: set[str] = set()
     while joint > 0:
         chain.add(full.names[joint])
@@ -493,13 +496,39 @@ def _tool_chain(full: pin.Model, tool: str | None, movable: list[str]) -> set[st
     return chain & set(movable)
 
 
-def _default_tool_frame(model: pin.Model) -> str:
-    """The default tool frame: the last body frame on the trunk's last joint.
+_GRIPPER_JOINT = re.compile(r"gripper|finger|jaw", re.IGNORECASE)
+"""Names of end-effector joints (a gripper's jaws): where the trunk of the default tool frame
+stops, so that they are locked rather than planned with."""
+_TOOL_FRAME_NAMES = tuple(
+    re.compile(p, re.IGNORECASE) for p in (r"tcp", r"tool", r"end_?effector", r"(^|_)ee($|_)")
+)
+"""Preferred names of the default tool frame, best first (the TCP, the tool flange, the end
+effector), among the body frames of the trunk's last joint."""
 
-    The trunk runs from the root down the joint tree while each joint has a single child joint;
-    where it branches (a gripper's fingers) or ends, its last joint carries the tool. On a serial
-    arm that is the last body frame, as before; on an arm with a two-finger gripper it is the
-    hand, not a finger.
+
+def frame_id(model: pin.Model, name: str) -> int:
+    """The index of the frame ``name`` in ``model``: its body frame where a fixed joint and a
+    link share the name (common in URDFs, and ambiguous to ``getFrameId`` alone), else the first
+    frame of that name."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    if not ids:
+        return int(model.getFrameId(name))  # pinocchio's answer for a missing name
+    import pinocchio as pin
+
+    body = [i for i in ids if model.frames[i].type == pin.FrameType.BODY]
+    return int((body or ids)[0])
+
+
+def _default_tool_frame(model: pin.Model) -> str:
+    """The default tool frame: a body frame on the trunk's last joint.
+
+    The trunk runs from the root down the joint tree while each joint has a single child joint
+    that is not a gripper's (``gripper``, ``finger`` or ``jaw`` in its name); where it branches
+    (a gripper's fingers), ends, or reaches a gripper joint, its last joint carries the tool.
+    Among that joint's body frames the first whose name says TCP, tool, end effector or ee (in
+    that order of preference; the last such frame) is the tool frame, else the last one. On a
+    serial arm that is the last body frame, or its ``tool0``; on an arm with a gripper it is
+    the hand's TCP or the wrist, not a finger or a jaw.
     """
     import pinocchio as pin
 
@@ -507,12 +536,16 @@ def _default_tool_frame(model: pin.Model) -> str:
     for j in range(1, model.njoints):
         children[model.parents[j]].append(j)
     joint = 0
-    while len(children[joint]) == 1:
+    while len(children[joint]) == 1 and not _GRIPPER_JOINT.search(model.names[children[joint][0]]):
         joint = children[joint][0]
     bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
     on_joint = [
         f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint == joint
     ]
+    for pattern in _TOOL_FRAME_NAMES:
+        named = [n for n in on_joint if pattern.search(n)]
+        if named:
+            return str(named[-1])
     return str(on_joint[-1] if on_joint else bodies[-1])
 
 

@@ -1028,3 +1028,37 @@ def test_reach_of_arm3_frames() -> None:
     assert load_builtin_robot("arm3", tool_frame="forearm").reach_m == pytest.approx(
         expected - 0.65, abs=1e-12
     )
+
+
+@pytest.mark.parametrize(
+    ("relpath", "tool", "dof", "locked"),
+    [
+        # Fingers fixed to the last link: the end-effector frame, not a finger tip.
+        ("kinova_description/robots/kinova.urdf", "j2s6s200_end_effector", 6, {}),
+        # A gripper joint at the end of a single chain: locked, the tool on the wrist's gripper
+        # body (a fixed joint and a link share its name).
+        ("z1_description/urdf/z1.urdf", "gripperStator", 6, {"jointGripper": 0.0}),
+        ("panda_description/urdf/panda.urdf", "panda_hand_tcp", 7,
+         {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}),
+        (UR5, "tool0", 6, {}),
+    ],
+)  # fmt: skip
+def test_default_tool_frame_and_gripper_joints_of_vendor_arms(
+    relpath: str, tool: str, dof: int, locked: dict[str, float]
+) -> None:
+    """The default tool frame is the TCP / tool / end-effector frame where the trunk of the joint
+    tree ends or reaches a gripper joint; gripper joints are locked and reported."""
+    from planner.export import tool_pose
+    from planner.robot import frame_id
+
+    robot = load_robot(vendor_urdf(relpath))
+    assert robot.tool_frame == tool and robot.dof == dof
+    assert dict(robot.locked_joints) == locked
+    fid = frame_id(robot.model, robot.tool_frame)
+    assert robot.model.frames[fid].type == pin.FrameType.BODY
+    bounded = np.isfinite(robot.q_lower) & np.isfinite(robot.q_upper)
+    q = np.where(bounded, 0.5 * (robot.q_lower + robot.q_upper), 0.3)  # continuous joints: 0.3
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.to_pinocchio_q(q))
+    pose = tool_pose(robot, q[None, :])
+    assert_allclose(pose.position_m[0], data.oMf[fid].translation, atol=1e-12)
