@@ -1057,7 +1057,8 @@ def test_default_tool_frame_and_gripper_joints_of_vendor_arms(
     fid = frame_id(robot.model, robot.tool_frame)
     assert robot.model.frames[fid].type == pin.FrameType.BODY
     bounded = np.isfinite(robot.q_lower) & np.isfinite(robot.q_upper)
-    q = np.where(bounded, 0.5 * (robot.q_lower + robot.q_upper), 0.3)  # continuous joints: 0.3
+    mid = 0.5 * (np.where(bounded, robot.q_lower, 0.0) + np.where(bounded, robot.q_upper, 0.0))
+    q = np.where(bounded, mid, 0.3)  # continuous joints: 0.3
     data = robot.model.createData()
     pin.framesForwardKinematics(robot.model, data, robot.to_pinocchio_q(q))
     pose = tool_pose(robot, q[None, :])
