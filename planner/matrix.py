@@ -44,8 +44,8 @@ import numpy as np
 from planner.exceptions import PlannerError
 from planner.executors import SerialExecutor, default_workers
 from planner.path import HermitePath
-from planner.transfer import TransferParams, optimize_transfer
-from planner.types import FloatArray
+from planner.transfer import TransferParams, TransferResult, optimize_transfer
+from planner.types import FloatArray, IntArray
 
 if TYPE_CHECKING:
     from planner.robot import Robot
@@ -123,6 +123,20 @@ class PairOutcome:
     def __post_init__(self) -> None:
         object.__setattr__(self, "status", PairStatus(self.status))
 
+    @classmethod
+    def from_transfer(cls, res: TransferResult) -> PairOutcome:
+        """The outcome of an :func:`~planner.transfer.optimize_transfer` result."""
+        return cls(
+            status=PairStatus.OK if res.ok else PairStatus.FAILED,
+            duration_s=float(res.duration_s),
+            line_duration_s=float(res.line_duration_s),
+            params=tuple(float(x) for x in res.params),
+            n_via=res.n_via,
+            evaluations=res.evaluations,
+            wall_time_s=res.wall_time_s,
+            message=res.message,
+        )
+
     @property
     def ok(self) -> bool:
         """True when the transfer has a finite time."""
@@ -180,6 +194,13 @@ def searched_cold(q_start: FloatArray, q_end: FloatArray) -> bool:
     return tuple(np.asarray(q_start, dtype=float).tolist()) <= tuple(
         np.asarray(q_end, dtype=float).tolist()
     )
+
+
+def lexicographic_ranks(q: FloatArray) -> IntArray:
+    """(n,) ranks of the rows of ``q`` (n, n_dof) in lexicographic order, equal rows equal:
+    ``ranks[i] <= ranks[j]`` exactly when ``searched_cold(q[i], q[j])``, for all pairs at once."""
+    _, inverse = np.unique(np.asarray(q, dtype=float), axis=0, return_inverse=True)
+    return np.asarray(inverse, dtype=np.int64).reshape(-1)
 
 
 def compute_pair(
@@ -251,15 +272,10 @@ def polish_pair(
             evaluations=base.evaluations + res.evaluations,
             wall_time_s=base.wall_time_s + time.perf_counter() - t0,
         )
-    return PairOutcome(
-        status=PairStatus.OK,
-        duration_s=float(res.duration_s),
-        line_duration_s=float(res.line_duration_s),
-        params=tuple(float(x) for x in res.params),
-        n_via=res.n_via,
+    return replace(
+        PairOutcome.from_transfer(res),
         evaluations=base.evaluations + res.evaluations,
         wall_time_s=base.wall_time_s + time.perf_counter() - t0,
-        message=res.message,
     )
 
 
@@ -292,16 +308,7 @@ def _search(
             time.perf_counter() - t0,
             str(exc),
         )
-    return PairOutcome(
-        status=PairStatus.OK if res.ok else PairStatus.FAILED,
-        duration_s=float(res.duration_s),
-        line_duration_s=float(res.line_duration_s),
-        params=tuple(float(x) for x in res.params),
-        n_via=res.n_via,
-        evaluations=res.evaluations,
-        wall_time_s=res.wall_time_s,
-        message=res.message,
-    )
+    return PairOutcome.from_transfer(res)
 
 
 def pair_key(
@@ -500,15 +507,11 @@ def fill_transfer_matrix(
     # An errored outcome is worth retrying (PairStatus.ERROR): it is computed again, never used.
     known = {p: o for p, o in (known or {}).items() if o.status is not PairStatus.ERROR}
 
-    def partner(p: Pair) -> Pair | None:
-        """The cold pair a warm-started one starts from (None: ``p`` is searched cold)."""
-        if rev or polish_from is not None or robot.is_time_reversible:
-            return None
-        if searched_cold(q[p[0]], q[p[1]]):
-            return None
-        return (p[1], p[0])
-
-    partners = {p: c for p in jobs if (c := partner(p)) is not None}
+    # The cold pair each warm-started one starts from (see searched_cold).
+    partners: dict[Pair, Pair] = {}
+    if not (rev or polish_from is not None or robot.is_time_reversible):
+        rank = lexicographic_ranks(q)
+        partners = {(i, j): (j, i) for i, j in jobs if rank[i] > rank[j]}
     rule = "polish" if polish_from is not None else PAIR_RULE
 
     def key_of(p: Pair) -> str:

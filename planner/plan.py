@@ -42,7 +42,7 @@ from planner.gtsp import solve_gtsp
 from planner.ik import forward_position, solve_points, solve_position_ik
 from planner.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
 from planner.legs import build_leg, saving_pct
-from planner.matrix import fill_transfer_matrix
+from planner.matrix import fill_transfer_matrix, lexicographic_ranks
 from planner.pose_ik import PoseIKParams, solve_poses
 from planner.result import (
     BaselineLeg,
@@ -1161,8 +1161,7 @@ def _full_computations(task: Task, nodes: Nodes, robot: Robot) -> int:
         return int(np.triu(needed | needed.T, 1).sum())
     # A needed pair searched warm brings its cold reverse along (planner.matrix): count those
     # reverses that are not needed themselves (an open path's moves into the start).
-    rank = np.empty(nodes.n, dtype=np.int64)
-    rank[np.lexsort(nodes.q.T[::-1])] = np.arange(nodes.n)
+    rank = lexicographic_ranks(nodes.q)
     warm = rank[:, None] > rank[None, :]
     return int(needed.sum() + (needed & warm & ~needed.T).sum())
 
