@@ -23,7 +23,7 @@ import numpy as np
 
 from planner.exceptions import IKError
 from planner.ik import solve_points
-from planner.pose_ik import PoseIKParams, PoseTarget, solve_poses
+from planner.pose_ik import PoseIKParams, PosesIK, PoseTarget, solve_poses
 from planner.types import FloatArray
 
 if TYPE_CHECKING:
@@ -177,20 +177,7 @@ def point_candidates(
                     )  # fmt: skip
     if by_pose:
         targets = pose_targets(task, by_pose)
-        params = PoseIKParams(
-            spin_step_deg=task.options.spin_step_deg, include_copies=False,
-            seed=task.options.ik.seed, tol_m=task.options.ik.tol_m,
-        )  # fmt: skip
-        res = solve_poses(
-            robot,
-            targets,
-            [task.points[k].id for k in by_pose],
-            params,
-            approach_axis=np.asarray(task.options.tool.approach_axis),
-            seeds=None if start_q is None else start_q[None, :],
-            index_offsets=by_pose,
-            raise_unreachable=False,
-        )
+        res = solve_axis_points(task, robot, by_pose, start_q, targets)
         ref = start_q if start_q is not None else _middle(robot)
         fixed = _consistent(res, targets, ref, robot)
         for (k, r), (f, fb) in zip(zip(by_pose, res, strict=True), fixed, strict=True):
@@ -218,6 +205,32 @@ def point_candidates(
         raise IKError("unreachable task points", unreachable=unreachable)
     assert all(c is not None for c in out)
     return out  # type: ignore[return-value]
+
+
+def solve_axis_points(
+    task: Task,
+    robot: Robot,
+    indices: Sequence[int],
+    start_q: FloatArray | None,
+    targets: Sequence[PoseTarget] | None = None,
+) -> PosesIK:
+    """The full-pose IK of the task's axis points ``indices`` (every branch at the sampled
+    spins, the task's IK options; unreachable ones kept, not raised), as the plan solves them;
+    ``targets``: their :func:`pose_targets` if already made."""
+    params = PoseIKParams(
+        spin_step_deg=task.options.spin_step_deg, include_copies=False,
+        seed=task.options.ik.seed, tol_m=task.options.ik.tol_m,
+    )  # fmt: skip
+    return solve_poses(
+        robot,
+        pose_targets(task, indices) if targets is None else targets,
+        [task.points[k].id for k in indices],
+        params,
+        approach_axis=np.asarray(task.options.tool.approach_axis),
+        seeds=None if start_q is None else start_q[None, :],
+        index_offsets=indices,
+        raise_unreachable=False,
+    )
 
 
 def _middle(robot: Robot) -> FloatArray:

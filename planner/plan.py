@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from planner.candidates import PointCandidates, point_candidates, pose_targets
+from planner.candidates import PointCandidates, point_candidates, solve_axis_points
 from planner.exceptions import IKError, PlannerError, TaskError, TransferError
 from planner.export import tool_pose
 from planner.gtsp import solve_gtsp
@@ -43,7 +43,6 @@ from planner.ik import forward_position, solve_points, solve_position_ik
 from planner.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
 from planner.legs import build_leg, saving_pct
 from planner.matrix import fill_transfer_matrix, lexicographic_ranks
-from planner.pose_ik import PoseIKParams, solve_poses
 from planner.result import (
     BaselineLeg,
     Baselines,
@@ -413,30 +412,15 @@ def check_task(
         if not res.solutions:
             bad.append((k, float(res.residual_m)))
         checked += 1
-    if posed:
-        # Axis points: the plan's full-pose IK (every branch at the sampled spins), one point
-        # at a time so that the budget holds.
-        pose_params = PoseIKParams(
-            spin_step_deg=task.options.spin_step_deg, include_copies=False,
-            seed=params.seed, tol_m=params.tol_m,
-        )  # fmt: skip
-        for k in posed:
-            if time.monotonic() > deadline:
-                break
-            (r,) = solve_poses(
-                robot,
-                pose_targets(task, [k]),
-                [task.points[k].id],
-                pose_params,
-                approach_axis=np.asarray(task.options.tool.approach_axis),
-                seeds=None if start_q is None else start_q[None, :],
-                index_offsets=[k],
-                raise_unreachable=False,
-            )
-            if not r.reachable:
-                bad.append((k, float(r.best_position_error_m)))
-                axis_err[k] = float(r.best_axis_error_deg)
-            checked += 1
+    # Axis points: the plan's full-pose IK, one point at a time so that the budget holds.
+    for k in posed:
+        if time.monotonic() > deadline:
+            break
+        (r,) = solve_axis_points(task, robot, [k], start_q)
+        if not r.reachable:
+            bad.append((k, float(r.best_position_error_m)))
+            axis_err[k] = float(r.best_axis_error_deg)
+        checked += 1
     n_solved = len(positions) + len(posed)
     complete = checked == n_solved
     if bad:
