@@ -1,12 +1,17 @@
-"""Shared test helpers: paths of vendor URDFs shipped by the example-robot-data package."""
+"""Shared test helpers: paths of vendor URDFs shipped by the example-robot-data package, and an
+in-memory pair store."""
 
 from __future__ import annotations
 
 import sys
 from functools import cache
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["vendor_urdf"]
+if TYPE_CHECKING:
+    from planner.matrix import PairOutcome
+
+__all__ = ["DictStore", "vendor_urdf"]
 
 
 @cache
@@ -26,3 +31,18 @@ def vendor_urdf(relpath: str) -> Path:
     if not path.is_file():
         raise FileNotFoundError(path)
     return path
+
+
+class DictStore:
+    """An in-memory :class:`planner.matrix.PairStore` (``gets`` counts its reads)."""
+
+    def __init__(self) -> None:
+        self.data: dict[str, PairOutcome] = {}
+        self.gets = 0
+
+    def get_many(self, keys: Any) -> dict[str, PairOutcome]:
+        self.gets += 1
+        return {k: self.data[k] for k in keys if k in self.data}
+
+    def put(self, key: str, outcome: PairOutcome) -> None:
+        self.data[key] = outcome

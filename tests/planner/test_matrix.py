@@ -24,6 +24,7 @@ from planner import (
     make_executor,
     pair_key,
 )
+from tests.helpers import DictStore
 
 FAST = TransferParams(max_evaluations=60)
 Q4 = np.array(
@@ -245,25 +246,10 @@ def test_pair_status_keeps_the_stored_json() -> None:
     assert PairStatus.ERROR == "error"
 
 
-class _DictStore:
-    """An in-memory PairStore."""
-
-    def __init__(self) -> None:
-        self.data: dict[str, PairOutcome] = {}
-        self.gets = 0
-
-    def get_many(self, keys: Any) -> dict[str, PairOutcome]:
-        self.gets += 1
-        return {k: self.data[k] for k in keys if k in self.data}
-
-    def put(self, key: str, outcome: PairOutcome) -> None:
-        self.data[key] = outcome
-
-
 def test_a_pair_store_serves_repeated_and_grown_fills(arm3: Robot, serial_matrix: Any) -> None:
     """Stored outcomes are reused by content: the same fill recomputes nothing, one more
     configuration computes only its new pairs."""
-    store = _DictStore()
+    store = DictStore()
     m1 = fill_transfer_matrix(arm3, Q4[:3], FAST, store=store)
     assert m1.pairs_computed == 3 and len(store.data) == 3
     m2 = fill_transfer_matrix(arm3, Q4[:3], FAST, store=store)
@@ -273,7 +259,7 @@ def test_a_pair_store_serves_repeated_and_grown_fills(arm3: Robot, serial_matrix
     assert m3.pairs_computed == 3 and m3.pairs_reused == 3
     assert np.array_equal(m3.duration_s, serial_matrix.duration_s)
     # Worker errors are not stored (they are worth retrying).
-    fresh = _DictStore()
+    fresh = DictStore()
     errs = fill_transfer_matrix(arm3, Q4[1:], FAST, store=fresh, executor=_BrokenExecutor())
     n_err = sum(o.status is PairStatus.ERROR for o in errs.outcomes.values())
     assert n_err == 1 and len(fresh.data) == len(errs.outcomes) - n_err
@@ -286,15 +272,19 @@ def _same(a: PairOutcome, b: PairOutcome) -> bool:
     )  # fmt: skip
 
 
-@pytest.fixture(scope="module")
-def rough3() -> Robot:
-    """arm3 with Coulomb and viscous friction: not time-reversible."""
+def _rough_limits() -> dict[str, dict[str, float]]:
+    """arm3's limit overrides with Coulomb (8 % of each effort) and viscous friction."""
     base = load_builtin_robot("arm3")
-    limits = {
+    return {
         name: {"friction": 0.08 * float(base.tau_upper[j]), "damping": 2.0}
         for j, name in enumerate(base.joint_names)
     }
-    robot = load_builtin_robot("arm3", limits=limits)
+
+
+@pytest.fixture(scope="module")
+def rough3() -> Robot:
+    """arm3 with Coulomb and viscous friction: not time-reversible."""
+    robot = load_builtin_robot("arm3", limits=_rough_limits())
     assert not robot.is_time_reversible
     return robot
 
@@ -327,7 +317,7 @@ def test_the_warm_direction_is_a_function_of_the_pair_alone(rough3: Robot) -> No
     assert _same(one.outcomes[(i, j)], full.outcomes[(i, j)])
     assert math.isnan(one.duration_s[j, i])  # not needed: not in the matrix
     # The partner from a store: only the warm pair is searched, with the same outcome.
-    store = _DictStore()
+    store = DictStore()
     fill_transfer_matrix(rough3, q, FAST, pairs=[(j, i)], store=store)
     assert len(store.data) == 1
     again = fill_transfer_matrix(rough3, q, FAST, pairs=[(i, j)], store=store)
@@ -356,10 +346,7 @@ def test_full_share_counts_the_warm_pairs_partners(rough3: Robot) -> None:
     """An open path never enters its start, yet a warm move out of it brings its cold reverse
     along: the full matrix's share stays exactly 1."""
     doc = {
-        "robot": {"builtin": "arm3", "limits": {
-            n: {"friction": 0.08 * float(rough3.tau_upper[k]), "damping": 2.0}
-            for k, n in enumerate(rough3.joint_names)
-        }},
+        "robot": {"builtin": "arm3", "limits": _rough_limits()},
         "points": [{"id": f"p{k}", "q": Q4[k].tolist()} for k in range(4)],
         "options": {"transfer": {"max_evaluations": 30}, "matrix": {"mode": "full"}},
     }  # fmt: skip

@@ -18,6 +18,7 @@ from planner.plan import plan
 from planner.result import PlanResult
 from planner.robot import load_builtin_robot, load_robot
 from planner.task import Task
+from tests.helpers import DictStore
 
 PANDA = next(
     Path(__file__).resolve().parents[2].glob(".venv/lib/python3*/site-packages/cmeel.prefix/share/"
@@ -267,22 +268,12 @@ def test_six_axis_plans_polish_their_legs() -> None:
         def on_stage(self, name: str) -> None:
             self.names.append(name)
 
-    class Store:
-        def __init__(self) -> None:
-            self.data: dict[str, PairOutcome] = {}
-
-        def get_many(self, keys: Any) -> dict[str, PairOutcome]:
-            return {k: self.data[k] for k in keys if k in self.data}
-
-        def put(self, key: str, outcome: PairOutcome) -> None:
-            self.data[key] = outcome
-
     cheap = {"max_evaluations": 40, "polish_evaluations": 0}
     unpolished = dict(doc, options={**doc["options"], "transfer": cheap})
     s0 = Stages()
     plain = plan(unpolished, callbacks=s0)
     assert "polish" not in s0.names
-    store, s1 = Store(), Stages()
+    store, s1 = DictStore(), Stages()
     polished = plan(doc, callbacks=s1, store=store)
     assert s1.names[-2:] == ["polish", "legs"]
     assert polished.verified
