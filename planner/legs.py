@@ -16,7 +16,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from planner.exceptions import PlannerError, TransferError
-from planner.path import HermitePath
 from planner.result import Leg, LegUsage, PlanResult, SampledTrajectory
 from planner.timing import (
     TimingParams,
@@ -126,15 +125,9 @@ def retime_leg(robot: Robot, leg: Leg, timing: TimingParams) -> Trajectory | Non
     PlannerError
         The leg cannot be re-timed (``field`` is ``"k"``).
     """
-    if leg.duration_s == 0.0:
+    path = leg.path()
+    if path is None:
         return None
-    path = HermitePath.from_vector(
-        np.asarray(leg.q_from, dtype=float),
-        np.asarray(leg.q_to, dtype=float),
-        np.asarray(leg.params, dtype=float),
-        leg.n_via,
-        free_tangents=True,
-    )
     rev = leg.reversed_from is not None
     res = time_path(robot, path.reversed() if rev else path, timing, verify=False)
     if res.trajectory is None:

@@ -251,23 +251,13 @@ def _swept_legs(result: PlanResult, robot: Robot | None) -> list[FloatArray | No
     if robot is None:
         return [None] * len(result.legs)
     from planner.ik import forward_position
-    from planner.path import HermitePath
 
     _check_robot(result, robot)
     out: list[FloatArray | None] = []
     s = np.linspace(0.0, 1.0, _PATH_SAMPLES)
     for leg in result.legs:
-        if leg.duration_s == 0.0 or not leg.params:
-            out.append(None)
-            continue
-        path = HermitePath.from_vector(
-            np.asarray(leg.q_from, dtype=float),
-            np.asarray(leg.q_to, dtype=float),
-            np.asarray(leg.params, dtype=float),
-            leg.n_via,
-            free_tangents=True,
-        )
-        out.append(forward_position(robot, path(s)))
+        path = leg.path() if leg.params else None
+        out.append(None if path is None else forward_position(robot, path(s)))
     return out
 
 

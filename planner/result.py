@@ -10,8 +10,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from planner.document import OMIT_NONE, Document, json_key
 from planner.exceptions import PlannerError
+from planner.path import HermitePath
 from planner.task import PlanOptions
 from planner.timing import TrajectorySamples, Verification
 
@@ -183,6 +186,19 @@ class Leg(Document):
     verification: Verification | None
     usage: LegUsage
     trajectory: SampledTrajectory | None = field(default=None, metadata=OMIT_NONE)
+
+    def path(self) -> HermitePath | None:
+        """The leg's joint path from its Hermite parameters, in the computed direction
+        (``None`` for a zero-length leg)."""
+        if self.duration_s == 0.0:
+            return None
+        return HermitePath.from_vector(
+            np.asarray(self.q_from, dtype=float),
+            np.asarray(self.q_to, dtype=float),
+            np.asarray(self.params, dtype=float),
+            self.n_via,
+            free_tangents=True,
+        )
 
 
 @dataclass(frozen=True, slots=True)
