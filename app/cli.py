@@ -86,16 +86,7 @@ def _parser() -> argparse.ArgumentParser:
         metavar="Q",
         help="goal configuration, comma-separated [rad or m]",
     )
-    tr.add_argument("--active", help="comma-separated names of the active joints")
-    tr.add_argument(
-        "--lock",
-        action="append",
-        type=_lock,
-        default=[],
-        metavar="NAME=VALUE",
-        help="lock a joint at a value [rad or m] (repeatable)",
-    )
-    tr.add_argument("--tool", help="tool frame name")
+    _joint_arguments(tr)
     tr.add_argument(
         "--dt",
         type=float,
@@ -203,6 +194,20 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _joint_arguments(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """--active / --lock / --tool: which joints move, which are locked, the tool frame."""
+    parser.add_argument("--active", help="comma-separated names of the active joints")
+    parser.add_argument(
+        "--lock",
+        action="append",
+        type=_lock,
+        default=[],
+        metavar="NAME=VALUE",
+        help="lock a joint at a value [rad or m] (repeatable)",
+    )
+    parser.add_argument("--tool", help="tool frame name")
+
+
 def _robot_arguments(parser: argparse.ArgumentParser, what: str) -> None:
     """--task / --robot / --active / --lock / --tool: the robot of a plan result."""
     g = parser.add_argument_group(
@@ -213,16 +218,7 @@ def _robot_arguments(parser: argparse.ArgumentParser, what: str) -> None:
     )
     g.add_argument("--task", help="task JSON file of the plan (its robot is used)")
     g.add_argument("--robot", help="built-in robot name or URDF file")
-    g.add_argument("--active", help="comma-separated names of the active joints")
-    g.add_argument(
-        "--lock",
-        action="append",
-        type=_lock,
-        default=[],
-        metavar="NAME=VALUE",
-        help="lock a joint at a value [rad or m] (repeatable)",
-    )
-    g.add_argument("--tool", help="tool frame name")
+    _joint_arguments(g)
 
 
 def _join_negative_values(argv: list[str]) -> list[str]:
