@@ -241,7 +241,13 @@ class DaskPairExecutor(cf.Executor):
         self._robots: dict[str, Any] = {}  # fingerprint -> distributed.Future of the robot
         self._pending: dict[cf.Future[Any], cf.Future[Any] | None] = {}  # outer -> its task
         self._resubmitter = cf.ThreadPoolExecutor(1, thread_name_prefix="dask-resubmit")
+        self._refs: dict[cf.Future[Any], list[Any]] = {}  # outer -> robot futures its task uses
         self._shutdown = False
+        # A task launched with a robot future that the cluster has since lost can stay pending
+        # for ever (seen after a worker's SIGKILL, the robot scattered again for later tasks):
+        # the watchdog cancels such a task, which _settle then resubmits with the current one.
+        self._watchdog = threading.Thread(target=self._watch, name="dask-watchdog", daemon=True)
+        self._watchdog.start()
         logger.info(
             "pairs run on the Dask scheduler %s: %d worker(s), %d thread(s)",
             address,
@@ -314,10 +320,12 @@ class DaskPairExecutor(cf.Executor):
         if outer.done():
             return
         call_args = tuple(self._robot_ref(a) if isinstance(a, Robot) else a for a in args)
+        refs = [r for r, a in zip(call_args, args, strict=True) if isinstance(a, Robot)]
         inner = self._executor.submit(fn, *call_args, **kwargs)
         with self._lock:
             if outer in self._pending:
                 self._pending[outer] = inner
+                self._refs[outer] = refs
         inner.add_done_callback(lambda f: self._settle(outer, f, fn, args, kwargs, resubmitted))
 
     def _settle(
@@ -387,6 +395,30 @@ class DaskPairExecutor(cf.Executor):
     def _forget(self, fut: cf.Future[Any]) -> None:
         with self._lock:
             self._pending.pop(fut, None)
+            self._refs.pop(fut, None)
+
+    def _watch(self, interval_s: float = 1.0) -> None:
+        """Cancel (for _settle to resubmit) every pending task whose robot future is no longer
+        the current, finished one."""
+        while not self._shutdown:
+            time.sleep(interval_s)
+            with self._lock:
+                current = set(map(id, self._robots.values()))
+                stale = [
+                    inner
+                    for outer, inner in self._pending.items()
+                    if inner is not None
+                    and not inner.done()
+                    and any(
+                        id(r) not in current or r.status != "finished"
+                        for r in self._refs.get(outer, [])
+                    )
+                ]
+            for inner in stale:
+                if inner.cancel():
+                    logger.warning(
+                        "a pair task waited on a robot the Dask cluster lost: resubmitting it"
+                    )
 
     def _robot_ref(self, robot: Robot) -> Any:
         """The future of ``robot`` on the cluster, scattered to every worker on first use."""
