@@ -30,7 +30,7 @@ import math
 import numpy as np
 from numba import njit
 
-from planner.types import FloatArray, IntArray
+from planner.types import BoolArray, FloatArray, IntArray
 
 __all__ = [
     "hermite_position_excess",
@@ -985,3 +985,119 @@ def hermite_time(
                     gamma[i, 3 * w + r] = cE - lower[r]
     duration, status, _ = toppra_time(alpha, beta, gamma, x_max, delta)
     return duration, status
+
+
+@njit(cache=True, nogil=True)
+def line_times(
+    q_from: FloatArray,
+    q_to: FloatArray,
+    basis: FloatArray,
+    parent: IntArray,
+    kind: IntArray,
+    axis: FloatArray,
+    rotation: FloatArray,
+    translation: FloatArray,
+    mass: FloatArray,
+    com: FloatArray,
+    inertia: FloatArray,
+    armature: FloatArray,
+    gravity: FloatArray,
+    coulomb: FloatArray,
+    tau_lower: FloatArray,
+    tau_upper: FloatArray,
+    a_lower: FloatArray,
+    a_upper: FloatArray,
+    v_lower: FloatArray,
+    v_upper: FloatArray,
+    q_lower: FloatArray,
+    q_upper: FloatArray,
+) -> FloatArray:
+    """(P,) minimum times of the straight joint lines ``q_from[p] -> q_to[p]`` ((P, n) each), s.
+
+    :func:`hermite_time` of each line (K = 0, both tangents the chord) in one compiled loop
+    that releases the GIL, so that threads time disjoint batches at once: the lazy matrix's
+    estimates, ~3x cheaper per pair than one Python call per line.
+    """
+    P, n = q_from.shape
+    out = np.empty(P)
+    points = np.empty((2, n))
+    tangents = np.empty((2, n))
+    for p in range(P):
+        for j in range(n):
+            points[0, j] = q_from[p, j]
+            points[1, j] = q_to[p, j]
+            d = q_to[p, j] - q_from[p, j]
+            tangents[0, j] = d
+            tangents[1, j] = d
+        out[p], _ = hermite_time(
+            points, tangents, basis, parent, kind, axis, rotation, translation, mass, com,
+            inertia, armature, gravity, coulomb, tau_lower, tau_upper, a_lower, a_upper,
+            v_lower, v_upper, q_lower, q_upper,
+        )  # fmt: skip
+    return out
+
+
+@njit(cache=True, inline="always")
+def _keep_smallest(vals: FloatArray, idx: IntArray, row: int, v: float, j: int) -> None:
+    """Insert (v, j) into row ``row`` of the ascending buffers ``vals``/``idx`` (k wide) if it
+    is smaller than their largest entry (ties keep the lower index: stable)."""
+    k = vals.shape[1]
+    if not v < vals[row, k - 1]:
+        return
+    p = k - 1
+    while p > 0 and vals[row, p - 1] > v:
+        vals[row, p] = vals[row, p - 1]
+        idx[row, p] = idx[row, p - 1]
+        p -= 1
+    vals[row, p] = v
+    idx[row, p] = j
+
+
+@njit(cache=True, nogil=True)
+def bounds_and_nearest(
+    q: FloatArray,
+    v_lower: FloatArray,
+    v_upper: FloatArray,
+    needed: BoolArray,
+    k: int,
+) -> tuple[FloatArray, IntArray, IntArray]:
+    """Velocity bounds of every pair and each node's ``k`` nearest by them, in one pass.
+
+    Parameters
+    ----------
+    q
+        (n, n_dof) configurations, rad or m.
+    v_lower, v_upper
+        (n_dof,) velocity limits (v_lower < 0 < v_upper).
+    needed
+        (n, n) the pairs that count as neighbours.
+    k
+        Neighbours per node and direction, 1 <= k.
+
+    Returns
+    -------
+    bound
+        (n, n) ``max_j dq_j / v_upper_j`` (``dq_j / v_lower_j`` moving down), s; the diagonal 0.
+    out_idx, in_idx
+        (n, k) per node the ``k`` nodes with the smallest needed bound from it / to it (-1 where
+        fewer exist), nearest first.
+    """
+    n, m = q.shape
+    bound = np.empty((n, n))
+    out_v = np.full((n, k), np.inf)
+    out_i = np.full((n, k), -1, dtype=np.int64)
+    in_v = np.full((n, k), np.inf)
+    in_i = np.full((n, k), -1, dtype=np.int64)
+    for a in range(n):
+        for b in range(n):
+            t = 0.0
+            for j in range(m):
+                d = q[b, j] - q[a, j]
+                x = d / v_upper[j] if d >= 0.0 else d / v_lower[j]
+                if x > t:
+                    t = x
+            bound[a, b] = t
+            if a != b and needed[a, b]:
+                _keep_smallest(out_v, out_i, a, t, b)
+                _keep_smallest(in_v, in_i, b, t, a)
+    return bound, out_i, in_i

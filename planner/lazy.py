@@ -12,10 +12,14 @@ candidate-set TSP solvers with lazy edges:
    panels (``tests/benchmarks/bench_estimates.py``, 245 points on arm3): the line time ranks the
    optimized times with Spearman 0.996 over all pairs and 0.976 within a node's neighbourhood
    (the bound: 0.96 and 0.85), at 1.027 times the optimized time (median; 5-95 %: 1.002-1.08).
-   A pair's estimate is its line time times a quantile of the ratio optimized / line measured
-   on the pairs computed so far (optimistic by default, so that the schedule tries an
-   unconfirmed pair before settling); pairs outside the prefilter get the bound times the
-   median ratio line / bound (they are far: never in a good schedule).
+   A pair's estimate is ``a * line + b * bound``, fitted by least squares to the pairs
+   computed so far (how far a line is above its velocity bound says how much the via points
+   can gain on it), scaled by a quantile of the measured optimized / estimate (optimistic by
+   default, so that the schedule tries an unconfirmed pair before settling), and never under
+   the bound; pairs outside the prefilter get the bound times the median ratio line / bound
+   (they are far: never in a good schedule). The bounds and each node's nearest come from one
+   compiled pass, the line times from a compiled loop on threads (a 3840-node GTSP, 73k
+   lines: 2.6 s, was 13 s), and a round's refresh rewrites only the prefilter's cells.
 2. **Rounds** (:meth:`LazyMatrix.next_pairs`, :meth:`LazyMatrix.compute`): the sequencer runs
    on exact times where known and estimates elsewhere, warm-started from the last order; every
    leg of its order that is not exact is computed exactly (through the same fill, executor,
@@ -32,6 +36,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal, Protocol
@@ -41,10 +46,9 @@ import numpy as np
 from planner.exceptions import TaskError
 from planner.matrix import PairOutcome, TransferMatrix, fill_transfer_matrix
 from planner.params import params_from_dict
-from planner.path import HermitePath
-from planner.timing import PathTimer, TimingParams
+from planner.timing import PathTimer, TimingParams, _kernels
 from planner.transfer import TransferParams
-from planner.types import FloatArray
+from planner.types import FloatArray, IntArray
 
 if TYPE_CHECKING:
     from planner.robot import Robot
@@ -60,6 +64,11 @@ __all__ = [
 ]
 
 logger = logging.getLogger(__name__)
+
+ESTIMATE_THREADS = 4
+"""Most threads that time the estimates' straight lines (the compiled loop releases the GIL)."""
+MODEL_MIN_PAIRS = 24
+"""Computed pairs from which the estimate uses the velocity bound as a second feature."""
 
 Pair = tuple[int, int]
 
@@ -285,14 +294,21 @@ class LazyMatrix:
     pairs_reused: int = 0
     _est: FloatArray = field(init=False, repr=False)
     _line: FloatArray = field(init=False, repr=False)
-    _far: FloatArray = field(init=False, repr=False)
+    _base: FloatArray = field(init=False, repr=False)
+    _pre_i: IntArray = field(init=False, repr=False)
+    _pre_j: IntArray = field(init=False, repr=False)
+    _pre_line: FloatArray = field(init=False, repr=False)
+    _pre_bound: FloatArray = field(init=False, repr=False)
     _reversible: bool = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = len(self.q)
         self._est = np.full((n, n), math.inf)
         self._line = np.full((n, n), math.nan)
-        self._far = np.full((n, n), math.inf)
+        self._base = np.full((n, n), math.inf)
+        np.fill_diagonal(self._base, 0.0)
+        self._pre_i = self._pre_j = np.zeros(0, dtype=np.int64)
+        self._pre_line = self._pre_bound = np.zeros(0)
         self._reversible = self.robot.is_time_reversible
 
     @property
@@ -308,58 +324,99 @@ class LazyMatrix:
     def estimate(self) -> None:
         """Bound every pair, time the straight line of each node's nearest ones (both ways)."""
         n, p = self.n, self.params
-        bound = velocity_bound(self.q, self.q, self.robot.v_lower, self.robot.v_upper)
-        np.fill_diagonal(bound, math.inf)
-        usable = np.where(self.needed, bound, math.inf)  # the nearest *usable* pairs
         k = min(p.prefilter, n - 1)
         pre = np.zeros((n, n), dtype=bool)
-        if k > 0:
-            rows = np.argpartition(usable, k - 1, axis=1)[:, :k]
-            pre[np.repeat(np.arange(n), k), rows.ravel()] = True
-            cols = np.argpartition(usable, k - 1, axis=0)[:k, :]
-            pre[cols.ravel(), np.tile(np.arange(n), k)] = True
+        needed = np.ascontiguousarray(self.needed, dtype=np.bool_)
+        bound, out_i, in_i = _kernels().bounds_and_nearest(
+            np.ascontiguousarray(self.q, dtype=float),
+            self.robot.v_lower,
+            self.robot.v_upper,
+            needed,
+            max(k, 1),
+        )
+        if k > 0:  # the nearest *usable* pairs, both ways
+            rows = np.repeat(np.arange(n), k)
+            have = out_i[:, :k].ravel() >= 0
+            pre[rows[have], out_i[:, :k].ravel()[have]] = True
+            have = in_i[:, :k].ravel() >= 0
+            pre[in_i[:, :k].ravel()[have], rows[have]] = True
         pre &= self.needed
         if self._reversible:
             pre |= pre.T
         timer = PathTimer(self.robot, 0, TimingParams(n_intervals=p.line_intervals))
         ii, jj = np.nonzero(np.triu(pre) if self._reversible else pre)
-        for i, j in zip(ii.tolist(), jj.tolist(), strict=True):
-            path = HermitePath(self.q[i], self.q[j], n_via=0)
-            t = timer.time_knots(path.points, path.tangents)
-            self._line[i, j] = t
-            if self._reversible:
-                self._line[j, i] = t
+        t = timer.line_times(
+            self.q[ii], self.q[jj], threads=min(ESTIMATE_THREADS, os.cpu_count() or 1)
+        )
+        self._line[ii, jj] = t
+        if self._reversible:
+            self._line[jj, ii] = t
+            ii, jj, t = np.concatenate([ii, jj]), np.concatenate([jj, ii]), np.concatenate([t, t])
         self.pairs_estimated = int(pre.sum())
-        known = np.isfinite(self._line) & pre & self.needed & np.isfinite(bound) & (bound > 0)
-        ratio = float(np.median(self._line[known] / bound[known])) if known.any() else 1.0
-        self._far = bound * ratio  # outside the prefilter: far pairs, never in a good schedule
+        del pre
+        timed = np.isfinite(t)  # a line that cannot be timed keeps the far estimate
+        self._pre_i, self._pre_j, self._pre_line = ii[timed], jj[timed], t[timed]
+        self._pre_bound = bound[self._pre_i, self._pre_j]
+        ok = np.isfinite(self._pre_bound) & (self._pre_bound > 0)
+        far_ratio = float(np.median(self._pre_line[ok] / self._pre_bound[ok])) if ok.any() else 1.0
+        # Outside the prefilter: far pairs, never in a good schedule (in place: one n x n array).
+        base = np.multiply(bound, far_ratio, out=bound)
+        base[~self.needed] = math.inf
+        np.fill_diagonal(base, 0.0)
+        self._base = base
         self._refresh()
 
-    def _ratio(self) -> float:
-        """The quantile of optimized / line time over the pairs computed so far."""
-        r = [
-            o.duration_s / self._line[a, b]
-            for (a, b), o in self.outcomes.items()
-            if o.ok and o.duration_s > 0 and math.isfinite(self._line[a, b])
+    def _pair_bounds(self, ii: IntArray, jj: IntArray) -> FloatArray:
+        """(P,) velocity bounds of the pairs ``(ii[p], jj[p])``, s."""
+        d = self.q[jj] - self.q[ii]
+        t = np.where(d >= 0.0, d / self.robot.v_upper, d / self.robot.v_lower)
+        return np.asarray(np.max(t, axis=-1) if len(d) else np.zeros(0), dtype=float)
+
+    def _model(self) -> tuple[float, float]:
+        """``(a, b)`` of the estimate ``a * line + b * bound`` of an optimized time, s.
+
+        Fitted on the pairs computed so far: least squares of optimized / line on bound / line
+        (how far the line is from its velocity bound: a torque-bound line has more to gain from
+        the via points than one whose slowest joint runs at full speed; on a UR5 panel this
+        halved the loss of picking each node's best next pair by estimate), then scaled by the
+        ``estimate_quantile`` of the measured optimized / estimate. With under
+        :data:`MODEL_MIN_PAIRS` pairs, or a fit that is not increasing in the line time, ``b``
+        is 0 (the ratio alone); under 8 pairs, the benchmark's ratio.
+        """
+        rows = [
+            (o.duration_s, self._line[i, j], i, j)
+            for (i, j), o in self.outcomes.items()
+            if o.ok and o.duration_s > 0 and math.isfinite(self._line[i, j])
         ]
-        if len(r) < 8:  # too few to measure: the benchmark's quantile
-            return 1.0 / 1.027
+        if len(rows) < 8:  # too few to measure: the benchmark's ratio
+            return 1.0 / 1.027, 0.0
+        t, line = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+        bound = self._pair_bounds(np.array([r[2] for r in rows]), np.array([r[3] for r in rows]))
+        bound = np.where(np.isfinite(bound), bound, 0.0)
+        a, b = 1.0, 0.0
+        if len(rows) >= MODEL_MIN_PAIRS:
+            design = np.column_stack([np.ones_like(line), bound / line])
+            (fa, fb), *_ = np.linalg.lstsq(design, t / line, rcond=None)
+            if fa > 0.0 and fa + fb > 0.0:  # increasing in the line time, positive
+                a, b = float(fa), float(fb)
         q = self.params.estimate_quantile
         if q is None:
             q = 0.5 if self.clustered else 0.25
-        return float(np.quantile(r, q))
+        scale = float(np.quantile(t / (a * line + b * bound), q))
+        return a * scale, b * scale
 
     def _refresh(self) -> None:
-        """Estimates from the line times and the current ratio; exact times where known."""
-        line_est = self._line * self._ratio()
-        est = np.where(np.isfinite(line_est), line_est, self._far)
-        est[~self.needed] = math.inf
-        for (a, b), out in self.outcomes.items():
+        """Estimates from the line times and the current model; exact times where known."""
+        a, b = self._model()
+        est = self._base.copy()
+        est[self._pre_i, self._pre_j] = np.maximum(
+            a * self._pre_line + b * self._pre_bound, self._pre_bound
+        )
+        for (i, j), out in self.outcomes.items():
             t = out.duration_s if out.ok else math.inf
-            est[a, b] = t
+            est[i, j] = t
             if self._reversible:
-                est[b, a] = t
-        np.fill_diagonal(est, 0.0)
+                est[j, i] = t
         self._est = est
 
     def exact(self, i: int, j: int) -> bool:

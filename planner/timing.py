@@ -577,6 +577,31 @@ class PathTimer:
         )
         return float(duration)
 
+    def line_times(self, q_from: FloatArray, q_to: FloatArray, *, threads: int = 1) -> FloatArray:
+        """(P,) minimum times of the straight joint lines ``q_from[p] -> q_to[p]``, s.
+
+        ``q_from``, ``q_to``: (P, n) configurations. As :meth:`time_knots` of each line (K = 0
+        timers only), in one compiled loop per batch; ``threads`` > 1 times that many batches at
+        once (the loop releases the GIL).
+        """
+        if self.n_via != 0:
+            raise ValueError("line_times needs a timer of K = 0")
+        a = np.ascontiguousarray(q_from, dtype=float)
+        b = np.ascontiguousarray(q_to, dtype=float)
+        kernel = _kernels().line_times
+        args = (self._basis, *self._model_args, *self._limit_args)
+        if threads <= 1 or len(a) < 2 * threads:
+            return np.asarray(kernel(a, b, *args), dtype=float)
+        from concurrent.futures import ThreadPoolExecutor
+
+        cuts = np.linspace(0, len(a), threads + 1).astype(int)
+
+        def batch(k: int) -> FloatArray:
+            return np.asarray(kernel(a[cuts[k] : cuts[k + 1]], b[cuts[k] : cuts[k + 1]], *args))
+
+        with ThreadPoolExecutor(threads) as pool:
+            return np.concatenate(list(pool.map(batch, range(threads))))
+
 
 class _RowsConstraint:
     """Precomputed stage rows handed to toppra as one canonical linear constraint.

@@ -58,6 +58,79 @@ def test_velocity_bound_is_the_slowest_joint_at_full_speed() -> None:
     assert_allclose(b[:, 0], [max(0.5 / 2.0, 2.0 / 4.0), max(0.5 / 1.0, 1.0 / 4.0)], rtol=1e-12)
 
 
+def test_bounds_and_nearest_match_numpy() -> None:
+    """The one-pass kernel: the same bounds as :func:`velocity_bound`, and per node the k
+    nearest needed pairs out and in (as sets; ties broken by the lower index)."""
+    from planner import _kernels
+
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-2.0, 2.0, (40, 3))
+    lo, hi = np.array([-1.0, -2.0, -0.5]), np.array([1.5, 2.0, 0.7])
+    needed = rng.random((40, 40)) < 0.7
+    bound, out_i, in_i = _kernels.bounds_and_nearest(q, lo, hi, needed, 5)
+    ref = velocity_bound(q, q, lo, hi)
+    assert_allclose(bound, ref, rtol=0, atol=1e-15)
+    usable = np.where(needed, ref, np.inf)
+    np.fill_diagonal(usable, np.inf)
+    for a in range(40):
+        out_ref = np.argsort(usable[a], kind="stable")[:5]
+        in_ref = np.argsort(usable[:, a], kind="stable")[:5]
+        assert out_i[a].tolist() == [j for j in out_ref.tolist() if np.isfinite(usable[a, j])]
+        assert in_i[a].tolist() == [j for j in in_ref.tolist() if np.isfinite(usable[j, a])]
+
+
+def test_line_times_equal_one_call_per_line() -> None:
+    """The batched, threaded straight-line timing equals :meth:`PathTimer.time_knots` per
+    line, infeasible lines included."""
+    from planner.path import HermitePath
+    from planner.timing import PathTimer, TimingParams
+
+    robot = planner.load_builtin_robot("ur5")
+    rng = np.random.default_rng(4)
+    a = rng.uniform(-2.5, 2.5, (64, 6))
+    b = np.clip(a + rng.normal(0.0, 0.6, a.shape), -3.0, 3.0)
+    b[:3, 2] = 9.0  # outside the elbow's limits: not timable
+    timer = PathTimer(robot, 0, TimingParams(n_intervals=40))
+    ref = [timer.time_knots(p.points, p.tangents) for p in map(HermitePath, a, b)]
+    for threads in (1, 3):
+        assert_allclose(timer.line_times(a, b, threads=threads), ref, rtol=0, atol=0)
+    assert np.isinf(ref[:3]).all() and np.isfinite(ref[3:]).all()
+
+
+def test_estimates_fit_the_line_time_and_the_velocity_bound() -> None:
+    """Once enough pairs are exact, an estimate is a * line + b * bound fitted to them (never
+    under the bound); with few pairs, the line time times the measured ratio."""
+    from planner.lazy import MODEL_MIN_PAIRS, LazyMatrix
+    from planner.transfer import TransferParams
+
+    robot = planner.load_builtin_robot("arm3")
+    rng = np.random.default_rng(5)
+    q = rng.uniform(-1.0, 1.0, (30, 3))
+    needed = ~np.eye(30, dtype=bool)
+    lm = LazyMatrix(robot, q, TransferParams(), MatrixParams(prefilter=8), needed)
+    lm.estimate()
+    bound = velocity_bound(q, q, robot.v_lower, robot.v_upper)
+    pre = [(int(i), int(j)) for i, j in zip(*np.nonzero(np.isfinite(lm._line)), strict=True)]
+    pre = [p for p in pre if p[0] < p[1]]  # arm3 is time-reversible: one direction each
+    assert len(pre) > MODEL_MIN_PAIRS + 10
+
+    def outcome(i: int, j: int, t: float) -> PairOutcome:
+        return PairOutcome("ok", t, float(lm._line[i, j]), (), 1, 1, 0.0)
+
+    truth = {p: 0.7 * lm._line[p] + 0.35 * bound[p] for p in pre}
+    lm.outcomes.update({p: outcome(*p, truth[p]) for p in pre[:MODEL_MIN_PAIRS]})
+    lm._refresh()
+    est = lm.cost_matrix()
+    for p in pre[MODEL_MIN_PAIRS:]:  # the model is exact on this synthetic truth
+        assert est[p] == pytest.approx(max(truth[p], bound[p]), rel=1e-9)
+        assert est[p[1], p[0]] == est[p]
+    lm.outcomes = {p: outcome(*p, 0.9 * lm._line[p]) for p in pre[:8]}
+    lm._refresh()
+    est = lm.cost_matrix()
+    for p in pre[8:]:  # few pairs: the ratio alone
+        assert est[p] == pytest.approx(max(0.9 * lm._line[p], bound[p]), rel=1e-9)
+
+
 def test_lazy_tour_uses_only_exact_verified_legs(lazy24: PlanResult) -> None:
     """Every leg of a lazy plan is an exact pair of the sparse matrix, verified, and the cycle
     time is their sum."""
