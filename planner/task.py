@@ -420,20 +420,23 @@ class Task:
                 )
             if has_pos:
                 pos = _vector(p["position"], f"{where}.position", k, length=3)
-                key = tuple(round(x, 9) for x in pos)
+                axis = None
+                if p.get("axis") is not None:
+                    axis = _unit(p["axis"], f"{where}.axis", k)
+                # One position may carry several axes (a hole drilled, then countersunk at an
+                # angle; a weld reached from two sides): each pose is visited once.
+                key = tuple(round(x, 9) for x in (*pos, *(axis or ())))
                 if key in positions:
                     j = positions[key]
+                    what = "position and axis" if axis is not None else "position"
                     raise TaskError(
-                        f"{where}.position {list(pos)} repeats points[{j}].position "
+                        f"{where}.position {list(pos)} repeats points[{j}].{what} "
                         f"({points[j].id!r}); each point is visited once",
                         field=f"{where}.position",
                         index=k,
                         value=list(pos),
                     )
                 positions[key] = k
-                axis = None
-                if p.get("axis") is not None:
-                    axis = _unit(p["axis"], f"{where}.axis", k)
                 spin, spin_deg, spin_range, tol = _orientation(p, where, k)
                 if axis is None and (spin or spin_deg is not None or spin_range or tol):
                     raise TaskError(

@@ -165,7 +165,8 @@ class TaskPointIn(BaseModel):
         None,
         description="Direction [nx, ny, nz] (base frame; normalized) the tool's approach axis "
         "must point along at this position: into the surface for a hole or a weld. Needed on "
-        "robots with more than 3 active joints unless options.tool.orientation is 'free'.",
+        "robots with more than 3 active joints unless options.tool.orientation is 'free'. "
+        "Two points may share a position with different axes (each pose is visited once).",
     )
     spin: Literal["free", "fixed", "range"] | None = Field(
         None,

@@ -12,7 +12,7 @@ import pinocchio as pin
 import pytest
 
 import planner
-from planner import PlannerError
+from planner import PlannerError, TaskError
 from planner.examples import example_task, oriented_panel_task
 from planner.plan import plan
 from planner.result import PlanResult
@@ -148,6 +148,27 @@ def test_chosen_configurations_meet_position_and_axis(
         assert ik.spin_deg in (0.0, 90.0, 180.0, 270.0)
         assert ik.n_candidates is not None and 1 <= ik.n_candidates <= 8 * 4
         assert ik.axis_error_deg is not None and ik.axis_error_deg <= 0.01
+
+
+def test_one_position_with_two_axes_is_two_poses() -> None:
+    """A position may carry two axes (each pose visited once, each reached); a position-only
+    point may not repeat, nor may a pose."""
+    doc = oriented_panel_task(4, seed=3)
+    doc["options"]["transfer"] = {"max_evaluations": 40}
+    doc["options"]["ik"] = {"spin_step_deg": 90}
+    p = doc["points"][1]
+    tilted = np.asarray(p["axis"]) + np.array([0.3, 0.0, 0.0])
+    doc["points"].append({"id": "again", "position": p["position"], "axis": tilted.tolist()})
+    r = plan(doc)
+    assert r.verified and len(r.legs) == 5
+    for q_point, res in zip(doc["points"], r.points, strict=True):
+        pos, rot = _fk("ur5", res.q)
+        want = np.asarray(q_point["axis"]) / np.linalg.norm(q_point["axis"])
+        assert np.linalg.norm(pos - q_point["position"]) <= 1e-6
+        assert math.degrees(math.acos(min(1.0, float(rot[:, 2] @ want)))) <= 0.01
+    doc["points"].append({"id": "twice", "position": p["position"], "axis": p["axis"]})
+    with pytest.raises(TaskError, match=r"points\[5\].position .* repeats points\[1\]"):
+        plan(doc)
 
 
 def test_gtsp_plan_is_never_slower_than_its_fixed_spin_baseline(
