@@ -53,7 +53,9 @@ meet it); every returned solution is checked again by pinocchio's forward kinema
   spanning ±2π give two values each). Seeds: for each point, the caller's seeds and ``n_seeds``
   uniform seeds at its first spin sample, ``n_follow_seeds`` at the others; then, round after
   round, every new solution seeds the neighbouring spin samples of its point (continuation: the
-  previous sample's solutions seed the next, both ways round a free spin) and, on 6-joint arms,
+  previous sample's solutions seed the next, both ways round a free spin; where the last joint's
+  axis is the approach axis through the tool origin, as a UR's tool0 or a flange, also with that
+  joint turned by the spin step, which solves the next sample exactly) and, on 6-joint arms,
   its own sample with its wrist flip (``q₄+π, -q₅, q₆+π``) and elbow flip (``q₂+q₃, -q₃, q₄+q₃``)
   reflections; a solution near a fold (``σ_min < 1e-2 σ_max`` of its 6×n Jacobian) also seeds
   its second-order reflection across the fold (as :mod:`planner.ik` does for 3 joints) and steps
@@ -61,9 +63,11 @@ meet it); every returned solution is checked again by pinocchio's forward kinema
   with no in-limit solution then gets runs projected onto the limits (as in :mod:`planner.ik`),
   from the seeds and from its point's solutions at the other samples moved into the limits.
   Two end points of one branch within 0.1 rad of each other (in every joint) are one solution.
-  Limitation: at poses within a few degrees of a double singularity (e.g. the UR's shoulder and
-  wrist at once, ``σ_min/σ_max ~ 1e-5``) some siblings can be missed; generic poses are complete
-  (see tests/planner/test_pose_ik.py and tests/benchmarks/bench_pose_ik.py).
+  Limitation: a branch whose solution is itself singular can be missed. On 120 random UR5 poses
+  (3 seeds of bench_pose_ik) 12 of 10440 closed-form solutions were missed, all of one pose's
+  branch at ``|q5| < 5e-4`` rad (the wrist singularity: the tool axis parallel to the shoulder
+  and elbow axes, at every spin); generic poses are complete (see
+  tests/planner/test_pose_ik.py and tests/benchmarks/bench_pose_ik.py).
 * Redundant arms (more than 6 joints): every run is projected onto the limits, and the solutions
   are a *sample* of a continuum (:attr:`PoseIKResult.sampled`), at most
   ``max_redundant_solutions`` per spin sample, never a complete set.
@@ -799,6 +803,12 @@ class _Chain:
             self.dof_index.append(int(jm.idx_v))
         self.tool_rot = np.array(frame.placement.rotation)
         self.tool_trans = np.array(frame.placement.translation)
+        # The spin joint: a last revolute joint whose axis is the tool's approach axis and
+        # passes through the tool origin (a UR's wrist 3 for tool0, a flange joint 6) turns
+        # the tool about the approach axis alone, so q + (Δψ, that joint) solves the pose at
+        # spin ψ + Δψ exactly: set by :meth:`set_spin_joint`.
+        self.spin_joint: int | None = None
+        self.spin_sign = 1.0
         self.dof = kin.dof
         self.n_chain = len(chain)
         # The chain is "6R": six revolute joints, which get the eight-branch labels.
@@ -818,6 +828,19 @@ class _Chain:
                     "(unsupported joint model)",
                     field="robot",
                 )
+
+    def set_spin_joint(self, a: FloatArray) -> None:
+        """Find the spin joint for the tool-frame approach axis ``a`` (see ``__init__``)."""
+        self.spin_joint = None
+        if not self.n_chain or not self.revolute[-1]:
+            return
+        axis_tool = self.tool_rot.T @ self.axis[-1]  # the last joint's axis, tool frame
+        origin_tool = -self.tool_rot.T @ self.tool_trans  # a point of that axis, tool frame
+        off_axis = origin_tool - float(origin_tool @ axis_tool) * axis_tool
+        cos = float(axis_tool @ a)
+        if abs(cos) > 1.0 - 1e-9 and float(np.linalg.norm(off_axis)) < 1e-9:
+            self.spin_joint = self.dof_index[-1]
+            self.spin_sign = 1.0 if cos > 0.0 else -1.0
 
     def frames(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Tool rotation (N, 3, 3), position (N, 3), joint origins and axes (N, c, 3) each."""
@@ -913,6 +936,7 @@ class _Solver:
         self.params = params
         self.a = a
         self.b = b
+        self.chain.set_spin_joint(a)
         kin = self.kin
         self.dof = kin.dof
         self.free_mode = kin.dof <= 6
@@ -1203,11 +1227,25 @@ def _search(
         block = anchor_seeds if pose.sample == 0 else follow_seeds
         seeds.extend((k, q) for q in block)
     new = run_round(seeds, kind, free_run=free, into_limits=not free, follow=False)
+
+    def turned(q: FloatArray, k: int, nb: int) -> list[FloatArray]:
+        """A neighbouring sample's seed from solution ``q`` of pose ``k``: its spin joint
+        turned by the spin difference (an exact solution), besides ``q`` itself. A run from
+        ``q`` alone spreads the spin over every joint that can turn the tool, and near a
+        wrist that is close to aligned with the shoulder it can take 50 iterations."""
+        if chain.spin_joint is None:
+            return [q]
+        d = math.radians(poses[nb].spin_deg - poses[k].spin_deg)
+        d = math.remainder(d, 2.0 * math.pi)
+        t = q.copy()
+        t[chain.spin_joint] += chain.spin_sign * d
+        return [q, t]
+
     for _ in range(prm.max_rounds):
         seeds = []
         for k, q in new:
             for nb in poses[k].neighbours:
-                seeds.append((nb, q))
+                seeds.extend((nb, x) for x in turned(q, k, nb))
             seeds.extend((k, r) for r in reflections(q))
         if new and free:
             seeds.extend(solver.fold_siblings(new))
