@@ -63,7 +63,7 @@ logger = logging.getLogger(__name__)
 _OPTIMIZERS = ("auto", "nelder-mead", "coarse-nelder-mead", "none")
 AUTO_COARSE_ABOVE = 12
 """``auto``: searches of more parameters than this use ``coarse-nelder-mead`` (see above)."""
-AUTO_POLISH_FACTOR = 2.5
+AUTO_POLISH_FACTOR = 5.0
 """``polish_evaluations`` ``None``: the legs of the final order get this many times
 ``max_evaluations`` more, where the search has more than :data:`AUTO_COARSE_ABOVE` parameters."""
 
@@ -113,11 +113,13 @@ class TransferParams:
     polish_evaluations
         Evaluations by which the plan continues the search of every leg of its final order,
         from that leg's solution (0: none; the coarse phase of ``coarse-nelder-mead`` comes on
-        top, as in the search). ``None`` (the default): 2.5 x ``max_evaluations``
+        top, as in the search). ``None`` (the default): 5 x ``max_evaluations``
         where the search has more than 12 parameters (more than three joints at K = 1), where
         600 evaluations leave the search short of converged, else 0. Measured on the UR5's
-        40-hole panel (seed 0): 1500 more evaluations per leg cut the legs' sum by 0.58 % for
-        ~0.5 s of CPU per leg. Only the n legs of the order are polished, never the matrix.
+        40-hole panel (seed 0): 1500 more evaluations per leg cut the legs' sum by 0.58 %,
+        3000 by 0.66 % (~0.9 s of CPU per leg), 4000 by 0.69 %. Only the n legs of the order
+        are polished, never the matrix (on that panel the polish is 21 s of a 65 s plan on 2
+        cores).
     timing
         Final timing and verification settings (its ``n_intervals`` is the final grid).
     """

@@ -121,7 +121,7 @@ def check_task_limits(task: planner.Task, settings: Settings) -> None:
     o = task.options
     values = {
         ("transfer", "max_evaluations"): o.transfer.max_evaluations,
-        # null (the default) is 2.5 x max_evaluations or 0, so bounded through max_evaluations;
+        # null (the default) is 5 x max_evaluations or 0, so bounded through max_evaluations;
         # an explicit value is bounded like max_evaluations.
         ("transfer", "polish_evaluations"): (
             0 if o.transfer.polish_evaluations is None else o.transfer.polish_evaluations

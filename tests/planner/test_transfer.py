@@ -172,11 +172,11 @@ def test_coarse_phase(arm3: Robot) -> None:
 
 def test_auto_optimizer_and_polish_budget_follow_the_search_dimension() -> None:
     """``auto``: Nelder-Mead up to 12 search parameters (3 joints at K = 1), the coarse variant
-    above; the final legs' polish is 2.5 x max_evaluations above 12 parameters, else none."""
+    above; the final legs' polish is 5 x max_evaluations above 12 parameters, else none."""
     p = TransferParams()
     assert p.optimizer == "auto"
     assert (p.method(3), p.method(6)) == ("nelder-mead", "coarse-nelder-mead")
-    assert (p.polish_budget(3), p.polish_budget(6)) == (0, 1500)
+    assert (p.polish_budget(3), p.polish_budget(6)) == (0, 3000)
     assert TransferParams(polish_evaluations=7).polish_budget(3) == 7
     assert TransferParams(optimizer="none", polish_evaluations=7).polish_budget(6) == 0
     assert TransferParams(optimizer="nelder-mead").method(6) == "nelder-mead"
