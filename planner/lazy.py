@@ -12,14 +12,15 @@ candidate-set TSP solvers with lazy edges:
    panels (``tests/benchmarks/bench_estimates.py``, 245 points on arm3): the line time ranks the
    optimized times with Spearman 0.996 over all pairs and 0.976 within a node's neighbourhood
    (the bound: 0.96 and 0.85), at 1.027 times the optimized time (median; 5-95 %: 1.002-1.08).
-   A pair's estimate is ``a * line + b * bound``, fitted by least squares to the pairs
-   computed so far (how far a line is above its velocity bound says how much the via points
-   can gain on it), scaled by a quantile of the measured optimized / estimate (optimistic by
-   default, so that the schedule tries an unconfirmed pair before settling), and never under
-   the bound; pairs outside the prefilter get the bound times the median ratio line / bound
-   (they are far: never in a good schedule). The bounds and each node's nearest come from one
-   compiled pass, the line times from a compiled loop on threads (a 3840-node GTSP, 73k
-   lines: 2.6 s, was 13 s), and a round's refresh rewrites only the prefilter's cells.
+   A pair's estimate is ``a * line + b * bound``, fitted by least squares to the pairs computed
+   so far (how far a line is above its velocity bound says how much the via points can gain on
+   it; ``gtsp`` clusters only, else ``b = 0``), scaled by a quantile of the measured optimized /
+   estimate (optimistic by default, so that the schedule tries an unconfirmed pair before
+   settling), and never under the bound; pairs outside the prefilter get the bound times the
+   median ratio line / bound (they are far: never in a good schedule). The bounds and each node's
+   nearest come from one compiled pass, the line times from a compiled loop on threads (a
+   3840-node GTSP, 73k lines: 2.6 s, was 13 s), and a round's refresh rewrites only the
+   prefilter's cells.
 2. **Rounds** (:meth:`LazyMatrix.next_pairs`, :meth:`LazyMatrix.compute`): the sequencer runs
    on exact times where known and estimates elsewhere, warm-started from the last order; every
    leg of its order that is not exact is computed exactly (through the same fill, executor,
@@ -379,9 +380,12 @@ class LazyMatrix:
         (how far the line is from its velocity bound: a torque-bound line has more to gain from
         the via points than one whose slowest joint runs at full speed; on a UR5 panel this
         halved the loss of picking each node's best next pair by estimate), then scaled by the
-        ``estimate_quantile`` of the measured optimized / estimate. With under
-        :data:`MODEL_MIN_PAIRS` pairs, or a fit that is not increasing in the line time, ``b``
-        is 0 (the ratio alone); under 8 pairs, the benchmark's ratio.
+        ``estimate_quantile`` of the measured optimized / estimate. Only for clusters (a
+        ``gtsp`` plan): on ur5-panel-40 (seed 1) it cut the exact pairs from 533 to 176 and the
+        wall time from 140 to 65 s at the same cycle (+0.01 %), while on arm3's 1000-hole panel
+        it took 9 rounds instead of 7 (165 s instead of 143 s) for the same cycle. Otherwise,
+        with under :data:`MODEL_MIN_PAIRS` pairs, or with a fit that is not increasing in the
+        line time, ``b`` is 0 (the ratio alone); under 8 pairs, the benchmark's ratio.
         """
         rows = [
             (o.duration_s, self._line[i, j], i, j)
@@ -394,7 +398,7 @@ class LazyMatrix:
         bound = self._pair_bounds(np.array([r[2] for r in rows]), np.array([r[3] for r in rows]))
         bound = np.where(np.isfinite(bound), bound, 0.0)
         a, b = 1.0, 0.0
-        if len(rows) >= MODEL_MIN_PAIRS:
+        if self.clustered and len(rows) >= MODEL_MIN_PAIRS:
             design = np.column_stack([np.ones_like(line), bound / line])
             (fa, fb), *_ = np.linalg.lstsq(design, t / line, rcond=None)
             if fa > 0.0 and fa + fb > 0.0:  # increasing in the line time, positive

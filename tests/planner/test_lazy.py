@@ -98,8 +98,9 @@ def test_line_times_equal_one_call_per_line() -> None:
 
 
 def test_estimates_fit_the_line_time_and_the_velocity_bound() -> None:
-    """Once enough pairs are exact, an estimate is a * line + b * bound fitted to them (never
-    under the bound); with few pairs, the line time times the measured ratio."""
+    """Once enough pairs are exact, a cluster's estimate is a * line + b * bound fitted to them
+    (never under the bound); with few pairs, or without clusters, the line time times the
+    measured ratio (its quantile)."""
     from planner.lazy import MODEL_MIN_PAIRS, LazyMatrix
     from planner.transfer import TransferParams
 
@@ -107,7 +108,7 @@ def test_estimates_fit_the_line_time_and_the_velocity_bound() -> None:
     rng = np.random.default_rng(5)
     q = rng.uniform(-1.0, 1.0, (30, 3))
     needed = ~np.eye(30, dtype=bool)
-    lm = LazyMatrix(robot, q, TransferParams(), MatrixParams(prefilter=8), needed)
+    lm = LazyMatrix(robot, q, TransferParams(), MatrixParams(prefilter=8), needed, clustered=True)
     lm.estimate()
     bound = velocity_bound(q, q, robot.v_lower, robot.v_upper)
     pre = [(int(i), int(j)) for i, j in zip(*np.nonzero(np.isfinite(lm._line)), strict=True)]
@@ -129,6 +130,13 @@ def test_estimates_fit_the_line_time_and_the_velocity_bound() -> None:
     est = lm.cost_matrix()
     for p in pre[8:]:  # few pairs: the ratio alone
         assert est[p] == pytest.approx(max(0.9 * lm._line[p], bound[p]), rel=1e-9)
+    lm.clustered = False  # one configuration per point: the ratio alone, at its 25 % quantile
+    lm.outcomes = {p: outcome(*p, truth[p]) for p in pre[:MODEL_MIN_PAIRS]}
+    lm._refresh()
+    est = lm.cost_matrix()
+    ratio = np.quantile([truth[p] / lm._line[p] for p in pre[:MODEL_MIN_PAIRS]], 0.25)
+    for p in pre[MODEL_MIN_PAIRS:]:
+        assert est[p] == pytest.approx(max(ratio * lm._line[p], bound[p]), rel=1e-9)
 
 
 def test_lazy_tour_uses_only_exact_verified_legs(lazy24: PlanResult) -> None:
