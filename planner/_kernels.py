@@ -18,8 +18,12 @@ Two kernels make one path evaluation cheap enough for an optimizer to call thous
   step, a few steps; 1.6x faster per 6-DOF path evaluation than eliminating u over all pairs of
   rows, Fourier-Motzkin, which stays as the fallback and the tests' reference).
 
+Two batch loops serve the lazy matrix's estimates: :func:`line_times` (the straight lines of many
+pairs, releasing the GIL so that threads share the work) and :func:`bounds_and_nearest` (the
+velocity bounds of all pairs and each node's nearest, in one pass).
+
 Nothing here allocates per gridpoint or calls back into Python. One concept (the compiled hot
-loop of one path evaluation) in one module of about 900 lines: the kernels share their inlined
+loop of path evaluations) in one module of about 1100 lines: the kernels share their inlined
 helpers, and numba compiles and caches them together.
 """
 
@@ -33,8 +37,10 @@ from numba import njit
 from planner.types import BoolArray, FloatArray, IntArray
 
 __all__ = [
+    "bounds_and_nearest",
     "hermite_position_excess",
     "hermite_time",
+    "line_times",
     "path_coefficients",
     "stage_rows",
     "toppra_time",

@@ -6,7 +6,7 @@ exact optimized times where the schedule needs them and estimates elsewhere, in 
 candidate-set TSP solvers with lazy edges:
 
 1. **Estimates** (:meth:`LazyMatrix.estimate`). The velocity bound ``max_j |dq_j| / v_max_j``
-   (a lower bound on any transfer's time, vectorized over all pairs) picks each node's
+   (a lower bound on any transfer's time, one compiled pass over all pairs) picks each node's
    ``prefilter`` nearest neighbours in both directions; for those pairs the straight joint line
    is timed by the compiled TOPP-RA kernel on a coarse grid (~60 us a pair). Measured on seeded
    panels (``tests/benchmarks/bench_estimates.py``, 245 points on arm3): the line time ranks the
@@ -19,8 +19,8 @@ candidate-set TSP solvers with lazy edges:
    settling), and never under the bound; pairs outside the prefilter get the bound times the
    median ratio line / bound (they are far: never in a good schedule). The bounds and each node's
    nearest come from one compiled pass, the line times from a compiled loop on threads (a
-   3840-node GTSP, 73k lines: 2.6 s, was 13 s), and a round's refresh rewrites only the
-   prefilter's cells.
+   3840-node GTSP, 73k lines: 2.6 s, was 13 s), and a round's refresh copies the far
+   estimates and rewrites the prefilter's cells (0.1 s there, was 2.6 s).
 2. **Rounds** (:meth:`LazyMatrix.next_pairs`, :meth:`LazyMatrix.compute`): the sequencer runs
    on exact times where known and estimates elsewhere, warm-started from the last order; every
    leg of its order that is not exact is computed exactly (through the same fill, executor,
@@ -37,7 +37,6 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal, Protocol
@@ -45,6 +44,7 @@ from typing import TYPE_CHECKING, Any, Literal, Protocol
 import numpy as np
 
 from planner.exceptions import TaskError
+from planner.executors import default_workers
 from planner.matrix import PairOutcome, TransferMatrix, fill_transfer_matrix
 from planner.params import params_from_dict
 from planner.timing import PathTimer, TimingParams, _kernels
@@ -70,6 +70,9 @@ ESTIMATE_THREADS = 4
 """Most threads that time the estimates' straight lines (the compiled loop releases the GIL)."""
 MODEL_MIN_PAIRS = 24
 """Computed pairs from which the estimate uses the velocity bound as a second feature."""
+MODEL_MIN_SPREAD = 0.05
+"""Least range of bound / line over the computed pairs for that second feature (a narrower one
+cannot separate it from the line time)."""
 
 Pair = tuple[int, int]
 
@@ -98,13 +101,12 @@ class MatrixParams:
     max_rounds
         Most sequence-and-confirm rounds.
     estimate_quantile
-        Quantile of the measured ratio optimized / line time used to scale the line-time
-        estimates (0.5: unbiased; lower: optimistic, more pairs confirmed, closer to the full
-        matrix's plan). ``None`` (default): 0.25 with one configuration per point, 0.5 when the
-        nodes are clusters of candidates (``gtsp``: with dozens of near-equal candidates per
-        point an optimistic estimate keeps confirming near-duplicates; measured on a 15-hole
-        UR5 panel, 0.5 gave a cycle 0.1 % longer with 77 exact pairs in 4 rounds instead of 203
-        in 12).
+        Quantile of the measured ratio optimized / estimate used to scale the estimates (0.5:
+        unbiased; lower: optimistic, more pairs confirmed, closer to the full matrix's plan).
+        ``None`` (default): 0.25 with one configuration per point, 0.5 when the nodes are
+        clusters of candidates (``gtsp``: with dozens of near-equal candidates per point an
+        optimistic estimate keeps confirming near-duplicates; measured on a 15-hole UR5 panel,
+        0.5 gave a cycle 0.1 % longer with 77 exact pairs in 4 rounds instead of 203 in 12).
     line_intervals
         TOPP-RA stages of the straight-line estimate.
     warm_generations
@@ -347,7 +349,7 @@ class LazyMatrix:
         timer = PathTimer(self.robot, 0, TimingParams(n_intervals=p.line_intervals))
         ii, jj = np.nonzero(np.triu(pre) if self._reversible else pre)
         t = timer.line_times(
-            self.q[ii], self.q[jj], threads=min(ESTIMATE_THREADS, os.cpu_count() or 1)
+            self.q[ii], self.q[jj], threads=min(ESTIMATE_THREADS, default_workers())
         )
         self._line[ii, jj] = t
         if self._reversible:
@@ -355,7 +357,9 @@ class LazyMatrix:
             ii, jj, t = np.concatenate([ii, jj]), np.concatenate([jj, ii]), np.concatenate([t, t])
         self.pairs_estimated = int(pre.sum())
         del pre
-        timed = np.isfinite(t)  # a line that cannot be timed keeps the far estimate
+        # A line that cannot be timed keeps the far estimate; a mirrored pair the plan may not
+        # use (an open path's start) stays out.
+        timed = np.isfinite(t) & self.needed[ii, jj]
         self._pre_i, self._pre_j, self._pre_line = ii[timed], jj[timed], t[timed]
         self._pre_bound = bound[self._pre_i, self._pre_j]
         ok = np.isfinite(self._pre_bound) & (self._pre_bound > 0)
@@ -398,8 +402,9 @@ class LazyMatrix:
         bound = self._pair_bounds(np.array([r[2] for r in rows]), np.array([r[3] for r in rows]))
         bound = np.where(np.isfinite(bound), bound, 0.0)
         a, b = 1.0, 0.0
-        if self.clustered and len(rows) >= MODEL_MIN_PAIRS:
-            design = np.column_stack([np.ones_like(line), bound / line])
+        spread = bound / line
+        if self.clustered and len(rows) >= MODEL_MIN_PAIRS and np.ptp(spread) > MODEL_MIN_SPREAD:
+            design = np.column_stack([np.ones_like(line), spread])
             (fa, fb), *_ = np.linalg.lstsq(design, t / line, rcond=None)
             if fa > 0.0 and fa + fb > 0.0:  # increasing in the line time, positive
                 a, b = float(fa), float(fb)
@@ -418,8 +423,9 @@ class LazyMatrix:
         )
         for (i, j), out in self.outcomes.items():
             t = out.duration_s if out.ok else math.inf
-            est[i, j] = t
-            if self._reversible:
+            if self.needed[i, j]:
+                est[i, j] = t
+            if self._reversible and self.needed[j, i]:
                 est[j, i] = t
         self._est = est
 

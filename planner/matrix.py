@@ -323,11 +323,15 @@ def pair_key(
 
     Equal keys give equal outcomes (the computation is deterministic), so an outcome stored under
     its key can be reused across jobs. ``polish_evaluations`` is not part of it (it changes no
-    pair, only the final legs, which :func:`polish_pair` computes under ``rule`` ``"polish"``).
+    pair, only the final legs, which :func:`polish_pair` computes under ``rule`` ``"polish"``,
+    keyed by the effective budget: a ``null`` default that changes between versions must not
+    reuse legs polished under the old one).
     """
     options = params.as_dict()
     if rule != "polish":
         options.pop("polish_evaluations", None)
+    else:
+        options["polish_evaluations"] = params.polish_budget(robot.dof)
     blob = json.dumps(
         {
             "robot": robot.fingerprint,

@@ -1280,7 +1280,13 @@ def _search(
                 seeds.extend((k, r) for r in other.in_limits[:8])
         new = run_round(seeds, kind, free_run=False, into_limits=True, follow=False)
         for _ in range(prm.max_rounds):
-            seeds = [(nb, q) for k, q in new for nb in poses[k].neighbours if nb in lacking_set]
+            seeds = [
+                (nb, x)
+                for k, q in new
+                for nb in poses[k].neighbours
+                if nb in lacking_set
+                for x in turned(q, k, nb)
+            ]
             if not seeds:
                 break
             new = run_round(seeds, kind, free_run=False, into_limits=True, follow=True)

@@ -585,9 +585,16 @@ class PathTimer:
         once (the loop releases the GIL).
         """
         if self.n_via != 0:
-            raise ValueError("line_times needs a timer of K = 0")
+            raise TimingError("line_times needs a timer of K = 0", field="n_via", value=self.n_via)
         a = np.ascontiguousarray(q_from, dtype=float)
         b = np.ascontiguousarray(q_to, dtype=float)
+        n = self.robot.dof
+        if a.ndim != 2 or a.shape != b.shape or a.shape[1] != n:
+            raise TimingError(
+                f"q_from and q_to must both be (P, {n}), got {a.shape} and {b.shape}",
+                field="q_from",
+                value=list(a.shape),
+            )
         kernel = _kernels().line_times
         args = (self._basis, *self._model_args, *self._limit_args)
         if threads <= 1 or len(a) < 2 * threads:

@@ -95,6 +95,10 @@ def test_line_times_equal_one_call_per_line() -> None:
     for threads in (1, 3):
         assert_allclose(timer.line_times(a, b, threads=threads), ref, rtol=0, atol=0)
     assert np.isinf(ref[:3]).all() and np.isfinite(ref[3:]).all()
+    with pytest.raises(planner.TimingError, match=r"\(P, 6\)"):
+        timer.line_times(a, b[:-1])
+    with pytest.raises(planner.TimingError, match=r"\(P, 6\)"):
+        timer.line_times(a[:, :3], b[:, :3])
 
 
 def test_estimates_fit_the_line_time_and_the_velocity_bound() -> None:
@@ -137,6 +141,27 @@ def test_estimates_fit_the_line_time_and_the_velocity_bound() -> None:
     ratio = np.quantile([truth[p] / lm._line[p] for p in pre[:MODEL_MIN_PAIRS]], 0.25)
     for p in pre[MODEL_MIN_PAIRS:]:
         assert est[p] == pytest.approx(max(ratio * lm._line[p], bound[p]), rel=1e-9)
+
+
+def test_estimates_stay_infinite_where_the_plan_may_not_go() -> None:
+    """An open path never enters its start: on a time-reversible robot the mirrored line times
+    and exact outcomes must not give those cells a finite estimate."""
+    from planner.lazy import LazyMatrix
+    from planner.transfer import TransferParams
+
+    robot = planner.load_builtin_robot("arm3")
+    assert robot.is_time_reversible
+    q = np.random.default_rng(6).uniform(-1.0, 1.0, (20, 3))
+    needed = ~np.eye(20, dtype=bool)
+    needed[:, 0] = False  # node 0 is the start of an open path
+    lm = LazyMatrix(robot, q, TransferParams(), MatrixParams(prefilter=6), needed)
+    lm.estimate()
+    lm.outcomes[(0, 1)] = PairOutcome("ok", 0.5, float(lm._line[0, 1]), (), 1, 1, 0.0)
+    lm._refresh()
+    est = lm.cost_matrix()
+    assert np.isinf(est[1:, 0]).all() and est[0, 0] == 0.0
+    assert est[0, 1] == 0.5 and np.isfinite(est[0, 2:]).all()
+    assert lm.next_pairs([0, 1, 2], closed=False) == [(1, 2)]
 
 
 def test_lazy_tour_uses_only_exact_verified_legs(lazy24: PlanResult) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import json
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -215,6 +216,19 @@ def test_pair_key_and_outcome_round_trip(arm3: Robot, serial_matrix: Any) -> Non
     assert k1 != pair_key(arm3, Q4[0], Q4[1], TransferParams(max_evaluations=61))
     other = load_builtin_robot("arm3", limits={"elbow": {"effort": 250.0}})
     assert k1 != pair_key(other, Q4[0], Q4[1], FAST)
+    # The polish budget is not part of a pair's key, but a polished leg's key holds the
+    # effective budget (a null default is keyed by what it resolves to).
+    assert k1 == pair_key(arm3, Q4[0], Q4[1], replace(FAST, polish_evaluations=5))
+    ur5 = load_builtin_robot("ur5")
+    qa, qb = np.zeros(6), np.full(6, 0.3)
+    default, explicit = TransferParams(), TransferParams(polish_evaluations=3000)
+    assert default.polish_budget(6) == 3000
+    assert pair_key(ur5, qa, qb, default, rule="polish") == pair_key(
+        ur5, qa, qb, explicit, rule="polish"
+    )
+    assert pair_key(ur5, qa, qb, default, rule="polish") != pair_key(
+        ur5, qa, qb, TransferParams(polish_evaluations=1500), rule="polish"
+    )
     out = serial_matrix.outcomes[(0, 1)]
     assert PairOutcome.from_dict(out.as_dict()) == out
     failed = PairOutcome(PairStatus.FAILED, math.inf, math.inf, (), 1, 0, 0.0, "why")

@@ -561,19 +561,23 @@ def test_params_validation() -> None:
 SPHERICAL_WRIST_URDF = Path(__file__).resolve().parents[1] / "data" / "spherical_wrist6.urdf"
 
 
-def test_spherical_wrist_has_the_same_configurations_at_every_spin() -> None:
+@pytest.mark.parametrize("approach", ["z", "-z"])
+def test_spherical_wrist_has_the_same_configurations_at_every_spin(approach: str) -> None:
     """A generic six-axis arm with a spherical wrist and the tool on the last joint's axis: the
     wrist centre does not move with the spin, so every spin sample of a pose has the same
     configurations (8 where the back-shoulder ones reach). Continuation seeds the next sample
     with the last joint turned by the spin step: a run from the previous solution alone spread
-    the spin over three joints and missed whole families at some samples (point 17 here)."""
+    the spin over three joints and missed whole families at some samples (point 17 here). With
+    the approach axis -z the spin joint turns the other way."""
     robot = load_robot(SPHERICAL_WRIST_URDF, tool_frame="tool")
     rng = np.random.default_rng(1)
     targets = []
     for _ in range(40):
         R, p = forward_pose(robot, rng.uniform(-math.pi, math.pi, 6))
-        targets.append(PoseTarget(p, R[:, 2]))
-    res = solve_poses(robot, targets, params=PoseIKParams(include_copies=False))
+        targets.append(PoseTarget(p, R[:, 2] if approach == "z" else -R[:, 2]))
+    res = solve_poses(
+        robot, targets, params=PoseIKParams(include_copies=False), approach_axis=approach
+    )
     counts = [[len(r.at_spin(float(s))) for s in r.spin_samples_deg] for r in res]
     assert all(min(c) == max(c) for c in counts), counts
     assert sum(c[0] == 8 for c in counts) >= 36 and all(c[0] in (4, 8) for c in counts)
