@@ -54,7 +54,7 @@ meet it); every returned solution is checked again by pinocchio's forward kinema
   uniform seeds at its first spin sample, ``n_follow_seeds`` at the others; then, round after
   round, every new solution seeds the neighbouring spin samples of its point (continuation: the
   previous sample's solutions seed the next, both ways round a free spin; where the last joint's
-  axis is the approach axis through the tool origin, as a UR's tool0 or a flange, also with that
+  axis is the approach axis through the tool origin, as a UR's tool0 or a flange, with that
   joint turned by the spin step, which solves the next sample exactly) and, on 6-joint arms,
   its own sample with its wrist flip (``q₄+π, -q₅, q₆+π``) and elbow flip (``q₂+q₃, -q₃, q₄+q₃``)
   reflections; a solution near a fold (``σ_min < 1e-2 σ_max`` of its 6×n Jacobian) also seeds
@@ -1229,17 +1229,18 @@ def _search(
     new = run_round(seeds, kind, free_run=free, into_limits=not free, follow=False)
 
     def turned(q: FloatArray, k: int, nb: int) -> list[FloatArray]:
-        """A neighbouring sample's seed from solution ``q`` of pose ``k``: its spin joint
-        turned by the spin difference (an exact solution), besides ``q`` itself. A run from
-        ``q`` alone spreads the spin over every joint that can turn the tool, and near a
-        wrist that is close to aligned with the shoulder it can take 50 iterations."""
+        """A neighbouring sample's seed from solution ``q`` of pose ``k``: with a spin joint,
+        ``q`` with that joint turned by the spin difference (an exact solution there, found in
+        one iteration); else ``q`` itself. A run from ``q`` spreads the spin over every joint
+        that can turn the tool, and near a wrist close to aligned with the shoulder it can
+        take 50 iterations."""
         if chain.spin_joint is None:
             return [q]
         d = math.radians(poses[nb].spin_deg - poses[k].spin_deg)
         d = math.remainder(d, 2.0 * math.pi)
         t = q.copy()
         t[chain.spin_joint] += chain.spin_sign * d
-        return [q, t]
+        return [t]
 
     for _ in range(prm.max_rounds):
         seeds = []

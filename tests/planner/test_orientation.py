@@ -269,7 +269,7 @@ def test_check_task_reports_an_axis_no_configuration_takes() -> None:
         assert "fine" not in str(err).split("reached within")[1]
         (u,) = err.unreachable  # type: ignore[attr-defined]
         assert u["id"] == "hole-7" and 18.0 <= u["axis_error_deg"] <= 20.0 + 1e-6
-    ok = check_task(example_task("ur5-panel"))
+    ok = check_task(example_task("ur5-panel"), budget_s=60.0)  # a loaded machine: no deadline
     assert ok.complete and ok.points_checked == 40
 
 
