@@ -70,15 +70,18 @@ USER 10001:10001
 WORKDIR /home/cycletime
 
 # Check that the native libraries load (they were stripped in the build stage), and compile
-# the numba kernels once into the image's cache: a container's first pair is then as fast as
-# the others (on a CPU unlike the build machine's, numba compiles them again on first use).
+# the numba kernels once into the image's cache (a pair, and a lazy matrix's estimates): a
+# container's first pair is then as fast as the others (on a CPU unlike the build machine's, numba compiles them again on first use).
 RUN python -c "import numpy as np, planner, matplotlib.pyplot as plt, io, uvloop, httptools, \
 pydantic_core, distributed, msgpack, yaml, scipy.optimize, PIL.Image; \
 plt.plot([0, 1]); plt.savefig(io.BytesIO(), format='png'); \
 r = planner.load_builtin_robot('arm3'); \
 o = planner.compute_pair(r, np.array([-0.5, 0.3, -1.0]), np.array([0.4, 0.5, -0.8]), \
     planner.TransferParams.from_dict({'max_evaluations': 8})); \
-assert o.ok, o"
+assert o.ok, o; \
+from planner.lazy import LazyMatrix, MatrixParams; \
+lm = LazyMatrix(r, np.linspace(-0.5, 0.5, 18).reshape(6, 3), planner.TransferParams(), \
+    MatrixParams(), ~np.eye(6, dtype=bool)); lm.estimate()"
 
 VOLUME ["/data"]
 # 8000: the REST API. 8786: the Dask scheduler, 8787: its HTTP endpoints (/health), when the
