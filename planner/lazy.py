@@ -177,10 +177,15 @@ def velocity_bound(
     out = np.empty((len(q_from), len(q_to)))
     rows = max(1, 2_000_000 // max(1, len(q_to) * q_to.shape[1]))  # ~16 MB per block
     for a in range(0, len(q_from), rows):
-        d = q_to[None, :, :] - q_from[a : a + rows, None, :]
-        t = np.where(d >= 0.0, d / v_upper, d / v_lower)
-        out[a : a + rows] = np.max(t, axis=-1)
+        out[a : a + rows] = _slowest_joint_s(
+            q_to[None, :, :] - q_from[a : a + rows, None, :], v_lower, v_upper
+        )
     return out
+
+
+def _slowest_joint_s(d: FloatArray, v_lower: FloatArray, v_upper: FloatArray) -> FloatArray:
+    """(...) the velocity bounds of the joint moves ``d`` (..., n_dof), s."""
+    return np.asarray(np.max(np.where(d >= 0.0, d / v_upper, d / v_lower), axis=-1), dtype=float)
 
 
 class MatrixSource(Protocol):
@@ -296,7 +301,7 @@ class LazyMatrix:
     pairs_computed: int = 0
     pairs_reused: int = 0
     _est: FloatArray = field(init=False, repr=False)
-    _line: FloatArray = field(init=False, repr=False)
+    _lines: dict[Pair, float] = field(init=False, repr=False)  # timed lines' finite times, s
     _base: FloatArray = field(init=False, repr=False)
     _pre_i: IntArray = field(init=False, repr=False)
     _pre_j: IntArray = field(init=False, repr=False)
@@ -307,7 +312,7 @@ class LazyMatrix:
     def __post_init__(self) -> None:
         n = len(self.q)
         self._est = np.full((n, n), math.inf)
-        self._line = np.full((n, n), math.nan)
+        self._lines = {}
         self._base = np.full((n, n), math.inf)
         np.fill_diagonal(self._base, 0.0)
         self._pre_i = self._pre_j = np.zeros(0, dtype=np.int64)
@@ -343,7 +348,6 @@ class LazyMatrix:
             pre[rows[have], out_i[:, :k].ravel()[have]] = True
             have = in_i[:, :k].ravel() >= 0
             pre[in_i[:, :k].ravel()[have], rows[have]] = True
-        pre &= self.needed
         if self._reversible:
             pre |= pre.T
         timer = PathTimer(self.robot, 0, TimingParams(n_intervals=p.line_intervals))
@@ -351,10 +355,16 @@ class LazyMatrix:
         t = timer.line_times(
             self.q[ii], self.q[jj], threads=min(ESTIMATE_THREADS, default_workers())
         )
-        self._line[ii, jj] = t
         if self._reversible:
-            self._line[jj, ii] = t
             ii, jj, t = np.concatenate([ii, jj]), np.concatenate([jj, ii]), np.concatenate([t, t])
+        finite = np.isfinite(t)
+        self._lines = dict(
+            zip(
+                zip(ii[finite].tolist(), jj[finite].tolist(), strict=True),
+                t[finite].tolist(),
+                strict=True,
+            )
+        )
         self.pairs_estimated = int(pre.sum())
         del pre
         # A line that cannot be timed keeps the far estimate; a mirrored pair the plan may not
@@ -371,12 +381,6 @@ class LazyMatrix:
         self._base = base
         self._refresh()
 
-    def _pair_bounds(self, ii: IntArray, jj: IntArray) -> FloatArray:
-        """(P,) velocity bounds of the pairs ``(ii[p], jj[p])``, s."""
-        d = self.q[jj] - self.q[ii]
-        t = np.where(d >= 0.0, d / self.robot.v_upper, d / self.robot.v_lower)
-        return np.asarray(np.max(t, axis=-1) if len(d) else np.zeros(0), dtype=float)
-
     def _model(self) -> tuple[float, float]:
         """``(a, b)`` of the estimate ``a * line + b * bound`` of an optimized time, s.
 
@@ -392,14 +396,14 @@ class LazyMatrix:
         line time, ``b`` is 0 (the ratio alone); under 8 pairs, the benchmark's ratio.
         """
         rows = [
-            (o.duration_s, self._line[i, j], i, j)
-            for (i, j), o in self.outcomes.items()
-            if o.ok and o.duration_s > 0 and math.isfinite(self._line[i, j])
+            (o.duration_s, self._lines[p], *p)
+            for p, o in self.outcomes.items()
+            if o.ok and o.duration_s > 0 and p in self._lines
         ]
         if len(rows) < 8:  # too few to measure: the benchmark's ratio
             return 1.0 / 1.027, 0.0
-        t, line = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
-        bound = self._pair_bounds(np.array([r[2] for r in rows]), np.array([r[3] for r in rows]))
+        t, line, ii, jj = (np.array(col) for col in zip(*rows, strict=True))
+        bound = _slowest_joint_s(self.q[jj] - self.q[ii], self.robot.v_lower, self.robot.v_upper)
         bound = np.where(np.isfinite(bound), bound, 0.0)
         a, b = 1.0, 0.0
         spread = bound / line

@@ -115,32 +115,32 @@ def test_estimates_fit_the_line_time_and_the_velocity_bound() -> None:
     lm = LazyMatrix(robot, q, TransferParams(), MatrixParams(prefilter=8), needed, clustered=True)
     lm.estimate()
     bound = velocity_bound(q, q, robot.v_lower, robot.v_upper)
-    pre = [(int(i), int(j)) for i, j in zip(*np.nonzero(np.isfinite(lm._line)), strict=True)]
+    pre = sorted(lm._lines)
     pre = [p for p in pre if p[0] < p[1]]  # arm3 is time-reversible: one direction each
     assert len(pre) > MODEL_MIN_PAIRS + 10
 
     def outcome(i: int, j: int, t: float) -> PairOutcome:
-        return PairOutcome("ok", t, float(lm._line[i, j]), (), 1, 1, 0.0)
+        return PairOutcome("ok", t, lm._lines[i, j], (), 1, 1, 0.0)
 
-    truth = {p: 0.7 * lm._line[p] + 0.35 * bound[p] for p in pre}
+    truth = {p: 0.7 * lm._lines[p] + 0.35 * bound[p] for p in pre}
     lm.outcomes.update({p: outcome(*p, truth[p]) for p in pre[:MODEL_MIN_PAIRS]})
     lm._refresh()
     est = lm.cost_matrix()
     for p in pre[MODEL_MIN_PAIRS:]:  # the model is exact on this synthetic truth
         assert est[p] == pytest.approx(max(truth[p], bound[p]), rel=1e-9)
         assert est[p[1], p[0]] == est[p]
-    lm.outcomes = {p: outcome(*p, 0.9 * lm._line[p]) for p in pre[:8]}
+    lm.outcomes = {p: outcome(*p, 0.9 * lm._lines[p]) for p in pre[:8]}
     lm._refresh()
     est = lm.cost_matrix()
     for p in pre[8:]:  # few pairs: the ratio alone
-        assert est[p] == pytest.approx(max(0.9 * lm._line[p], bound[p]), rel=1e-9)
+        assert est[p] == pytest.approx(max(0.9 * lm._lines[p], bound[p]), rel=1e-9)
     lm.clustered = False  # one configuration per point: the ratio alone, at its 25 % quantile
     lm.outcomes = {p: outcome(*p, truth[p]) for p in pre[:MODEL_MIN_PAIRS]}
     lm._refresh()
     est = lm.cost_matrix()
-    ratio = np.quantile([truth[p] / lm._line[p] for p in pre[:MODEL_MIN_PAIRS]], 0.25)
+    ratio = np.quantile([truth[p] / lm._lines[p] for p in pre[:MODEL_MIN_PAIRS]], 0.25)
     for p in pre[MODEL_MIN_PAIRS:]:
-        assert est[p] == pytest.approx(max(ratio * lm._line[p], bound[p]), rel=1e-9)
+        assert est[p] == pytest.approx(max(ratio * lm._lines[p], bound[p]), rel=1e-9)
 
 
 def test_estimates_stay_infinite_where_the_plan_may_not_go() -> None:
@@ -156,7 +156,7 @@ def test_estimates_stay_infinite_where_the_plan_may_not_go() -> None:
     needed[:, 0] = False  # node 0 is the start of an open path
     lm = LazyMatrix(robot, q, TransferParams(), MatrixParams(prefilter=6), needed)
     lm.estimate()
-    lm.outcomes[(0, 1)] = PairOutcome("ok", 0.5, float(lm._line[0, 1]), (), 1, 1, 0.0)
+    lm.outcomes[(0, 1)] = PairOutcome("ok", 0.5, lm._lines.get((0, 1), np.nan), (), 1, 1, 0.0)
     lm._refresh()
     est = lm.cost_matrix()
     assert np.isinf(est[1:, 0]).all() and est[0, 0] == 0.0
