@@ -1228,25 +1228,24 @@ def _search(
         seeds.extend((k, q) for q in block)
     new = run_round(seeds, kind, free_run=free, into_limits=not free, follow=False)
 
-    def turned(q: FloatArray, k: int, nb: int) -> list[FloatArray]:
+    def turned(q: FloatArray, k: int, nb: int) -> FloatArray:
         """A neighbouring sample's seed from solution ``q`` of pose ``k``: with a spin joint,
         ``q`` with that joint turned by the spin difference (an exact solution there, found in
         one iteration); else ``q`` itself. A run from ``q`` spreads the spin over every joint
         that can turn the tool, and near a wrist close to aligned with the shoulder it can
         take 50 iterations."""
         if chain.spin_joint is None:
-            return [q]
+            return q
         d = math.radians(poses[nb].spin_deg - poses[k].spin_deg)
-        d = math.remainder(d, 2.0 * math.pi)
         t = q.copy()
-        t[chain.spin_joint] += chain.spin_sign * d
-        return [t]
+        t[chain.spin_joint] += chain.spin_sign * math.remainder(d, 2.0 * math.pi)
+        return t
 
     for _ in range(prm.max_rounds):
         seeds = []
         for k, q in new:
             for nb in poses[k].neighbours:
-                seeds.extend((nb, x) for x in turned(q, k, nb))
+                seeds.append((nb, turned(q, k, nb)))
             seeds.extend((k, r) for r in reflections(q))
         if new and free:
             seeds.extend(solver.fold_siblings(new))
@@ -1282,11 +1281,10 @@ def _search(
         new = run_round(seeds, kind, free_run=False, into_limits=True, follow=False)
         for _ in range(prm.max_rounds):
             seeds = [
-                (nb, x)
+                (nb, turned(q, k, nb))
                 for k, q in new
                 for nb in poses[k].neighbours
                 if nb in lacking_set
-                for x in turned(q, k, nb)
             ]
             if not seeds:
                 break
