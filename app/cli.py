@@ -368,8 +368,7 @@ class _ProgressBar(PlanCallbacks):
 def _load_task(arg: str) -> Task:
     """The task of ``plan``'s argument: a JSON file (its ``robot.urdf_file`` read relative to
     the file's directory) or ``example:NAME``."""
-    from planner import Task
-    from planner.examples import example_task
+    from planner import Task, example_task
 
     if arg.startswith("example:"):
         return Task.from_dict(example_task(arg.split(":", 1)[1]))
@@ -412,7 +411,7 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def _example(args: argparse.Namespace) -> int:
-    from planner.examples import example_task
+    from planner import example_task
 
     json.dump(example_task(args.name), sys.stdout, indent=2)
     sys.stdout.write("\n")

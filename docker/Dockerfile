@@ -79,7 +79,7 @@ r = planner.load_builtin_robot('arm3'); \
 o = planner.compute_pair(r, np.array([-0.5, 0.3, -1.0]), np.array([0.4, 0.5, -0.8]), \
     planner.TransferParams.from_dict({'max_evaluations': 8})); \
 assert o.ok, o; \
-from planner.lazy import LazyMatrix, MatrixParams; \
+from planner.matrix.lazy import LazyMatrix, MatrixParams; \
 lm = LazyMatrix(r, np.linspace(-0.5, 0.5, 18).reshape(6, 3), planner.TransferParams(), \
     MatrixParams(), ~np.eye(6, dtype=bool)); lm.estimate()"
 

@@ -1,9 +1,23 @@
 """cycletime's planner: minimum-time rest-to-rest transfers for drilling and spot-welding robots.
 
-The pure library behind the service: robot models (URDF via pinocchio), cubic Hermite transfer
-paths, TOPP-RA timing (toppra) verified against the limits, and optimized transfers. It never
-imports the service (``app``), FastAPI or pydantic. Importing it loads neither pinocchio nor
-toppra; they are loaded on first use.
+The pure library behind the service. It never imports the service (``app``), FastAPI or
+pydantic. Importing it loads neither pinocchio nor toppra; they are loaded on first use. Every
+public name is re-exported here: callers (the service included) import from ``planner``.
+
+The package, from the bottom up (a layer imports only the layers below it; a test enforces it):
+
+* foundation: :mod:`planner.exceptions`, :mod:`planner.params`, :mod:`planner.types`,
+  :mod:`planner.document`;
+* :mod:`planner.kinematics`: the robot model (URDF, pinocchio), tool forward kinematics,
+  position and pose IK;
+* :mod:`planner.timing`: Hermite paths, TOPP-RA timing and its compiled kernels, transfers;
+* :mod:`planner.matrix`: the T_ij fill over any executor, the lazy matrix;
+* :mod:`planner.sequencing`: the genetic algorithm, the GTSP over candidates, Held-Karp, stop
+  criteria;
+* the pipeline: :mod:`planner.task` (the task document) → :mod:`planner.candidates` (IK per
+  point) → :mod:`planner.plan` (the stages) → :mod:`planner.result` (the typed result), with
+  :mod:`planner.legs` (legs and their trajectories) and :mod:`planner.examples`;
+* :mod:`planner.outputs`: controller programs (URScript, CSV) and pictures.
 
 Units are SI throughout: rad, rad/s, rad/s², N·m, s (m, m/s, N for prismatic joints).
 """
@@ -15,7 +29,6 @@ import logging
 from planner.document import Document as Document
 from planner.document import DocumentField as DocumentField
 from planner.document import document_fields as document_fields
-from planner.exact import held_karp as held_karp
 from planner.examples import EXAMPLES as EXAMPLES
 from planner.examples import example_task as example_task
 from planner.exceptions import (
@@ -48,37 +61,42 @@ from planner.exceptions import (
 from planner.exceptions import (
     UrdfParseError as UrdfParseError,
 )
-from planner.executors import SerialExecutor as SerialExecutor
-from planner.executors import default_workers as default_workers
-from planner.executors import make_executor as make_executor
-from planner.export import CB3_PERIOD_S as CB3_PERIOD_S
-from planner.export import E_SERIES_PERIOD_S as E_SERIES_PERIOD_S
-from planner.export import CycleSetpoints as CycleSetpoints
-from planner.export import ExportParams as ExportParams
-from planner.export import ToolPose as ToolPose
-from planner.export import cycle_setpoints as cycle_setpoints
-from planner.export import tool_pose as tool_pose
-from planner.ik import IKChoice as IKChoice
-from planner.ik import IKParams as IKParams
-from planner.ik import IKResult as IKResult
-from planner.ik import IKSolution as IKSolution
-from planner.ik import forward_position as forward_position
-from planner.ik import solve_points as solve_points
-from planner.ik import solve_position_ik as solve_position_ik
-from planner.inspection import JointInspection as JointInspection
-from planner.inspection import RobotInspection as RobotInspection
-from planner.inspection import inspect_robot as inspect_robot
+from planner.exceptions import json_safe as json_safe
+from planner.kinematics.ik import IKChoice as IKChoice
+from planner.kinematics.ik import IKParams as IKParams
+from planner.kinematics.ik import IKResult as IKResult
+from planner.kinematics.ik import IKSolution as IKSolution
+from planner.kinematics.ik import forward_position as forward_position
+from planner.kinematics.ik import solve_points as solve_points
+from planner.kinematics.ik import solve_position_ik as solve_position_ik
+from planner.kinematics.inspection import JointInspection as JointInspection
+from planner.kinematics.inspection import RobotInspection as RobotInspection
+from planner.kinematics.inspection import inspect_robot as inspect_robot
+from planner.kinematics.robot import BUILTIN_ROBOTS as BUILTIN_ROBOTS
+from planner.kinematics.robot import Robot as Robot
+from planner.kinematics.robot import load_builtin_robot as load_builtin_robot
+from planner.kinematics.robot import load_robot as load_robot
+from planner.kinematics.tool import ToolPose as ToolPose
+from planner.kinematics.tool import tool_pose as tool_pose
 from planner.legs import leg_trajectory as leg_trajectory
 from planner.legs import retime_leg as retime_leg
-from planner.matrix import PairOutcome as PairOutcome
-from planner.matrix import PairStatus as PairStatus
-from planner.matrix import PairStore as PairStore
-from planner.matrix import TransferMatrix as TransferMatrix
-from planner.matrix import compute_pair as compute_pair
-from planner.matrix import fill_transfer_matrix as fill_transfer_matrix
-from planner.matrix import pair_key as pair_key
-from planner.path import HermitePath as HermitePath
-from planner.path import PathLike as PathLike
+from planner.matrix.executors import SerialExecutor as SerialExecutor
+from planner.matrix.executors import default_workers as default_workers
+from planner.matrix.executors import make_executor as make_executor
+from planner.matrix.fill import PairOutcome as PairOutcome
+from planner.matrix.fill import PairStatus as PairStatus
+from planner.matrix.fill import PairStore as PairStore
+from planner.matrix.fill import TransferMatrix as TransferMatrix
+from planner.matrix.fill import compute_pair as compute_pair
+from planner.matrix.fill import fill_transfer_matrix as fill_transfer_matrix
+from planner.matrix.fill import pair_key as pair_key
+from planner.outputs.export import CB3_PERIOD_S as CB3_PERIOD_S
+from planner.outputs.export import E_SERIES_PERIOD_S as E_SERIES_PERIOD_S
+from planner.outputs.export import CycleSetpoints as CycleSetpoints
+from planner.outputs.export import ExportParams as ExportParams
+from planner.outputs.export import cycle_setpoints as cycle_setpoints
+from planner.outputs.plot import plot_plan as plot_plan
+from planner.outputs.plot import save_plan_plot as save_plan_plot
 from planner.plan import STAGES as STAGES
 from planner.plan import SUBMIT_IK_BUDGET_S as SUBMIT_IK_BUDGET_S
 from planner.plan import Nodes as Nodes
@@ -86,8 +104,6 @@ from planner.plan import PlanCallbacks as PlanCallbacks
 from planner.plan import TaskCheck as TaskCheck
 from planner.plan import check_task as check_task
 from planner.plan import plan as plan
-from planner.plot import plot_plan as plot_plan
-from planner.plot import save_plan_plot as save_plan_plot
 from planner.result import BaselineLeg as BaselineLeg
 from planner.result import Baselines as Baselines
 from planner.result import ConventionalBaseline as ConventionalBaseline
@@ -103,39 +119,38 @@ from planner.result import RobotInfo as RobotInfo
 from planner.result import SampledTrajectory as SampledTrajectory
 from planner.result import SequencerInfo as SequencerInfo
 from planner.result import StartInfo as StartInfo
-from planner.robot import BUILTIN_ROBOTS as BUILTIN_ROBOTS
-from planner.robot import Robot as Robot
-from planner.robot import load_builtin_robot as load_builtin_robot
-from planner.robot import load_robot as load_robot
-from planner.sequencer import GAParams as GAParams
-from planner.sequencer import SequencerCallbacks as SequencerCallbacks
-from planner.sequencer import SequenceResult as SequenceResult
-from planner.sequencer import solve_sequence as solve_sequence
-from planner.sequencer import tour_cost as tour_cost
-from planner.stop import FirstOf as FirstOf
-from planner.stop import MaxIterations as MaxIterations
-from planner.stop import MaxRuntime as MaxRuntime
-from planner.stop import NoImprovement as NoImprovement
-from planner.stop import StopCriterion as StopCriterion
+from planner.sequencing.exact import held_karp as held_karp
+from planner.sequencing.sequencer import GAParams as GAParams
+from planner.sequencing.sequencer import SequencerCallbacks as SequencerCallbacks
+from planner.sequencing.sequencer import SequenceResult as SequenceResult
+from planner.sequencing.sequencer import solve_sequence as solve_sequence
+from planner.sequencing.sequencer import tour_cost as tour_cost
+from planner.sequencing.stop import FirstOf as FirstOf
+from planner.sequencing.stop import MaxIterations as MaxIterations
+from planner.sequencing.stop import MaxRuntime as MaxRuntime
+from planner.sequencing.stop import NoImprovement as NoImprovement
+from planner.sequencing.stop import StopCriterion as StopCriterion
 from planner.task import START_ID as START_ID
 from planner.task import PlanOptions as PlanOptions
 from planner.task import Task as Task
 from planner.task import TaskPoint as TaskPoint
 from planner.task import robot_from_spec as robot_from_spec
-from planner.timing import PathTimer as PathTimer
-from planner.timing import TimingParams as TimingParams
-from planner.timing import TimingResult as TimingResult
-from planner.timing import TimingStatus as TimingStatus
-from planner.timing import Trajectory as Trajectory
-from planner.timing import TrajectorySamples as TrajectorySamples
-from planner.timing import Verification as Verification
-from planner.timing import sample_with_torques as sample_with_torques
-from planner.timing import time_path as time_path
-from planner.timing import verify_trajectory as verify_trajectory
-from planner.transfer import TransferParams as TransferParams
-from planner.transfer import TransferResult as TransferResult
-from planner.transfer import TransferStatus as TransferStatus
-from planner.transfer import optimize_transfer as optimize_transfer
+from planner.timing.path import HermitePath as HermitePath
+from planner.timing.path import PathLike as PathLike
+from planner.timing.timer import PathTimer as PathTimer
+from planner.timing.timer import TimingParams as TimingParams
+from planner.timing.timer import TimingResult as TimingResult
+from planner.timing.timer import TimingStatus as TimingStatus
+from planner.timing.timer import Trajectory as Trajectory
+from planner.timing.timer import TrajectorySamples as TrajectorySamples
+from planner.timing.timer import Verification as Verification
+from planner.timing.timer import sample_with_torques as sample_with_torques
+from planner.timing.timer import time_path as time_path
+from planner.timing.timer import verify_trajectory as verify_trajectory
+from planner.timing.transfer import TransferParams as TransferParams
+from planner.timing.transfer import TransferResult as TransferResult
+from planner.timing.transfer import TransferStatus as TransferStatus
+from planner.timing.transfer import optimize_transfer as optimize_transfer
 
 __all__ = [
     "BUILTIN_ROBOTS",
@@ -223,6 +238,7 @@ __all__ = [
     "forward_position",
     "held_karp",
     "inspect_robot",
+    "json_safe",
     "leg_trajectory",
     "load_builtin_robot",
     "load_robot",

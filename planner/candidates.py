@@ -1,10 +1,10 @@
 """The candidate configurations of every task point, and the one-per-point choice.
 
 A point given as a configuration has one candidate. A position point has its IK solutions
-(:func:`planner.ik.solve_points`). A point with an axis has every solution of its pose at every
-spin sample (:func:`planner.pose_ik.solve_poses`): the branches × spin samples it reaches, each
-in one whole-turn copy per joint (the copy nearest the middle of the joint's range: the ±2π
-copies of a UR joint are the same pose, and a cycle that winds a joint a turn further gains
+(:func:`planner.kinematics.ik.solve_points`). A point with an axis has every solution of its pose at
+every spin sample (:func:`planner.kinematics.pose_ik.solve_poses`): the branches × spin samples it
+reaches, each in one whole-turn copy per joint (the copy nearest the middle of the joint's range:
+the ±2π copies of a UR joint are the same pose, and a cycle that winds a joint a turn further gains
 nothing but cable twist). :func:`point_candidates` collects them; ``fixed`` marks the choice of
 the one-configuration-per-point policy: for an axis point the consistent branch (the branch
 present at most points, ties by the smaller summed distance to the reference) at the reference
@@ -22,12 +22,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from planner.exceptions import IKError
-from planner.ik import solve_points
-from planner.pose_ik import PoseIKParams, PosesIK, PoseTarget, solve_poses
+from planner.kinematics.ik import solve_points
+from planner.kinematics.pose_ik import PoseIKParams, PosesIK, PoseTarget, solve_poses
 from planner.types import FloatArray
 
 if TYPE_CHECKING:
-    from planner.robot import Robot
+    from planner.kinematics.robot import Robot
     from planner.task import Task
 
 __all__ = ["PointCandidates", "point_candidates", "reference_spin_deg"]
@@ -239,7 +239,7 @@ def _middle(robot: Robot) -> FloatArray:
 
 
 def _position_labels(robot: Robot, qs: FloatArray) -> list[str]:
-    from planner.ik import branch_label
+    from planner.kinematics.ik import branch_label
 
     return [branch_label(robot, q) for q in qs]
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from planner.exceptions import PlannerError, TransferError
 from planner.result import Leg, LegUsage, PlanResult, SampledTrajectory
-from planner.timing import (
+from planner.timing.timer import (
     TimingParams,
     Trajectory,
     sample_with_torques,
@@ -29,8 +29,8 @@ from planner.types import FloatArray
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-    from planner.matrix import TransferMatrix
-    from planner.robot import Robot
+    from planner.kinematics.robot import Robot
+    from planner.matrix.fill import TransferMatrix
     from planner.task import PlanOptions
 
 __all__ = ["build_leg", "leg_trajectory", "retime_leg", "saving_pct"]

@@ -1,10 +1,10 @@
 """Reading the planner's parameter dataclasses from plain mappings (parsed JSON or TOML).
 
-Every settings class of the planner (:class:`~planner.timing.TimingParams`,
-:class:`~planner.transfer.TransferParams`, :class:`~planner.sequencer.GAParams`,
-:class:`~planner.ik.IKParams`) is a frozen dataclass that validates itself in ``__post_init__``;
-its ``from_dict`` is a thin wrapper of :func:`params_from_dict`, so that they all read a mapping
-the same way:
+Every settings class of the planner (:class:`~planner.timing.timer.TimingParams`,
+:class:`~planner.timing.transfer.TransferParams`, :class:`~planner.sequencing.sequencer.GAParams`,
+:class:`~planner.kinematics.ik.IKParams`) is a frozen dataclass that validates itself in
+``__post_init__``; its ``from_dict`` is a thin wrapper of :func:`params_from_dict`, so that they all
+read a mapping the same way:
 
 * an unknown key is an error naming the key, where it is, the allowed names and the closest
   allowed name (``difflib``);
@@ -54,7 +54,8 @@ def params_from_dict(
         type is a dataclass takes a nested mapping (read recursively) or an instance.
     error
         Class of every error raised, whatever level it comes from (e.g.
-        :class:`~planner.exceptions.TransferError` for :class:`~planner.transfer.TransferParams`,
+        :class:`~planner.exceptions.TransferError` for
+        :class:`~planner.timing.transfer.TransferParams`,
         :class:`~planner.exceptions.TaskError` for a task document). An error of the
         constructor that is already of this class and needs no path keeps its identity.
     prefix

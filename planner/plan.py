@@ -37,12 +37,11 @@ import numpy as np
 
 from planner.candidates import PointCandidates, point_candidates, solve_axis_points
 from planner.exceptions import IKError, PlannerError, TaskError, TransferError
-from planner.export import tool_pose
-from planner.gtsp import solve_gtsp
-from planner.ik import forward_position, solve_points, solve_position_ik
-from planner.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
+from planner.kinematics.ik import forward_position, solve_points, solve_position_ik
+from planner.kinematics.tool import tool_pose
 from planner.legs import build_leg, saving_pct
-from planner.matrix import fill_transfer_matrix, lexicographic_ranks
+from planner.matrix.fill import fill_transfer_matrix, lexicographic_ranks
+from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
 from planner.result import (
     BaselineLeg,
     Baselines,
@@ -58,14 +57,15 @@ from planner.result import (
     SequencerInfo,
     StartInfo,
 )
-from planner.sequencer import GAParams, SequenceResult, solve_sequence
+from planner.sequencing.gtsp import solve_gtsp
+from planner.sequencing.sequencer import GAParams, SequenceResult, solve_sequence
 from planner.task import START_ID, Task, robot_from_spec
 from planner.types import FloatArray, IntArray
 
 if TYPE_CHECKING:
-    from planner.matrix import PairOutcome, PairStore, TransferMatrix
-    from planner.robot import Robot
-    from planner.transfer import TransferParams
+    from planner.kinematics.robot import Robot
+    from planner.matrix.fill import PairOutcome, PairStore, TransferMatrix
+    from planner.timing.transfer import TransferParams
 
 __all__ = [
     "MAX_CANDIDATE_NODES",
@@ -908,8 +908,8 @@ def plan(
         Stage, progress, pair and cancellation hooks (:class:`PlanCallbacks`).
     known, store
         Outcomes already computed, keyed by node pair, and a durable
-        :class:`~planner.matrix.PairStore` keyed by content (see
-        :func:`planner.matrix.fill_transfer_matrix`).
+        :class:`~planner.matrix.fill.PairStore` keyed by content (see
+        :func:`planner.matrix.fill.fill_transfer_matrix`).
 
     Returns
     -------
@@ -1001,7 +1001,7 @@ def _polish(
     legs_ij: Sequence[tuple[int, int]],
 ) -> TransferMatrix:
     """The ``polish`` stage: the search of every leg of the order continued from its solution
-    (:func:`planner.matrix.polish_pair`, ``options.transfer.polish_evaluations``), through the
+    (:func:`planner.matrix.fill.polish_pair`, ``options.transfer.polish_evaluations``), through the
     same executor and pair store (under the polish rule); a copy of the matrix with those cells
     faster, for the legs only."""
     computed = sorted({matrix.source[p][0] for p in legs_ij if p in matrix.source})
@@ -1139,11 +1139,11 @@ def _full_computations(task: Task, nodes: Nodes, robot: Robot) -> int:
     """Computations of the full matrix: the ordered pairs a plan may use (an open path never
     enters the start; no pair within a point's candidates), one per unordered pair for a
     time-reversible robot, and the cold partners of warm-started pairs (see
-    :mod:`planner.matrix`) otherwise."""
+    :mod:`planner.matrix.fill`) otherwise."""
     needed = _needed(task, nodes)
     if robot.is_time_reversible:
         return int(np.triu(needed | needed.T, 1).sum())
-    # A needed pair searched warm brings its cold reverse along (planner.matrix): count those
+    # A needed pair searched warm brings its cold reverse along (planner.matrix.fill): count those
     # reverses that are not needed themselves (an open path's moves into the start).
     rank = lexicographic_ranks(nodes.q)
     warm = rank[:, None] > rank[None, :]

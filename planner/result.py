@@ -14,9 +14,9 @@ import numpy as np
 
 from planner.document import OMIT_NONE, Document, json_key
 from planner.exceptions import PlannerError
-from planner.path import HermitePath
 from planner.task import PlanOptions
-from planner.timing import TrajectorySamples, Verification
+from planner.timing.path import HermitePath
+from planner.timing.timer import TrajectorySamples, Verification
 
 __all__ = [
     "BaselineLeg",

@@ -35,12 +35,12 @@ from pathlib import Path
 from typing import Any
 
 from planner.exceptions import PlannerError, TaskError
-from planner.ik import IKParams
-from planner.lazy import MatrixParams
-from planner.robot import Robot, load_builtin_robot, load_robot
-from planner.sequencer import GAParams
-from planner.transfer import TransferParams
-from planner.urdf import read_urdf_text
+from planner.kinematics.ik import IKParams
+from planner.kinematics.robot import Robot, load_builtin_robot, load_robot
+from planner.kinematics.urdf import read_urdf_text
+from planner.matrix.lazy import MatrixParams
+from planner.sequencing.sequencer import GAParams
+from planner.timing.transfer import TransferParams
 
 __all__ = [
     "IK_POLICIES",
@@ -103,7 +103,7 @@ class TaskPoint:
         ``options.ik.spin_step_deg``), ``"fixed"`` (``spin_deg``) or ``"range"``
         (``spin_range_deg``); ``None``: the task default (``options.tool.spin``).
     spin_deg
-        The fixed spin, deg, from the reference direction (see :mod:`planner.pose_ik`).
+        The fixed spin, deg, from the reference direction (see :mod:`planner.kinematics.pose_ik`).
     spin_range_deg
         ``(lo, hi)`` the allowed spins, deg, ``lo <= hi``, at most one turn wide.
     axis_tolerance_deg

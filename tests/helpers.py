@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from planner.matrix import PairOutcome
+    from planner.matrix.fill import PairOutcome
 
 __all__ = ["DictStore", "vendor_urdf"]
 
@@ -34,7 +34,7 @@ def vendor_urdf(relpath: str) -> Path:
 
 
 class DictStore:
-    """An in-memory :class:`planner.matrix.PairStore` (``gets`` counts its reads)."""
+    """An in-memory :class:`planner.matrix.fill.PairStore` (``gets`` counts its reads)."""
 
     def __init__(self) -> None:
         self.data: dict[str, PairOutcome] = {}

@@ -1,4 +1,4 @@
-"""Reading back the URScript programs of planner.export, for the tests: an independent parser.
+"""Reading back the URScript programs (planner.outputs.export): an independent parser for the tests.
 
 It knows only the subset the exporter writes: a ``def`` whose helper ``sp(q)`` calls
 ``servoj(q, 0, 0, t, lookahead_time, gain)``, one ``movej`` to the start, ``sp([...])`` calls,

@@ -178,7 +178,7 @@ class DaskPairExecutor(cf.Executor):
       fill keeps twice that many pairs in flight.
 
     The computation is the one a local worker runs (:func:`planner.compute_pair` or
-    :func:`planner.matrix.compute_pair_and_reverse`, same inputs),
+    :func:`planner.matrix.fill.compute_pair_and_reverse`, same inputs),
     so the results are the same bit for bit, provided the workers run the same cycletime.
 
     Parameters

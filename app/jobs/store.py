@@ -27,8 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from app.jobs.models import ClaimedJob, JobRecord, JobState, RobotRecord
-from planner import PairOutcome
-from planner.exceptions import json_safe
+from planner import PairOutcome, json_safe
 
 __all__ = ["JobStore", "QueueFullError", "SqlitePairStore", "dumps_result", "json_safe", "new_id"]
 

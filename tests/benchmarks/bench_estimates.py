@@ -20,10 +20,10 @@ import numpy as np
 
 import planner
 from planner.examples import panel_task
-from planner.matrix import compute_pair
-from planner.path import HermitePath
+from planner.matrix.fill import compute_pair
 from planner.plan import resolve_nodes
-from planner.timing import PathTimer, TimingParams
+from planner.timing.path import HermitePath
+from planner.timing.timer import PathTimer, TimingParams
 
 
 def _ranks(x: np.ndarray) -> np.ndarray:

@@ -27,7 +27,7 @@ import psutil
 
 import planner
 from planner.examples import panel_task
-from planner.matrix import PairOutcome
+from planner.matrix.fill import PairOutcome
 
 
 class SqlitePairs:

@@ -27,12 +27,12 @@ import numpy as np
 import planner
 from planner.candidates import point_candidates
 from planner.examples import oriented_panel_task
-from planner.gtsp import select_configurations
-from planner.lazy import leg_pairs, velocity_bound
-from planner.path import HermitePath
-from planner.sequencer import solve_sequence
+from planner.matrix.lazy import leg_pairs, velocity_bound
+from planner.sequencing.gtsp import select_configurations
+from planner.sequencing.sequencer import solve_sequence
 from planner.task import Task, robot_from_spec
-from planner.timing import time_path
+from planner.timing.path import HermitePath
+from planner.timing.timer import time_path
 
 
 def robotsp_plan(task: Task) -> tuple[float, float]:

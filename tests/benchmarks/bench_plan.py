@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from planner import example_task, make_executor, plan
-from planner.sequencer import solve_sequence
+from planner.sequencing.sequencer import solve_sequence
 
 try:
     from tests.benchmarks.bench_sequencer import cpsat_reference

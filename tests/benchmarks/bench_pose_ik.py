@@ -1,4 +1,4 @@
-"""Benchmark of full-pose IK (planner.pose_ik) on example-robot-data's UR5 (and a Panda).
+"""Benchmark of full-pose IK (planner.kinematics.pose_ik) on example-robot-data's UR5 (and a Panda).
 
 Run as a script (no pytest needed)::
 
@@ -15,7 +15,7 @@ normal), spin free and sampled every ``--step`` degrees. It prints, for the batc
   candidates per point (reachable branch × spin sample pairs);
 * the largest position and axis errors of all solutions (pinocchio FK, as reported);
 * completeness: solutions missing or extra against the closed-form UR IK of
-  tests/planner/test_pose_ik.py, at every pose;
+  tests/planner/kinematics/test_pose_ik.py, at every pose;
 
 then the same timing for a 7-DOF Panda (a sample of solutions, at most
 ``max_redundant_solutions`` per spin sample).
@@ -31,7 +31,13 @@ from typing import Any
 import numpy as np
 
 from planner import load_robot
-from planner.pose_ik import PoseIKParams, PoseTarget, forward_pose, solve_pose_ik, solve_poses
+from planner.kinematics.pose_ik import (
+    PoseIKParams,
+    PoseTarget,
+    forward_pose,
+    solve_pose_ik,
+    solve_poses,
+)
 from tests.helpers import vendor_urdf
 from tests.planner.test_pose_ik import PANDA, PANDA_ARM, UR5, _closed_form, _wrap
 

@@ -58,9 +58,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from planner.exact import HELD_KARP_MAX_N, brute_force, held_karp
-from planner.lazy import MatrixParams
-from planner.sequencer import GAParams, SequenceResult, solve_sequence, tour_cost
+from planner.matrix.lazy import MatrixParams
+from planner.sequencing.exact import HELD_KARP_MAX_N, brute_force, held_karp
+from planner.sequencing.sequencer import GAParams, SequenceResult, solve_sequence, tour_cost
 from planner.types import FloatArray
 
 DEFAULT_REF_CACHE = Path("/tmp/bench/sequencer_ref_cache.json")

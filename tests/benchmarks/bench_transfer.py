@@ -48,7 +48,7 @@ from planner import (
     optimize_transfer,
     time_path,
 )
-from planner.timing import _ToppraPath
+from planner.timing.timer import _ToppraPath
 from planner.types import FloatArray
 
 try:

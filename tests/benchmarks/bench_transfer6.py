@@ -5,8 +5,8 @@ Run as a script (no pytest needed)::
     python tests/benchmarks/bench_transfer6.py [--pairs 24] [--seed 0] [--quick]
 
 The UR5 (``ur_description/urdf/ur5_robot.urdf`` of example-robot-data) is loaded with
-:func:`planner.robot.load_robot` and all six joints active. Its URDF limits: effort 150 N·m
-(shoulder pan, shoulder lift, elbow) and 28 N·m (the three wrists), velocity 3.15 rad/s and
+:func:`planner.kinematics.robot.load_robot` and all six joints active. Its URDF limits: effort 150
+N·m (shoulder pan, shoulder lift, elbow) and 28 N·m (the three wrists), velocity 3.15 rad/s and
 3.2 rad/s (~π rad/s, the UR5 data sheet's 180 °/s), positions ±2π (elbow ±π), no armature,
 no friction.
 
@@ -29,7 +29,7 @@ a drilling plate in front of the robot produces. The tables:
 5. **Warm start from the reverse transfer** on robots with friction (not time-reversible, so
    both directions of a pair are searched): the second direction searched from the first one's
    solution played backwards, with a share of the budget, against its own cold search. This is
-   the rule of :func:`planner.matrix.fill_transfer_matrix` (``WARM_REVERSE_BUDGET_DIVISOR``).
+   the rule of :func:`planner.matrix.fill.fill_transfer_matrix` (``WARM_REVERSE_BUDGET_DIVISOR``).
 
 Warm start and determinism. Table 4 shows the saving from a neighbour is real (within ~0.05 rad
 per joint, 150 evaluations reach the cold 600-evaluation result), but a warm start taken from
@@ -52,8 +52,8 @@ from pathlib import Path
 import numpy as np
 
 from planner import Robot, TransferParams, TransferResult, optimize_transfer
-from planner.robot import load_robot
-from planner.timing import sample_with_torques
+from planner.kinematics.robot import load_robot
+from planner.timing.timer import sample_with_torques
 from planner.types import FloatArray
 
 try:
@@ -125,7 +125,7 @@ def sample_pairs(n_pairs: int, seed: int) -> list[Pair]:
 
 
 class _Objective:
-    """The search objective of :func:`planner.transfer.optimize_transfer`, with a trace."""
+    """The search objective of :func:`planner.timing.transfer.optimize_transfer`, with a trace."""
 
     def __init__(self, robot: Robot, qa: FloatArray, qb: FloatArray, params: TransferParams):
         from planner import HermitePath, PathTimer, TimingParams
@@ -486,7 +486,7 @@ def with_friction(robot_name: str) -> Robot:
     """A built-in robot with Coulomb friction at 8 % of each joint's effort and viscous
     friction reaching 5 % of it at full speed: not time-reversible, so both directions of a
     pair are searched."""
-    from planner.robot import load_builtin_robot
+    from planner.kinematics.robot import load_builtin_robot
 
     base = load_builtin_robot(robot_name)
     limits = {
@@ -506,7 +506,7 @@ def bench_warm_reverse(
     backwards with max_evaluations / d, against its own cold search (the fill's rule)."""
     from dataclasses import replace
 
-    from planner.matrix import _search, searched_cold
+    from planner.matrix.fill import _search, searched_cold
 
     params = TransferParams()
     rows_raw = []

@@ -20,7 +20,7 @@ from planner import (
     TransferParams,
 )
 from planner.params import params_as_dict, params_from_dict
-from planner.timing import TimingParams
+from planner.timing.timer import TimingParams
 
 # Each class, the error its from_dict raises, and an instance far from the defaults.
 CLASSES: list[tuple[type[Any], type[PlannerError], Any]] = [

@@ -1,0 +1,999 @@
+"""Plan pictures: where a cycle's time goes.
+
+:func:`plot_plan` renders a :class:`~planner.result.PlanResult` (read a stored result document
+with :meth:`PlanResult.from_dict`) as one PNG:
+
+- top left, the minimum-time visiting order in 3-D: every leg drawn as the path the tool sweeps
+  (forward kinematics of the leg's joint path, the curve its trajectory follows) when the robot
+  is given, else as a chord from point to point, coloured by its transfer time, with a direction
+  chevron and its leg number; top right, the conventional (shortest tool path) order on the same
+  axes limits and colour scale, its straight joint-line moves swept the same way (timed, when
+  the baseline lists them). The one title carries the cycle times and the savings, the panels
+  their tool path lengths;
+- a strip of the legs over the cycle, coloured like the 3-D legs and labelled ``from→to`` (or by
+  leg number) where the label fits, with the dwell at each task point as grey gaps;
+- per joint, the torque-limit share ``|tau| / limit`` and the velocity-limit share
+  ``|qd| / limit`` over the same time axis, with leg boundaries, dwell bands and a dashed line at
+  1.0 (the limit).
+
+Matplotlib is imported inside the functions and used through an explicit Agg canvas
+(``Figure`` + ``FigureCanvasAgg``), never through pyplot's global state, so rendering is safe
+from server threads and ``import planner`` stays light.
+
+Labels: point ids and leg numbers are placed in the projected picture where they overlap
+neither each other nor the points (a label that finds no free place is left out, never drawn on
+top of another); leg numbers sit on their leg's path, moved along it to stay clear of the point
+labels.
+
+Timeline convention: the cycle starts at the start, every task point dwells ``dwell_s`` once, when
+it is first reached (the start too, if it is a task point), and the legs follow each other in the
+order of ``legs``. Legs without ``usage`` keep their place on the time axis but draw no curves.
+"""
+
+from __future__ import annotations
+
+import io
+import itertools
+import logging
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from planner.exceptions import PlannerError
+from planner.result import Baselines, Leg, PlanResult
+from planner.types import FloatArray
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.backend_bases import RendererBase
+    from matplotlib.colors import Colormap, Normalize
+    from matplotlib.figure import Figure
+
+    from planner.kinematics.robot import Robot
+
+__all__ = ["plot_plan", "save_plan_plot"]
+
+logger = logging.getLogger(__name__)
+
+#: Default figure size, inches (width, height); the PNG is ``figsize * dpi`` pixels.
+DEFAULT_FIGSIZE: tuple[float, float] = (13.0, 10.5)
+
+_POINT_LABELS_MAX = 400  # try to label point ids up to this many points
+_LEG_NUMBERS_MAX = 400  # try to number the 3-D legs up to this many legs
+_PATH_SAMPLES = 41  # forward-kinematics samples per swept leg
+_CHEVRONS_MAX = 120  # direction chevrons on the 3-D legs up to this many legs
+_STRIP_FONT_PT = 7.0
+
+
+@dataclass(frozen=True, slots=True)
+class _Leg:
+    """One leg of the cycle on the timeline."""
+
+    number: int  # 1-based
+    src: str
+    dst: str
+    start_s: float
+    duration_s: float
+    t_s: FloatArray | None  # (m,), relative to the leg start
+    torque: FloatArray | None  # (m, n_dof)
+    velocity: FloatArray | None  # (m, n_dof)
+
+
+@dataclass(frozen=True, slots=True)
+class _Plan:
+    """The parts of a result document the picture uses, validated."""
+
+    robot_name: str
+    joint_names: list[str]
+    positions: dict[str, FloatArray]  # id -> (3,)
+    task_ids: list[str]  # ids of "points", in their order
+    start_id: str
+    order: list[str]
+    closed: bool
+    cycle_time_s: float
+    dwell_s: float
+    legs: list[_Leg]
+    dwells: list[tuple[float, float]]  # (start_s, duration_s)
+    total_s: float
+    baselines: Baselines
+    verified: bool
+    swept: list[FloatArray | None]  # per leg: (m, 3) swept tool path, None: draw a chord
+    conv_swept: dict[tuple[str, str], FloatArray]  # conventional moves' swept tool paths
+    axes: dict[str, FloatArray]  # id -> (3,) the reached tool approach axis (axis points)
+
+    @property
+    def tour(self) -> list[str]:
+        """The visited ids in order, ending back at the start for a closed tour."""
+        return _close(self.order, self.closed)
+
+
+# --------------------------------------------------------------------------------------------
+# Public API
+# --------------------------------------------------------------------------------------------
+
+
+def plot_plan(
+    result: PlanResult,
+    *,
+    robot: Robot | None = None,
+    dpi: int = 110,
+    figsize: tuple[float, float] | None = None,
+) -> bytes:
+    """Render a plan result as a PNG: the two visiting orders in 3-D and the limit usage in time.
+
+    Parameters
+    ----------
+    result
+        The plan. Legs without usage samples (zero-length legs) keep their place on the time
+        axis but draw no curves.
+    robot
+        The robot the plan was made with: the 3-D views then draw the tool path each leg
+        sweeps (forward kinematics); without it, chords between the points.
+    dpi
+        Resolution, dots per inch.
+    figsize
+        Figure size in inches (width, height); default :data:`DEFAULT_FIGSIZE`. The image is
+        exactly ``round(width * dpi)`` by ``round(height * dpi)`` pixels.
+
+    Returns
+    -------
+    bytes
+        The PNG file contents.
+
+    Raises
+    ------
+    PlannerError
+        ``result`` is not a :class:`PlanResult`, its order names an unknown node (``field``
+        ``"order[5]"``), ``dpi`` / ``figsize`` is not positive, or ``robot`` is not the
+        plan's (``field`` ``"robot"``).
+    """
+    fig = _build_figure(result, robot=robot, dpi=dpi, figsize=figsize)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()
+
+
+def save_plan_plot(
+    result: PlanResult,
+    path: str | os.PathLike[str],
+    *,
+    robot: Robot | None = None,
+    dpi: int = 110,
+    figsize: tuple[float, float] | None = None,
+) -> Path:
+    """Render a plan result with :func:`plot_plan` and write the PNG to ``path``.
+
+    Parameters
+    ----------
+    result
+        The plan, as for :func:`plot_plan`.
+    path
+        Destination file; its directory must exist. Overwritten if present.
+    robot, dpi, figsize
+        As for :func:`plot_plan`.
+
+    Returns
+    -------
+    Path
+        The path written.
+
+    Raises
+    ------
+    PlannerError
+        As for :func:`plot_plan`; nothing is written then.
+    """
+    png = plot_plan(result, robot=robot, dpi=dpi, figsize=figsize)
+    out = Path(path)
+    out.write_bytes(png)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# The picture's view of a result
+# --------------------------------------------------------------------------------------------
+
+
+def _view(result: PlanResult, robot: Robot | None = None) -> _Plan:
+    """What the picture draws: positions by id, the timeline of legs and dwells, swept paths."""
+    if not isinstance(result, PlanResult):
+        raise PlannerError(
+            f"plot_plan takes a PlanResult (PlanResult.from_dict reads a result document), "
+            f"got {type(result).__name__}",
+            value=type(result).__name__,
+        )
+    positions = {p.id: np.asarray(p.position, dtype=np.float64) for p in result.points}
+    task_ids = [p.id for p in result.points]
+    positions.setdefault(result.start.id, np.asarray(result.start.position, dtype=np.float64))
+    legs, dwells, total_s = _timeline(result, set(task_ids))
+    joint_names = list(result.robot.joint_names)
+    n_dof = max(
+        [len(joint_names)]
+        + [a.shape[1] for leg in legs for a in (leg.torque, leg.velocity) if a is not None]
+    )
+    joint_names += [f"joint {j}" for j in range(len(joint_names), n_dof)]
+    return _Plan(
+        robot_name=result.robot.name,
+        joint_names=joint_names,
+        positions=positions,
+        task_ids=task_ids,
+        start_id=result.start.id,
+        order=list(result.order),
+        closed=result.return_to_start,
+        cycle_time_s=result.cycle_time_s,
+        dwell_s=max(result.dwell_s, 0.0),
+        legs=legs,
+        dwells=dwells,
+        total_s=total_s,
+        baselines=result.baselines,
+        verified=result.verified,
+        swept=_swept_legs(result, robot),
+        conv_swept=_swept_conventional(result, robot),
+        axes={p.id: np.asarray(p.axis, dtype=np.float64) for p in result.points if p.axis},
+    )
+
+
+def _check_robot(result: PlanResult, robot: Robot) -> None:
+    if getattr(robot, "fingerprint", None) != result.robot.fingerprint:
+        raise PlannerError(
+            f"robot: {getattr(robot, 'name', type(robot).__name__)!r} is not the robot the plan "
+            f"was made with ({result.robot.name!r}, fingerprint "
+            f"{result.robot.fingerprint[:12]}...)",
+            field="robot",
+        )
+
+
+def _swept_legs(result: PlanResult, robot: Robot | None) -> list[FloatArray | None]:
+    """Per leg, the (m, 3) tool path of its joint path; ``None`` without a robot or a path."""
+    if robot is None:
+        return [None] * len(result.legs)
+    from planner.kinematics.ik import forward_position
+
+    _check_robot(result, robot)
+    out: list[FloatArray | None] = []
+    s = np.linspace(0.0, 1.0, _PATH_SAMPLES)
+    for leg in result.legs:
+        path = leg.path() if leg.params else None
+        out.append(None if path is None else forward_position(robot, path(s)))
+    return out
+
+
+def _swept_conventional(
+    result: PlanResult, robot: Robot | None
+) -> dict[tuple[str, str], FloatArray]:
+    """The conventional order's straight joint-line moves as (m, 3) tool paths, by (from, to)."""
+    if robot is None:
+        return {}
+    from planner.kinematics.ik import forward_position
+
+    _check_robot(result, robot)
+    q = {p.id: np.asarray(p.q, dtype=float) for p in result.points}
+    q.setdefault(result.start.id, np.asarray(result.start.q, dtype=float))
+    order = list(result.baselines.conventional.order)
+    if any(i not in q for i in order):
+        return {}
+    s = np.linspace(0.0, 1.0, _PATH_SAMPLES)[:, None]
+    out: dict[tuple[str, str], FloatArray] = {}
+    for a, b in itertools.pairwise(_close(order, result.return_to_start)):
+        if a != b:
+            out[(a, b)] = forward_position(robot, q[a] + s * (q[b] - q[a]))
+    return out
+
+
+def _timeline(
+    result: PlanResult, task_ids: set[str]
+) -> tuple[list[_Leg], list[tuple[float, float]], float]:
+    """The legs on the cycle's time axis, with a dwell where a task point is first reached."""
+    dwell_s = max(result.dwell_s, 0.0)
+    legs: list[_Leg] = []
+    dwells: list[tuple[float, float]] = []
+    dwelled: set[str] = set()
+    t = 0.0
+
+    def dwell_at(pid: str) -> None:
+        nonlocal t
+        if pid in task_ids and pid not in dwelled:
+            dwelled.add(pid)
+            if dwell_s > 0.0:
+                dwells.append((t, dwell_s))
+                t += dwell_s
+
+    for k, leg in enumerate(result.legs):
+        dwell_at(leg.from_id)
+        t_s, torque, velocity = _usage_arrays(leg, k)
+        legs.append(_Leg(k + 1, leg.from_id, leg.to_id, t, leg.duration_s, t_s, torque, velocity))
+        t += leg.duration_s
+    dwell_at(legs[-1].dst if legs else result.order[0])
+    return legs, dwells, t
+
+
+def _usage_arrays(
+    leg: Leg, k: int
+) -> tuple[FloatArray | None, FloatArray | None, FloatArray | None]:
+    """``(t_s, torque_ratio, velocity_ratio)`` of a leg; ``None`` for what is absent or unusable."""
+    if not leg.usage.t_s:
+        return None, None, None
+    t_s = np.asarray(leg.usage.t_s, dtype=np.float64)
+    ratios: list[FloatArray | None] = []
+    for key in ("torque_ratio", "velocity_ratio"):
+        rows = getattr(leg.usage, key)
+        try:
+            arr: FloatArray | None = np.asarray(rows, dtype=np.float64) if rows else None
+        except ValueError:  # ragged rows
+            arr = np.empty((0, 0))
+        if arr is not None and (arr.ndim != 2 or arr.shape[0] != t_s.shape[0]):
+            logger.warning("legs[%d].usage.%s does not match t_s; not plotted", k, key)
+            arr = None
+        ratios.append(arr)
+    return t_s, ratios[0], ratios[1]
+
+
+def _close(order: list[str], closed: bool) -> list[str]:
+    """The order, back to its first id (the start) for a closed tour."""
+    if closed and len(order) > 1 and order[-1] != order[0]:
+        return [*order, order[0]]
+    return list(order)
+
+
+def _path_length_m(ids: Sequence[str], positions: Mapping[str, FloatArray]) -> float:
+    if len(ids) < 2:
+        return 0.0
+    xyz = np.array([positions[i] for i in ids])
+    return float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
+
+
+# --------------------------------------------------------------------------------------------
+# Drawing
+# --------------------------------------------------------------------------------------------
+
+
+def _build_figure(
+    result: PlanResult, *, robot: Robot | None, dpi: int, figsize: tuple[float, float] | None
+) -> Figure:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.colors import ListedColormap, Normalize
+    from matplotlib.figure import Figure
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+    from matplotlib.patches import Patch
+
+    if isinstance(dpi, bool) or not isinstance(dpi, int | float) or not dpi > 0:
+        raise PlannerError(f"dpi must be a positive number, got {dpi!r}", field="dpi", value=dpi)
+    size = DEFAULT_FIGSIZE if figsize is None else figsize
+    if (
+        not isinstance(size, Sequence)
+        or len(size) != 2
+        or not all(isinstance(v, int | float) and not isinstance(v, bool) and v > 0 for v in size)
+    ):
+        raise PlannerError(
+            f"figsize must be (width, height) in inches, both positive, got {figsize!r}",
+            field="figsize",
+            value=figsize,
+        )
+    plan = _view(result, robot)
+
+    layout = ConstrainedLayoutEngine(h_pad=0.04, w_pad=0.04, hspace=0.02, wspace=0.02)
+    fig = Figure(figsize=(float(size[0]), float(size[1])), dpi=dpi, layout=layout)
+    FigureCanvasAgg(fig)
+    swept = [p for p in plan.swept if p is not None] + list(plan.conv_swept.values())
+    limits = _cube_limits(np.vstack([np.array(list(plan.positions.values())), *swept]))
+    extent = limits[:, 1] - limits[:, 0]
+    # A flat workpiece (a plate) projects to a short box: give the 3-D row less height then.
+    flatness = float(min(1.0, extent[2] / max(extent[0], extent[1])))
+    grid = fig.add_gridspec(4, 2, height_ratios=[3.6 + 2.2 * flatness, 0.42, 2.0, 2.0])
+    ax_min = fig.add_subplot(grid[0, 0], projection="3d")
+    ax_conv = fig.add_subplot(grid[0, 1], projection="3d")
+    ax_strip = fig.add_subplot(grid[1, :])
+    ax_tau = fig.add_subplot(grid[2, :], sharex=ax_strip)
+    ax_vel = fig.add_subplot(grid[3, :], sharex=ax_strip)
+
+    durations = {(leg.src, leg.dst): leg.duration_s for leg in plan.legs}
+    conv_durations = _conventional_durations(plan.baselines)
+    base = _colormap("plasma")
+    cmap = ListedColormap(base(np.linspace(0.0, 0.82, 256)), name="legs")
+    # One colour scale for both panels, so that the two orders' legs compare directly.
+    values = [leg.duration_s for leg in plan.legs] + list(conv_durations.values())
+    lo, hi = (min(values), max(values)) if values else (0.0, 1.0)
+    if hi - lo < 1e-9:
+        lo, hi = 0.0, max(hi, 1e-3)
+    norm = Normalize(vmin=lo, vmax=hi)
+
+    tour = plan.tour
+    labels_min = _draw_tour(
+        ax_min,
+        plan,
+        tour,
+        limits,
+        cmap=cmap,
+        norm=norm,
+        durations=durations,
+        paths=plan.swept if len(plan.swept) == len(tour) - 1 else None,
+    )
+    ax_min.set_title(_title_min(plan), fontsize=9)
+    if values:
+        cbar = fig.colorbar(
+            _mappable(cmap, norm), ax=ax_min, shrink=0.55, pad=0.06, location="left"
+        )
+        label = "leg time (s)" + (", both panels" if conv_durations else "")
+        cbar.set_label(label, fontsize=8)
+        cbar.ax.tick_params(labelsize=7)
+    labels_conv = _draw_conventional(
+        ax_conv, plan, limits, cmap=cmap, norm=norm, durations=conv_durations
+    )
+
+    _draw_strip(ax_strip, plan, cmap, norm, fig_width_in=float(size[0]), dpi=float(dpi))
+    _draw_usage(ax_tau, plan, "torque", "torque share\n|τ| / limit")
+    _draw_usage(ax_vel, plan, "velocity", "velocity share\n|q̇| / limit")
+    ax_vel.set_xlabel("time in cycle (s)", fontsize=9)
+    ax_tau.tick_params(labelbottom=False)
+    ax_strip.tick_params(labelbottom=False)
+    ax_strip.set_xlim(0.0, plan.total_s if plan.total_s > 0.0 else 1.0)
+    handles, labels = ax_tau.get_legend_handles_labels()
+    if handles:
+        if plan.dwells:
+            handles.append(Patch(facecolor="0.92", edgecolor="none"))
+            labels.append("dwell")
+        if any(
+            leg.duration_s > 0.0 and (leg.torque is None or leg.velocity is None)
+            for leg in plan.legs
+        ):
+            handles.append(Patch(facecolor="none", edgecolor="0.75", hatch="///", linewidth=0))
+            labels.append("no samples")
+        ax_tau.legend(
+            handles,
+            labels,
+            loc="upper left",
+            bbox_to_anchor=(1.005, 1.0),
+            fontsize=8,
+            frameon=False,
+        )
+    fig.suptitle(_suptitle(plan), fontsize=11)
+    # Labels go where they are free in the final projection: lay the figure out first.
+    fig.draw_without_rendering()
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    _unclip_3d(fig, (ax_min, ax_conv), ax_strip, renderer)
+    panels: tuple[tuple[Any, _Labels | None], ...] = ((ax_min, labels_min), (ax_conv, labels_conv))
+    for ax, panel_labels in panels:
+        if panel_labels is not None:
+            panel_labels.place(ax, renderer)
+    return fig
+
+
+def _unclip_3d(fig: Figure, axes3d: Sequence[Any], below: Axes, renderer: RendererBase) -> None:
+    """Raise the 3-D panels' bottom edge until their axis labels clear the strip below.
+
+    The constrained layout reserves room for a 3-D panel's box but not for the axis labels
+    drawn outside it (the x label hung into the strip); once laid out, the layout is frozen and
+    the panels are shortened from below by the overlap.
+    """
+    lowest = min(ax.get_tightbbox(renderer).y0 for ax in axes3d)
+    need = below.bbox.y1 + 4.0 - lowest
+    if need <= 0.0:
+        return
+    fig.set_layout_engine("none")
+    dy = need / fig.bbox.height
+    for ax in axes3d:
+        pos = ax.get_position(original=True)
+        ax.set_position((pos.x0, pos.y0 + dy, pos.width, max(pos.height - dy, 0.05)))
+    fig.draw_without_rendering()
+
+
+def _colormap(name: str) -> Colormap:
+    import matplotlib
+
+    return matplotlib.colormaps[name]
+
+
+def _mappable(cmap: Colormap, norm: Normalize) -> Any:
+    from matplotlib.cm import ScalarMappable
+
+    return ScalarMappable(norm=norm, cmap=cmap)
+
+
+def _cube_limits(xyz: FloatArray) -> FloatArray:
+    """(3, 2) axis limits around the points, same scale on all axes, flat extents padded."""
+    lo, hi = xyz.min(axis=0), xyz.max(axis=0)
+    span = float(np.max(hi - lo))
+    span = span if span > 1e-9 else 0.4
+    half = np.maximum((hi - lo) / 2.0 + 0.06 * span, 0.12 * span)
+    center = (lo + hi) / 2.0
+    return np.stack([center - half, center + half], axis=1)
+
+
+def _setup_3d(ax: Any, limits: FloatArray) -> None:
+    ax.set_xlim(*limits[0])
+    ax.set_ylim(*limits[1])
+    ax.set_zlim(*limits[2])
+    ax.set_box_aspect(tuple(limits[:, 1] - limits[:, 0]), zoom=1.1)
+    # Draw in the zorder given (points over legs, labels over everything), not by depth.
+    ax.computed_zorder = False
+    for label, axis in zip("xyz", (ax.xaxis, ax.yaxis, ax.zaxis), strict=True):
+        axis.set_label_text(f"{label} (m)", fontsize=8)
+        axis.set_tick_params(labelsize=7, pad=0)
+        axis.labelpad = 0
+    ax.locator_params(nbins=5)
+    ax.view_init(elev=32, azim=-58)
+
+
+def _draw_tour(
+    ax: Any,
+    plan: _Plan,
+    tour: list[str],
+    limits: FloatArray,
+    *,
+    cmap: Colormap | None,
+    norm: Normalize | None,
+    durations: Mapping[tuple[str, str], float],
+    paths: Sequence[FloatArray | None] | None = None,
+    color: str = "0.55",
+    numbers: bool = True,
+) -> _Labels:
+    """Points, the legs of ``tour`` (swept ``paths[k]`` where given, else chords), chevrons,
+    start and end markers. Returns the labels to place once the figure is laid out."""
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection  # type: ignore[import-untyped]
+
+    _setup_3d(ax, limits)
+    task = np.array([plan.positions[i] for i in plan.task_ids])
+    n = len(task)
+    size = 28.0 if n <= 50 else 14.0 if n <= 200 else 7.0
+    ax.scatter(*task.T, s=size, c="0.3", depthshade=False, zorder=3, linewidths=0)
+    if plan.axes:  # the tool axis at each point: a stub from where the tool comes in
+        length = 0.1 * float(np.max(limits[:, 1] - limits[:, 0]))
+        ends = np.array([plan.positions[i] for i in plan.axes])
+        dirs = np.array(list(plan.axes.values()))
+        stubs = np.stack([ends - length * dirs, ends], axis=1)
+        ax.add_collection3d(Line3DCollection(stubs, colors="tab:red", linewidths=1.6, zorder=2))
+    labels = _Labels(marker_px=max(3.0, 0.5 * float(np.sqrt(size))))
+    labels.markers += [p for p in task]
+    if n <= _POINT_LABELS_MAX:
+        labels.points += list(zip(plan.task_ids, task, strict=True))
+
+    curves: list[FloatArray] = []
+    for k, (a, b) in enumerate(itertools.pairwise(tour)):
+        path = paths[k] if paths is not None and k < len(paths) else None
+        curves.append(
+            path if path is not None else np.array([plan.positions[a], plan.positions[b]])
+        )
+    n_legs = len(curves)
+    labels.curves += curves
+    if n_legs:
+        colors: list[Any] = []
+        for a, b in itertools.pairwise(tour):
+            d = durations.get((a, b))
+            colors.append(cmap(norm(d)) if cmap and norm and d is not None else color)
+        width = 2.2 if n_legs <= 60 else 1.4 if n_legs <= 200 else 0.9
+        segments = [np.stack([c[:-1], c[1:]], axis=1) for c in curves]
+        seg_colors = [col for c, col in zip(segments, colors, strict=True) for _ in range(len(c))]
+        ax.add_collection3d(
+            Line3DCollection(np.concatenate(segments), colors=seg_colors, linewidths=width)
+        )
+        scene = float(np.max(limits[:, 1] - limits[:, 0]))
+        mids = np.array([_along(c, 0.5)[0] for c in curves])
+        tangents = np.array([_along(c, 0.5)[1] for c in curves])
+        lengths = np.array([_arc_length(c) for c in curves])
+        if n_legs <= _CHEVRONS_MAX:
+            keep = (lengths > 1e-9) & (np.linalg.norm(tangents, axis=1) > 1e-12)
+            if keep.any():
+                direction = tangents[keep] / np.linalg.norm(tangents[keep], axis=1)[:, None]
+                head = min(0.045 * scene, 0.5 * float(np.median(lengths[keep])))
+                ax.quiver(
+                    *mids[keep].T,
+                    *(direction * head).T,
+                    pivot="middle",
+                    arrow_length_ratio=1.0,
+                    colors=[c for c, k in zip(colors, keep, strict=True) if k],
+                    linewidths=width,
+                )
+        if numbers and n_legs <= _LEG_NUMBERS_MAX:
+            labels.legs += [
+                (str(k + 1), c, colors[k]) for k, c in enumerate(curves) if _arc_length(c) > 0.0
+            ]
+
+    start = plan.positions[plan.start_id]
+    labels.markers.append(start)
+    ax.scatter(
+        *start[:, None],
+        s=170,
+        marker="*",
+        c="tab:green",
+        edgecolors="black",
+        linewidths=0.6,
+        depthshade=False,
+        label="start",
+        zorder=6,
+    )
+    if not plan.closed and len(tour) > 1 and tour[-1] != plan.start_id:
+        end = plan.positions[tour[-1]]
+        ax.scatter(
+            *end[:, None],
+            s=60,
+            marker="s",
+            c="tab:red",
+            edgecolors="black",
+            linewidths=0.6,
+            depthshade=False,
+            label="end",
+            zorder=6,
+        )
+    ax.legend(loc="upper left", fontsize=7, frameon=False, borderaxespad=0.0)
+    return labels
+
+
+def _arc_length(curve: FloatArray) -> float:
+    return float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum())
+
+
+def _along(curve: FloatArray, frac: float) -> tuple[FloatArray, FloatArray]:
+    """The point at ``frac`` of a polyline's arc length and the direction of its segment there."""
+    seg = np.diff(curve, axis=0)
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(seg, axis=1))])
+    if cum[-1] <= 0.0:
+        return curve[0], np.zeros(3)
+    target = frac * cum[-1]
+    i = int(min(np.searchsorted(cum, target, side="right") - 1, len(seg) - 1))
+    w = (target - cum[i]) / max(cum[i + 1] - cum[i], 1e-15)
+    return curve[i] + w * seg[i], seg[i]
+
+
+class _Labels:
+    """Point ids and leg numbers of one 3-D panel, placed where they hide nothing.
+
+    Placement works in display pixels of the laid-out figure: every point marker is an obstacle;
+    each point id tries eight places around its point, each leg number a few places along its
+    path (the middle first); a label goes to the first place that overlaps no marker and no
+    label placed before, inside the panel, and is left out if there is none.
+    """
+
+    _FONT_PT = 6.5
+    _POINT_OFFSETS = ((0, 1), (1, 0), (-1, 0), (0, -1), (1, 1), (-1, 1), (1, -1), (-1, -1))
+    _LEG_FRACTIONS = (0.5, 0.38, 0.62, 0.26, 0.74, 0.14, 0.86)
+
+    def __init__(self, marker_px: float) -> None:
+        self.marker_px = marker_px
+        self.markers: list[FloatArray] = []
+        self.points: list[tuple[str, FloatArray]] = []
+        self.legs: list[tuple[str, FloatArray, Any]] = []
+        self.curves: list[FloatArray] = []  # drawn paths: a label avoids them where it can
+        self.placed_points = 0
+        self.placed_legs = 0
+
+    def place(self, ax: Any, renderer: RendererBase) -> None:
+        from mpl_toolkits.mplot3d import proj3d  # type: ignore[import-untyped]
+
+        proj = ax.get_proj()
+        dpi = ax.figure.dpi
+
+        def to_px(xyz: FloatArray) -> FloatArray:
+            xyz = np.atleast_2d(xyz)
+            x2, y2, _ = proj3d.proj_transform(xyz[:, 0], xyz[:, 1], xyz[:, 2], proj)
+            return np.asarray(ax.transData.transform(np.column_stack([x2, y2])), dtype=float)
+
+        def to_data(px: FloatArray) -> FloatArray:
+            return np.asarray(ax.transData.inverted().transform(px), dtype=float)
+
+        frame = ax.bbox
+        taken: list[tuple[float, float, float, float]] = []
+        r = self.marker_px * dpi / 72.0
+        for m in to_px(np.array(self.markers)) if self.markers else []:
+            taken.append((m[0] - r, m[1] - r, m[0] + r, m[1] + r))
+        # The drawn paths, densely sampled in pixels: a label crosses one only if it must.
+        lines = [to_px(_resample(c, 6)) for c in self.curves]
+        line_px = np.vstack(lines) if lines else np.empty((0, 2))
+        char_w = 0.62 * self._FONT_PT * dpi / 72.0
+        height = 1.25 * self._FONT_PT * dpi / 72.0
+        gap = r + 1.5
+
+        def inside(box: tuple[float, float, float, float]) -> bool:
+            x0, y0, x1, y1 = box
+            return bool(frame.x0 <= x0 and x1 <= frame.x1 and frame.y0 <= y0 and y1 <= frame.y1)
+
+        def clear(box: tuple[float, float, float, float]) -> bool:
+            x0, y0, x1, y1 = box
+            return all(x1 <= a0 or x0 >= a1 or y1 <= b0 or y0 >= b1 for a0, b0, a1, b1 in taken)
+
+        def on_lines(box: tuple[float, float, float, float]) -> int:
+            x0, y0, x1, y1 = box
+            px, py = line_px[:, 0], line_px[:, 1]
+            return int(np.count_nonzero((px > x0) & (px < x1) & (py > y0) & (py < y1)))
+
+        def best(boxes: list[tuple[float, float, float, float]]) -> int | None:
+            """The first box clear of markers and labels that crosses the fewest path pixels."""
+            ok = [(on_lines(b), i) for i, b in enumerate(boxes) if inside(b) and clear(b)]
+            return min(ok)[1] if ok else None
+
+        pixels = to_px(np.array([p for _, p in self.points])) if self.points else np.empty((0, 2))
+        for (text, _), c in zip(self.points, pixels, strict=True):
+            w = char_w * len(text)
+            boxes = []
+            for dx, dy in self._POINT_OFFSETS:
+                cx = c[0] + dx * (gap + w / 2.0)
+                cy = c[1] + dy * (gap + height / 2.0)
+                boxes.append((cx - w / 2.0, cy - height / 2.0, cx + w / 2.0, cy + height / 2.0))
+            i = best(boxes)
+            if i is None:
+                continue
+            box = boxes[i]
+            taken.append(box)
+            x, y = to_data(np.array([(box[0] + box[2]) / 2.0, (box[1] + box[3]) / 2.0]))
+            ax.text2D(
+                x,
+                y,
+                text,
+                transform=ax.transData,
+                fontsize=self._FONT_PT,
+                color="0.15",
+                ha="center",
+                va="center",
+                zorder=90,
+                in_layout=False,
+                bbox={"boxstyle": "square,pad=0.05", "fc": "white", "ec": "none", "alpha": 0.75},
+            )
+            self.placed_points += 1
+        pad = 2.0
+        for text, curve, color in self.legs:
+            w = char_w * len(text) + 2 * pad
+            h = height + 2 * pad
+            centres = [to_px(_along(curve, f)[0])[0] for f in self._LEG_FRACTIONS]
+            # Then beside the middle of the path, when the path itself is crowded.
+            mid = centres[0]
+            centres += [mid + np.array(d) for d in ((0, h), (0, -h), (w, 0), (-w, 0))]
+            boxes = [(c[0] - w / 2, c[1] - h / 2, c[0] + w / 2, c[1] + h / 2) for c in centres]
+            # On its own path by construction: prefer the middle, avoid only labels and markers.
+            i = next((i for i, b in enumerate(boxes) if inside(b) and clear(b)), None)
+            if i is None:
+                continue
+            taken.append(boxes[i])
+            x, y = to_data(centres[i])
+            ax.text2D(
+                x,
+                y,
+                text,
+                transform=ax.transData,
+                fontsize=self._FONT_PT,
+                color="black",
+                ha="center",
+                va="center",
+                zorder=100,
+                in_layout=False,
+                bbox={"boxstyle": "round,pad=0.12", "fc": "white", "ec": color, "lw": 0.6},
+            )
+            self.placed_legs += 1
+
+
+def _resample(curve: FloatArray, n_per_segment: int) -> FloatArray:
+    """A polyline with ``n_per_segment`` points per segment (for pixel tests along it)."""
+    if len(curve) < 2:
+        return curve
+    w = np.linspace(0.0, 1.0, n_per_segment, endpoint=False)[:, None]
+    pts = [a + w * (b - a) for a, b in itertools.pairwise(curve)]
+    return np.vstack([*pts, curve[-1:]])
+
+
+def _conventional_durations(baselines: Baselines) -> dict[tuple[str, str], float]:
+    """Leg times of the conventional baseline (straight joint-line moves), where known."""
+    return {
+        (leg.from_id, leg.to_id): leg.duration_s
+        for leg in baselines.conventional.legs
+        if leg.duration_s is not None
+    }
+
+
+def _draw_conventional(
+    ax: Any,
+    plan: _Plan,
+    limits: FloatArray,
+    *,
+    cmap: Colormap,
+    norm: Normalize,
+    durations: Mapping[tuple[str, str], float],
+) -> _Labels | None:
+    title = "Conventional order (shortest tool path)"
+    conv = plan.baselines.conventional
+    ids = list(conv.order)
+    unknown = [i for i in ids if i not in plan.positions]
+    if not ids or unknown:
+        problem = (
+            f"the conventional order names unknown point {unknown[0]!r}"
+            if unknown
+            else "no conventional baseline order in this result"
+        )
+        ax.set_axis_off()
+        ax.text2D(0.5, 0.5, problem, transform=ax.transAxes, ha="center", va="center", color="0.35")
+        ax.set_title(title, fontsize=9)
+        return None
+    tour = _close(ids, plan.closed)
+    paths = [plan.conv_swept.get((a, b)) for a, b in itertools.pairwise(tour)]
+    labels = _draw_tour(
+        ax,
+        plan,
+        tour,
+        limits,
+        cmap=cmap,
+        norm=norm,
+        durations=durations,
+        paths=paths,
+        numbers=False,
+    )
+    moves = ", line moves" if durations or conv.cycle_time_s is not None else ""
+    swept = [
+        plan.conv_swept[(a, b)] for a, b in itertools.pairwise(tour) if (a, b) in plan.conv_swept
+    ]
+    ax.set_title(f"{title}{moves}\n{_lengths(conv.tool_path_length_m, swept)}", fontsize=9)
+    return labels
+
+
+def _lengths(chords_m: float, swept: Sequence[FloatArray]) -> str:
+    """The tool path length: swept (when drawn) and by chords, m."""
+    if not swept:
+        return f"tool path {chords_m:.2f} m by chords (no robot given: chords drawn)"
+    return f"swept tool path {sum(_arc_length(c) for c in swept):.2f} m (chords {chords_m:.2f} m)"
+
+
+def _title_min(plan: _Plan) -> str:
+    swept = [p for p in plan.swept if p is not None]
+    return f"Minimum-time order\n{_lengths(_path_length_m(plan.tour, plan.positions), swept)}"
+
+
+def _suptitle(plan: _Plan) -> str:
+    """The one title: what was planned, its cycle time and what it saves (each figure once)."""
+    n = len(plan.task_ids)
+    head = f"{plan.robot_name}: " if plan.robot_name else ""
+    tour = "closed tour" if plan.closed else "open path"
+    moving = sum(leg.duration_s for leg in plan.legs)
+    dwell = sum(d for _, d in plan.dwells)
+    first = (
+        f"{head}{n} point{'s' if n != 1 else ''}, {tour}: "
+        f"minimum-time cycle {plan.cycle_time_s:.2f} s"
+    )
+    if plan.legs:
+        split = f"{len(plan.legs)} leg{'s' if len(plan.legs) != 1 else ''} {moving:.2f} s"
+        if dwell > 0.0:
+            split += f" + dwell {dwell:.2f} s ({plan.dwell_s:g} s per point)"
+        first += f" ({split})"
+    if not plan.verified:
+        first += " — NOT verified against the limits"
+    b = plan.baselines
+    conv_s = b.conventional.cycle_time_s
+    opt_s = b.conventional_optimized.cycle_time_s
+    parts = []
+    if conv_s is not None:
+        pct = b.saving_vs_conventional_pct
+        parts.append(
+            f"conventional order, line moves {conv_s:.2f} s"
+            + (f" (saves {pct:.1f} %)" if pct is not None else "")
+        )
+    if opt_s is not None:
+        pct = b.saving_vs_conventional_optimized_pct
+        parts.append(
+            f"conventional order, optimized transfers {opt_s:.2f} s"
+            + (f" (saves {pct:.1f} %)" if pct is not None else "")
+        )
+    fixed = b.fixed_spin
+    if fixed is not None and fixed.cycle_time_s is not None:
+        pct = b.saving_vs_fixed_spin_pct
+        parts.append(
+            f"fixed spin, one configuration per point {fixed.cycle_time_s:.2f} s"
+            + (f" (saves {pct:.1f} %)" if pct is not None else "")
+        )
+    if len(parts) > 2:  # three comparisons do not fit one line
+        return first + "\nagainst: " + "; ".join(parts[:2]) + ";\n" + "; ".join(parts[2:])
+    return first + ("\nagainst: " + "; ".join(parts) if parts else "")
+
+
+def _fmt_s(value: float | None) -> str:
+    return "–" if value is None else f"{value:.2f} s"
+
+
+def _draw_strip(
+    ax: Axes, plan: _Plan, cmap: Colormap, norm: Normalize, *, fig_width_in: float, dpi: float
+) -> None:
+    ax.set_ylim(0.0, 1.0)
+    ax.set_yticks([])
+    ax.set_ylabel("legs", fontsize=8, rotation=0, ha="right", va="center")
+    for side in ("top", "right", "left"):
+        ax.spines[side].set_visible(False)
+    if plan.dwells:
+        ax.broken_barh(plan.dwells, (0.1, 0.8), facecolors="0.88", edgecolors="none")
+    if not plan.legs:
+        ax.text(
+            0.5,
+            0.5,
+            "no legs in this result",
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            fontsize=8,
+            color="0.35",
+        )
+        return
+    colors = [cmap(norm(leg.duration_s)) for leg in plan.legs]
+    ax.broken_barh(
+        [(leg.start_s, leg.duration_s) for leg in plan.legs],
+        (0.1, 0.8),
+        facecolors=colors,
+        edgecolors="white",
+        linewidths=0.5 if len(plan.legs) <= 150 else 0.0,
+    )
+    # Width of the strip in pixels is about 86 % of the figure (legend and labels take the rest).
+    px_per_s = 0.86 * fig_width_in * dpi / max(plan.total_s, 1e-9)
+    char_px = 0.6 * _STRIP_FONT_PT * dpi / 72.0
+    # One kind of label for all legs: from→to if every one fits, else leg numbers where they fit.
+    names = [f"{leg.src}→{leg.dst}" for leg in plan.legs]
+    rooms = [leg.duration_s * px_per_s - 4.0 for leg in plan.legs]
+    if any(len(t) * char_px > r for t, r in zip(names, rooms, strict=True)):
+        names = [str(leg.number) for leg in plan.legs]
+    for leg, color, text, room in zip(plan.legs, colors, names, rooms, strict=True):
+        if len(text) * char_px > room:
+            continue
+        r, g, b = color[:3]
+        ink = "black" if 0.299 * r + 0.587 * g + 0.114 * b > 0.55 else "white"
+        ax.text(
+            leg.start_s + leg.duration_s / 2.0,
+            0.5,
+            text,
+            ha="center",
+            va="center",
+            fontsize=_STRIP_FONT_PT,
+            color=ink,
+            clip_on=True,
+        )
+
+
+def _draw_usage(ax: Axes, plan: _Plan, kind: str, ylabel: str) -> None:
+    ax.set_ylim(0.0, 1.05)
+    ax.set_ylabel(ylabel, fontsize=8)
+    ax.tick_params(labelsize=7)
+    if plan.dwells:
+        ax.broken_barh(plan.dwells, (0.0, 1.05), facecolors="0.92", edgecolors="none", zorder=0)
+    if plan.legs:
+        bounds = sorted(
+            {leg.start_s for leg in plan.legs} | {plan.legs[-1].start_s + plan.legs[-1].duration_s}
+        )
+        width = 0.6 if len(plan.legs) <= 100 else 0.3
+        ax.vlines(bounds, 0.0, 1.05, colors="0.65", linewidths=width, zorder=1)
+    ax.axhline(1.0, color="black", linestyle="--", linewidth=0.9, zorder=2)
+
+    pieces: list[tuple[FloatArray, FloatArray]] = []
+    missing: list[tuple[float, float]] = []
+    for leg in plan.legs:
+        ratio = leg.torque if kind == "torque" else leg.velocity
+        if ratio is None or leg.t_s is None:
+            missing.append((leg.start_s, leg.duration_s))
+        else:
+            pieces.append((leg.start_s + leg.t_s, ratio))
+    if missing and pieces:
+        # Legs without samples: hatched, so that a gap is not mistaken for an idle robot.
+        ax.broken_barh(
+            missing, (0.0, 1.05), facecolors="none", edgecolors="0.75", hatch="///", linewidth=0
+        )
+    if not pieces:
+        ax.text(
+            0.5,
+            0.5,
+            f"no {kind} usage samples in this result",
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            fontsize=8,
+            color="0.35",
+        )
+        return
+    width = 1.1 if len(pieces) <= 60 else 0.7
+    for j, name in enumerate(plan.joint_names):
+        xs: list[FloatArray] = []
+        ys: list[FloatArray] = []
+        for t, ratio in pieces:
+            if j < ratio.shape[1]:
+                xs += [t, np.array([np.nan])]
+                ys += [ratio[:, j], np.array([np.nan])]
+        if xs:
+            ax.plot(
+                np.concatenate(xs),
+                np.concatenate(ys),
+                linewidth=width,
+                color=f"C{j % 10}",
+                label=name,
+                zorder=3,
+            )

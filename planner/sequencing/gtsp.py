@@ -1,0 +1,492 @@
+"""Choosing configurations with the order: the generalized TSP over clusters of configurations.
+
+A task point that a robot reaches in several ways (arm branches, and for a drilling axis every
+spin angle about it) is a *cluster* of candidate configurations. A schedule visits one
+configuration of every cluster; :func:`solve_gtsp` minimizes the summed transfer time over the
+order *and* the choice, on an (N, N) matrix over all candidates (N = sum of the cluster sizes).
+One configuration per point chosen first and a TSP on those afterwards is the conventional way
+(RoboTSP's "one IK solution per target" was 42 % slower on its benchmark); here both are chosen
+together, as in the GTSP literature (Gutin & Karapetyan's memetic algorithm, GLNS), built from
+two exact pieces that alternate:
+
+* **Configurations for an order** (:func:`select_configurations`): with the cluster order fixed,
+  the best candidate of every cluster is a shortest path through the layers of candidates, an
+  exact dynamic program (min-plus products, vectorized; a closed tour is solved once per
+  candidate of the first cluster, all at once). This is RoboTSP's configuration DP, with the
+  planner's transfer times as the metric.
+* **An order for configurations**: with every cluster's candidate fixed, the order is an ATSP on
+  the (m, m) sub-matrix, solved by the planner's memetic GA (:func:`planner.sequencing.sequencer.
+  solve_sequence`), warm-started from the current order.
+* **Cluster re-insertion**: every cluster in turn is taken out and put back at the gap and with
+  the candidate of least added time (the move that changes order and configuration at once).
+
+The start is the cluster order of the ATSP on the cluster-level matrix ``C[a, b] = min`` over
+the candidates (a lower bound of every leg), or the caller's order (a warm start). The loop
+runs until an iteration improves nothing, then restarts from a seeded double-bridge kick of the
+best cluster order ``restarts`` times (deterministic for a seed). Tiny instances are solved by
+exhaustive search (:func:`exhaustive_gtsp`), which the tests also use as the reference.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from planner.exceptions import PlannerError
+from planner.sequencing.exact import order_cost, penalized_matrix
+from planner.sequencing.sequencer import GAParams, SequenceResult, _neighbour_lists, solve_sequence
+from planner.types import FloatArray, IntArray
+
+__all__ = [
+    "EXHAUSTIVE_MAX_ORDERS",
+    "GTSPParams",
+    "cluster_matrix",
+    "exhaustive_gtsp",
+    "select_configurations",
+    "solve_gtsp",
+]
+
+EXHAUSTIVE_MAX_ORDERS = 40_320
+"""Largest number of cluster orders (8!) below which :func:`solve_gtsp` searches exhaustively
+(every order, configurations by the exact DP)."""
+
+EXHAUSTIVE_MAX_WORK = 3e7
+"""Largest work (orders × DP multiply-adds) of an exhaustive search."""
+
+_ANCHOR_MIN_CANDIDATES = 8  # smallest cluster size from which closed DPs keep their start
+
+_NEIGHBOURS = 10  # candidate successors / predecessors of the local search
+
+
+@dataclass(frozen=True, slots=True)
+class GTSPParams:
+    """Settings of :func:`solve_gtsp`.
+
+    Attributes
+    ----------
+    restarts
+        Kicked restarts after the first local optimum.
+    warm_restarts
+        The same for a warm start (a later lazy round: a few costs changed).
+    max_iterations
+        Most alternations (DP, ATSP, re-insertion) per start.
+    exhaustive
+        Search tiny instances exhaustively (at most :data:`EXHAUSTIVE_MAX_ORDERS` orders).
+    work_budget
+        Multiply-adds of configuration DPs the restarts of a cold solve may spend (a warm one
+        a quarter): on a 40-point task with 96 candidates per point about 15 restarts.
+    """
+
+    restarts: int = 30
+    warm_restarts: int = 8
+    max_iterations: int = 50
+    exhaustive: bool = True
+    work_budget: float = 2e9
+
+
+def _groups(clusters: IntArray) -> list[IntArray]:
+    m = int(clusters.max()) + 1 if len(clusters) else 0
+    groups = [np.flatnonzero(clusters == c) for c in range(m)]
+    for c, g in enumerate(groups):
+        if len(g) == 0:
+            raise PlannerError(f"cluster {c} has no configuration", field="clusters", value=c)
+    return groups
+
+
+def cluster_matrix(cost: FloatArray, groups: Sequence[IntArray]) -> FloatArray:
+    """(m, m) cluster-level lower bounds: ``C[a, b] = min`` of ``cost`` over the candidates of
+    a and b, s (0 on the diagonal)."""
+    m = len(groups)
+    rows = np.empty((m, cost.shape[1]))
+    for a, g in enumerate(groups):
+        rows[a] = cost[g].min(axis=0)
+    out = np.empty((m, m))
+    for b, g in enumerate(groups):
+        out[:, b] = rows[:, g].min(axis=1)
+    np.fill_diagonal(out, 0.0)
+    return out
+
+
+def select_configurations(
+    cost: FloatArray,
+    groups: Sequence[IntArray],
+    cluster_order: Sequence[int],
+    closed: bool,
+    start_nodes: IntArray | None = None,
+) -> tuple[IntArray, float]:
+    """The best candidate of every cluster for a fixed cluster order (exact DP).
+
+    Parameters
+    ----------
+    cost
+        (N, N) transfer times between candidates, s.
+    groups
+        The candidates (node indices) of each cluster.
+    cluster_order
+        (m,) cluster visiting order; ``cluster_order[0]`` is the start's cluster.
+    closed
+        Closed tour (back to the first cluster's chosen candidate) or open path.
+    start_nodes
+        The candidates the schedule may start from (default: every candidate of the first
+        cluster).
+
+    Returns
+    -------
+    nodes, cost_s
+        (m,) the chosen node of each cluster in visiting order, and the summed time, s.
+    """
+    if closed and start_nodes is None and len(cluster_order) > 2:
+        # A cycle: run the DP from its smallest cluster (k0 DPs at once), rotate back after.
+        sizes = [len(groups[c]) for c in cluster_order]
+        r = int(np.argmin(sizes))
+        if r:
+            rot = [*cluster_order[r:], *cluster_order[:r]]
+            nodes, best = select_configurations(cost, groups, rot, closed, None)
+            m = len(cluster_order)
+            return np.roll(nodes, r - m if r else 0), best
+    layers = [groups[c] for c in cluster_order]
+    first = layers[0] if start_nodes is None else np.asarray(start_nodes, dtype=np.int64)
+    layers[0] = first
+    if len(layers) == 1:
+        return first[:1].copy(), 0.0
+    flat = np.concatenate(layers).astype(np.int64)
+    offsets = np.zeros(len(layers) + 1, dtype=np.int64)
+    offsets[1:] = np.cumsum([len(g) for g in layers])
+    out = np.empty(len(layers), dtype=np.int64)
+    best = _dp_kernel()(np.ascontiguousarray(cost, dtype=np.float64), flat, offsets, closed, out)
+    return out, float(best)
+
+
+def _dp_layers(
+    cost: FloatArray, flat: IntArray, offsets: IntArray, closed: bool, out: IntArray
+) -> float:
+    """The layered shortest path (numba): ``out`` gets the chosen node of every layer; returns
+    the time. Closed: one DP per candidate of the first layer, closed by the return leg."""
+    m = offsets.size - 1
+    k0 = offsets[1] - offsets[0]
+    kmax = 0
+    for t in range(m):
+        kmax = max(kmax, offsets[t + 1] - offsets[t])
+    starts = k0 if closed else 1
+    back = np.zeros((m, kmax), dtype=np.int64)
+    best_total = np.inf
+    best_s = 0
+    best_back = np.zeros((m, kmax), dtype=np.int64)
+    best_last = 0
+    d = np.empty(kmax)
+    nd = np.empty(kmax)
+    for s in range(starts):
+        k_prev = k0
+        for i in range(k0):
+            d[i] = np.inf
+        if closed:
+            d[s] = 0.0
+        else:
+            for i in range(k0):
+                d[i] = 0.0
+        for t in range(1, m):
+            a0 = offsets[t - 1]
+            b0 = offsets[t]
+            kt = offsets[t + 1] - b0
+            for v in range(kt):
+                nd[v] = np.inf
+                back[t, v] = 0
+            for u in range(k_prev):  # row by row: cost[u, :] is read along its row
+                du = d[u]
+                if du == np.inf:
+                    continue
+                row = cost[flat[a0 + u]]
+                for v in range(kt):
+                    c = du + row[flat[b0 + v]]
+                    if c < nd[v]:
+                        nd[v] = c
+                        back[t, v] = u
+            for v in range(kt):
+                d[v] = nd[v]
+            k_prev = kt
+        a0 = offsets[m - 1]
+        last = 0
+        tot = np.inf
+        for v in range(k_prev):
+            c = d[v]
+            if closed:
+                c += cost[flat[a0 + v], flat[s]]
+            if c < tot:
+                tot = c
+                last = v
+        if tot < best_total:
+            best_total = tot
+            best_s = s
+            best_last = last
+            best_back[:, :] = back
+    idx = best_last
+    for t in range(m - 1, 0, -1):
+        out[t] = flat[offsets[t] + idx]
+        idx = best_back[t, idx]
+    out[0] = flat[best_s] if closed else flat[idx]
+    return best_total
+
+
+_DP: Any = None
+
+
+def _dp_kernel() -> Any:
+    """The compiled :func:`_dp_layers` (numba, cached on disk; compiled on first use)."""
+    global _DP
+    if _DP is None:
+        import numba
+
+        _DP = numba.njit(cache=True)(_dp_layers)
+    return _DP
+
+
+def exhaustive_gtsp(
+    cost: FloatArray,
+    clusters: npt.ArrayLike,
+    start_cluster: int,
+    closed: bool,
+    start_nodes: IntArray | None = None,
+) -> tuple[IntArray, float]:
+    """The optimal schedule by exhaustive search over cluster orders (configurations by the
+    exact DP): the reference of the tests. Returns the node order and its time, s."""
+    cl = np.asarray(clusters, dtype=np.int64)
+    groups = _groups(cl)
+    rest = [c for c in range(len(groups)) if c != start_cluster]
+    best_nodes, best = np.empty(0, dtype=np.int64), math.inf
+    for perm in itertools.permutations(rest):
+        nodes, c = select_configurations(cost, groups, (start_cluster, *perm), closed, start_nodes)
+        if c < best:
+            best, best_nodes = c, nodes
+    return best_nodes, best
+
+
+def solve_gtsp(
+    cost: FloatArray,
+    clusters: npt.ArrayLike,
+    *,
+    start_cluster: int,
+    closed: bool,
+    params: GAParams | None = None,
+    gtsp: GTSPParams | None = None,
+    exact_max_n: int = 12,
+    start_nodes: IntArray | None = None,
+    initial: Sequence[int] | None = None,
+) -> SequenceResult:
+    """The schedule visiting one candidate of every cluster in least summed time.
+
+    Parameters
+    ----------
+    cost
+        (N, N) times between candidates, s (``inf``: not allowed; the diagonal ignored).
+    clusters
+        (N,) the cluster (task point) of every candidate, 0..m-1, each present.
+    start_cluster
+        The cluster the schedule starts at.
+    closed
+        Closed tour or open path.
+    params, exact_max_n
+        Settings of the ATSP solves on fixed configurations (:func:`solve_sequence`).
+    gtsp
+        Settings of the alternation (:class:`GTSPParams`).
+    start_nodes
+        The candidates of ``start_cluster`` the schedule may start from (default: any).
+    initial
+        A node order to start from (a warm start: one node per cluster, the start's first).
+
+    Returns
+    -------
+    SequenceResult
+        ``order`` lists node indices (one per cluster; ``order[0]`` in ``start_cluster``);
+        ``method`` is ``"gtsp-exhaustive"``, ``"gtsp-alternating"`` or ``"trivial"``.
+    """
+    t0 = time.perf_counter()
+    params = params or GAParams()
+    gtsp = gtsp or GTSPParams()
+    cl = np.asarray(clusters, dtype=np.int64)
+    cost = np.asarray(cost, dtype=float)
+    groups = _groups(cl)
+    m = len(groups)
+    if not 0 <= start_cluster < m:
+        raise PlannerError(
+            f"start_cluster {start_cluster} is not a cluster (0..{m - 1})",
+            field="start_cluster",
+            value=start_cluster,
+        )
+    starts = groups[start_cluster] if start_nodes is None else np.asarray(start_nodes)
+
+    def result(nodes: IntArray, c: float, method: str, optimal: bool) -> SequenceResult:
+        return SequenceResult(
+            order=tuple(int(v) for v in nodes),
+            cost_s=float(c),
+            method=method,
+            optimal=optimal,
+            closed=closed,
+            generations=0,
+            runtime_s=time.perf_counter() - t0,
+            history=(),
+            seed=params.seed,
+        )
+
+    if m == 1:
+        return result(starts[:1], 0.0, "trivial", True)
+    sizes = np.array([len(g) for g in groups])
+    k0 = len(starts) if not closed else int(sizes.min())
+    dp_work = m * k0 * float(sizes.max()) ** 2  # multiply-adds of one DP
+    if (
+        gtsp.exhaustive
+        and math.factorial(m - 1) <= EXHAUSTIVE_MAX_ORDERS
+        and math.factorial(m - 1) * dp_work <= EXHAUSTIVE_MAX_WORK
+    ):
+        nodes, c = exhaustive_gtsp(cost, cl, start_cluster, closed, start_nodes)
+        return result(nodes, c, "gtsp-exhaustive", True)
+
+    rng = np.random.default_rng(params.seed)
+
+    cheap = int(sizes.min()) <= _ANCHOR_MIN_CANDIDATES  # closed DPs cost little: never anchor
+
+    def select(order: list[int], anchor: int | None) -> tuple[IntArray, float]:
+        # Inside the loop a closed tour keeps its start candidate (``anchor``: one DP instead
+        # of one per start candidate); the first and the last DP of a start free it.
+        if anchor is None or cheap or not closed:
+            return select_configurations(cost, groups, order, closed, start_nodes)
+        return select_configurations(cost, groups, order, closed, np.array([anchor]))
+
+    best_c = math.inf
+
+    def improve(order: list[int], anchor: int | None = None) -> tuple[IntArray, float]:
+        """Alternate DP / ATSP local search / re-insertion until nothing improves."""
+        nodes, c = select(order, anchor)
+        for _ in range(gtsp.max_iterations):
+            improved = False
+            anchor = int(nodes[0])
+            perm = _atsp_polish(cost[np.ix_(nodes, nodes)], closed)
+            c1 = order_cost(cost, nodes[perm], closed=closed)
+            if c1 < c - 1e-12:
+                order = [int(cl[v]) for v in nodes[perm]]
+                nodes, c = select(order, anchor)
+                improved = True
+            nodes2, c2 = _reinsert(cost, groups, cl, nodes, closed, c)
+            if c2 < c - 1e-12:
+                order = [int(cl[v]) for v in nodes2]
+                nodes, c = select(order, anchor)
+                improved = True
+            if not improved:
+                if closed and c <= 1.02 * best_c:  # a promising tour: free its start candidate
+                    nodes3, c3 = select([int(cl[v]) for v in nodes], None)
+                    if c3 < c - 1e-12:
+                        nodes, c = nodes3, c3
+                        continue
+                break
+        return nodes, c
+
+    if initial is not None:
+        first = [int(cl[v]) for v in initial]
+        if sorted(first) != list(range(m)) or first[0] != start_cluster:
+            raise PlannerError(
+                "initial must visit every cluster once, the start's first",
+                field="initial",
+                value=len(first),
+            )
+    else:
+        cm = cluster_matrix(cost, groups)
+        seq = solve_sequence(
+            cm, start=start_cluster, closed=closed, params=params, exact_max_n=exact_max_n
+        )
+        first = list(seq.order)
+    best_nodes, best = improve(first)
+    best_c = best
+    # Restarts within a work budget (multiply-adds of the DPs: deterministic, unlike a clock).
+    budget = gtsp.work_budget if initial is None else gtsp.work_budget / 4
+    n_restarts = gtsp.restarts if initial is None else gtsp.warm_restarts
+    n_restarts = max(1, min(n_restarts, int(budget // max(1.0, 4.0 * dp_work))))
+    for _ in range(n_restarts):
+        order = [int(cl[v]) for v in best_nodes]
+        nodes, c = improve(_double_bridge(order, rng))
+        if c < best - 1e-12:
+            best_nodes, best = nodes, c
+            best_c = best
+    return result(best_nodes, best, "gtsp-alternating", False)
+
+
+def _atsp_polish(sub: FloatArray, closed: bool) -> IntArray:
+    """(m,) a locally optimal order of the nodes of ``sub`` (start 0 first), from the identity:
+    the sequencer's compiled local search (asymmetric-exact moves) on the fixed candidates."""
+    from planner.sequencing.kernels import compiled
+
+    m = sub.shape[0]
+    if m < 4:
+        return np.arange(m, dtype=np.int64)
+    kern = compiled()
+    work = penalized_matrix(sub)
+    if not closed:
+        work[:, 0] = 0.0  # an open path: a closed tour whose return arc is free
+    np.fill_diagonal(work, 0.0)
+    ranked = work.copy()
+    np.fill_diagonal(ranked, np.inf)
+    neigh = _neighbour_lists(ranked, min(_NEIGHBOURS, m - 1))
+    t = np.arange(m, dtype=np.int64)
+    eps = 1e-12 * m * max(1.0, float(work.max()))
+    kern.local_search(work, neigh, t, eps)
+    kern.rotate(t, 0, np.empty(m, dtype=np.int64))
+    return t
+
+
+def _double_bridge(order: list[int], rng: np.random.Generator) -> list[int]:
+    """A double-bridge kick of a cluster order (the start kept first)."""
+    body = order[1:]
+    if len(body) < 8:
+        rng.shuffle(body)
+        return [order[0], *body]
+    a, b, c = sorted(rng.choice(np.arange(1, len(body)), size=3, replace=False).tolist())
+    return [order[0], *body[:a], *body[b:c], *body[a:b], *body[c:]]
+
+
+def _reinsert(
+    cost: FloatArray,
+    groups: Sequence[IntArray],
+    cl: IntArray,
+    nodes: IntArray,
+    closed: bool,
+    c: float,
+) -> tuple[IntArray, float]:
+    """First-improvement cluster re-insertion: each non-start cluster taken out and put back at
+    the gap and with the candidate of least added time. Returns the nodes and their time."""
+    nodes = nodes.copy()
+    m = len(nodes)
+    for pos in range(1, m):
+        v = int(nodes[pos])
+        prev = int(nodes[pos - 1])
+        nxt = int(nodes[pos + 1]) if pos + 1 < m else (int(nodes[0]) if closed else -1)
+        with np.errstate(invalid="ignore"):  # inf - inf: a move through an unusable pair
+            removed = cost[prev, v] + (cost[v, nxt] - cost[prev, nxt] if nxt >= 0 else 0.0)
+        rest = np.delete(nodes, pos)
+        u = rest
+        w = np.roll(rest, -1)
+        if not closed:
+            w = w[:-1]
+            u = u[:-1]
+        cand = groups[int(cl[v])]
+        # Inserting candidate x between u and w adds cost[u, x] + cost[x, w] - cost[u, w]; a
+        # gap whose own leg is unusable (inf) or that needs an unusable leg is no place.
+        with np.errstate(invalid="ignore"):
+            add = cost[np.ix_(u, cand)] + cost[np.ix_(cand, w)].T - cost[u, w][:, None]
+        add[~np.isfinite(add) | ~np.isfinite(cost[u, w])[:, None]] = math.inf
+        if not closed:  # or at the end of an open path
+            tail = cost[rest[-1], cand][None, :]
+            add = np.vstack([add, tail])
+        g, x = np.unravel_index(int(np.argmin(add)), add.shape)
+        best_add = float(add[g, x])
+        if not math.isfinite(best_add):
+            continue
+        gain = removed - best_add  # inf when the node's own legs are unusable: always repair
+        if not math.isnan(gain) and gain > 1e-12:
+            nodes = np.insert(rest, int(g) + 1, int(cand[x]))
+            c = c - gain if math.isfinite(gain) else order_cost(cost, nodes, closed=closed)
+    return nodes, float(order_cost(cost, nodes, closed=closed)) if math.isfinite(c) else c

@@ -1,0 +1,585 @@
+"""Compiled kernels of the sequencer's memetic GA (numba, ``nopython``, cached on disk).
+
+The local search and the breeding of :mod:`planner.sequencing.sequencer`, which calls them through
+:func:`compiled`: on asymmetric costs, first improvement with neighbour lists and don't-look bits
+over segment exchange (or-3opt, containing or-opt), or-opt with the segment reversed, node swap
+and segment reversal priced exactly from prefix sums of the arcs in both directions
+(``_nb_descend``); the iterated local search with local kicks (``_nb_improve``); and the
+breeding of a generation — order crossover, segment-exchange mutation, local search — over the
+whole population at once (``_nb_improve_all``, ``_nb_breed``). Every random draw is made by the
+caller and handed in, so a seed fixes the result.
+
+The functions are plain Python here, so that importing this module (and ``planner``) does not
+load numba: :func:`compiled` compiles them on first use and rebinds this module's attributes to
+the compiled dispatchers, so that the kernels call each other natively and stay cacheable on
+disk (a closure over a dispatcher would not be). Compiling them takes about 15 s, once.
+
+The kernels allocate their scratch arrays once per call (per individual), never per move, and
+never call back into Python.
+"""
+
+from __future__ import annotations
+
+import functools
+import threading
+from types import SimpleNamespace
+
+import numpy as np
+import numpy.typing as npt
+
+from planner.types import FloatArray, IntArray
+
+__all__ = ["compiled"]
+
+_KERNEL_NAMES = (
+    "_nb_tour_length",
+    "_nb_rebuild",
+    "_nb_refresh",
+    "_nb_seg",
+    "_nb_descend",
+    "_nb_local_search",
+    "_nb_rotate",
+    "_nb_nearest_neighbour",
+    "_nb_order_crossover",
+    "_nb_exchange",
+    "_nb_improve",
+    "_nb_improve_all",
+    "_nb_breed",
+)
+
+
+_KERNEL_LOCK = threading.Lock()
+
+
+@functools.cache
+def compiled() -> SimpleNamespace:
+    """The compiled kernels, by name without ``_nb_`` (numba is imported here, on first use).
+
+    Compiles every ``_nb_*`` function (or loads it from numba's disk cache) and rebinds this
+    module's attribute to the dispatcher, so that the kernels call each other natively.
+    Thread-safe; the namespace is built once per process.
+    """
+    import numba
+
+    space = globals()
+    with _KERNEL_LOCK:
+        for name in _KERNEL_NAMES:
+            func = space[name]
+            if not hasattr(func, "py_func"):
+                space[name] = numba.njit(cache=True)(func)
+    return SimpleNamespace(**{name[len("_nb_") :]: space[name] for name in _KERNEL_NAMES})
+
+
+# A tour is a cyclic array ``t`` (n,) of node indices with its companions: ``pos`` (n,), the
+# position of each node, and the prefix sums ``F`` and ``R`` (n + 1,) of its arcs forward and
+# reversed: ``F[k]`` sums ``C[t[m], t[m + 1]]`` for m < k (``F[n]`` includes the closing arc and is
+# the tour length), ``R[k]`` the same arcs reversed, ``C[t[m + 1], t[m]]``.
+
+
+def _nb_tour_length(C: FloatArray, t: IntArray) -> float:
+    n = t.size
+    total = 0.0
+    for k in range(n - 1):
+        total += C[t[k], t[k + 1]]
+    return float(total + C[t[n - 1], t[0]])
+
+
+def _nb_rebuild(C: FloatArray, t: IntArray, pos: IntArray, F: FloatArray, R: FloatArray) -> None:
+    n = t.size
+    F[0] = 0.0
+    R[0] = 0.0
+    for k in range(n):
+        x = t[k]
+        y = t[k + 1] if k + 1 < n else t[0]
+        pos[x] = k
+        F[k + 1] = F[k] + C[x, y]
+        R[k + 1] = R[k] + C[y, x]
+
+
+def _nb_refresh(
+    C: FloatArray, t: IntArray, pos: IntArray, F: FloatArray, R: FloatArray, lo: int, length: int
+) -> None:
+    """Update pos, F and R after positions ``lo .. lo + length - 1`` of ``t`` changed."""
+    n = t.size
+    hi = lo + length - 1
+    if lo == 0 or hi >= n - 1:  # the closing arc changed, or the region wraps around
+        _nb_rebuild(C, t, pos, F, R)
+        return
+    for k in range(lo, hi + 1):
+        pos[t[k]] = k
+    old_f = F[hi + 1]
+    old_r = R[hi + 1]
+    for k in range(lo - 1, hi + 1):
+        x = t[k]
+        y = t[k + 1]
+        F[k + 1] = F[k] + C[x, y]
+        R[k + 1] = R[k] + C[y, x]
+    df = F[hi + 1] - old_f
+    dr = R[hi + 1] - old_r
+    if df != 0.0 or dr != 0.0:
+        for k in range(hi + 2, n + 1):
+            F[k] += df
+            R[k] += dr
+
+
+def _nb_seg(P: FloatArray, i: int, j: int, n: int) -> float:
+    # Sum of the arcs from position i to position j going forward (cyclic).
+    if i <= j:
+        return float(P[j] - P[i])
+    return float(P[n] - P[i] + P[j])
+
+
+def _nb_descend(
+    C: FloatArray,
+    neigh: IntArray,
+    t: IntArray,
+    pos: IntArray,
+    F: FloatArray,
+    R: FloatArray,
+    eps: float,
+    active: IntArray,
+    sweep: bool,
+    queue: IntArray,
+    inq: npt.NDArray[np.bool_],
+    buf: IntArray,
+) -> None:
+    """First-improvement local search on a tour and its companions, in place.
+
+    Starts from the nodes in ``active`` (every node if it is empty) and re-activates the ends of
+    every changed arc (don't-look bits). With ``sweep``, whenever the queue runs dry after a
+    move every node is checked again, until a full sweep finds nothing: the result is then a
+    true local optimum of the move set. ``queue`` (n,), ``inq`` (n,) all False and ``buf``
+    (n,) are scratch; ``inq`` is all False again on return.
+
+    The moves, for a node ``a`` followed by ``sa`` and a candidate successor ``c`` of ``a``
+    (the cheapest arcs out of ``a`` first, only while ``C[a, c] < C[a, sa]``), all exact on
+    asymmetric costs: (1) segment exchange ``a [sa..pc] [c..e] -> a [c..e] [sa..pc]`` (includes
+    or-opt), (2) reversal of ``[sa..c]`` with its internal arcs summed exactly from ``F`` and
+    ``R``, (3) or-opt of 2..3 nodes ending at ``c``, inserted reversed between ``a`` and
+    ``sa``, (4) swap of ``sa`` and ``c``. A move rewrites only the positions between ``sa`` and
+    its far end.
+    """
+    n = t.size
+    count = 0
+    if active.size == 0:
+        for k in range(n):
+            queue[k] = t[k]
+            inq[t[k]] = True
+        count = n
+    else:
+        for k in range(active.size):
+            x = active[k]
+            if not inq[x]:
+                queue[count] = x
+                inq[x] = True
+                count += 1
+    head = 0
+    nout = neigh[0]
+    nin = neigh[1]
+    n_neigh = neigh.shape[2]
+    touched = np.empty(8, dtype=np.int64)
+    moved = active.size == 0
+    while True:
+        if count == 0:
+            # Don't-look bits can miss a move whose anchor kept its arcs.
+            if not (sweep and moved):
+                break
+            moved = False
+            for k in range(n):
+                queue[k] = t[k]
+                inq[t[k]] = True
+            head = 0
+            count = n
+        a = queue[head]
+        head = head + 1 if head + 1 < n else 0
+        count -= 1
+        inq[a] = False
+        p = pos[a]
+        p1 = p + 1 if p + 1 < n else 0
+        sa = t[p1]
+        c_as = C[a, sa]
+        kind = 0
+        c = -1
+        q = -1
+        r = -1
+        s1p = -1
+        for kk in range(n_neigh):
+            c = nout[a, kk]
+            if c_as - C[a, c] <= eps:
+                break  # sorted: no later candidate shortens the arc out of a
+            if c == sa:
+                continue
+            q = pos[c]
+            qm = q - 1 if q > 0 else n - 1
+            qp = q + 1 if q + 1 < n else 0
+            pc = t[qm]
+            sc = t[qp]
+            # (1) Segment exchange: a [sa..pc] [c..e] se  ->  a [c..e] [sa..pc] se.
+            #     [c..e] of 1..3 nodes (or-opt: it moves between a and sa), or any length when
+            #     the new arc e -> sa is a short one (e among the cheapest predecessors of sa).
+            base = C[a, c] - c_as - C[pc, c]
+            span = p - q if p > q else p - q + n  # positions q .. p-1
+            r = q
+            for _ in range(min(3, span)):
+                rp = r + 1 if r + 1 < n else 0
+                e = t[r]
+                se = t[rp]
+                if base + C[e, sa] + C[pc, se] - C[e, se] < -eps:
+                    kind = 1
+                    break
+                r = rp
+            if kind:
+                break
+            if span > 3:
+                for ke in range(n_neigh):
+                    e = nin[sa, ke]
+                    r = pos[e]
+                    off = r - q if r >= q else r - q + n
+                    if off < 3 or off >= span:
+                        continue
+                    rp = r + 1 if r + 1 < n else 0
+                    se = t[rp]
+                    if base + C[e, sa] + C[pc, se] - C[e, se] < -eps:
+                        kind = 1
+                        break
+                if kind:
+                    break
+            # (2) Reversal of [sa..c], its internal arcs recomputed exactly.
+            d = C[a, c] + C[sa, sc] - c_as - C[c, sc] + _nb_seg(R, p1, q, n) - _nb_seg(F, p1, q, n)
+            if d < -eps:
+                kind = 2
+                break
+            # (3) Or-opt reversed: the segment of 2..3 nodes ending at c between a and sa.
+            for length in range(2, 4):
+                if length > n - 3:
+                    break
+                s1p = q - length + 1
+                if s1p < 0:
+                    s1p += n
+                if (p - s1p) % n < length or (p1 - s1p) % n < length:
+                    continue
+                s1 = t[s1p]
+                pr = t[s1p - 1 if s1p > 0 else n - 1]
+                d = (
+                    C[a, c]
+                    + C[s1, sa]
+                    + C[pr, sc]
+                    - c_as
+                    - C[pr, s1]
+                    - C[c, sc]
+                    + _nb_seg(R, s1p, q, n)
+                    - _nb_seg(F, s1p, q, n)
+                )
+                if d < -eps:
+                    kind = 3
+                    break
+            if kind:
+                break
+            # (4) Swap sa and c.
+            if n >= 4:
+                p2 = p1 + 1 if p1 + 1 < n else 0
+                ssa = t[p2]
+                if ssa == c:
+                    d = C[a, c] + C[c, sa] + C[sa, sc] - c_as - C[sa, c] - C[c, sc]
+                else:
+                    d = (
+                        C[a, c]
+                        + C[c, ssa]
+                        + C[pc, sa]
+                        + C[sa, sc]
+                        - c_as
+                        - C[sa, ssa]
+                        - C[pc, c]
+                        - C[c, sc]
+                    )
+                if d < -eps:
+                    kind = 4
+                    break
+        if kind == 0:
+            continue
+        moved = True
+        qm = q - 1 if q > 0 else n - 1
+        qp = q + 1 if q + 1 < n else 0
+        n_touched = 5
+        touched[0] = a
+        touched[1] = sa
+        touched[2] = c
+        touched[3] = t[qm]
+        touched[4] = t[qp]
+        if kind == 4:
+            p2 = p1 + 1 if p1 + 1 < n else 0
+            touched[5] = t[p2]
+            n_touched = 6
+            t[p1] = c
+            t[q] = sa
+            w = q - p1 + 1 if q >= p1 else q - p1 + 1 + n
+        else:
+            w = 0
+            if kind == 1:  # positions sa .. e become [c..e] [sa..pc]
+                rp = r + 1 if r + 1 < n else 0
+                touched[5] = t[r]
+                touched[6] = t[rp]
+                n_touched = 7
+                k = q
+                while True:
+                    buf[w] = t[k]
+                    w += 1
+                    if k == r:
+                        break
+                    k = k + 1 if k + 1 < n else 0
+                k = p1
+                while k != q:
+                    buf[w] = t[k]
+                    w += 1
+                    k = k + 1 if k + 1 < n else 0
+            elif kind == 2:  # positions sa .. c reversed
+                k = q
+                while True:
+                    buf[w] = t[k]
+                    w += 1
+                    if k == p1:
+                        break
+                    k = k - 1 if k > 0 else n - 1
+            else:  # positions sa .. c become [c .. s1] [sa .. pr]
+                touched[5] = t[s1p]
+                touched[6] = t[s1p - 1 if s1p > 0 else n - 1]
+                n_touched = 7
+                k = q
+                while True:
+                    buf[w] = t[k]
+                    w += 1
+                    if k == s1p:
+                        break
+                    k = k - 1 if k > 0 else n - 1
+                k = p1
+                while k != s1p:
+                    buf[w] = t[k]
+                    w += 1
+                    k = k + 1 if k + 1 < n else 0
+            k = p1
+            for i in range(w):
+                t[k] = buf[i]
+                k = k + 1 if k + 1 < n else 0
+        _nb_refresh(C, t, pos, F, R, p1, w)
+        for k in range(n_touched):
+            x = touched[k]
+            if not inq[x]:
+                tail = head + count
+                if tail >= n:
+                    tail -= n
+                queue[tail] = x
+                count += 1
+                inq[x] = True
+
+
+def _nb_local_search(C: FloatArray, neigh: IntArray, t: IntArray, eps: float) -> float:
+    """Improve the cyclic tour ``t`` in place to a local optimum; returns its length."""
+    n = t.size
+    if n < 3:
+        return _nb_tour_length(C, t)
+    pos = np.empty(n, dtype=np.int64)
+    F = np.empty(n + 1)
+    R = np.empty(n + 1)
+    _nb_rebuild(C, t, pos, F, R)
+    queue = np.empty(n, dtype=np.int64)
+    buf = np.empty(n, dtype=np.int64)
+    inq = np.zeros(n, dtype=np.bool_)
+    _nb_descend(C, neigh, t, pos, F, R, eps, np.empty(0, dtype=np.int64), True, queue, inq, buf)
+    return _nb_tour_length(C, t)
+
+
+def _nb_rotate(t: IntArray, first: int, buf: IntArray) -> None:
+    n = t.size
+    p = 0
+    while t[p] != first:
+        p += 1
+    for k in range(n):
+        j = p + k
+        buf[k] = t[j if j < n else j - n]
+    t[:] = buf
+
+
+def _nb_nearest_neighbour(C: FloatArray, first: int, start: int) -> IntArray:
+    n = C.shape[0]
+    t = np.empty(n, dtype=np.int64)
+    used = np.zeros(n, dtype=np.bool_)
+    t[0] = first
+    used[first] = True
+    for k in range(1, n):
+        x = t[k - 1]
+        best = -1
+        best_c = np.inf
+        for y in range(n):
+            if not used[y] and (best < 0 or C[x, y] < best_c):
+                best = y
+                best_c = C[x, y]
+        t[k] = best
+        used[best] = True
+    _nb_rotate(t, start, np.empty(n, dtype=np.int64))
+    return t
+
+
+def _nb_order_crossover(
+    p1: IntArray, p2: IntArray, i: int, j: int, child: IntArray, used: IntArray
+) -> None:
+    # OX on the genes 1..n-1 (position 0 holds the start in both parents).
+    n = p1.size
+    m = n - 1
+    used[:] = 0
+    child[0] = p1[0]
+    for k in range(i, j + 1):
+        child[1 + k] = p1[1 + k]
+        used[p1[1 + k]] = 1
+    w = j + 1 if j + 1 < m else 0
+    r = w
+    for _ in range(m):
+        g = p2[1 + r]
+        r = r + 1 if r + 1 < m else 0
+        if used[g] == 0:
+            child[1 + w] = g
+            w = w + 1 if w + 1 < m else 0
+
+
+def _nb_exchange(child: IntArray, x: int, y: int, z: int, buf: IntArray) -> None:
+    # Genes g[x:y] and g[y:z] (g = child[1:]) swap places.
+    if x == y or y == z:
+        return
+    w = 0
+    for k in range(y, z):
+        buf[w] = child[1 + k]
+        w += 1
+    for k in range(x, y):
+        buf[w] = child[1 + k]
+        w += 1
+    for k in range(z - x):
+        child[1 + x + k] = buf[k]
+
+
+def _nb_improve(
+    C: FloatArray, neigh: IntArray, t: IntArray, start: int, eps: float, kicks: IntArray
+) -> float:
+    """Local search to a local optimum, then iterated local search; in place.
+
+    Each row ``(c_0, ..., c_k)`` of ``kicks`` (increasing, ``0 < c_0``, ``c_k <= n``) cuts a
+    trial copy into the segments ``t[c_0:c_1], ..., t[c_{k-1}:c_k]`` and puts them back in
+    reverse order (k = 3: ``B C D -> D C B``, which no single local-search move undoes); the
+    local search repairs the trial from the nodes at the cuts, and the trial replaces the tour
+    when it is no longer. The tour is finally rotated to begin with ``start``; returns its
+    length.
+    """
+    n = t.size
+    buf = np.empty(n, dtype=np.int64)
+    if n < 3:
+        _nb_rotate(t, start, buf)
+        return _nb_tour_length(C, t)
+    pos = np.empty(n, dtype=np.int64)
+    F = np.empty(n + 1)
+    R = np.empty(n + 1)
+    queue = np.empty(n, dtype=np.int64)
+    inq = np.zeros(n, dtype=np.bool_)
+    _nb_rebuild(C, t, pos, F, R)
+    _nb_descend(C, neigh, t, pos, F, R, eps, np.empty(0, dtype=np.int64), True, queue, inq, buf)
+    n_cut = kicks.shape[1]
+    if kicks.shape[0] > 0 and n_cut >= 3:
+        cur_t, cur_pos, cur_F, cur_R = t, pos, F, R
+        try_t = np.empty(n, dtype=np.int64)
+        try_pos = np.empty(n, dtype=np.int64)
+        try_F = np.empty(n + 1)
+        try_R = np.empty(n + 1)
+        active = np.empty(2 * n_cut, dtype=np.int64)
+        swapped = False
+        cost = cur_F[n]
+        for s in range(kicks.shape[0]):
+            lo = kicks[s, 0]
+            hi = kicks[s, n_cut - 1]
+            ok = lo > 0 and hi <= n
+            for k in range(n_cut - 1):
+                ok = ok and kicks[s, k] < kicks[s, k + 1]
+            if not ok:
+                continue
+            try_t[:] = cur_t
+            try_pos[:] = cur_pos
+            try_F[:] = cur_F
+            try_R[:] = cur_R
+            for k in range(n_cut):
+                x = kicks[s, k]
+                active[2 * k] = cur_t[x - 1]
+                active[2 * k + 1] = cur_t[x if x < n else 0]
+            w = 0
+            for k in range(n_cut - 1, 0, -1):
+                for i in range(kicks[s, k - 1], kicks[s, k]):
+                    buf[w] = cur_t[i]
+                    w += 1
+            for i in range(w):
+                try_t[lo + i] = buf[i]
+            _nb_refresh(C, try_t, try_pos, try_F, try_R, lo, w)
+            _nb_descend(C, neigh, try_t, try_pos, try_F, try_R, eps, active, False, queue, inq, buf)
+            if try_F[n] <= cost:
+                cost = try_F[n]
+                cur_t, try_t = try_t, cur_t
+                cur_pos, try_pos = try_pos, cur_pos
+                cur_F, try_F = try_F, cur_F
+                cur_R, try_R = try_R, cur_R
+                swapped = not swapped
+        if swapped:
+            t[:] = cur_t
+    _nb_rotate(t, start, buf)
+    return _nb_tour_length(C, t)
+
+
+def _nb_improve_all(
+    C: FloatArray,
+    neigh: IntArray,
+    pop: IntArray,
+    start: int,
+    eps: float,
+    use_ls: bool,
+    kicks: IntArray,
+) -> FloatArray:
+    size = pop.shape[0]
+    costs = np.empty(size)
+    for k in range(size):
+        row = pop[k]
+        if use_ls:
+            costs[k] = _nb_improve(C, neigh, row, start, eps, kicks[k])
+        else:
+            costs[k] = _nb_tour_length(C, row)
+    return costs
+
+
+def _nb_breed(
+    C: FloatArray,
+    neigh: IntArray,
+    pop: IntArray,
+    parents: IntArray,
+    cuts: IntArray,
+    do_cx: npt.NDArray[np.bool_],
+    do_mut: npt.NDArray[np.bool_],
+    mutations: IntArray,
+    kicks: IntArray,
+    start: int,
+    eps: float,
+    use_ls: bool,
+    off: IntArray,
+) -> FloatArray:
+    """Offspring into ``off`` (crossover, mutation, improvement); returns their lengths."""
+    n_off = parents.shape[0]
+    n = pop.shape[1]
+    costs = np.empty(n_off)
+    used = np.zeros(n, dtype=np.int64)
+    buf = np.empty(n, dtype=np.int64)
+    for o in range(n_off):
+        child = off[o]
+        if do_cx[o]:
+            _nb_order_crossover(
+                pop[parents[o, 0]], pop[parents[o, 1]], cuts[o, 0], cuts[o, 1], child, used
+            )
+        else:
+            child[:] = pop[parents[o, 0]]
+        if do_mut[o]:
+            _nb_exchange(child, mutations[o, 0], mutations[o, 1], mutations[o, 2], buf)
+        if use_ls:
+            costs[o] = _nb_improve(C, neigh, child, start, eps, kicks[o])
+        else:
+            costs[o] = _nb_tour_length(C, child)
+    return costs

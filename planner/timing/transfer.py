@@ -1,0 +1,569 @@
+"""Fastest rest-to-rest transfer between two joint configurations.
+
+The path is a cubic Hermite curve through K via points (:class:`planner.timing.path.HermitePath`);
+its via-point offsets and knot tangents are optimized with adaptive Nelder-Mead (scipy) to minimize
+the TOPP-RA time, starting from — and never returning anything slower than — the straight joint
+line. The search uses the fast time-only timer on a search grid; the answer is re-timed with
+toppra on the (finer) final grid, verified, and compared with the straight line on that same grid.
+
+Search method, by measurement (``tests/benchmarks/bench_transfer6.py``: the six-axis UR5,
+24 search parameters at K = 1, 24 seeded pairs; capture = share of the free-path gain, median):
+the initial simplex matters most. With steps of 0.1 rad (offsets) and 0.3 (tangents) adaptive
+Nelder-Mead captured 0.67 at 600 evaluations; with 0.3 rad and 1.0, the defaults now, 0.75 at
+600 (~0.11 s per pair) and ``coarse-nelder-mead`` (a cheap coarse-grid phase first) 0.82 at 600
+(~0.16 s). On the three-axis ``arm3`` (12 parameters, 40 seeded pairs) the larger steps are
+also a little faster (mean -0.07 %), while the coarse phase is not (+0.03 %: there 600
+evaluations already converge). Hence ``auto``, the default: ``nelder-mead`` for a search of at
+most :data:`AUTO_COARSE_ABOVE` parameters (three joints at K = 1), ``coarse-nelder-mead``
+above. CMA-ES (the ``cmaes`` package) captured 0.65-0.66 at 600 and 0.76 at 1000 evaluations,
+at more overhead; COBYQA (scipy, a model-based trust region) 0.74 at 600 evaluations but at
+~2-4 s of its own overhead per pair; L-BFGS-B on finite differences and Powell 0.57-0.58:
+none is worth it.
+
+Warm start (``initial``): starting from a nearby pair's solution reaches the cold search's
+quality in about a quarter of the evaluations (UR5, neighbours within ~0.05 rad per joint). It is
+an explicit input, so a result stays a function of its inputs. The planner's matrix warm-starts
+only from a pair's own reverse transfer (robots that are not time-reversible; see
+:mod:`planner.matrix.fill`): a neighbour would be whichever pair happened to be computed first,
+which content-keyed caching and resume cannot allow (see ``bench_transfer6.py``).
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from planner.exceptions import TransferError
+from planner.params import params_as_dict, params_from_dict
+from planner.timing.path import HermitePath
+from planner.timing.timer import (
+    PathTimer,
+    TimingParams,
+    TimingResult,
+    TimingStatus,
+    time_path,
+    verify_trajectory,
+)
+from planner.types import FloatArray
+
+if TYPE_CHECKING:
+    from planner.kinematics.robot import Robot
+
+__all__ = ["TransferParams", "TransferResult", "TransferStatus", "optimize_transfer"]
+
+logger = logging.getLogger(__name__)
+
+_OPTIMIZERS = ("auto", "nelder-mead", "coarse-nelder-mead", "none")
+AUTO_COARSE_ABOVE = 12
+"""``auto``: searches of more parameters than this use ``coarse-nelder-mead`` (see above)."""
+AUTO_POLISH_FACTOR = 5.0
+"""``polish_evaluations`` ``None``: the legs of the final order get this many times
+``max_evaluations`` more, where the search has more than :data:`AUTO_COARSE_ABOVE` parameters."""
+
+COARSE_BUDGET_FACTOR = 2
+"""``coarse-nelder-mead``: evaluations of the coarse phase per evaluation of ``max_evaluations``."""
+COARSE_INTERVAL_DIVISOR = 4
+"""``coarse-nelder-mead``: the coarse grid has ``search_intervals`` / this many stages (>= 8)."""
+REFINE_STEP_SCALE = 0.3
+"""``coarse-nelder-mead``: initial steps of the search proper, as a share of the coarse ones."""
+
+
+class TransferStatus(enum.Enum):
+    """Outcome of one transfer."""
+
+    OK = "ok"
+    FAILED = "failed"
+    """Not even the straight line can be timed (e.g. gravity exceeds a torque limit)."""
+
+
+@dataclass(frozen=True, slots=True)
+class TransferParams:
+    """Settings of :func:`optimize_transfer`.
+
+    Attributes
+    ----------
+    n_via
+        K, number of Hermite via points.
+    free_tangents
+        Optimize the knot tangents (end tangents included) besides the via-point offsets.
+    optimizer
+        ``"auto"`` (the default: ``"nelder-mead"`` for a search of at most
+        :data:`AUTO_COARSE_ABOVE` parameters, else ``"coarse-nelder-mead"``; see the module
+        docstring), ``"nelder-mead"`` (adaptive), ``"coarse-nelder-mead"``, or ``"none"`` for
+        the straight line only. ``"coarse-nelder-mead"`` first runs Nelder-Mead for
+        ``2 * max_evaluations`` evaluations on a grid of ``search_intervals / 4`` stages (each
+        ~4x cheaper), then the search proper from its best point with steps x 0.3 (about 1.5x
+        the time of ``"nelder-mead"`` at the same budget). Its coarse evaluations are counted
+        in :attr:`TransferResult.evaluations` besides ``max_evaluations``.
+    max_evaluations
+        Budget of path evaluations of the search (the line's included).
+    offset_step_rad
+        Initial simplex step of each via-point offset, rad (or m).
+    tangent_step
+        Initial simplex step of each tangent component, rad per unit path parameter.
+    search_intervals
+        TOPP-RA stages of the search grid (fast evaluations).
+    polish_evaluations
+        Evaluations by which the plan continues the search of every leg of its final order,
+        from that leg's solution (0: none; the coarse phase of ``coarse-nelder-mead`` comes on
+        top, as in the search). ``None`` (the default): 5 x ``max_evaluations``
+        where the search has more than 12 parameters (more than three joints at K = 1), where
+        600 evaluations leave the search short of converged, else 0. Measured on the UR5's
+        40-hole panel (seed 0): 1500 more evaluations per leg cut the legs' sum by 0.58 %,
+        3000 by 0.66 % (~0.9 s of CPU per leg), 4000 by 0.69 %. Only the n legs of the order
+        are polished, never the matrix (on that panel the polish is 21 s of a 65 s plan on 2
+        cores).
+    timing
+        Final timing and verification settings (its ``n_intervals`` is the final grid).
+    """
+
+    n_via: int = 1
+    free_tangents: bool = True
+    optimizer: str = "auto"
+    max_evaluations: int = 600
+    offset_step_rad: float = 0.3
+    tangent_step: float = 1.0
+    search_intervals: int = 120
+    polish_evaluations: int | None = None
+    timing: TimingParams = field(default_factory=lambda: TimingParams(n_intervals=480))
+
+    def method(self, dof: int) -> str:
+        """The search method for a robot of ``dof`` joints (``auto`` resolved)."""
+        if self.optimizer != "auto":
+            return self.optimizer
+        return "coarse-nelder-mead" if self._dimension(dof) > AUTO_COARSE_ABOVE else "nelder-mead"
+
+    def polish_budget(self, dof: int) -> int:
+        """The evaluations of the final legs' polish for a robot of ``dof`` joints."""
+        if self.optimizer == "none":
+            return 0
+        if self.polish_evaluations is not None:
+            return self.polish_evaluations
+        if self._dimension(dof) <= AUTO_COARSE_ABOVE:
+            return 0
+        return min(100_000, int(AUTO_POLISH_FACTOR * self.max_evaluations))
+
+    def _dimension(self, dof: int) -> int:
+        return self.n_via * dof + ((self.n_via + 2) * dof if self.free_tangents else 0)
+
+    def __post_init__(self) -> None:
+        def bad(name: str, what: str) -> TransferError:
+            return TransferError(
+                f"{name} {what}, got {getattr(self, name)!r}",
+                field=name,
+                value=getattr(self, name),
+            )
+
+        if not isinstance(self.n_via, int) or not 0 <= self.n_via <= 10:
+            raise bad("n_via", "must be an integer in [0, 10]")
+        if self.optimizer not in _OPTIMIZERS:
+            raise bad("optimizer", f"must be one of {', '.join(_OPTIMIZERS)}")
+        if not isinstance(self.max_evaluations, int) or not 1 <= self.max_evaluations <= 100_000:
+            raise bad("max_evaluations", "must be an integer in [1, 100000]")
+        for name in ("offset_step_rad", "tangent_step"):
+            val = getattr(self, name)
+            if not (isinstance(val, int | float) and math.isfinite(val) and 0 < val <= 10):
+                raise bad(name, "must be in (0, 10]")
+        if not isinstance(self.search_intervals, int) or not 8 <= self.search_intervals <= 5000:
+            raise bad("search_intervals", "must be an integer in [8, 5000]")
+        polish = self.polish_evaluations
+        if polish is not None and (
+            not isinstance(polish, int) or isinstance(polish, bool) or not 0 <= polish <= 100_000
+        ):
+            raise bad("polish_evaluations", "must be null or an integer in [0, 100000]")
+        if not isinstance(self.timing, TimingParams):
+            raise bad("timing", "must be a TimingParams")
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> TransferParams:
+        """Build from a plain mapping (JSON/TOML); ``timing`` may be a nested mapping.
+
+        Read by :func:`planner.params.params_from_dict`, like every parameter class.
+
+        Raises
+        ------
+        TransferError
+            ``data`` or ``timing`` is not a mapping, a key is unknown (naming it, its place,
+            e.g. ``timing.nope``, and the allowed names), or a value is invalid (naming the
+            field, e.g. ``timing.n_intervals``, and the value).
+        """
+        return params_from_dict(cls, data, error=TransferError)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready; ``timing`` nested; round-trips through :meth:`from_dict`)."""
+        return params_as_dict(self)
+
+
+@dataclass(frozen=True, eq=False)
+class TransferResult:
+    """The fastest transfer found between two configurations.
+
+    Attributes
+    ----------
+    q_start, q_end
+        (n,) end configurations, rad or m.
+    status
+        :class:`TransferStatus`.
+    duration_s
+        Time of the returned transfer, s (``inf`` when failed).
+    line_duration_s
+        Time of the straight joint line on the same final grid, s.
+    path
+        The returned geometric path (the straight line when nothing faster was found).
+    n_via
+        K of the path.
+    evaluations
+        Path evaluations spent by the search.
+    wall_time_s
+        Wall-clock time of the whole transfer computation, s.
+    timing
+        toppra timing of ``path``: trajectory and verification.
+    message
+        Why it failed (empty when ok).
+    reversed_from
+        True when this result is another direction's transfer played backwards.
+    """
+
+    q_start: FloatArray
+    q_end: FloatArray
+    status: TransferStatus
+    duration_s: float
+    line_duration_s: float
+    path: HermitePath
+    n_via: int
+    evaluations: int
+    wall_time_s: float
+    timing: TimingResult
+    message: str = ""
+    reversed_from: bool = False
+
+    @property
+    def ok(self) -> bool:
+        """True when a trajectory exists."""
+        return self.status is TransferStatus.OK
+
+    @property
+    def params(self) -> FloatArray:
+        """Flat Hermite parameters: offsets then tangent offsets."""
+        return self.path.to_vector(free_tangents=True)
+
+    @property
+    def saving(self) -> float:
+        """Relative time saved over the straight line, (T_line - T) / T_line."""
+        if not (math.isfinite(self.line_duration_s) and self.line_duration_s > 0):
+            return 0.0
+        return (self.line_duration_s - self.duration_s) / self.line_duration_s
+
+    def reversed(self, robot: Robot) -> TransferResult:
+        """The j -> i transfer as this one played backwards (time-reversible robots only).
+
+        The verification of the reversed trajectory is recomputed, not copied.
+        """
+        if not robot.is_time_reversible:
+            raise TransferError(
+                "transfers of a robot with friction or asymmetric limits cannot be reversed; "
+                "compute the other direction",
+            )
+        if not self.ok or self.timing.trajectory is None:
+            return replace(
+                self,
+                q_start=self.q_end,
+                q_end=self.q_start,
+                reversed_from=True,
+                path=self.path.reversed(),
+            )
+        traj = self.timing.trajectory.reversed()
+        ver = verify_trajectory(
+            robot, traj, self.timing.verification.dt_s if self.timing.verification else 1e-3
+        )
+        timing = replace(self.timing, trajectory=traj, verification=ver, duration_s=traj.duration_s)
+        return replace(
+            self,
+            q_start=self.q_end,
+            q_end=self.q_start,
+            path=traj.path,
+            timing=timing,
+            duration_s=traj.duration_s,
+            reversed_from=True,
+        )
+
+
+def optimize_transfer(
+    robot: Robot,
+    q_start: FloatArray,
+    q_end: FloatArray,
+    params: TransferParams | None = None,
+    *,
+    initial: FloatArray | None = None,
+) -> TransferResult:
+    """Find the fastest rest-to-rest Hermite transfer from ``q_start`` to ``q_end``.
+
+    Deterministic: the same inputs give the same result (the search has no random element).
+    The straight line is timed on the final grid by the compiled pass (equal to toppra on the
+    same rows to ~1e-15); toppra times it as well only when it is the answer (or when the
+    search's candidate is not clearly faster), so the reported ``duration_s`` is always toppra's.
+
+    Parameters
+    ----------
+    robot
+        The robot.
+    q_start, q_end
+        (n_dof,) configurations within the position limits, rad or m.
+    params
+        Search and timing settings.
+    initial
+        Warm start: a flat parameter vector (``TransferResult.params`` of another transfer with
+        the same ``n_via``, e.g. a nearby pair's; offsets in rad, tangent offsets in rad per unit
+        s) from which the search starts instead of the straight line, with the same initial
+        steps. The line stays the fallback. The result depends on it: a caller that caches
+        results by the pair's content must make ``initial`` a function of that content (or
+        part of the key), as :func:`planner.matrix.fill.compute_pair` does with the reverse
+        transfer.
+
+    Returns
+    -------
+    TransferResult
+        ``status`` FAILED (not raised) when even the straight line cannot be timed.
+
+    Raises
+    ------
+    RobotModelError
+        A configuration has the wrong length, a non-finite value or is outside the limits.
+    TransferError
+        ``initial`` has the wrong length or a non-finite value.
+    """
+
+    t0 = time.perf_counter()
+    params = params or TransferParams()
+    method = params.method(robot.dof)
+    qa = robot.check_configuration(q_start, field="q_start")
+    qb = robot.check_configuration(q_end, field="q_end")
+    n, k = robot.dof, params.n_via
+    line = HermitePath(qa, qb, n_via=k)
+    if np.array_equal(qa, qb):
+        # Nothing to move: zero time, no trajectory.
+        still = TimingResult(TimingStatus.OK, 0.0, "zero-length transfer")
+        return TransferResult(
+            qa, qb, TransferStatus.OK, 0.0, 0.0, line, k, 0, time.perf_counter() - t0, still
+        )
+    final_timer = PathTimer(robot, k, params.timing)
+    # The line's time on the final grid; toppra's timing of it (trajectory and verification)
+    # is only computed when it is needed (the answer, a failure, or a close call).
+    line_fast = final_timer.time(line) if method != "none" else math.inf
+    line_timing: TimingResult | None = None
+    if not math.isfinite(line_fast):
+        line_timing = time_path(robot, line, params.timing, timer=final_timer)
+    if line_timing is not None and not line_timing.ok:
+        return TransferResult(
+            qa,
+            qb,
+            TransferStatus.FAILED,
+            math.inf,
+            math.inf,
+            line,
+            k,
+            1,
+            time.perf_counter() - t0,
+            line_timing,
+            message=f"the straight line cannot be timed: {line_timing.message}",
+        )
+    if line_timing is not None and method == "none":
+        return TransferResult(
+            qa,
+            qb,
+            TransferStatus.OK,
+            line_timing.duration_s,
+            line_timing.duration_s,
+            line,
+            k,
+            1,
+            time.perf_counter() - t0,
+            line_timing,
+        )
+
+    search_timer = PathTimer(robot, k, TimingParams(n_intervals=params.search_intervals))
+    chord = qb - qa
+    base_points = line.points  # the straight line's knots: zero offsets
+    n_off = k * n
+    free_t = params.free_tangents
+    dim = n_off + ((k + 2) * n if free_t else 0)
+    t_line_search = search_timer.time_knots(base_points, line.tangents)
+    penalty = 3.0 * t_line_search if math.isfinite(t_line_search) else 1e3
+    points = base_points.copy()
+    tangents = line.tangents.copy()
+    evals = 0
+    best = (t_line_search, np.zeros(dim))
+
+    def objective(x: FloatArray) -> float:
+        nonlocal evals, best
+        evals += 1
+        points[1:-1] = base_points[1:-1] + x[:n_off].reshape(k, n)
+        if free_t:
+            tangents[:] = chord + x[n_off:].reshape(k + 2, n)
+        val = search_timer.time_knots(points, tangents)
+        if not math.isfinite(val):
+            return penalty
+        if val < best[0]:
+            best = (val, x.copy())
+        return val
+
+    x0 = np.zeros(dim)
+    if initial is not None:
+        x0 = _initial_vector(initial, k, n, free_t)
+    steps = np.concatenate(
+        [np.full(n_off, params.offset_step_rad), np.full(dim - n_off, params.tangent_step)]
+    )
+    budget = params.max_evaluations - 1
+    coarse_evals = 0
+    if dim > 0 and method == "coarse-nelder-mead":
+        x0, coarse_evals = _coarse_phase(robot, line, chord, x0, steps, params)
+        if x0.any() and budget > 1:
+            objective(x0)  # the coarse point must be feasible on the search grid
+            budget -= 1
+            if not np.array_equal(best[1], x0):
+                x0 = best[1].copy()
+            else:
+                steps = steps * REFINE_STEP_SCALE
+    if dim > 0 and budget > 0:
+        _nelder_mead(objective, x0, steps, budget)
+    x_best = best[1]
+    candidate = HermitePath.from_vector(qa, qb, x_best, k, free_tangents=free_t)
+    chosen: HermitePath | None = None
+    chosen_timing: TimingResult | None = None
+    line_s = line_fast
+    if candidate.to_vector().any():
+        cand_timing = time_path(robot, candidate, params.timing, timer=final_timer)
+        if cand_timing.ok:
+            if line_timing is None and cand_timing.duration_s < line_fast * (1.0 - 1e-9):
+                chosen, chosen_timing = candidate, cand_timing
+            else:
+                line_timing = line_timing or time_path(
+                    robot, line, params.timing, timer=final_timer
+                )
+                line_s = line_timing.duration_s
+                if line_timing.ok and cand_timing.duration_s < line_s:
+                    chosen, chosen_timing = candidate, cand_timing
+    if chosen is None or chosen_timing is None:
+        line_timing = line_timing or time_path(robot, line, params.timing, timer=final_timer)
+        line_s = line_timing.duration_s
+        chosen, chosen_timing = line, line_timing
+        if not line_timing.ok:
+            return TransferResult(
+                qa,
+                qb,
+                TransferStatus.FAILED,
+                math.inf,
+                math.inf,
+                line,
+                k,
+                evals + 1 + coarse_evals,
+                time.perf_counter() - t0,
+                line_timing,
+                message=f"the straight line cannot be timed: {line_timing.message}",
+            )
+    wall = time.perf_counter() - t0
+    logger.debug(
+        "transfer %s -> %s: %.4f s (line %.4f s), %d evaluations, %.3f s",
+        np.round(qa, 3),
+        np.round(qb, 3),
+        chosen_timing.duration_s,
+        line_s,
+        evals + 1,
+        wall,
+    )
+    return TransferResult(
+        qa,
+        qb,
+        TransferStatus.OK,
+        chosen_timing.duration_s,
+        line_s,
+        chosen,
+        k,
+        evals + 1 + coarse_evals,
+        wall,
+        chosen_timing,
+    )
+
+
+def _initial_vector(initial: FloatArray, k: int, n: int, free_tangents: bool) -> FloatArray:
+    """The search's start from a warm-start parameter vector (see :func:`optimize_transfer`)."""
+    x = np.asarray(initial, dtype=float).ravel()
+    n_off, n_all = k * n, (2 * k + 2) * n
+    dim = n_all if free_tangents else n_off
+    if x.shape[0] not in (dim, n_all) or not np.all(np.isfinite(x)):
+        raise TransferError(
+            f"initial must be {dim} finite values (offsets, then tangent offsets), "
+            f"got {x.shape[0]}",
+            field="initial",
+        )
+    return x[:dim].copy()
+
+
+def _nelder_mead(
+    objective: Callable[[FloatArray], float], x0: FloatArray, steps: FloatArray, budget: int
+) -> None:
+    """Adaptive Nelder-Mead from ``x0`` with an axis simplex of ``steps``, ``budget`` calls."""
+    from scipy.optimize import minimize
+
+    minimize(
+        objective,
+        x0,
+        method="Nelder-Mead",
+        options={
+            "initial_simplex": np.vstack([x0, x0 + np.diag(steps)]),
+            "maxfev": budget,
+            "adaptive": True,
+            "xatol": 1e-6,
+            "fatol": 1e-7,
+        },
+    )
+
+
+def _coarse_phase(
+    robot: Robot,
+    line: HermitePath,
+    chord: FloatArray,
+    x0: FloatArray,
+    steps: FloatArray,
+    params: TransferParams,
+) -> tuple[FloatArray, int]:
+    """The coarse search phase: (its best point, or ``x0`` if none beats it; evaluations)."""
+    k, n = line.n_via, line.dof
+    n_off = k * n
+    free_t = params.free_tangents
+    n_coarse = max(8, params.search_intervals // COARSE_INTERVAL_DIVISOR)
+    timer = PathTimer(robot, k, TimingParams(n_intervals=n_coarse))
+    base = line.points
+    points = base.copy()
+    tangents = line.tangents.copy()
+    evals = 0
+
+    def value(x: FloatArray) -> float:
+        points[1:-1] = base[1:-1] + x[:n_off].reshape(k, n)
+        if free_t:
+            tangents[:] = chord + x[n_off:].reshape(k + 2, n)
+        return timer.time_knots(points, tangents)
+
+    start = value(x0)
+    penalty = 3.0 * start if math.isfinite(start) else 1e3
+    best = (start, x0.copy())
+
+    def objective(x: FloatArray) -> float:
+        nonlocal evals, best
+        evals += 1
+        val = value(x)
+        if not math.isfinite(val):
+            return penalty
+        if val < best[0]:
+            best = (val, x.copy())
+        return val
+
+    _nelder_mead(objective, x0, steps, COARSE_BUDGET_FACTOR * params.max_evaluations - 1)
+    return best[1], evals + 1
