@@ -90,6 +90,11 @@ from planner.matrix.fill import TransferMatrix as TransferMatrix
 from planner.matrix.fill import compute_pair as compute_pair
 from planner.matrix.fill import fill_transfer_matrix as fill_transfer_matrix
 from planner.matrix.fill import pair_key as pair_key
+from planner.options import IKOptions as IKOptions
+from planner.options import OutputOptions as OutputOptions
+from planner.options import PlanOptions as PlanOptions
+from planner.options import SequencerOptions as SequencerOptions
+from planner.options import ToolOptions as ToolOptions
 from planner.outputs.export import CB3_PERIOD_S as CB3_PERIOD_S
 from planner.outputs.export import E_SERIES_PERIOD_S as E_SERIES_PERIOD_S
 from planner.outputs.export import CycleSetpoints as CycleSetpoints
@@ -97,6 +102,7 @@ from planner.outputs.export import ExportParams as ExportParams
 from planner.outputs.export import cycle_setpoints as cycle_setpoints
 from planner.outputs.plot import plot_plan as plot_plan
 from planner.outputs.plot import save_plan_plot as save_plan_plot
+from planner.params import unknown_key_error as unknown_key_error
 from planner.plan import STAGES as STAGES
 from planner.plan import SUBMIT_IK_BUDGET_S as SUBMIT_IK_BUDGET_S
 from planner.plan import Nodes as Nodes
@@ -131,7 +137,6 @@ from planner.sequencing.stop import MaxRuntime as MaxRuntime
 from planner.sequencing.stop import NoImprovement as NoImprovement
 from planner.sequencing.stop import StopCriterion as StopCriterion
 from planner.task import START_ID as START_ID
-from planner.task import PlanOptions as PlanOptions
 from planner.task import Task as Task
 from planner.task import TaskPoint as TaskPoint
 from planner.task import robot_from_spec as robot_from_spec
@@ -172,6 +177,7 @@ __all__ = [
     "HermitePath",
     "IKChoice",
     "IKError",
+    "IKOptions",
     "IKParams",
     "IKResult",
     "IKSolution",
@@ -184,6 +190,7 @@ __all__ = [
     "NoImprovement",
     "Nodes",
     "OrderBaseline",
+    "OutputOptions",
     "PairFailure",
     "PairOutcome",
     "PairStatus",
@@ -206,6 +213,7 @@ __all__ = [
     "SequenceResult",
     "SequencerCallbacks",
     "SequencerInfo",
+    "SequencerOptions",
     "SequencingError",
     "SerialExecutor",
     "StartInfo",
@@ -218,6 +226,7 @@ __all__ = [
     "TimingParams",
     "TimingResult",
     "TimingStatus",
+    "ToolOptions",
     "ToolPose",
     "Trajectory",
     "TrajectorySamples",
@@ -257,6 +266,7 @@ __all__ = [
     "time_path",
     "tool_pose",
     "tour_cost",
+    "unknown_key_error",
     "verify_trajectory",
 ]
 

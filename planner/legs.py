@@ -31,7 +31,7 @@ if TYPE_CHECKING:
 
     from planner.kinematics.robot import Robot
     from planner.matrix.fill import TransferMatrix
-    from planner.task import PlanOptions
+    from planner.options import PlanOptions
 
 __all__ = ["build_leg", "leg_trajectory", "retime_leg", "saving_pct"]
 

@@ -31,7 +31,7 @@ from planner.exceptions import PlannerError
 if TYPE_CHECKING:
     from _typeshed import DataclassInstance
 
-__all__ = ["params_as_dict", "params_from_dict"]
+__all__ = ["params_as_dict", "params_from_dict", "unknown_key_error"]
 
 P = TypeVar("P", bound="DataclassInstance")
 
@@ -83,7 +83,7 @@ def params_from_dict(
     names = _field_names(cls)
     unknown = sorted((k for k in data if k not in names), key=str)
     if unknown:
-        raise _unknown_key(cls, unknown, names, error, prefix)
+        raise unknown_key_error(f"{cls.__name__} option", unknown, names, error, prefix)
     nested = _nested_fields(cls)
     kw: dict[str, Any] = {}
     for key, value in data.items():
@@ -139,22 +139,46 @@ def _nested_fields(cls: type[DataclassInstance]) -> dict[str, type[DataclassInst
     return out
 
 
-def _unknown_key(
-    cls: type[DataclassInstance],
+def unknown_key_error(
+    what: str,
     unknown: list[Any],
-    names: tuple[str, ...],
-    error: type[PlannerError],
-    prefix: str,
+    names: tuple[str, ...] | list[str] | set[str],
+    error: type[PlannerError] = PlannerError,
+    prefix: str = "",
 ) -> PlannerError:
-    """The error for the first unknown key (the others listed after it)."""
+    """The error for unknown keys of a mapping: the first (sorted) named with its path, the
+    closest allowed name (``difflib``), every allowed name, and the other unknown keys.
+
+    The one wording of an unknown key everywhere: the parameter classes, the task document's
+    own fields (:mod:`planner.task`) and the service's request schemas use it.
+
+    Parameters
+    ----------
+    what
+        What the keys are, e.g. ``"TransferParams option"`` or ``"field"``.
+    unknown
+        The unknown keys (at least one).
+    names
+        The allowed names.
+    error
+        Class of the error returned.
+    prefix
+        Dotted path of the mapping in the caller's document (``""`` for the top level).
+
+    Returns
+    -------
+    PlannerError
+        Of class ``error``, ``field`` the first unknown key's full path, ``value`` that key.
+    """
+    unknown = sorted(unknown, key=str)
     key = unknown[0]
     where = f" in {prefix}" if prefix else ""
-    close = difflib.get_close_matches(str(key), names, n=1)
+    close = difflib.get_close_matches(str(key), [str(n) for n in names], n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
     others = f"; also unknown: {', '.join(map(repr, unknown[1:]))}" if unknown[1:] else ""
     return error(
-        f"unknown {cls.__name__} option {key!r}{where}{hint}; "
-        f"allowed: {', '.join(sorted(names))}{others}",
+        f"unknown {what} {key!r}{where}{hint}; "
+        f"allowed: {', '.join(sorted(map(str, names)))}{others}",
         field=_join(prefix, str(key)),
         value=key,
     )

@@ -14,7 +14,7 @@ import numpy as np
 
 from planner.document import OMIT_NONE, Document, json_key
 from planner.exceptions import PlannerError
-from planner.task import PlanOptions
+from planner.options import PlanOptions
 from planner.timing.path import HermitePath
 from planner.timing.timer import TrajectorySamples, Verification
 

@@ -27,31 +27,25 @@ robot's id) and never reads a file on the server.
 from __future__ import annotations
 
 import logging
-import math
 import os
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from planner.exceptions import PlannerError, TaskError
-from planner.kinematics.ik import IKParams
 from planner.kinematics.robot import Robot, load_builtin_robot, load_robot
 from planner.kinematics.urdf import read_urdf_text
-from planner.matrix.lazy import MatrixParams
-from planner.sequencing.sequencer import GAParams
-from planner.timing.transfer import TransferParams
+from planner.options import (
+    PlanOptions,
+    read_number,
+    read_orientation,
+    read_unit,
+    read_vector,
+)
+from planner.params import unknown_key_error
 
-__all__ = [
-    "IK_POLICIES",
-    "SPIN_MODES",
-    "START_ID",
-    "PlanOptions",
-    "Task",
-    "TaskPoint",
-    "ToolOptions",
-    "robot_from_spec",
-]
+__all__ = ["START_ID", "Task", "TaskPoint", "robot_from_spec"]
 
 logger = logging.getLogger(__name__)
 
@@ -62,24 +56,13 @@ MAX_ID_LENGTH = 128
 _TASK_KEYS = {"robot", "points", "start", "return_to_start", "dwell_s", "options", "name"}
 _ROBOT_KINDS = ("builtin", "urdf", "urdf_file", "id")
 _ROBOT_KEYS = {*_ROBOT_KINDS, "name", "active_joints", "locked_joints", "tool_frame", "limits"}
-_OPTION_KEYS = {"transfer", "sequencer", "ik", "output", "matrix", "tool"}
 _ORIENT_KEYS = {"spin", "spin_deg", "spin_range_deg", "axis_tolerance_deg"}
-_TOOL_KEYS = {"approach_axis", "orientation", *_ORIENT_KEYS}
-_AXIS_NAMES = {"x": 0, "y": 1, "z": 2}
-IK_POLICIES = ("auto", "gtsp", "fixed", "consistent", "nearest")
-"""``options.ik.policy``: ``gtsp`` chooses every point's configuration (arm branch, spin)
-together with the order; ``fixed`` one per point first (the consistent branch at the reference
-spin); ``consistent`` / ``nearest`` / ``branch:<label>`` one per point by that rule; ``auto``
-(default) is ``gtsp`` for a task with axis points and ``consistent`` otherwise."""
-_OUTPUT_KEYS = {"trajectories", "trajectory_dt_s", "usage_samples", "dense_matrix"}
 
 
 # --------------------------------------------------------------------------------------------
 # The task document
 
 
-SPIN_MODES = ("free", "fixed", "range")
-"""How a point's spin about its axis is chosen: sampled over the turn, given, or bounded."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,190 +101,6 @@ class TaskPoint:
     spin_deg: float | None = None
     spin_range_deg: tuple[float, float] | None = None
     axis_tolerance_deg: float | None = None
-
-
-@dataclass(frozen=True, slots=True)
-class ToolOptions:
-    """The tool's approach axis and the task-wide orientation defaults (``options.tool``).
-
-    Attributes
-    ----------
-    approach_axis
-        (3,) unit vector in the tool frame that must point along each point's ``axis``
-        (given as ``"x"``, ``"y"``, ``"z"``, ``"-z"``... or a vector; default the z-axis).
-    orientation
-        ``"axis"`` (default): on a robot with more than 3 active joints every position point
-        needs an ``axis``; ``"free"``: position-only points are planned on purpose with the
-        orientation left free.
-    spin, spin_deg, spin_range_deg, axis_tolerance_deg
-        Defaults of the points' fields of these names.
-    """
-
-    approach_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    orientation: str = "axis"
-    spin: str = "free"
-    spin_deg: float | None = None
-    spin_range_deg: tuple[float, float] | None = None
-    axis_tolerance_deg: float = 0.0
-
-    def as_dict(self) -> dict[str, Any]:
-        """The ``options.tool`` object."""
-        return {
-            "approach_axis": list(self.approach_axis),
-            "orientation": self.orientation,
-            "spin": self.spin,
-            "spin_deg": self.spin_deg,
-            "spin_range_deg": None if self.spin_range_deg is None else list(self.spin_range_deg),
-            "axis_tolerance_deg": self.axis_tolerance_deg,
-        }
-
-
-@dataclass(frozen=True, slots=True)
-class PlanOptions:
-    """Everything in a task's ``options``, with defaults.
-
-    Attributes
-    ----------
-    transfer
-        Settings of every transfer (``options.transfer``).
-    sequencer
-        Genetic-algorithm settings (``options.sequencer``; its ``exact_max_n`` is kept apart).
-    exact_max_n
-        Largest node count solved exactly by Held-Karp instead of the GA.
-    ik
-        IK settings (``options.ik``; its ``policy`` is kept apart).
-    ik_policy
-        How each point's configuration is chosen (:data:`IK_POLICIES`): ``"auto"``,
-        ``"gtsp"`` (with the order), ``"fixed"``, ``"consistent"`` (one branch, nearest the
-        start), ``"nearest"``, or ``"branch:<label>"``.
-    trajectories
-        Include every leg's sampled trajectory in the result (``options.output``).
-    trajectory_dt_s
-        Sampling step of those trajectories, s.
-    usage_samples
-        Samples per leg of the torque/velocity usage profile in the result.
-    matrix
-        How T_ij is computed: every pair, or only where the schedule needs it
-        (``options.matrix``).
-    dense_matrix
-        Write ``matrix_s`` and ``line_matrix_s`` as dense (n, n) arrays even for a lazy matrix
-        (``options.output``; default: a lazy plan lists its exact pairs only).
-    tool
-        The approach axis and the orientation defaults (``options.tool``).
-    spin_step_deg
-        Sampling step of a free (or bounded) spin about a point's axis, deg
-        (``options.ik.spin_step_deg``).
-    """
-
-    transfer: TransferParams
-    sequencer: GAParams
-    exact_max_n: int
-    ik: IKParams
-    ik_policy: str = "consistent"
-    trajectories: bool = False
-    trajectory_dt_s: float = 0.004
-    usage_samples: int = 60
-    matrix: MatrixParams = field(default_factory=MatrixParams)
-    dense_matrix: bool = False
-    tool: ToolOptions = field(default_factory=ToolOptions)
-    spin_step_deg: float = 30.0
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any] | None) -> PlanOptions:
-        """Parse ``options``; unknown keys and bad values raise :class:`TaskError`."""
-        data = _mapping(data or {}, "options")
-        _no_unknown(data, _OPTION_KEYS, "options")
-        transfer = _sub(data, "transfer", TransferParams.from_dict)
-        seq = dict(_mapping(data.get("sequencer") or {}, "options.sequencer"))
-        exact_max_n = seq.pop("exact_max_n", 12)
-        if (
-            not isinstance(exact_max_n, int)
-            or isinstance(exact_max_n, bool)
-            or not (0 <= exact_max_n <= 16)
-        ):
-            raise TaskError(
-                f"options.sequencer.exact_max_n must be an integer in [0, 16], got {exact_max_n!r}",
-                field="options.sequencer.exact_max_n",
-                value=exact_max_n,
-            )
-        sequencer = _sub({"sequencer": seq}, "sequencer", GAParams.from_dict, "options.sequencer")
-        ik_doc = dict(_mapping(data.get("ik") or {}, "options.ik"))
-        policy = ik_doc.pop("policy", "auto")
-        if not isinstance(policy, str) or not (
-            policy in IK_POLICIES or policy.startswith("branch:")
-        ):
-            raise TaskError(
-                "options.ik.policy must be one of "
-                f"{', '.join(repr(p) for p in IK_POLICIES)} or 'branch:<label>', got {policy!r}",
-                field="options.ik.policy",
-                value=policy,
-            )
-        step = _number(ik_doc.pop("spin_step_deg", 30.0), "options.ik.spin_step_deg")
-        if not 1.0 <= step <= 360.0:
-            raise TaskError(
-                f"options.ik.spin_step_deg must be in [1, 360] deg, got {step!r}",
-                field="options.ik.spin_step_deg",
-                value=step,
-            )
-        ik = _sub({"ik": ik_doc}, "ik", IKParams.from_dict, "options.ik")
-        out = _mapping(data.get("output") or {}, "options.output")
-        _no_unknown(out, _OUTPUT_KEYS, "options.output")
-        traj = out.get("trajectories", False)
-        if not isinstance(traj, bool):
-            raise TaskError(
-                f"options.output.trajectories must be true or false, got {traj!r}",
-                field="options.output.trajectories",
-                value=traj,
-            )
-        dt = _number(out.get("trajectory_dt_s", 0.004), "options.output.trajectory_dt_s")
-        if not 1e-4 <= dt <= 1.0:
-            raise TaskError(
-                f"options.output.trajectory_dt_s must be in [0.0001, 1] s, got {dt!r}",
-                field="options.output.trajectory_dt_s",
-                value=dt,
-            )
-        usage = out.get("usage_samples", 60)
-        if not isinstance(usage, int) or isinstance(usage, bool) or not 2 <= usage <= 2000:
-            raise TaskError(
-                f"options.output.usage_samples must be an integer in [2, 2000], got {usage!r}",
-                field="options.output.usage_samples",
-                value=usage,
-            )
-        dense = out.get("dense_matrix", False)
-        if not isinstance(dense, bool):
-            raise TaskError(
-                f"options.output.dense_matrix must be true or false, got {dense!r}",
-                field="options.output.dense_matrix",
-                value=dense,
-            )
-        matrix = MatrixParams.from_dict(
-            _mapping(data.get("matrix") or {}, "options.matrix"), prefix="options.matrix"
-        )
-        tool = _tool_options(_mapping(data.get("tool") or {}, "options.tool"))
-        return cls(
-            transfer, sequencer, exact_max_n, ik, policy, traj, dt, usage, matrix, dense, tool,
-            step,
-        )  # fmt: skip
-
-    def as_dict(self) -> dict[str, Any]:
-        """The ``options`` object, every default filled in."""
-        return {
-            "transfer": self.transfer.as_dict(),
-            "sequencer": {**self.sequencer.as_dict(), "exact_max_n": self.exact_max_n},
-            "ik": {
-                **self.ik.as_dict(),
-                "policy": self.ik_policy,
-                "spin_step_deg": self.spin_step_deg,
-            },
-            "output": {
-                "trajectories": self.trajectories,
-                "trajectory_dt_s": self.trajectory_dt_s,
-                "usage_samples": self.usage_samples,
-                "dense_matrix": self.dense_matrix,
-            },
-            "matrix": self.matrix.as_dict(),
-            "tool": self.tool.as_dict(),
-        }
 
 
 @dataclass(frozen=True, slots=True)
@@ -419,10 +218,10 @@ class Task:
                     value=pid,
                 )
             if has_pos:
-                pos = _vector(p["position"], f"{where}.position", k, length=3)
+                pos = read_vector(p["position"], f"{where}.position", k, length=3)
                 axis = None
                 if p.get("axis") is not None:
-                    axis = _unit(p["axis"], f"{where}.axis", k)
+                    axis = read_unit(p["axis"], f"{where}.axis", k)
                 # One position may carry several axes (a hole drilled, then countersunk at an
                 # angle; a weld reached from two sides): each pose is visited once.
                 key = tuple(round(x, 9) for x in (*pos, *(axis or ())))
@@ -437,7 +236,7 @@ class Task:
                         value=list(pos),
                     )
                 positions[key] = k
-                spin, spin_deg, spin_range, tol = _orientation(p, where, k)
+                spin, spin_deg, spin_range, tol = read_orientation(p, where, k)
                 if axis is None and (spin or spin_deg is not None or spin_range or tol):
                     raise TaskError(
                         f"{where} ({pid!r}) sets a spin or an axis tolerance but has no axis",
@@ -458,7 +257,7 @@ class Task:
                         index=k,
                         value=extra[0],
                     )
-                q = _vector(p["q"], f"{where}.q", k)
+                q = read_vector(p["q"], f"{where}.q", k)
                 _same_length(q, q_len, f"{where}.q", k)
                 q_len = q_len or (len(q), f"{where}.q")
                 if q in configs:
@@ -501,7 +300,7 @@ class Task:
                         value=START_ID,
                     )
                 start_kind = "q"
-                start_q = _vector(start["q"], "start.q", None)
+                start_q = read_vector(start["q"], "start.q", None)
                 _same_length(start_q, q_len, "start.q", None)
         closed = doc.get("return_to_start", False)
         if not isinstance(closed, bool):
@@ -510,7 +309,7 @@ class Task:
                 field="return_to_start",
                 value=repr(closed),
             )
-        dwell = _number(doc.get("dwell_s", 0.0), "dwell_s")
+        dwell = read_number(doc.get("dwell_s", 0.0), "dwell_s")
         if not 0.0 <= dwell <= 3600.0:
             raise TaskError(
                 f"dwell_s must be in [0, 3600] s, got {dwell!r}", field="dwell_s", value=dwell
@@ -668,48 +467,10 @@ def _mapping(x: Any, where: str) -> Mapping[str, Any]:
 
 
 def _no_unknown(x: Mapping[str, Any], allowed: set[str], where: str) -> None:
-    extra = sorted(str(k) for k in x if k not in allowed)
+    extra = [k for k in x if k not in allowed]
     if extra:
-        raise TaskError(
-            f"{where}: unknown field(s) {', '.join(map(repr, extra))}; "
-            f"allowed: {', '.join(sorted(allowed))}",
-            field=f"{where}.{extra[0]}" if where != "task" else extra[0],
-            value=extra[0],
-        )
-
-
-def _number(x: Any, where: str) -> float:
-    if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
-        raise TaskError(f"{where} must be a finite number, got {x!r}", field=where, value=repr(x))
-    return float(x)
-
-
-def _vector(x: Any, where: str, index: int | None, length: int | None = None) -> tuple[float, ...]:
-    if not isinstance(x, list | tuple) or not x or len(x) > 64:
-        raise TaskError(
-            f"{where} must be a list of numbers, got {x!r}"[:200],
-            field=where,
-            index=index,
-            value=repr(x)[:80],
-        )
-    if length is not None and len(x) != length:
-        raise TaskError(
-            f"{where} must have {length} values, got {len(x)}",
-            field=where,
-            index=index,
-            value=len(x),
-        )
-    out = []
-    for k, v in enumerate(x):
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise TaskError(
-                f"{where}[{k}] must be a finite number, got {v!r}",
-                field=f"{where}[{k}]",
-                index=index,
-                value=repr(v),
-            )
-        out.append(float(v))
-    return tuple(out)
+        prefix = "" if where == "task" else where
+        raise unknown_key_error("field", extra, allowed, TaskError, prefix)
 
 
 def _same_length(
@@ -722,130 +483,3 @@ def _same_length(
             index=index,
             value=len(q),
         )
-
-
-def _sub(
-    data: Mapping[str, Any], key: str, parse: Callable[[Mapping[str, Any]], Any], where: str = ""
-) -> Any:
-    where = where or f"options.{key}"
-    raw = _mapping(data.get(key) or {}, where)
-    try:
-        return parse(raw)
-    except TaskError:
-        raise
-    except PlannerError as exc:
-        fld = f"{where}.{exc.field}" if exc.field else where
-        raise TaskError(f"{where}: {exc.message}", field=fld, value=exc.value) from exc
-
-
-def _unit(x: Any, where: str, index: int | None) -> tuple[float, float, float]:
-    """A 3-vector normalized; zero or non-finite raises :class:`TaskError` naming ``where``."""
-    v = _vector(x, where, index, length=3)
-    norm = math.sqrt(sum(c * c for c in v))
-    if abs(norm - 1.0) <= 1e-15:  # already unit: kept as given (documents round-trip exactly)
-        return (v[0], v[1], v[2])
-    if not math.isfinite(norm) or norm < 1e-9:
-        raise TaskError(
-            f"{where} must be a non-zero direction, got {list(v)}",
-            field=where,
-            index=index,
-            value=list(v),
-        )
-    return (v[0] / norm, v[1] / norm, v[2] / norm)
-
-
-def _orientation(
-    p: Mapping[str, Any], where: str, index: int | None
-) -> tuple[str | None, float | None, tuple[float, float] | None, float | None]:
-    """The spin mode, spin, spin range and axis tolerance of a point or of ``options.tool``
-    (``None`` where not given); the mode is inferred from ``spin_deg`` / ``spin_range_deg``."""
-    spin = p.get("spin")
-    if spin is not None and spin not in SPIN_MODES:
-        raise TaskError(
-            f"{where}.spin must be one of {', '.join(map(repr, SPIN_MODES))}, got {spin!r}",
-            field=f"{where}.spin",
-            index=index,
-            value=repr(spin),
-        )
-    spin_deg = None
-    if p.get("spin_deg") is not None:
-        spin_deg = _number(p["spin_deg"], f"{where}.spin_deg")
-    spin_range = None
-    if p.get("spin_range_deg") is not None:
-        lo, hi = _vector(p["spin_range_deg"], f"{where}.spin_range_deg", index, length=2)
-        if not lo <= hi or hi - lo > 360.0:
-            raise TaskError(
-                f"{where}.spin_range_deg must be [lo, hi] with lo <= hi <= lo + 360, got "
-                f"{[lo, hi]}",
-                field=f"{where}.spin_range_deg",
-                index=index,
-                value=[lo, hi],
-            )
-        spin_range = (lo, hi)
-    if spin_deg is not None and spin_range is not None:
-        raise TaskError(
-            f"{where} gives both spin_deg and spin_range_deg; give one",
-            field=f"{where}.spin_deg",
-            index=index,
-            value=spin_deg,
-        )
-    if spin is None:
-        spin = "fixed" if spin_deg is not None else "range" if spin_range is not None else None
-    need = {"fixed": (spin_deg, "spin_deg"), "range": (spin_range, "spin_range_deg")}
-    if spin in need and need[spin][0] is None:
-        raise TaskError(
-            f"{where}.spin {spin!r} needs {where}.{need[spin][1]}",
-            field=f"{where}.{need[spin][1]}",
-            index=index,
-            value=None,
-        )
-    if spin == "free" and (spin_deg is not None or spin_range is not None):
-        raise TaskError(
-            f"{where}.spin 'free' takes no spin_deg or spin_range_deg",
-            field=f"{where}.spin",
-            index=index,
-            value=spin,
-        )
-    tol = None
-    if p.get("axis_tolerance_deg") is not None:
-        tol = _number(p["axis_tolerance_deg"], f"{where}.axis_tolerance_deg")
-        if not 0.0 <= tol <= 90.0:
-            raise TaskError(
-                f"{where}.axis_tolerance_deg must be in [0, 90] deg, got {tol!r}",
-                field=f"{where}.axis_tolerance_deg",
-                index=index,
-                value=tol,
-            )
-    return spin, spin_deg, spin_range, tol
-
-
-def _tool_options(data: Mapping[str, Any]) -> ToolOptions:
-    """Parse ``options.tool``."""
-    where = "options.tool"
-    _no_unknown(data, _TOOL_KEYS, where)
-    raw = data.get("approach_axis", "z")
-    if isinstance(raw, str):
-        name = raw.strip().lower()
-        sign = -1.0 if name.startswith("-") else 1.0
-        key = name.lstrip("+-")
-        if key not in _AXIS_NAMES:
-            raise TaskError(
-                f"{where}.approach_axis must be 'x', 'y', 'z' (optionally signed, '-z') or a "
-                f"vector in the tool frame, got {raw!r}",
-                field=f"{where}.approach_axis",
-                value=raw,
-            )
-        vec = [0.0, 0.0, 0.0]
-        vec[_AXIS_NAMES[key]] = sign
-        axis = (vec[0], vec[1], vec[2])
-    else:
-        axis = _unit(raw, f"{where}.approach_axis", None)
-    orientation = data.get("orientation", "axis")
-    if orientation not in ("axis", "free"):
-        raise TaskError(
-            f"{where}.orientation must be 'axis' or 'free', got {orientation!r}",
-            field=f"{where}.orientation",
-            value=repr(orientation),
-        )
-    spin, spin_deg, spin_range, tol = _orientation(data, where, None)
-    return ToolOptions(axis, orientation, spin or "free", spin_deg, spin_range, tol or 0.0)

@@ -101,7 +101,33 @@ async def _http(request: Request, exc: Exception) -> AsciiJSONResponse:
 
 async def _validation(request: Request, exc: Exception) -> AsciiJSONResponse:
     assert isinstance(exc, RequestValidationError)
+    unknown = _unknown_option(exc)
+    if unknown is not None:
+        return await _planner(request, unknown)
     return AsciiJSONResponse({"detail": validation_issues(exc.errors())}, status_code=422)
+
+
+def _unknown_option(exc: RequestValidationError) -> planner.PlannerError | None:
+    """The planner's own error for an unknown key in a task's ``options``.
+
+    The option models are generated from the planner's parameter dataclasses, so an unknown key
+    there is one the planner refuses too: its error ("unknown TransferParams option 'max_evals'
+    in options.transfer (did you mean 'max_evaluations'?); allowed: ...", ``field`` the key's
+    path) is the answer, word for word what the library and the CLI say.
+    """
+    body = getattr(exc, "body", None)
+    if not isinstance(body, dict) or "options" not in body:
+        return None
+    if not any(
+        e.get("type") == "extra_forbidden" and tuple(e.get("loc", ())[:2]) == ("body", "options")
+        for e in exc.errors()
+    ):
+        return None
+    try:
+        planner.PlanOptions.from_dict(body["options"])
+    except planner.PlannerError as err:
+        return err
+    return None
 
 
 async def _planner(request: Request, exc: Exception) -> AsciiJSONResponse:

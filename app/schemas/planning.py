@@ -35,7 +35,6 @@ __all__ = [
     "StartIn",
     "TaskIn",
     "TaskPointIn",
-    "ToolOptionsIn",
 ]
 
 STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
@@ -193,31 +192,6 @@ class TaskPointIn(BaseModel):
         return self
 
 
-class ToolOptionsIn(BaseModel):
-    """The tool's approach axis and the task-wide orientation defaults."""
-
-    model_config = STRICT
-
-    approach_axis: str | Annotated[list[float], Field(min_length=3, max_length=3)] = Field(
-        default_factory=lambda: [0.0, 0.0, 1.0],
-        description="The tool-frame axis that must point along each point's axis: 'x', 'y', "
-        "'z' (optionally signed, '-z') or a vector in the tool frame; default the z-axis.",
-    )
-    orientation: Literal["axis", "free"] = Field(
-        "axis",
-        description="'axis': on robots with more than 3 active joints every position point "
-        "needs an axis; 'free': position-only points leave the orientation to the planner.",
-    )
-    spin: Literal["free", "fixed", "range"] = Field(
-        "free", description="Default spin mode of the axis points."
-    )
-    spin_deg: float | None = Field(None, description="Default fixed spin, deg.")
-    spin_range_deg: Annotated[list[float], Field(min_length=2, max_length=2)] | None = Field(
-        None, description="Default spin range [lo, hi], deg."
-    )
-    axis_tolerance_deg: float = Field(0.0, description="Default half-angle of the axis cone, deg.")
-
-
 class StartIn(BaseModel):
     """Where the robot starts: a joint configuration, or one of the points (by id)."""
 
@@ -268,87 +242,77 @@ def _attribute_docs(doc: str | None) -> dict[str, str]:
     return out
 
 
-def _option_model(
-    name: str,
-    instance: Any,
-    *,
-    nested: dict[str, type[BaseModel]] | None = None,
-    extra: dict[str, tuple[Any, str]] | None = None,
-) -> type[BaseModel]:
-    """A strict model with the fields of the dataclass ``instance`` (its values as defaults)."""
-    cls = type(instance)
+def _api_type(hint: Any) -> Any:
+    """The request type of a parameter field's type hint: tuples are JSON arrays (lists of the
+    tuple's length), unions and optionals kept."""
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin in (types.UnionType, typing.Union):
+        parts = [_api_type(a) for a in args]
+        out = parts[0]
+        for part in parts[1:]:
+            out = out | part
+        return out
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return list[_api_type(args[0])]  # type: ignore[misc]
+        item = _api_type(args[0]) if len(set(args)) == 1 else Any
+        return Annotated[list[item], Field(min_length=len(args), max_length=len(args))]  # type: ignore[valid-type]
+    return hint
+
+
+def _api_default(value: Any) -> Any:
+    return [_api_default(v) for v in value] if isinstance(value, tuple) else value
+
+
+def _model_name(cls: type) -> str:
+    """``TransferParams`` -> ``TransferOptions``; ``PlanOptions`` -> ``OptionsIn``."""
+    if cls is planner.PlanOptions:
+        return "OptionsIn"
+    name = cls.__name__
+    return name.removesuffix("Params") + "Options" if name.endswith("Params") else name
+
+
+PARAMS_CLASS: dict[type[BaseModel], type] = {}
+"""The planner's parameter dataclass of every generated option model (for the wording of an
+unknown key, :func:`unknown_key_message`)."""
+
+
+def _option_model(cls: type) -> type[BaseModel]:
+    """A strict request model of the parameter dataclass ``cls``, generated field by field.
+
+    Names, types, defaults (those of ``cls()``) and descriptions (the numpydoc ``Attributes`` of
+    ``cls`` and its bases) are the dataclass's: a field whose type is a dataclass is a nested
+    model; a field's ``metadata["accepts"]`` is the type it accepts on input where that is
+    wider than the type it holds (``ToolOptions.approach_axis``: a name or a vector).
+    """
     hints = typing.get_type_hints(cls)
-    docs = _attribute_docs(cls.__doc__)
+    docs: dict[str, str] = {}
+    for base in reversed(cls.__mro__):
+        docs.update(_attribute_docs(base.__doc__))
+    defaults = cls()
     fields: dict[str, Any] = {}
     for f in dataclasses.fields(cls):
-        if f.name.startswith("_"):
+        if f.name.startswith("_") or not f.init:
             continue
-        if nested and f.name in nested:
-            sub = nested[f.name]
+        hint = hints[f.name]
+        if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+            sub = _option_model(hint)
             fields[f.name] = (sub, Field(default_factory=sub, description=docs.get(f.name)))
-        else:
-            value = getattr(instance, f.name)
-            fields[f.name] = (hints[f.name], Field(default=value, description=docs.get(f.name)))
-    for key, (value, description) in (extra or {}).items():
-        fields[key] = (type(value), Field(default=value, description=description))
-    model: type[BaseModel] = create_model(name, __config__=STRICT, **fields)
-    model.__doc__ = (cls.__doc__ or name).strip().splitlines()[0]
-    return model
-
-
-def _build_options_model() -> type[BaseModel]:
-    defaults = planner.PlanOptions.from_dict({})
-    plan_docs = _attribute_docs(planner.PlanOptions.__doc__)
-    filled = defaults.as_dict()
-    timing = _option_model("TimingOptions", defaults.transfer.timing)
-    transfer = _option_model("TransferOptions", defaults.transfer, nested={"timing": timing})
-    sequencer = _option_model(
-        "SequencerOptions",
-        defaults.sequencer,
-        extra={"exact_max_n": (filled["sequencer"]["exact_max_n"], plan_docs["exact_max_n"])},
-    )
-    ik = _option_model(
-        "IKOptions",
-        defaults.ik,
-        extra={
-            "policy": (defaults.ik_policy, plan_docs["ik_policy"]),
-            "spin_step_deg": (defaults.spin_step_deg, plan_docs["spin_step_deg"]),
-        },
-    )
-    output_fields: dict[str, Any] = {
-        key: (type(value), Field(default=value, description=plan_docs.get(key)))
-        for key, value in filled["output"].items()
-    }
-    output = create_model("OutputOptions", __config__=STRICT, **output_fields)
-    matrix = _option_model("MatrixOptions", defaults.matrix)
-    output.__doc__ = "What the result document includes besides the plan."
-    model: type[BaseModel] = create_model(
-        "OptionsIn",
-        __config__=STRICT,
-        transfer=(transfer, Field(default_factory=transfer, description="Every transfer.")),
-        sequencer=(sequencer, Field(default_factory=sequencer, description="The sequencer.")),
-        ik=(ik, Field(default_factory=ik, description="Inverse kinematics of the points.")),
-        output=(output, Field(default_factory=output, description="Result contents.")),
-        matrix=(
-            matrix,
-            Field(default_factory=matrix, description="How T_ij is computed: full or lazy."),
-        ),
-        tool=(
-            ToolOptionsIn,
-            Field(
-                default_factory=lambda: ToolOptionsIn.model_validate({}),
-                description="Tool axis, orientation.",
-            ),
-        ),
-    )
-    model.__doc__ = "Planner options; every field is optional (defaults shown)."
+            continue
+        kind = _api_type(f.metadata.get("accepts", hint))
+        default = _api_default(getattr(defaults, f.name))
+        fields[f.name] = (kind, Field(default=default, description=docs.get(f.name)))
+    model: type[BaseModel] = create_model(_model_name(cls), __config__=STRICT, **fields)
+    model.__doc__ = (cls.__doc__ or cls.__name__).strip().split("\n\n")[0].replace("\n", " ")
+    PARAMS_CLASS[model] = cls
     return model
 
 
 if TYPE_CHECKING:
     OptionsIn = BaseModel
 else:
-    OptionsIn = _build_options_model()
+    OptionsIn = _option_model(planner.PlanOptions)
 
 
 # --------------------------------------------------------------------------------------------

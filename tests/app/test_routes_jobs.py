@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+import planner
 from app.jobs.models import JobState
 from app.schemas.planning import EXAMPLE_TASK, EXAMPLE_URDF
 from tests.app.conftest import Paused
@@ -210,11 +211,9 @@ def test_plot_png(api: Paused) -> None:
         ({"return_to_start": "yes"}, "return_to_start"),
         ({"colour": "red"}, "colour"),
         ({"options": {"transfer": {"max_evaluations": 1.5}}}, "options.transfer.max_evaluations"),
-        ({"options": {"transfer": {"timing": {"nope": 1}}}}, "options.transfer.timing.nope"),
         ({"options": {"sequencer": {"seed": True}}}, "options.sequencer.seed"),
         ({"options": {"matrix": {"mode": "sometimes"}}}, "options.matrix.mode"),
         ({"options": {"matrix": {"candidates": 2.5}}}, "options.matrix.candidates"),
-        ({"options": {"matrix": {"k": 5}}}, "options.matrix.k"),
         ({"start": {"q": [0, 0, 0], "point": "h1"}}, "start"),
     ],
 )
@@ -225,6 +224,34 @@ def test_schema_errors_name_the_field(api: Paused, change: dict[str, Any], field
     issues = r.json()["detail"]
     assert field in [i["field"] for i in issues], issues
     assert all(i["loc"][0] == "body" and i["msg"] for i in issues)
+
+
+@pytest.mark.parametrize(
+    ("options", "field", "meant"),
+    [
+        ({"transfer": {"max_evals": 3}}, "options.transfer.max_evals", "max_evaluations"),
+        ({"transfer": {"timing": {"nope": 1}}}, "options.transfer.timing.nope", None),
+        ({"matrix": {"k": 5}}, "options.matrix.k", None),
+        ({"sequencr": {}}, "options.sequencr", "sequencer"),
+        ({"ik": {"polcy": "gtsp"}}, "options.ik.polcy", "policy"),
+    ],
+)
+def test_unknown_options_are_named_as_the_planner_names_them(
+    api: Paused, options: dict[str, Any], field: str, meant: str | None
+) -> None:
+    """An unknown option key is a 422 with the planner's own error, word for word what the
+    library (and so the CLI) says: the key's path, the closest name, the allowed names."""
+    r = api.client.post("/v1/jobs", json=_task(options=options))
+    assert r.status_code == 422, r.text
+    detail = r.json()["detail"]
+    with pytest.raises(planner.TaskError) as err:
+        planner.PlanOptions.from_dict(options)
+    assert detail["type"] == "TaskError"
+    assert detail["field"] == field == err.value.field
+    assert detail["message"] == err.value.message
+    assert "allowed: " in detail["message"]
+    if meant is not None:
+        assert f"did you mean {meant!r}?" in detail["message"]
 
 
 def test_nan_and_inf_are_rejected(api: Paused) -> None:

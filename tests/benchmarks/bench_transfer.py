@@ -195,7 +195,7 @@ class StockToppra:
 
 def one_sided_duration(timer: PathTimer, path: HermitePath) -> float:
     """Our time-only TOPP-RA pass on the one-sided discretization (toppra's own), s."""
-    from planner import _kernels
+    from planner.timing import kernels as _kernels
 
     disc = timer.discretize(path, one_sided=True)
     return float(_kernels.toppra_time(disc.alpha, disc.beta, disc.gamma, disc.x_max, disc.delta)[0])

@@ -50,6 +50,7 @@ LAYERS: dict[str, int] = {
     "matrix": 3,
     "sequencing": 3,
     "task": 4,
+    "options": 4,
     "candidates": 4,
     "plan": 4,
     "result": 4,
@@ -61,7 +62,9 @@ LAYERS: dict[str, int] = {
 #: group is one part.
 GROUPS = {
     **dict.fromkeys(("exceptions", "params", "types", "document"), "foundation"),
-    **dict.fromkeys(("task", "candidates", "plan", "result", "legs", "examples"), "pipeline"),
+    **dict.fromkeys(
+        ("task", "options", "candidates", "plan", "result", "legs", "examples"), "pipeline"
+    ),
 }
 
 

@@ -61,7 +61,7 @@ def test_velocity_bound_is_the_slowest_joint_at_full_speed() -> None:
 def test_bounds_and_nearest_match_numpy() -> None:
     """The one-pass kernel: the same bounds as :func:`velocity_bound`, and per node the k
     nearest needed pairs out and in (as sets; ties broken by the lower index)."""
-    from planner import _kernels
+    from planner.timing import kernels as _kernels
 
     rng = np.random.default_rng(3)
     q = rng.uniform(-2.0, 2.0, (40, 3))

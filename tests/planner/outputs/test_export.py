@@ -203,7 +203,7 @@ def test_setpoints_use_the_plans_approach_axis(ur5: Robot, ur5_plan: PlanResult)
 
     import pinocchio as pin
 
-    from planner.task import ToolOptions
+    from planner.options import ToolOptions
 
     tool = ToolOptions(approach_axis=(-1.0, 0.0, 0.0))
     result = dataclasses.replace(ur5_plan, options=dataclasses.replace(ur5_plan.options, tool=tool))
