@@ -26,6 +26,9 @@ from __future__ import annotations
 
 import logging
 
+from planner.check import SUBMIT_IK_BUDGET_S as SUBMIT_IK_BUDGET_S
+from planner.check import TaskCheck as TaskCheck
+from planner.check import check_task as check_task
 from planner.document import Document as Document
 from planner.document import DocumentField as DocumentField
 from planner.document import document_fields as document_fields
@@ -104,11 +107,8 @@ from planner.outputs.plot import plot_plan as plot_plan
 from planner.outputs.plot import save_plan_plot as save_plan_plot
 from planner.params import unknown_key_error as unknown_key_error
 from planner.plan import STAGES as STAGES
-from planner.plan import SUBMIT_IK_BUDGET_S as SUBMIT_IK_BUDGET_S
 from planner.plan import Nodes as Nodes
 from planner.plan import PlanCallbacks as PlanCallbacks
-from planner.plan import TaskCheck as TaskCheck
-from planner.plan import check_task as check_task
 from planner.plan import plan as plan
 from planner.result import BaselineLeg as BaselineLeg
 from planner.result import Baselines as Baselines

@@ -46,7 +46,7 @@ def main() -> None:
 
     task = planner.Task.from_dict(panel_task(args.n, args.seed))
     check = planner.check_task(task, budget_s=60)
-    from planner.plan import _prelude
+    from planner.check import prelude as _prelude
 
     task, robot, start_q, given = _prelude(task, check.robot)
     nodes = resolve_nodes(task, robot, start_q, given)

@@ -51,6 +51,7 @@ LAYERS: dict[str, int] = {
     "sequencing": 3,
     "task": 4,
     "options": 4,
+    "check": 4,
     "candidates": 4,
     "plan": 4,
     "result": 4,
@@ -63,7 +64,7 @@ LAYERS: dict[str, int] = {
 GROUPS = {
     **dict.fromkeys(("exceptions", "params", "types", "document"), "foundation"),
     **dict.fromkeys(
-        ("task", "options", "candidates", "plan", "result", "legs", "examples"), "pipeline"
+        ("task", "options", "candidates", "check", "plan", "result", "legs", "examples"), "pipeline"
     ),
 }
 
