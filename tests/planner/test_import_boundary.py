@@ -50,6 +50,8 @@ LAYERS: dict[str, int] = {
     "matrix": 3,
     "sequencing": 3,
     "task": 4,
+    "options": 4,
+    "check": 4,
     "candidates": 4,
     "plan": 4,
     "result": 4,
@@ -61,7 +63,9 @@ LAYERS: dict[str, int] = {
 #: group is one part.
 GROUPS = {
     **dict.fromkeys(("exceptions", "params", "types", "document"), "foundation"),
-    **dict.fromkeys(("task", "candidates", "plan", "result", "legs", "examples"), "pipeline"),
+    **dict.fromkeys(
+        ("task", "options", "candidates", "check", "plan", "result", "legs", "examples"), "pipeline"
+    ),
 }
 
 
