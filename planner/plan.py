@@ -16,8 +16,8 @@ what the later ones need:
 
 :func:`planner.check.check_task` runs the same prelude (:func:`planner.check.prelude`: task,
 robot, given configurations, IK options) and a budgeted reachability check, so a service can
-refuse a task up front with the error the job would raise. Progress, stage changes and cancellation reach the caller through one
-:class:`PlanCallbacks` object.
+refuse a task up front with the error the job would raise. Progress, stage changes and
+cancellation reach the caller through one :class:`PlanCallbacks` object.
 """
 
 from __future__ import annotations
