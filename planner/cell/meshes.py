@@ -296,7 +296,10 @@ def _parse_binary_stl(data: bytes, max_triangles: int) -> tuple[FloatArray, IntA
 
 
 _FLOAT = rb"[-+]?(?:\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?|nan|inf(?:inity)?)"
-_VERTEX_RE = re.compile(rb"^\s*vertex\s+(\S+)\s+(\S+)\s+(\S+)\s*$", re.MULTILINE | re.IGNORECASE)
+_VERTEX_RE = re.compile(
+    rb"^[ \t]*vertex[ \t]+(%s)[ \t]+(%s)[ \t]+(%s)[ \t]*\r?$" % (_FLOAT, _FLOAT, _FLOAT),
+    re.MULTILINE | re.IGNORECASE,
+)
 
 
 def _parse_ascii_stl(data: bytes, max_triangles: int) -> tuple[FloatArray, IntArray]:
