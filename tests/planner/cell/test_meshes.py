@@ -69,7 +69,10 @@ def test_obj_polygons_negative_indices_and_ignored_lines() -> None:
     mesh = read_mesh(DATA / "capsule_arm" / "meshes" / "hand.obj")
     assert mesh.n_triangles == 12
     assert mesh.volume() == pytest.approx(0.008, abs=1e-9)
-    text = b"# c\no x\ng g\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nusemtl m\ns 1\nf 1/1/1 2/1/1 3/1/1 4/1/1\n"
+    text = (
+        b"# c\no x\ng g\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\n"
+        b"usemtl m\ns 1\nf 1/1/1 2/1/1 3/1/1 4/1/1\n"
+    )
     assert mesh_from_bytes(text, "quad.obj", fmt="obj").n_triangles == 2
 
 
@@ -122,7 +125,8 @@ def test_truncated_binary_stl() -> None:
     data = (DATA / "cube.stl").read_bytes()[:-7]
     with pytest.raises(
         TaskError,
-        match=r"truncated binary STL: its header announces 12 triangles \(684 bytes\), the file has 677",
+        match=r"truncated binary STL: its header announces 12 triangles \(684 bytes\), "
+        r"the file has 677",
     ):
         mesh_from_bytes(data, "cut.stl", fmt="stl")
 
