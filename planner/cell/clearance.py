@@ -36,7 +36,11 @@ from planner.types import BoolArray, FloatArray, IntArray
 if TYPE_CHECKING:
     import pinocchio as pin
 
-__all__ = ["Allowance", "Clearance", "CollisionWorld", "PathClearance"]
+__all__ = ["REFINE_BAND_M", "Allowance", "Clearance", "CollisionWorld", "PathClearance"]
+
+REFINE_BAND_M = 0.02
+"""A pair with a mesh is measured exactly when its lower bound is below the margin plus this,
+m (beyond it, its lower bound stands for its distance)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -179,7 +183,27 @@ class CollisionWorld:
         )
         self._pin_model = self.robot.model
         self._data = self._pin_model.createData()
-        self._gdata = gm.createData()
+        # Pairs with a mesh (a BVH) are slow to measure exactly (0.1-1 ms against a few
+        # thousand triangles): they are first bounded from below by a collision query with the
+        # margin (~10 µs), and measured exactly only when that bound is within REFINE_BAND_M of
+        # the margin, or they touch.
+        import coal
+
+        self._mesh_pair = np.array(
+            [
+                isinstance(objs[i].geometry, coal.BVHModelBase)
+                or isinstance(objs[j].geometry, coal.BVHModelBase)
+                for i, j in pairs
+            ],
+            dtype=bool,
+        )
+        self._gdata = gm.createData()  # exact distances of the other pairs
+        self._gbound = gm.createData()  # lower bounds of the mesh pairs
+        for p, is_mesh in enumerate(self._mesh_pair):
+            (self._gdata if is_mesh else self._gbound).deactivateCollisionPair(p)
+            self._gbound.collisionRequests[p].security_margin = self.margin
+        self._mesh_cols = np.flatnonzero(self._mesh_pair)
+        self._exact_cols = np.flatnonzero(~self._mesh_pair)
         lever = np.vstack([geometry.lever, np.zeros((len(self.cell), self.robot.dof))])
         self._pair_lever: FloatArray = np.array(
             [lever[i] + lever[j] for i, j in pairs], dtype=float
@@ -189,7 +213,15 @@ class CollisionWorld:
     # ---- point checks --------------------------------------------------------------------
 
     def distances(self, q: FloatArray) -> FloatArray:
-        """(m, n_pairs) distance of every pair at each of the (m, n_dof) configurations ``q``."""
+        """(m, n_pairs) distance of every pair at each of the (m, n_dof) configurations ``q``.
+
+        Exact (coal's distance) for pairs of primitives and convex shapes, and for pairs with a
+        mesh whose distance is below ``margin +`` :data:`REFINE_BAND_M` or that touch; beyond
+        that band a mesh pair's value is a lower bound of its distance (coal's bounding-volume
+        bound, typically 80-90 % of it). Every value is thus a lower bound, exact where it
+        decides a margin.
+        """
+        import coal
         import pinocchio as pin
 
         qs = np.atleast_2d(np.asarray(q, dtype=float))
@@ -201,11 +233,40 @@ class CollisionWorld:
             )
         qp = self.robot.to_pinocchio_q(qs)
         out = np.empty((len(qs), len(self.pairs)))
-        model, data, gm, gd = self._pin_model, self._data, self.model, self._gdata
-        results = gd.distanceResults
+        model, data, gm, gd, gb = (
+            self._pin_model,
+            self._data,
+            self.model,
+            self._gdata,
+            self._gbound,
+        )
+        exact_cols, mesh_cols = self._exact_cols, self._mesh_cols
+        dist_results, coll_results = gd.distanceResults, gb.collisionResults
+        objs = gm.geometryObjects
+        band = self.margin + REFINE_BAND_M
         for k in range(len(qs)):
-            pin.computeDistances(model, data, gm, gd, qp[k])
-            out[k] = [r.min_distance for r in results]
+            if len(exact_cols):
+                pin.computeDistances(model, data, gm, gd, qp[k])
+                out[k, exact_cols] = [dist_results[int(c)].min_distance for c in exact_cols]
+            if len(mesh_cols):
+                pin.computeCollisions(model, data, gm, gb, qp[k], False)
+                for c in mesh_cols:
+                    res = coll_results[int(c)]
+                    lb = res.distance_lower_bound
+                    if res.isCollision() or lb < band:
+                        i, j = self.pair_indices[int(c)]
+                        mi, mj = gb.oMg[i], gb.oMg[j]
+                        lb = coal.distance(
+                            objs[i].geometry,
+                            coal.Transform3s(mi.rotation, mi.translation),
+                            objs[j].geometry,
+                            coal.Transform3s(mj.rotation, mj.translation),
+                            coal.DistanceRequest(),
+                            coal.DistanceResult(),
+                        )
+                        if res.isCollision():
+                            lb = min(lb, self.margin)
+                    out[k, c] = lb
         return out
 
     def clearance(

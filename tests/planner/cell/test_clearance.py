@@ -221,3 +221,46 @@ def test_curve_with_a_rate_bound() -> None:
         world.check_path(q2, path=away)
     with pytest.raises(TaskError, match="increasing"):
         world.check_path(q2, s=np.array([1.0, 0.0]))
+
+
+def test_mesh_pairs_are_lower_bounds_exact_near_the_margin() -> None:
+    """A pair with a mesh is coal's exact distance within REFINE_BAND_M of the margin (1e-9 m)
+    and a lower bound beyond it, never above the exact distance (1e-9 m)."""
+    import coal
+
+    from planner.cell.clearance import REFINE_BAND_M
+
+    world = _arm_world(
+        [{"name": "cube", "type": "mesh", "file": "cube.stl", "xyz": [0.3, -0.1, 0.3]}]
+    )
+    k = world.pairs.index(("link1", "cube"))
+    cube = world.cell[0]
+    rng = np.random.default_rng(5)
+    seen_near = seen_far = False
+    for q1 in rng.uniform(0.0, 1.6, 60):
+        value = world.distances(np.array([[q1, 0.0]]))[0, k]
+        # exact: link1's capsule against the cube's BVH, by coal directly
+        import pinocchio as pin
+
+        model = world.robot.model
+        data = model.createData()
+        pin.forwardKinematics(model, data, np.array([q1, 0.0]))
+        obj = world.model.geometryObjects[1]
+        m = data.oMi[1] * obj.placement
+        exact = coal.distance(
+            obj.geometry,
+            coal.Transform3s(m.rotation, m.translation),
+            cube.geometry(),
+            cube.transform(),
+            coal.DistanceRequest(),
+            coal.DistanceResult(),
+        )
+        assert value <= exact + 1e-9
+        if exact < world.margin + REFINE_BAND_M - 1e-3:
+            assert value == pytest.approx(
+                min(exact, world.margin) if exact <= world.margin else exact, abs=1e-9
+            )
+            seen_near = True
+        else:
+            seen_far = True
+    assert seen_near and seen_far

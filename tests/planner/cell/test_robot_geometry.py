@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from planner import load_builtin_robot, load_robot
-from planner.cell.clearance import CollisionWorld
+from planner.cell.clearance import REFINE_BAND_M, CollisionWorld
 from planner.cell.robot_geometry import TOOL_BODY, parse_srdf_disabled, robot_geometry
 from planner.cell.shapes import cell_from_dict, tool_geometry_from_dict
 from planner.exceptions import RobotModelError
@@ -231,9 +231,12 @@ def test_hull_is_conservative_against_the_meshes() -> None:
     mesh = CollisionWorld(
         robot_geometry(robot, package_dirs=[_erd_share()], link_meshes="mesh"), box
     )
-    q = np.random.default_rng(0).uniform(-3, 3, (40, 6))
+    q = np.random.default_rng(0).uniform(-3, 3, (80, 6))
     dh, dm = hull.distances(q), mesh.distances(q)
-    clear = dm > 0  # where the mesh is in contact its distance is 0, the hull's negative
+    # exact where the mesh pair is within the refinement band (beyond it a lower bound), and
+    # where it is not in contact (there its distance is 0, the hull's negative)
+    clear = (dm > 0) & (dm < REFINE_BAND_M)
+    assert clear.sum() > 20
     assert (dh[clear] <= dm[clear] + 1e-6).all()  # coal's GJK tolerance
 
 
