@@ -317,10 +317,14 @@ class CollisionWorld:
         margin for every pair, else it is halved at its midpoint (a new distance evaluation),
         until accepted, or a configuration with a distance ≤ margin is found (``collision``), or
         the bound of the unproven interval falls below ``tol`` or ``max_checks`` evaluations are
-        spent (``undecided``: reported not clear). Nothing between samples is missed; the only
-        approximation is coal's distance itself (exact for primitives, for meshes up to its
-        numerical tolerance). An allowed pair is ignored over an interval inside its range;
-        the range's ends are inserted as samples, so no interval straddles them.
+        spent (``undecided``: reported not clear). Nothing between samples is missed. The distances
+        used are lower bounds (:meth:`distances`: exact near the margin, a bounding-volume
+        bound farther out for pairs with a mesh), which keeps the argument valid; the only
+        approximation is coal's own numerical tolerance (GJK, ~1e-6 m). Link meshes taken as
+        convex hulls (the default of :func:`~planner.cell.robot_geometry.robot_geometry`)
+        contain the links, so their distances are lower bounds too. An allowed pair is ignored
+        over an interval inside its range; the range's ends are inserted as samples, so no
+        interval straddles them.
         """
         margin = self.margin if margin is None else float(margin)
         qs = np.atleast_2d(np.asarray(q, dtype=float))
