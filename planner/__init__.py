@@ -62,12 +62,11 @@ from planner.exceptions import (
     UrdfParseError as UrdfParseError,
 )
 from planner.exceptions import json_safe as json_safe
-from planner.kinematics.ik import IKChoice as IKChoice
+from planner.kinematics.choice import IKChoice as IKChoice
+from planner.kinematics.choice import solve_points as solve_points
 from planner.kinematics.ik import IKParams as IKParams
 from planner.kinematics.ik import IKResult as IKResult
 from planner.kinematics.ik import IKSolution as IKSolution
-from planner.kinematics.ik import forward_position as forward_position
-from planner.kinematics.ik import solve_points as solve_points
 from planner.kinematics.ik import solve_position_ik as solve_position_ik
 from planner.kinematics.inspection import JointInspection as JointInspection
 from planner.kinematics.inspection import RobotInspection as RobotInspection
@@ -77,6 +76,7 @@ from planner.kinematics.robot import Robot as Robot
 from planner.kinematics.robot import load_builtin_robot as load_builtin_robot
 from planner.kinematics.robot import load_robot as load_robot
 from planner.kinematics.tool import ToolPose as ToolPose
+from planner.kinematics.tool import forward_position as forward_position
 from planner.kinematics.tool import tool_pose as tool_pose
 from planner.legs import leg_trajectory as leg_trajectory
 from planner.legs import retime_leg as retime_leg

@@ -1,7 +1,7 @@
 """The candidate configurations of every task point, and the one-per-point choice.
 
 A point given as a configuration has one candidate. A position point has its IK solutions
-(:func:`planner.kinematics.ik.solve_points`). A point with an axis has every solution of its pose at
+(:func:`planner.solve_points`). A point with an axis has every solution of its pose at
 every spin sample (:func:`planner.kinematics.pose_ik.solve_poses`): the branches × spin samples it
 reaches, each in one whole-turn copy per joint (the copy nearest the middle of the joint's range:
 the ±2π copies of a UR joint are the same pose, and a cycle that winds a joint a turn further gains
@@ -22,8 +22,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from planner.exceptions import IKError
-from planner.kinematics.ik import solve_points
-from planner.kinematics.pose_ik import PoseIKParams, PosesIK, PoseTarget, solve_poses
+from planner.kinematics.choice import solve_points
+from planner.kinematics.pose_ik import solve_poses
+from planner.kinematics.pose_target import PoseIKParams, PosesIK, PoseTarget
 from planner.types import FloatArray
 
 if TYPE_CHECKING:
@@ -239,7 +240,7 @@ def _middle(robot: Robot) -> FloatArray:
 
 
 def _position_labels(robot: Robot, qs: FloatArray) -> list[str]:
-    from planner.kinematics.ik import branch_label
+    from planner.kinematics.branches import branch_label
 
     return [branch_label(robot, q) for q in qs]
 

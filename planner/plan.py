@@ -37,8 +37,9 @@ import numpy as np
 
 from planner.candidates import PointCandidates, point_candidates, solve_axis_points
 from planner.exceptions import IKError, PlannerError, TaskError, TransferError
-from planner.kinematics.ik import forward_position, solve_points, solve_position_ik
-from planner.kinematics.tool import tool_pose
+from planner.kinematics.choice import solve_points
+from planner.kinematics.ik import solve_position_ik
+from planner.kinematics.tool import forward_position, tool_pose
 from planner.legs import build_leg, saving_pct
 from planner.matrix.fill import fill_transfer_matrix, lexicographic_ranks
 from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs

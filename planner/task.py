@@ -103,7 +103,7 @@ class TaskPoint:
         ``options.ik.spin_step_deg``), ``"fixed"`` (``spin_deg``) or ``"range"``
         (``spin_range_deg``); ``None``: the task default (``options.tool.spin``).
     spin_deg
-        The fixed spin, deg, from the reference direction (see :mod:`planner.kinematics.pose_ik`).
+        The fixed spin, deg, from the reference direction (see :mod:`planner.kinematics.spin`).
     spin_range_deg
         ``(lo, hi)`` the allowed spins, deg, ``lo <= hi``, at most one turn wide.
     axis_tolerance_deg

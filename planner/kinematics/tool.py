@@ -1,8 +1,17 @@
-"""Forward kinematics of the tool frame: the tool's position and approach axis.
+"""Forward kinematics of the tool frame: the tool's position, rotation and approach axis.
 
-:func:`tool_pose` is the one tool-frame forward kinematics of the planner, for any (m, n_dof)
-array of configurations: the plan (approach axes of the candidates), the set-point export and the
-service's trajectories use it. Units: m; the approach axis is a unit vector in the base frame.
+The planner's tool-frame forward kinematics, in one place. The three functions are thin wrappers
+of one evaluation, pinocchio's through :class:`~planner.kinematics.chain.Kinematics` (the one the
+IK solvers check their solutions with), and differ only in what they take and return:
+
+* :func:`tool_pose`: position and approach axis of (m, n_dof) configurations; the plan (approach
+  axes of the candidates), the set-point export and the service's trajectories use it;
+* :func:`forward_position`: the tool position of one (n_dof,) or many (m, n_dof) configurations
+  (the plan, the plots, the position IK's callers);
+* :func:`forward_pose`: the tool rotation and position of one configuration (the pose IK's
+  callers).
+
+Units: m, base frame; rotations are (3, 3) matrices, the approach axis a unit vector.
 """
 
 from __future__ import annotations
@@ -12,15 +21,16 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
-from planner.exceptions import PlannerError
-from planner.kinematics.robot import frame_id
+from planner.exceptions import IKError, PlannerError
+from planner.kinematics.chain import Kinematics
 from planner.types import FloatArray
 
 if TYPE_CHECKING:
     from planner.kinematics.robot import Robot
 
-__all__ = ["ToolPose", "tool_pose"]
+__all__ = ["ToolPose", "forward_pose", "forward_position", "tool_pose"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,8 +74,6 @@ def tool_pose(
     PlannerError
         ``q`` has the wrong shape or a non-finite value (``field`` ``"q"``).
     """
-    import pinocchio as pin
-
     arr = np.asarray(q, dtype=np.float64)
     if arr.ndim == 1:
         arr = arr[None, :]
@@ -77,16 +85,72 @@ def tool_pose(
         )
     if not np.all(np.isfinite(arr)):
         raise PlannerError("q contains a non-finite value", field="q")
-    model = robot.model
-    data = model.createData()
-    fid = frame_id(model, robot.tool_frame)
-    qp = robot.to_pinocchio_q(arr)
+    kin = Kinematics(robot)
     axis = np.asarray(approach_axis, dtype=np.float64)
     pos = np.empty((arr.shape[0], 3))
     app = np.empty((arr.shape[0], 3))
     for i in range(arr.shape[0]):
-        pin.forwardKinematics(model, data, qp[i])
-        frame = pin.updateFramePlacement(model, data, fid)
-        pos[i] = frame.translation
-        app[i] = frame.rotation @ axis
+        rot, pos[i] = kin.frame(arr[i])
+        app[i] = rot @ axis
     return ToolPose(position_m=pos, approach=app)
+
+
+def forward_position(robot: Robot, q: npt.ArrayLike) -> FloatArray:
+    """Tool position for one or many configurations.
+
+    Parameters
+    ----------
+    robot
+        The robot; the tool point is the origin of ``robot.tool_frame``.
+    q
+        (n_dof,) or (m, n_dof) joint coordinates, rad or m.
+
+    Returns
+    -------
+    (3,) or (m, 3) tool positions in the base frame, m.
+
+    Raises
+    ------
+    IKError
+        ``q`` has the wrong shape or a non-finite value (field ``"q"``).
+    """
+    arr = np.asarray(q, dtype=float)
+    if arr.ndim not in (1, 2) or arr.shape[-1] != robot.dof:
+        raise IKError(
+            f"q: expected shape ({robot.dof},) or (m, {robot.dof}), got {arr.shape}", field="q"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise IKError("q contains a non-finite value", field="q", value=arr.tolist())
+    kin = Kinematics(robot)
+    if arr.ndim == 1:
+        return kin.position(arr)
+    out = np.empty((arr.shape[0], 3))
+    for i, row in enumerate(arr):
+        out[i] = kin.position(row)
+    return out
+
+
+def forward_pose(robot: Robot, q: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Tool rotation and position of one configuration.
+
+    Parameters
+    ----------
+    robot
+        The robot; the tool is ``robot.tool_frame``.
+    q
+        (n_dof,) joint coordinates, rad or m.
+
+    Returns
+    -------
+    tuple[FloatArray, FloatArray]
+        The (3, 3) rotation of the tool frame and the (3,) position of its origin, base frame, m.
+
+    Raises
+    ------
+    IKError
+        ``q`` has the wrong length or a non-finite value (field ``"q"``).
+    """
+    arr = np.asarray(q, dtype=float)
+    if arr.shape != (robot.dof,) or not np.all(np.isfinite(arr)):
+        raise IKError(f"q: expected {robot.dof} finite joint values", field="q")
+    return Kinematics(robot).frame(arr)

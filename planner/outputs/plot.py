@@ -250,7 +250,7 @@ def _swept_legs(result: PlanResult, robot: Robot | None) -> list[FloatArray | No
     """Per leg, the (m, 3) tool path of its joint path; ``None`` without a robot or a path."""
     if robot is None:
         return [None] * len(result.legs)
-    from planner.kinematics.ik import forward_position
+    from planner.kinematics.tool import forward_position
 
     _check_robot(result, robot)
     out: list[FloatArray | None] = []
@@ -267,7 +267,7 @@ def _swept_conventional(
     """The conventional order's straight joint-line moves as (m, 3) tool paths, by (from, to)."""
     if robot is None:
         return {}
-    from planner.kinematics.ik import forward_position
+    from planner.kinematics.tool import forward_position
 
     _check_robot(result, robot)
     q = {p.id: np.asarray(p.q, dtype=float) for p in result.points}

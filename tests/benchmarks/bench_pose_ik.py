@@ -31,15 +31,11 @@ from typing import Any
 import numpy as np
 
 from planner import load_robot
-from planner.kinematics.pose_ik import (
-    PoseIKParams,
-    PoseTarget,
-    forward_pose,
-    solve_pose_ik,
-    solve_poses,
-)
+from planner.kinematics.pose_ik import solve_pose_ik, solve_poses
+from planner.kinematics.pose_target import PoseIKParams, PoseTarget
+from planner.kinematics.tool import forward_pose
 from tests.helpers import vendor_urdf
-from tests.planner.test_pose_ik import PANDA, PANDA_ARM, UR5, _closed_form, _wrap
+from tests.planner.kinematics.test_pose_ik import PANDA, PANDA_ARM, UR5, _closed_form, _wrap
 
 
 def panel(n: int, seed: int) -> list[PoseTarget]:

@@ -29,7 +29,7 @@ from planner import (
     plan,
     robot_from_spec,
 )
-from planner.kinematics.ik import forward_position
+from planner.kinematics.tool import forward_position
 
 FAST_OPTIONS: dict[str, Any] = {
     "transfer": {"max_evaluations": 60},

@@ -16,17 +16,10 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from planner import IKError, Robot, RobotModelError, load_robot
-from planner.kinematics.ik import (
-    BRANCH_LABELS,
-    IKParams,
-    IKResult,
-    branch_label,
-    branch_labels,
-    choose_configurations,
-    forward_position,
-    solve_points,
-    solve_position_ik,
-)
+from planner.kinematics.branches import BRANCH_LABELS, branch_label, branch_labels
+from planner.kinematics.choice import choose_configurations, solve_points
+from planner.kinematics.ik import IKParams, IKResult, solve_position_ik, solve_positions
+from planner.kinematics.tool import forward_position
 from tests.helpers import vendor_urdf
 
 UR5 = "ur_description/urdf/ur5_robot.urdf"
@@ -192,6 +185,24 @@ def test_forward_position_bad_input(arm3: Robot, q: Any) -> None:
 
 # --------------------------------------------------------------------------------------------
 # Solutions of one point
+
+
+def test_solve_positions_is_solve_position_ik_per_point(arm3: Robot) -> None:
+    """solve_positions gives each point exactly the result of solve_position_ik (same seeds)."""
+    rng = np.random.default_rng(11)
+    points = forward_position(arm3, _random_q(arm3, rng, 8))
+    start = np.array([0.1, 0.4, -0.3])
+    many = solve_positions(arm3, points, seeds=start)
+    assert len(many) == len(points)
+    for p, res in zip(points, many, strict=True):
+        one = solve_position_ik(arm3, p, seeds=start)
+        assert res.residual_m == one.residual_m
+        assert [s.branch for s in res.solutions] == [s.branch for s in one.solutions]
+        for a, b in zip(res.solutions, one.solutions, strict=True):
+            assert_array_equal(a.q, b.q)
+    with pytest.raises(IKError) as err:
+        solve_positions(arm3, np.zeros((2, 2)))
+    assert err.value.field == "positions"
 
 
 def test_roundtrip_random_points(arm3: Robot) -> None:

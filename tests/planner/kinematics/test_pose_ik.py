@@ -16,21 +16,17 @@ import pytest
 from numpy.testing import assert_allclose
 
 from planner import IKError, Robot, load_robot
-from planner.kinematics.ik import _Kinematics
-from planner.kinematics.pose_ik import (
-    POSE_BRANCH_LABELS,
-    PoseIKParams,
-    PoseIKResult,
-    PoseTarget,
-    _Chain,
+from planner.kinematics.branches import POSE_BRANCH_LABELS
+from planner.kinematics.chain import Chain, Kinematics
+from planner.kinematics.pose_ik import solve_pose_ik, solve_poses
+from planner.kinematics.pose_target import PoseIKParams, PoseIKResult, PoseTarget
+from planner.kinematics.spin import (
     approach_vectors,
-    forward_pose,
     measure_spin_deg,
-    solve_pose_ik,
-    solve_poses,
     spin_reference,
     target_rotation,
 )
+from planner.kinematics.tool import forward_pose
 from tests.helpers import vendor_urdf
 
 UR5 = "ur_description/urdf/ur5_robot.urdf"
@@ -228,8 +224,8 @@ def test_closed_form_matches_the_urdf(ur5: Robot) -> None:
 def test_batched_chain_matches_pinocchio(ur5: Robot, which: str) -> None:
     """The numpy chain kinematics and Jacobian equal pinocchio's (finite differences)."""
     robot = ur5 if which == "ur5" else load_robot(vendor_urdf(PANDA), active_joints=PANDA_ARM)
-    kin = _Kinematics(robot)
-    chain = _Chain(robot, kin)
+    kin = Kinematics(robot)
+    chain = Chain(robot, kin)
     rng = np.random.default_rng(1)
     lo, hi = np.maximum(robot.q_lower, -3.0), np.minimum(robot.q_upper, 3.0)
     q = lo + rng.random((10, robot.dof)) * (hi - lo)
