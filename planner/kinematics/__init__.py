@@ -32,8 +32,7 @@ Pose IK (a position and an approach axis, every branch at every spin sample):
   rotation at a spin);
 * :mod:`~planner.kinematics.pose_ik`: the batched search.
 
-Inside the folder a module imports only the ones listed before it, and no ``_name`` crosses the
-modules of the tool kinematics and the IKs. May import: the foundation modules at the top of the
-package (``planner.exceptions``, ``planner.params``, ``planner.types``, ``planner.document``).
-Nothing above it.
+Inside the folder a module imports only the ones listed before it, and no ``_name`` crosses a
+module. May import: the foundation modules at the top of the package (``planner.exceptions``,
+``planner.params``, ``planner.types``, ``planner.document``). Nothing above it.
 """

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
-from planner.kinematics.robot import _active_joints, _full_model, _tool_frame
+from planner.kinematics.robot import check_tool_frame, full_model, select_active_joints
 from planner.kinematics.urdf import (
     MOVABLE_JOINT_TYPES,
     JointInfo,
@@ -199,8 +199,8 @@ def inspect_robot(
     text = read_urdf_text(urdf)
     root = parse_urdf_xml(text)
     info = check_urdf_tree(root)
-    full = _full_model(pinocchio_text(root, text))
-    tool = _tool_frame(full, tool_frame)
+    full = full_model(pinocchio_text(root, text))
+    tool = check_tool_frame(full, tool_frame)
     movable = [
         n
         for n in (str(full.names[j]) for j in range(1, full.njoints))
@@ -216,7 +216,7 @@ def inspect_robot(
     active = (
         default_active
         if active_joints is None
-        else _active_joints(list(active_joints), movable, info)
+        else select_active_joints(list(active_joints), movable, info)
     )
     is_active = set(active)
     joints = tuple(

@@ -47,7 +47,16 @@ from planner.types import BoolArray, FloatArray, IntArray
 if TYPE_CHECKING:
     import pinocchio as pin
 
-__all__ = ["BUILTIN_ROBOTS", "KernelModel", "Robot", "load_builtin_robot", "load_robot"]
+__all__ = [
+    "BUILTIN_ROBOTS",
+    "KernelModel",
+    "Robot",
+    "check_tool_frame",
+    "full_model",
+    "load_builtin_robot",
+    "load_robot",
+    "select_active_joints",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -418,12 +427,12 @@ def _pair(raw: Any, key: str, jname: str, *, positive_scalar: bool = True) -> tu
 
 def _build(text: str, info: dict[str, JointInfo], options: dict[str, Any], pin_text: str) -> Robot:
     """The :class:`Robot` of a checked URDF (``info``, ``pin_text``) and the load options."""
-    full = _full_model(pin_text)
+    full = full_model(pin_text)
     movable = _movable_joints(full, info)
     on_chain = None
     if options["active_joints"] is None:  # default: the joints that move the tool frame
         on_chain = _tool_chain(full, options["tool_frame"], movable)
-    active = _active_joints(options["active_joints"], movable, info, on_chain)
+    active = select_active_joints(options["active_joints"], movable, info, on_chain)
     overrides: dict[str, dict[str, Any]] = options["limits"] or {}
     _check_overrides(overrides, info)
     locked = _locked_joints(options["locked_joints"] or {}, movable, set(active), info, overrides)
@@ -431,7 +440,7 @@ def _build(text: str, info: dict[str, JointInfo], options: dict[str, Any], pin_t
     arrays, types = _joint_limits(active, info, overrides)
     # The default tool frame is chosen on the whole joint tree (a locked gripper joint's jaw
     # would otherwise become the end of the trunk).
-    tool = _tool_frame(model, options["tool_frame"] or _default_tool_frame(full))
+    tool = check_tool_frame(model, options["tool_frame"] or _default_tool_frame(full))
     kernel = _kernel_model(model, active)
     for a in arrays.values():
         a.setflags(write=False)
@@ -457,8 +466,19 @@ def _build(text: str, info: dict[str, JointInfo], options: dict[str, Any], pin_t
     )
 
 
-def _full_model(pin_text: str) -> pin.Model:
-    """Pinocchio's model of the whole URDF, every movable joint free."""
+def full_model(pin_text: str) -> pin.Model:
+    """Pinocchio's model of the whole URDF, every movable joint free.
+
+    Parameters
+    ----------
+    pin_text
+        The URDF text as pinocchio reads it (``urdf.pinocchio_text``).
+
+    Raises
+    ------
+    UrdfParseError
+        pinocchio cannot build the model.
+    """
     import pinocchio as pin
 
     try:
@@ -488,7 +508,7 @@ def _tool_chain(full: pin.Model, tool: str | None, movable: list[str]) -> set[st
     Without a requested tool frame the tool is the default one (:func:`_default_tool_frame`):
     the end of the trunk, before the tree branches into fingers.
     """
-    name = _tool_frame(full, tool) if tool is not None else _default_tool_frame(full)
+    name = check_tool_frame(full, tool) if tool is not None else _default_tool_frame(full)
     joint = full.frames[frame_id(full, name)].parentJoint
     chain: set[str] = set()
     while joint > 0:
@@ -550,14 +570,32 @@ def _default_tool_frame(model: pin.Model) -> str:
     return str(on_joint[-1] if on_joint else bodies[-1])
 
 
-def _active_joints(
+def select_active_joints(
     active_req: list[str] | None,
     movable: list[str],
     info: dict[str, JointInfo],
     on_chain: set[str] | None = None,
 ) -> list[str]:
     """The joints to plan with, in depth-first order: the requested ones, or by default every
-    non-mimic one on the chain to the tool frame (``on_chain``; all of them when None)."""
+    non-mimic one on the chain to the tool frame (``on_chain``; all of them when None).
+
+    Parameters
+    ----------
+    active_req
+        The requested joint names, or None for the default.
+    movable
+        The URDF's movable joints, in pinocchio's (depth-first) order.
+    info
+        The URDF's joints by name.
+    on_chain
+        The joints on the chain to the tool frame, or None for all.
+
+    Raises
+    ------
+    RobotModelError
+        An unknown, fixed, mimic or repeated requested joint, or an empty request (the message
+        lists the movable joints).
+    """
     if active_req is None:
         active_set = {
             n for n in movable if not info[n].mimic and (on_chain is None or n in on_chain)
@@ -758,8 +796,21 @@ def _joint_limits(
     return arrays, types
 
 
-def _tool_frame(model: pin.Model, tool: str | None) -> str:
-    """The tool frame: the one requested (it must exist) or the last body frame."""
+def check_tool_frame(model: pin.Model, tool: str | None) -> str:
+    """The tool frame: the one requested (it must exist) or the default one.
+
+    Parameters
+    ----------
+    model
+        pinocchio's model of the whole URDF.
+    tool
+        The requested frame name, or None.
+
+    Raises
+    ------
+    RobotModelError
+        No frame of that name (the message lists the frames, the closest first).
+    """
 
     if tool is None:
         return _default_tool_frame(model)
