@@ -20,7 +20,8 @@ import numpy as np
 
 from planner.candidates import solve_axis_points
 from planner.exceptions import IKError, PlannerError, TaskError
-from planner.kinematics.ik import solve_points, solve_position_ik
+from planner.kinematics.choice import solve_points
+from planner.kinematics.ik import solve_position_ik
 from planner.task import Task, robot_from_spec
 from planner.types import FloatArray
 

@@ -38,8 +38,7 @@ import numpy as np
 from planner.candidates import PointCandidates, point_candidates
 from planner.check import position_policy, prelude, task_ik_error, unreachable_error, uses_gtsp
 from planner.exceptions import IKError, TaskError, TransferError
-from planner.kinematics.ik import forward_position
-from planner.kinematics.tool import tool_pose
+from planner.kinematics.tool import forward_position, tool_pose
 from planner.legs import build_leg, saving_pct
 from planner.matrix.fill import fill_transfer_matrix, lexicographic_ranks
 from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
