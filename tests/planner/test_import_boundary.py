@@ -146,3 +146,14 @@ def test_the_app_imports_only_the_facade() -> None:
         for module, _, line in _imports(p)
     ]
     assert offenders == []
+
+
+def test_no_module_is_over_a_thousand_lines() -> None:
+    """A module holds one concept: at most 1000 lines (a compiled-kernel module 1200)."""
+    long = []
+    for path in _sources():
+        limit = 1200 if path.name == "kernels.py" else 1000
+        n = len(path.read_text().splitlines())
+        if n > limit:
+            long.append(f"{_module_name(path)}: {n} lines (at most {limit})")
+    assert long == []
