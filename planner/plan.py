@@ -84,6 +84,9 @@ STAGES = ("ik", "estimates", "matrix", "sequencing", "baselines", "polish", "leg
 matrix skips ``estimates``; a lazy one repeats ``matrix`` and ``sequencing`` once per round
 (:meth:`PlanCallbacks.on_round`), and the conventional baseline may add a last ``matrix``."""
 
+_BASELINE_DETOURS = 8
+"""Most times the tool-path order is solved again around failed transfers."""
+
 MAX_CANDIDATE_NODES = 6000
 """Most candidate configurations (nodes) of a ``gtsp`` plan: its lazy matrix keeps a few dense
 (n, n) arrays over them (6000 nodes: about 0.3 GB each)."""
@@ -439,13 +442,24 @@ def _known(matrix: TransferMatrix, p: tuple[int, int]) -> bool:
     return not math.isnan(matrix.duration_s[p])
 
 
-def _euclidean_order(task: Task, nodes: Nodes, base: IntArray | None) -> SequenceResult:
+def _euclidean_order(
+    task: Task,
+    nodes: Nodes,
+    base: IntArray | None,
+    forbidden: frozenset[tuple[int, int]] = frozenset(),
+) -> SequenceResult:
     """The conventional order: the shortest tool path (a Euclidean TSP, the same solver), over
-    the nodes ``base`` (one per point; default all), as node indices."""
+    the nodes ``base`` (one per point; default all), as node indices; the node pairs
+    ``forbidden`` (transfers that failed) are used only where no order avoids them."""
     opts = task.options
     idx = np.arange(nodes.n) if base is None else base
     pos = nodes.positions[idx]
     dist = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
+    if forbidden:
+        local = {int(v): k for k, v in enumerate(idx)}
+        for i, j in forbidden:
+            if i in local and j in local:
+                dist[local[i], local[j]] = math.inf
     start = int(np.flatnonzero(idx == nodes.start)[0])
     seq = solve_sequence(
         dist,
@@ -486,7 +500,9 @@ def _baselines(
         conventional=ConventionalBaseline(
             order=conv_order,
             cycle_time_s=_finite_or_none(line),
-            tool_path_length_m=float(euclid.cost_s),
+            tool_path_length_m=float(
+                sum(np.linalg.norm(nodes.positions[j] - nodes.positions[i]) for i, j in legs)
+            ),
             legs=tuple(
                 BaselineLeg(ids[i], ids[j], _finite_or_none(float(matrix.line_duration_s[i, j])))
                 for i, j in legs
@@ -690,12 +706,36 @@ def plan(
             fixed_seq = _rounds(run, task, _fixed_sequencer(task, nodes, source), rounds=False,
                                 allowed=_node_mask(nodes.n, nodes.fixed))  # fmt: skip
         base = nodes.fixed if nodes.gtsp else None
-        euclid = _euclidean_order(task, nodes, base)
-        exact = source.matrix()
-        missing = [p for p in leg_pairs(euclid.order, closed) if not _known(exact, p)]
-        if missing:  # a lazy matrix: the conventional order's legs, exact too (in this stage)
-            run.compute(missing, None)
-        matrix = source.matrix()
+        # The shortest tool path's order, around the transfers that failed: a leg that cannot
+        # be timed (line or transfer) is forbidden and the order solved again, so that the
+        # baselines compare against the next-best order a cell could run.
+        forbidden: frozenset[tuple[int, int]] = frozenset()
+        for _ in range(_BASELINE_DETOURS):
+            euclid = _euclidean_order(task, nodes, base, forbidden)
+            exact = source.matrix()
+            missing = [p for p in leg_pairs(euclid.order, closed) if not _known(exact, p)]
+            if missing:  # a lazy matrix: the conventional order's legs, exact too (this stage)
+                run.compute(missing, None)
+            matrix = source.matrix()
+            failed = frozenset(
+                (i, j)
+                for i, j in leg_pairs(euclid.order, closed)
+                if not (
+                    math.isfinite(matrix.duration_s[i, j])
+                    and math.isfinite(matrix.line_duration_s[i, j])
+                )
+            )
+            if not failed or failed <= forbidden:
+                break
+            forbidden |= failed
+        if failed:
+            ids = [nodes.point_id(v) for v in range(nodes.n)]
+            logger.warning(
+                "the tool-path order needs %d transfer(s) that failed (%s): its baselines are "
+                "not available",
+                len(failed),
+                ", ".join(f"{ids[i]} -> {ids[j]}" for i, j in sorted(failed)),
+            )
         if fixed_seq is not None and _moving(matrix, fixed_seq, closed) < _moving(
             matrix, seq, closed
         ):  # the search missed the one-per-point plan: never return worse than it

@@ -198,18 +198,23 @@ class Trajectory:
     def __post_init__(self) -> None:
         from toppra.parametrizer import ParametrizeConstAccel
 
+        if is_stationary(self.path):  # a zero-length leg: 0 s, at rest throughout
+            object.__setattr__(self, "_param", None)
+            return
         object.__setattr__(
             self, "_param", ParametrizeConstAccel(_ToppraPath(self.path), self.gridpoints, self.sd)
         )
 
     @property
     def duration_s(self) -> float:
-        """Duration, s."""
-        return float(self._param.duration)
+        """Duration, s (0 for a stationary path)."""
+        return 0.0 if self._param is None else float(self._param.duration)
 
     @property
     def stage_times_s(self) -> FloatArray:
         """(N + 1,) times at which the trajectory passes the gridpoints, s."""
+        if self._param is None:
+            return np.zeros_like(self.gridpoints, dtype=float)
         return np.asarray(self._param._ts, dtype=float)
 
     def sample(self, dt_s: float) -> TrajectorySamples:
@@ -228,6 +233,10 @@ class Trajectory:
     def at(self, t: FloatArray) -> TrajectorySamples:
         """Evaluate at times ``t`` (s, within [0, duration])."""
         t = np.clip(np.asarray(t, dtype=np.float64), 0.0, self.duration_s).astype(np.float64)
+        if self._param is None:
+            q0 = np.broadcast_to(self.path(0.0, 0), (len(t), self.path.dof)).copy()
+            zero = np.zeros_like(q0)
+            return TrajectorySamples(t=t, q=q0, qd=zero, qdd=zero.copy())
         q = np.asarray(self._param(t, 0), dtype=float)
         qd = np.asarray(self._param(t, 1), dtype=float)
         qdd = np.asarray(self._param(t, 2), dtype=float)
@@ -324,22 +333,31 @@ class TimingResult:
 
 
 class _ToppraPath:
-    """The single adapter from :class:`HermitePath` to toppra's geometric-path interface."""
+    """The single adapter from :class:`HermitePath` to toppra's geometric-path interface.
 
-    def __init__(self, path: HermitePath) -> None:
+    ``scale`` c stretches the parameter: toppra sees q(s') = path(s' / c) on [0, c]. A power
+    of two (exact in floating point), chosen by :func:`_toppra_scale` so that toppra's
+    squared path velocities are of order one whatever the path's length.
+    """
+
+    def __init__(self, path: HermitePath, scale: float = 1.0) -> None:
         self._path = path
+        self._scale = scale
 
     def __call__(self, s: FloatArray | float, order: int = 0) -> FloatArray:
-        return self._path(s, order)
+        c = self._scale
+        if c == 1.0:
+            return self._path(s, order)
+        return self._path(np.asarray(s) / c, order) / c**order
 
     def eval(self, s: FloatArray) -> FloatArray:
-        return self._path(s, 0)
+        return self(s, 0)
 
     def evald(self, s: FloatArray) -> FloatArray:
-        return self._path(s, 1)
+        return self(s, 1)
 
     def evaldd(self, s: FloatArray) -> FloatArray:
-        return self._path(s, 2)
+        return self(s, 2)
 
     @property
     def dof(self) -> int:
@@ -347,11 +365,11 @@ class _ToppraPath:
 
     @property
     def path_interval(self) -> FloatArray:
-        return np.array([0.0, 1.0])
+        return np.array([0.0, self._scale])
 
     @property
     def duration(self) -> float:
-        return 1.0
+        return self._scale
 
 
 @dataclass(frozen=True, slots=True)
@@ -617,8 +635,11 @@ class _RowsConstraint:
     joint-velocity bounds as x bounds: the exact constraints of :class:`PathTimer`.
     """
 
-    def __init__(self, disc: _Discretized) -> None:
+    def __init__(self, disc: _Discretized, scale: float = 1.0, *, normalize: bool = False) -> None:
         from toppra.constraint import ConstraintType, DiscretizationType
+
+        self._scale = scale
+        self._normalize = normalize
 
         self.constraint_type = ConstraintType.CanonicalLinear
         self.discretization_type = DiscretizationType.Collocation
@@ -645,13 +666,104 @@ class _RowsConstraint:
         d = self._disc
         R = d.alpha.shape[1]
         # toppra expects N + 1 stages; the last one is never used by TOPP-RA's passes.
-        a = np.vstack([d.alpha, np.zeros((1, R))])
-        b = np.vstack([d.beta, np.zeros((1, R))])
-        c = -np.vstack([d.gamma, -np.ones((1, R))])
+        k = self._scale  # s' = k s: u' = k u, x' = k^2 x (exact: k is a power of two)
+        alpha, beta, gamma = d.alpha / k, d.beta / (k * k), d.gamma
+        if self._normalize:
+            alpha, beta, gamma = _normalized_rows(alpha, beta, gamma)
+        a = np.vstack([alpha, np.zeros((1, R))])
+        b = np.vstack([beta, np.zeros((1, R))])
+        c = -np.vstack([gamma, -np.ones((1, R))])
         F = np.eye(R)
         g = np.zeros(R)
-        xbound = np.column_stack([np.zeros_like(d.x_max), d.x_max])
+        xbound = np.column_stack([np.zeros_like(d.x_max), d.x_max * (k * k)])
         return a, b, c, F, g, None, xbound
+
+
+def _normalized_rows(
+    alpha: FloatArray, beta: FloatArray, gamma: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The stage rows ``alpha u + beta x <= gamma`` (N, R) with each row divided by the norm
+    of its (alpha, beta): the same feasible sets, with coefficients of order one.
+
+    toppra's Seidel LP compares coefficients and their projections against absolute
+    tolerances (1e-10, 1e-8): the row of a joint that barely moves on a short path has
+    coefficients of 1e-10 to 1e-19 and would be read as "parallel" or "zero". A row whose
+    (alpha, beta) vanishes against its bound (1e-14 of |gamma|, or exactly) says
+    ``0 <= gamma``: kept as ``0 <= 1`` when that holds, as ``0 <= -1`` when it does not.
+    """
+    norm = np.hypot(alpha, beta)
+    negligible = norm <= 1e-14 * np.abs(gamma)
+    safe = np.where(negligible, 1.0, norm)
+    a = np.where(negligible, 0.0, alpha / safe)
+    b = np.where(negligible, 0.0, beta / safe)
+    g = np.where(negligible, np.where(gamma >= 0.0, 1.0, -1.0), gamma / safe)
+    return a, b, g
+
+
+def is_stationary(path: HermitePath) -> bool:
+    """Whether ``path`` does not move: every knot point the same and every tangent zero (a
+    zero-length leg, timed as 0 s)."""
+    return bool(np.all(path.points == path.points[0]) and not np.any(path.tangents))
+
+
+def _toppra_scale(xs: FloatArray, delta: FloatArray, x_target: float = 256.0) -> float:
+    """The power of two c by which toppra's path parameter is stretched (s' = c s, so
+    x' = c² x and u' = c u) to bring the peak of the squared path velocity x near ``x_target``.
+
+    On the unit parameter a short path (a 1 mm leg, a joint step of 1e-4 rad) has x up to 1e7
+    to 1e12 and u beyond, past the bounds toppra's Seidel LP puts on its variables (1e8) and far
+    from the scale of its absolute tolerances (1e-10 to 1e-8): it either fails ("Instance is not
+    controllable") or clips the profile (a 1e-7 rad leg came out 0.7 to 3 times too slow). The
+    default target, 2^8, is the scale of a long leg's x, where toppra and the fused pass agree
+    to 1e-13; measured on 700 random lines of 1e-8 to 0.1 rad on arm3 and the UR5, toppra then
+    times all of them, within 3e-8 of the fused pass (at x ~ 1 it lags it by ~6e-7, and at 2^12
+    and above some fail again). ``xs``: (N + 1,) the fused pass's x profile of the same rows;
+    ``delta``: (N,) its stage lengths. A power of two keeps the stretch exact.
+    """
+    if not np.all(np.isfinite(xs)) or not len(delta):
+        return 1.0
+    x_peak = float(xs.max())
+    if not x_peak > 0.0:
+        return 1.0
+    return float(2.0 ** round(0.5 * math.log2(x_target / x_peak)))
+
+
+_CONDITIONED_X_TARGETS = (256.0, 4.0, 16384.0)
+"""Peaks of x tried in turn for the conditioned problem (:func:`_toppra_scale`)."""
+
+
+def _toppra_profile(
+    disc: _Discretized,
+    path: HermitePath,
+    gridpoints: FloatArray,
+    *,
+    conditioned: bool,
+    xs: FloatArray | None = None,
+    x_target: float = 256.0,
+) -> tuple[FloatArray | None, Any]:
+    """toppra's path velocities sd (N + 1,) on the unit parameter (``None`` on failure) and its
+    return code, for the stage rows ``disc``.
+
+    ``conditioned``: the rows normalized (:func:`_normalized_rows`) and the parameter stretched
+    by :func:`_toppra_scale` (from the fused pass's profile ``xs``), so that toppra's absolute
+    tolerances and variable bounds act at the problem's scale. The same feasible set and the same
+    optimum; used where the problem as posed fails or is clipped (short legs).
+    """
+    import toppra
+
+    scale = _toppra_scale(xs, disc.delta, x_target) if conditioned and xs is not None else 1.0
+    algo = toppra.algorithm.TOPPRA(
+        [_RowsConstraint(disc, scale, normalize=conditioned)],
+        _ToppraPath(path, scale),
+        gridpoints=gridpoints * scale,
+        solver_wrapper="seidel",
+        parametrizer="ParametrizeConstAccel",
+    )
+    _, sd_vec, _ = algo.compute_parameterization(0.0, 0.0)
+    code = algo.problem_data.return_code
+    if code != toppra.algorithm.ParameterizationReturnCode.Ok or sd_vec is None:
+        return None, code
+    return np.asarray(sd_vec, dtype=float) / scale, code
 
 
 def time_path(
@@ -683,7 +795,6 @@ def time_path(
         With status ``POSITION_LIMITS`` or ``UNCONTROLLABLE`` (and ``inf`` duration) when the path
         cannot be traversed; never None.
     """
-    import toppra
 
     params = params or TimingParams()
     timer = timer or PathTimer(robot, path.n_via, params)
@@ -695,7 +806,16 @@ def time_path(
             f"the path leaves the joint position limits by up to {excess:.4g} rad",
             n_intervals=timer.n_intervals,
         )
-    fast_duration, status, _, disc = timer.solve(path)
+    if is_stationary(path):  # a zero-length leg: no motion, 0 s
+        still = Trajectory(path, timer.gridpoints.copy(), np.zeros_like(timer.gridpoints))
+        return TimingResult(
+            TimingStatus.OK,
+            0.0,
+            trajectory=still,
+            verification=verify_trajectory(robot, still, params.verify_dt_s) if verify else None,
+            n_intervals=timer.n_intervals,
+        )
+    fast_duration, status, xs, disc = timer.solve(path)
     if status is not TimingStatus.OK:
         return TimingResult(
             status,
@@ -704,23 +824,29 @@ def time_path(
             "limits (a controllable set is empty)",
             n_intervals=timer.n_intervals,
         )
-    algo = toppra.algorithm.TOPPRA(
-        [_RowsConstraint(disc)],
-        _ToppraPath(path),
-        gridpoints=timer.gridpoints,
-        solver_wrapper="seidel",
-        parametrizer="ParametrizeConstAccel",
-    )
-    _, sd_vec, _ = algo.compute_parameterization(0.0, 0.0)
-    code = algo.problem_data.return_code
-    if code != toppra.algorithm.ParameterizationReturnCode.Ok or sd_vec is None:
+    # toppra on the problem as posed; where that fails or clips (a short leg: see
+    # _toppra_scale), on the same problem conditioned.
+    sd_vec, code = _toppra_profile(disc, path, timer.gridpoints, conditioned=False)
+    traj = None if sd_vec is None else Trajectory(path, timer.gridpoints.copy(), sd_vec)
+    if traj is None or abs(traj.duration_s - fast_duration) > 1e-6 * fast_duration:
+        for x_target in _CONDITIONED_X_TARGETS:
+            sd_c, code_c = _toppra_profile(
+                disc, path, timer.gridpoints, conditioned=True, xs=xs, x_target=x_target
+            )
+            if sd_c is None:
+                continue
+            traj_c = Trajectory(path, timer.gridpoints.copy(), sd_c)
+            if traj is None or traj_c.duration_s < traj.duration_s:
+                logger.debug("toppra on the conditioned problem (%s as posed)", code)
+                traj, code = traj_c, code_c
+            break
+    if traj is None:
         return TimingResult(
             TimingStatus.FAILED,
             math.inf,
             f"toppra failed: {code}",
             n_intervals=timer.n_intervals,
         )
-    traj = Trajectory(path, timer.gridpoints.copy(), np.asarray(sd_vec, dtype=float))
     duration = traj.duration_s
     if abs(duration - fast_duration) > 1e-6 * duration:
         logger.warning(
