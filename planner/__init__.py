@@ -106,10 +106,11 @@ from planner.outputs.export import cycle_setpoints as cycle_setpoints
 from planner.outputs.plot import plot_plan as plot_plan
 from planner.outputs.plot import save_plan_plot as save_plan_plot
 from planner.params import unknown_key_error as unknown_key_error
-from planner.plan import STAGES as STAGES
 from planner.plan import Nodes as Nodes
 from planner.plan import PlanCallbacks as PlanCallbacks
 from planner.plan import plan as plan
+from planner.progress import STAGES as STAGES
+from planner.progress import PlanProgress as PlanProgress
 from planner.result import BaselineLeg as BaselineLeg
 from planner.result import Baselines as Baselines
 from planner.result import ConventionalBaseline as ConventionalBaseline
@@ -200,6 +201,7 @@ __all__ = [
     "PathTimer",
     "PlanCallbacks",
     "PlanOptions",
+    "PlanProgress",
     "PlanResult",
     "PlannerError",
     "PlannerWarning",

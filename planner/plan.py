@@ -42,6 +42,7 @@ from planner.kinematics.tool import forward_position, tool_pose
 from planner.legs import build_leg, saving_pct
 from planner.matrix.fill import fill_transfer_matrix, lexicographic_ranks
 from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
+from planner.progress import STAGES, PlanProgress, ProgressModel, StageCosts
 from planner.result import (
     BaselineLeg,
     Baselines,
@@ -78,11 +79,6 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-STAGES = ("ik", "estimates", "matrix", "sequencing", "baselines", "polish", "legs")
-"""The stages of :func:`plan`, in order (reported to :meth:`PlanCallbacks.on_stage`). A full
-matrix skips ``estimates``; a lazy one repeats ``matrix`` and ``sequencing`` once per round
-(:meth:`PlanCallbacks.on_round`), and the conventional baseline may add a last ``matrix``."""
-
 _BASELINE_DETOURS = 8
 """Most times the tool-path order is solved again around failed transfers."""
 
@@ -99,6 +95,11 @@ class PlanCallbacks:
 
     def on_progress(self, done: int, total: int) -> None:
         """Called as pairs of the T_ij fill complete: ``done`` of ``total``."""
+
+    def on_plan_progress(self, progress: PlanProgress) -> None:
+        """Called as the whole plan moves on (:mod:`planner.progress`): one fraction that never
+        goes back, weighted by the stages' estimated costs, the stage and the time left; last
+        with fraction 1 and stage ``"done"``."""
 
     def on_pair(self, i: int, j: int, outcome: PairOutcome) -> None:
         """Called with every pair outcome computed by this run (node indices i, j)."""
@@ -391,8 +392,9 @@ def _matrix_source(task: Task, robot: Robot, nodes: Nodes) -> MatrixSource:
 class _Cumulative:
     """Progress over the rounds: pairs done and planned so far."""
 
-    def __init__(self, cb: PlanCallbacks) -> None:
+    def __init__(self, cb: PlanCallbacks, model: ProgressModel | None = None) -> None:
         self.cb = cb
+        self.model = model
         self.base_done = 0
         self.base_total = 0
         self.done = 0
@@ -406,6 +408,14 @@ class _Cumulative:
     def __call__(self, done: int, total: int) -> None:
         self.done, self.total = done, total
         self.cb.on_progress(self.base_done + done, self.base_total + total)
+        if self.model is not None:
+            self.model.pairs(self.base_done + done, self.base_total + total)
+
+
+def _workers(executor: cf.Executor | None) -> int:
+    """How many pairs ``executor`` computes at once (1 for none or an unknown kind)."""
+    n = getattr(executor, "_max_workers", None)
+    return n if isinstance(n, int) and n > 0 else 1
 
 
 def _compute(
@@ -577,6 +587,8 @@ def _rounds(
             source.rounds += 1
             if lazy:
                 run.cb.on_round(source.rounds)
+                if run.progress.model is not None:
+                    run.progress.model.round(source.rounds)
         if pairs:
             run.compute(pairs, stage)
         with in_stage("sequencing"):
@@ -671,14 +683,19 @@ def plan(
     cb = callbacks or PlanCallbacks()
     timings: dict[str, float] = {}
     t_total = time.perf_counter()
+    t_start = time.monotonic()
+    model: ProgressModel | None = None
 
     @contextmanager
     def stage(name: str) -> Iterator[None]:
         cb.on_stage(name)
+        if model is not None:
+            model.stage(name)
         t0 = time.perf_counter()
         yield
         timings[name] = timings.get(name, 0.0) + time.perf_counter() - t0
 
+    cb.on_plan_progress(PlanProgress(0.0, "ik", None, 0.0))
     with stage("ik"):
         task, robot, start_q, given = prelude(task, robot)
         nodes = resolve_nodes(task, robot, start_q, given)
@@ -686,10 +703,23 @@ def plan(
     # T_ij and the order, in rounds: every pair then one sequence (full), or sequence on
     # estimates and confirm the pairs the order needs until it needs no new one (lazy).
     source = _matrix_source(task, robot, nodes)
+    lazy = isinstance(source, LazyMatrix)
+    model = ProgressModel(
+        StageCosts(
+            n_points=task.n_points,
+            n_nodes=nodes.n,
+            workers=_workers(executor),
+            lazy=lazy,
+            polish_share=opts.transfer.polish_budget(robot.dof)
+            / max(opts.transfer.max_evaluations, 1),
+        ),
+        cb.on_plan_progress,
+        started_at=t_start,
+    )
     if isinstance(source, LazyMatrix):
         with stage("estimates"):
             source.estimate()
-    progress = _Cumulative(cb)
+    progress = _Cumulative(cb, model)
     run = _Run(source, stage, progress, cb, executor, known, store)
 
     def sequence(cost: FloatArray, warm: SequenceResult | None) -> SequenceResult:
@@ -756,8 +786,9 @@ def plan(
         point_ids = tuple(nodes.point_id(v) for v in range(nodes.n))
         legs = tuple(build_leg(robot, legs_matrix, point_ids, i, j, opts) for i, j in legs_ij)
     timings["total"] = time.perf_counter() - t_total
-
-    return _result(task, robot, nodes, source, matrix, seq, baselines, legs, timings)
+    result = _result(task, robot, nodes, source, matrix, seq, baselines, legs, timings)
+    model.finish()
+    return result
 
 
 def _polish(

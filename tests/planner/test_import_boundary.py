@@ -53,6 +53,7 @@ LAYERS: dict[str, int] = {
     "task": 5,
     "options": 5,
     "check": 5,
+    "progress": 5,
     "candidates": 5,
     "plan": 5,
     "result": 5,
@@ -65,7 +66,18 @@ LAYERS: dict[str, int] = {
 GROUPS = {
     **dict.fromkeys(("exceptions", "params", "types", "document"), "foundation"),
     **dict.fromkeys(
-        ("task", "options", "candidates", "check", "plan", "result", "legs", "examples"), "pipeline"
+        (
+            "task",
+            "options",
+            "candidates",
+            "check",
+            "progress",
+            "plan",
+            "result",
+            "legs",
+            "examples",
+        ),
+        "pipeline",
     ),
 }
 
