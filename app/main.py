@@ -27,8 +27,8 @@ from app.api.main import api_router
 from app.api.routes import health
 from app.core.config import Settings, get_settings
 from app.core.logging import configure_logging, log_in_background
+from app.jobs.manager import JobManager
 from app.jobs.store import JobStore
-from app.jobs.worker import JobManager
 from app.services.offload import HelperPool
 from app.services.robots import BuiltinRobots
 

@@ -28,8 +28,8 @@ from starlette.responses import JSONResponse
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 from app.core.config import Settings
+from app.jobs.manager import JobManager
 from app.jobs.store import JobStore
-from app.jobs.worker import JobManager
 from app.services.offload import HelperPool
 from app.services.robots import BuiltinRobots
 

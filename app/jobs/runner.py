@@ -2,7 +2,7 @@
 
 A job used to get a fresh process, and its pairs a fresh pool whose workers each loaded the
 compiled kernels again: ~6 s of start-up for a plan that takes half a second in a warm
-process. A *runner* is started once by the job manager (:mod:`app.jobs.worker`), warms up
+process. A *runner* is started once by the job manager (:mod:`app.jobs.manager`), warms up
 (imports the planner, loads the built-in arm, plans a three-point task so that every numba
 kernel and toppra are loaded, in itself and in each of its pair processes) and then runs the
 jobs the manager sends it, keeping its pair pool (``CYCLETIME_WORKERS`` processes) between jobs.

@@ -1,4 +1,5 @@
-"""Tests of the job manager with real job processes (TestClient apps, one pair worker)."""
+"""Tests of the job manager (:mod:`app.jobs.manager`) with real planning processes
+(TestClient apps, one pair worker)."""
 
 from __future__ import annotations
 
