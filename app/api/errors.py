@@ -2,7 +2,9 @@
 
 * request-schema errors -> 422 with the field path of every issue;
 * planner errors -> 422 with the planner's structured detail (field, point index, joint, value);
-* service bounds -> 422 (or 413 for sizes) naming the bound and its setting;
+* the service's own errors (:class:`app.core.errors.ServiceError`: service bounds, a full
+  queue, a stored robot that does not exist) -> their status (422, 413, 429 with
+  ``Retry-After``) and body;
 * a helper process that crashed or timed out -> 503;
 * anything else -> 500 ``internal server error`` (logged with its traceback; never for bad input).
 """
@@ -19,16 +21,18 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 import planner
+from app.core.errors import ServiceError
+from app.jobs.queue import QueueFull
 from app.jobs.store import json_safe
 from app.schemas.errors import ErrorResponse
 from app.services.convert import validation_issues
-from app.services.limits import LimitError
 from app.services.offload import HelperError
 
 __all__ = [
     "ERROR_RESPONSES",
     "HELPER_RESPONSES",
     "JSON_BODY_RESPONSES",
+    "QUEUE_FULL_RESPONSES",
     "AsciiJSONResponse",
     "install_error_handlers",
 ]
@@ -65,6 +69,22 @@ HELPER_RESPONSES: dict[int | str, dict[str, Any]] = {
 }
 """What the routes that hand work to a helper process (:mod:`app.services.offload`) also
 document."""
+
+
+QUEUE_FULL_RESPONSES: dict[int | str, dict[str, Any]] = {
+    429: {
+        "model": ErrorResponse,
+        "description": "The queue is full (CYCLETIME_MAX_QUEUED_JOBS): nothing was queued; "
+        "try again after Retry-After seconds.",
+        "headers": {
+            "Retry-After": {
+                "description": "Seconds to wait before submitting again.",
+                "schema": {"type": "integer"},
+            }
+        },
+    }
+}
+"""The OpenAPI entry of the 429 of ``POST /v1/jobs`` (:class:`app.jobs.queue.QueueFull`)."""
 
 
 class AsciiJSONResponse(JSONResponse):
@@ -109,9 +129,12 @@ async def _planner(request: Request, exc: Exception) -> AsciiJSONResponse:
     return AsciiJSONResponse({"detail": exc.as_dict()}, status_code=422)
 
 
-async def _limit(request: Request, exc: Exception) -> AsciiJSONResponse:
-    assert isinstance(exc, LimitError)
-    return AsciiJSONResponse({"detail": exc.as_dict()}, status_code=exc.status)
+async def _service(request: Request, exc: Exception) -> AsciiJSONResponse:
+    assert isinstance(exc, ServiceError)
+    headers = None
+    if isinstance(exc, QueueFull):
+        headers = {"Retry-After": str(exc.retry_after_s)}
+    return AsciiJSONResponse({"detail": exc.as_dict()}, status_code=exc.status, headers=headers)
 
 
 async def _helper(request: Request, exc: Exception) -> AsciiJSONResponse:
@@ -128,6 +151,6 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(StarletteHTTPException, _http)
     app.add_exception_handler(RequestValidationError, _validation)
     app.add_exception_handler(planner.PlannerError, _planner)
-    app.add_exception_handler(LimitError, _limit)
+    app.add_exception_handler(ServiceError, _service)
     app.add_exception_handler(HelperError, _helper)
     app.add_exception_handler(Exception, _unexpected)

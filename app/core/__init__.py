@@ -1,1 +1,4 @@
-"""Service configuration and logging."""
+"""Service configuration, logging and the service's own errors.
+
+May import: the planner only (a test enforces it).
+"""

@@ -26,15 +26,12 @@ import threading
 import time
 from typing import Any
 
-from fastapi import HTTPException
-
 from app.core.config import Settings
+from app.core.errors import ServiceError
 from app.jobs.models import JobRecord, JobState
 from app.jobs.store import JobStore, QueueFullError
-from app.schemas.errors import ErrorResponse
 
 __all__ = [
-    "QUEUE_FULL_RESPONSES",
     "QueueFull",
     "check_room",
     "enqueue",
@@ -49,29 +46,22 @@ _cache_lock = threading.Lock()
 _cache: dict[str, tuple[float, float | None]] = {}  # db path -> (read at, median run time)
 
 
-QUEUE_FULL_RESPONSES: dict[int | str, dict[str, Any]] = {
-    429: {
-        "model": ErrorResponse,
-        "description": "The queue is full (CYCLETIME_MAX_QUEUED_JOBS): nothing was queued; "
-        "try again after Retry-After seconds.",
-        "headers": {
-            "Retry-After": {
-                "description": "Seconds to wait before submitting again.",
-                "schema": {"type": "integer"},
-            }
-        },
-    }
-}
-"""The OpenAPI entry of the 429 of ``POST /v1/jobs``."""
+class QueueFull(ServiceError):  # noqa: N818 - the error body's documented type
+    """A submission past the bound: a 429 (:mod:`app.api.errors` adds ``Retry-After`` from
+    :attr:`retry_after_s`), its body naming the bound (:func:`refusal`)."""
 
-
-class QueueFull(HTTPException):
-    """The 429 answer to a submission past the bound (``Retry-After`` and the bound named)."""
+    default_status = 429
 
     def __init__(self, exc: QueueFullError, retry_after: int) -> None:
+        body = refusal(exc, retry_after)
         super().__init__(
-            429, detail=refusal(exc, retry_after), headers={"Retry-After": str(retry_after)}
+            body["message"],
+            field=body["field"],
+            value=body["value"],
+            queued=body["queued"],
+            retry_after_s=body["retry_after_s"],
         )
+        self.retry_after_s = retry_after
 
 
 def check_room(store: JobStore, settings: Settings) -> None:

@@ -11,12 +11,13 @@ from typing import Any
 
 import planner
 from app.core.config import Settings
+from app.core.errors import ServiceError
 
 __all__ = ["LimitError", "check_document_limits", "check_task_limits"]
 
 
-class LimitError(ValueError):
-    """A request exceeds one of the service's bounds.
+class LimitError(ServiceError, ValueError):
+    """A request exceeds one of the service's bounds (a 422, or a 413 for sizes).
 
     Parameters
     ----------
@@ -31,15 +32,7 @@ class LimitError(ValueError):
     """
 
     def __init__(self, message: str, *, field: str, value: Any = None, status: int = 422):
-        super().__init__(message)
-        self.message, self.field, self.value, self.status = message, field, value, status
-
-    def as_dict(self) -> dict[str, Any]:
-        """Structured form, like :meth:`planner.PlannerError.as_dict`."""
-        out: dict[str, Any] = {"type": "LimitError", "message": self.message, "field": self.field}
-        if self.value is not None:
-            out["value"] = self.value
-        return out
+        super().__init__(message, field=field, value=value, status=status)
 
 
 def _num(x: float) -> str:

@@ -12,10 +12,9 @@ import threading
 from dataclasses import dataclass
 from typing import Any
 
-from fastapi import HTTPException
-
 import planner
 from app.core.config import Settings
+from app.core.errors import NotFoundError
 from app.jobs.store import JobStore
 from app.schemas.planning import RobotSpec
 from app.services.convert import BUILTIN_PREFIX, robot_object
@@ -78,7 +77,7 @@ def resolve_robot(spec: RobotSpec, *, store: JobStore, settings: Settings) -> Re
 
     Raises
     ------
-    HTTPException
+    NotFoundError
         422 when ``id`` names no stored robot.
     LimitError
         413 when an inline URDF is too large.
@@ -89,15 +88,11 @@ def resolve_robot(spec: RobotSpec, *, store: JobStore, settings: Settings) -> Re
             return ResolvedRobot({"builtin": name}, spec.id, spec.name or name)
         rec = store.get_robot(spec.id)
         if rec is None:
-            raise HTTPException(
-                422,
-                detail={
-                    "type": "NotFound",
-                    "message": f"robot.id {spec.id!r} is not a stored robot "
-                    "(GET /v1/robots lists them)",
-                    "field": "robot.id",
-                    "value": spec.id,
-                },
+            raise NotFoundError(
+                f"robot.id {spec.id!r} is not a stored robot (GET /v1/robots lists them)",
+                field="robot.id",
+                value=spec.id,
+                status=422,
             )
         obj = {"urdf": rec.urdf, **rec.options, "name": spec.name or rec.name}
         return ResolvedRobot(obj, rec.id, spec.name or rec.name)

@@ -9,10 +9,10 @@ from fastapi import APIRouter, Body, Depends, HTTPException, Path, Query, Reques
 
 import planner
 from app.api.deps import HelpersDep, ManagerDep, SettingsDep, StoreDep, require_json_body
-from app.api.errors import HELPER_RESPONSES, JSON_BODY_RESPONSES
+from app.api.errors import HELPER_RESPONSES, JSON_BODY_RESPONSES, QUEUE_FULL_RESPONSES
 from app.core.config import Settings
 from app.jobs.models import JobRecord, JobState
-from app.jobs.queue import QUEUE_FULL_RESPONSES, check_room, enqueue
+from app.jobs.queue import check_room, enqueue
 from app.jobs.store import JobStore
 from app.schemas.errors import ErrorResponse
 from app.schemas.jobs import LIST_LIMIT_DEFAULT, LIST_LIMIT_MAX, JobList, JobStatus, LegTrajectory
