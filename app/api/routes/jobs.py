@@ -10,8 +10,9 @@ from fastapi import APIRouter, Body, Depends, HTTPException, Path, Query, Reques
 import planner
 from app.api.deps import HelpersDep, ManagerDep, SettingsDep, StoreDep, require_json_body
 from app.api.errors import HELPER_RESPONSES, JSON_BODY_RESPONSES, QUEUE_FULL_RESPONSES
+from app.api.routes.common import NON_JSON, NOT_FOUND, NOT_READY, job_or_404, succeeded
 from app.core.config import Settings
-from app.jobs.models import JobRecord, JobState
+from app.jobs.models import JobState
 from app.jobs.queue import check_room, enqueue
 from app.jobs.store import JobStore
 from app.schemas.errors import ErrorResponse
@@ -31,14 +32,6 @@ from app.services.robots import resolve_robot
 __all__ = ["router"]
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
-
-_NOT_FOUND: dict[int | str, dict[str, Any]] = {
-    404: {"model": ErrorResponse, "description": "No job with this id."}
-}
-_NOT_READY: dict[int | str, dict[str, Any]] = {
-    **_NOT_FOUND,
-    409: {"model": ErrorResponse, "description": "The job has not succeeded (yet)."},
-}
 
 JOB_EXAMPLES: dict[str, Any] = {
     "holes": {
@@ -69,28 +62,6 @@ JOB_EXAMPLES: dict[str, Any] = {
         "value": planner.example_task("plate"),
     },
 }
-
-
-def _job_or_404(store: StoreDep, job_id: str) -> JobRecord:
-    job = store.get_job(job_id)
-    if job is None:
-        raise HTTPException(404, detail=f"no job with id {job_id!r}")
-    return job
-
-
-def _succeeded(store: StoreDep, job_id: str) -> tuple[JobRecord, str]:
-    job = _job_or_404(store, job_id)
-    result = store.get_result(job_id) if job.state is JobState.SUCCEEDED else None
-    if result is None:
-        if job.state is JobState.RUNNING:
-            where = f"running (stage {job.stage or 'starting'}"
-            if job.pairs_total:
-                where += f", {job.pairs_done}/{job.pairs_total} pairs"
-            where += ")"
-        else:
-            where = job.state.value
-        raise HTTPException(409, detail=f"job {job_id} is {where}: it has no result")
-    return job, result
 
 
 @router.post(
@@ -168,7 +139,7 @@ async def list_jobs(
 @router.get(
     "/{job_id}",
     response_model=None,
-    responses={200: {"model": JobStatus, "description": "The job's status."}, **_NOT_FOUND},
+    responses={200: {"model": JobStatus, "description": "The job's status."}, **NOT_FOUND},
 )
 async def get_job(job_id: str, request: Request) -> Response:
     """A job's state, stage, progress, timestamps and error."""
@@ -183,19 +154,13 @@ async def get_job(job_id: str, request: Request) -> Response:
 @router.get(
     "/{job_id}/result",
     response_model=None,
-    responses={200: {"model": PlanResultDoc, "description": "The result document."}, **_NOT_READY},
+    responses={200: {"model": PlanResultDoc, "description": "The result document."}, **NOT_READY},
 )
 def get_result(job_id: str, store: StoreDep) -> Response:
     """The result document of a succeeded job (409 until then)."""
-    _, result = _succeeded(store, job_id)
+    _, result = succeeded(store, job_id)
     return Response(content=result, media_type="application/json")
 
-
-_NON_JSON = Response
-"""The response class of the routes that answer other than JSON: Starlette's ``Response`` has
-no media type, so the schema lists only the one its ``responses`` name for 200 (FastAPI would
-add ``application/json`` beside it, and list the error bodies under the route's media type
-instead of as JSON)."""
 
 LegIndex = Annotated[int, Path(ge=0, le=1_000_000, description="Leg index in the order, from 0.")]
 SamplingStep = Annotated[float, Query(ge=1e-4, le=1.0, description="Sampling step, s.")]
@@ -204,7 +169,7 @@ ToolPose = Annotated[
 ]
 
 _NO_LEG: dict[int | str, dict[str, Any]] = {
-    **_NOT_READY,
+    **NOT_READY,
     404: {"model": ErrorResponse, "description": "No job with this id, or no leg k in its plan."},
 }
 
@@ -221,7 +186,7 @@ def _leg(
 ) -> str:
     """Leg k of a succeeded job as JSON or CSV text, made by a helper process (with the tool
     pose per sample when ``tool_pose``)."""
-    _, result = _succeeded(store, job_id)
+    _, result = succeeded(store, job_id)
     task = store.get_task_text(job_id)
     assert task is not None
     out = helpers.call(
@@ -281,7 +246,7 @@ def _csv_response(job_id: str, k: int, text: str) -> Response:
 
 @router.get(
     "/{job_id}/legs/{k}/trajectory.csv",
-    response_class=_NON_JSON,
+    response_class=NON_JSON,
     responses={
         200: {
             "content": {"text/csv": {"schema": {"type": "string"}}},
@@ -308,19 +273,19 @@ def get_leg_trajectory_csv(
 
 @router.get(
     "/{job_id}/plot.png",
-    response_class=_NON_JSON,
+    response_class=NON_JSON,
     responses={
         200: {
             "content": {"image/png": {"schema": {"type": "string", "format": "binary"}}},
             "description": "The plan picture.",
         },
-        **_NOT_READY,
+        **NOT_READY,
         **HELPER_RESPONSES,
     },
 )
 def get_plot(job_id: str, store: StoreDep, helpers: HelpersDep) -> Response:
     """The plan picture: both orders in 3-D and the limit usage over the cycle (PNG)."""
-    _, result = _succeeded(store, job_id)
+    _, result = succeeded(store, job_id)
     png = store.get_plot(job_id)
     if png is None:
         out = helpers.call(render_plot, result, store.get_task_text(job_id))
@@ -336,13 +301,13 @@ def get_plot(job_id: str, store: StoreDep, helpers: HelpersDep) -> Response:
     response_model=JobStatus,
     responses={
         202: {"model": JobStatus, "description": "Running: it stops after the pairs in flight."},
-        **_NOT_FOUND,
+        **NOT_FOUND,
         409: {"model": ErrorResponse, "description": "The job already succeeded or failed."},
     },
 )
 def cancel_job(job_id: str, response: Response, store: StoreDep, manager: ManagerDep) -> JobStatus:
     """Cancel a job: a queued one at once, a running one after the pairs in flight."""
-    job = _job_or_404(store, job_id)
+    job = job_or_404(store, job_id)
     if job.state in (JobState.SUCCEEDED, JobState.FAILED):
         raise HTTPException(409, detail=f"job {job_id} already {job.state.value}")
     after = store.request_cancel(job_id)

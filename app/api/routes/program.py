@@ -12,7 +12,7 @@ from fastapi import APIRouter, HTTPException, Query, Response
 
 from app.api.deps import HelpersDep, SettingsDep, StoreDep
 from app.api.errors import HELPER_RESPONSES
-from app.api.routes.jobs import _NON_JSON, _NOT_READY, _succeeded
+from app.api.routes.common import NON_JSON, NOT_READY, succeeded
 from app.core.config import Settings
 from app.jobs.store import JobStore
 from app.services.offload import HelperPool, program_document
@@ -42,14 +42,14 @@ PeriodS = Annotated[
 
 @router.get(
     "/{job_id}/program",
-    response_class=_NON_JSON,
+    response_class=NON_JSON,
     responses={
         200: {
             "description": "The cycle as a URScript program (a UR arm's 6 joints): a `movej` "
             "to the start, then one `servoj` per period, dwell included.",
             "content": {"text/plain": {"schema": {"type": "string"}}},
         },
-        **_NOT_READY,
+        **NOT_READY,
         **HELPER_RESPONSES,
     },
 )
@@ -71,13 +71,13 @@ def get_program(
 
 @router.get(
     "/{job_id}/program.csv",
-    response_class=_NON_JSON,
+    response_class=NON_JSON,
     responses={
         200: {
             "description": f"The cycle's joint set-points at any period, as CSV ({_CSV_COLUMNS}).",
             "content": {"text/csv": {"schema": {"type": "string"}}},
         },
-        **_NOT_READY,
+        **NOT_READY,
         **HELPER_RESPONSES,
     },
 )
@@ -100,7 +100,7 @@ def _program(
     store: JobStore,
     helpers: HelperPool,
 ) -> Response:
-    _, result = _succeeded(store, job_id)
+    _, result = succeeded(store, job_id)
     task = store.get_task_text(job_id)
     assert task is not None
     out = helpers.call(
