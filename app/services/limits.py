@@ -13,7 +13,7 @@ import planner
 from app.core.config import Settings
 from app.core.errors import ServiceError
 
-__all__ = ["LimitError", "check_document_limits", "check_task_limits"]
+__all__ = ["LimitError", "check_document_limits", "check_robot_limits", "check_task_limits"]
 
 
 class LimitError(ServiceError, ValueError):
@@ -109,32 +109,26 @@ def check_document_limits(doc: Mapping[str, Any], settings: Settings) -> None:
 
 def check_task_limits(task: planner.Task, settings: Settings) -> None:
     """Raise :class:`LimitError` for the first bound the parsed task exceeds (defaults
-    included; ``null`` is refused where the planner would take it as unbounded)."""
+    included, as the planner resolves them; ``null`` is refused where the planner would take it
+    as unbounded). The bounds that depend on the robot are :func:`check_robot_limits`'s."""
     _too_many_points(task.n_points, settings)
     o = task.options
     values = {
         ("transfer", "max_evaluations"): o.transfer.max_evaluations,
-        # null (the default) is 5 x max_evaluations or 0, so bounded through max_evaluations;
-        # an explicit value is bounded like max_evaluations.
-        ("transfer", "polish_evaluations"): (
-            0 if o.transfer.polish_evaluations is None else o.transfer.polish_evaluations
-        ),
         ("transfer", "search_intervals"): o.transfer.search_intervals,
         ("transfer", "timing", "n_intervals"): o.transfer.timing.n_intervals,
         ("sequencer", "generations"): o.sequencer.generations,
         ("sequencer", "population_size"): o.sequencer.population_size,
         ("sequencer", "ils_iterations"): o.sequencer.ils_iterations,
-        ("sequencer", "warm_ils_iterations"): (
-            o.sequencer.ils_iterations
-            if o.sequencer.warm_ils_iterations is None
-            else o.sequencer.warm_ils_iterations
-        ),
+        # What a warm-started solve runs (the planner resolves a null).
+        ("sequencer", "warm_ils_iterations"): o.sequencer.ils_kicks(warm=True),
         ("sequencer", "max_runtime_s"): o.sequencer.max_runtime_s,
         ("ik", "n_seeds"): o.ik.n_seeds,
         ("ik", "max_iterations"): o.ik.max_iterations,
     }
     for field, path, attr, setting in _BOUNDS:
-        _at_most(field, values[path], getattr(settings, attr), setting)
+        if path in values:  # the polish budget needs the robot: check_robot_limits
+            _at_most(field, values[path], getattr(settings, attr), setting)
     if o.trajectories:
         # Legs last about a second: the embedded trajectories hold ~n / dt samples in all.
         estimate = task.n_points / o.trajectory_dt_s
@@ -147,3 +141,26 @@ def check_task_limits(task: planner.Task, settings: Settings) -> None:
                 field="options.output.trajectory_dt_s",
                 value=o.trajectory_dt_s,
             )
+
+
+def check_robot_limits(task: planner.Task, dof: int, settings: Settings) -> None:
+    """Raise :class:`LimitError` when a bound that depends on the robot (``dof`` joints) is
+    exceeded: the evaluations of the final legs' polish, as the planner resolves them
+    (:meth:`planner.TransferParams.polish_budget`), are bounded like ``max_evaluations``."""
+    transfer = task.options.transfer
+    budget = transfer.polish_budget(dof)
+    if budget <= settings.max_evaluations:
+        return
+    given = transfer.polish_evaluations
+    shown = (
+        _num(given)
+        if given is not None
+        else f"null ({_num(budget)} evaluations for this {dof}-joint robot with "
+        f"options.transfer.max_evaluations = {_num(transfer.max_evaluations)})"
+    )
+    raise LimitError(
+        f"options.transfer.polish_evaluations = {shown} exceeds this service's bound of "
+        f"{_num(settings.max_evaluations)} (CYCLETIME_MAX_EVALUATIONS)",
+        field="options.transfer.polish_evaluations",
+        value=budget if given is None else given,
+    )

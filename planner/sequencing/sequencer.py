@@ -244,6 +244,15 @@ class GAParams:
         """Plain dict (JSON-ready; round-trips through :meth:`from_dict`)."""
         return params_as_dict(self)
 
+    def ils_kicks(self, *, warm: bool = False) -> int:
+        """The iterated local search's kicks per offspring: ``ils_iterations``, or for a
+        warm-started solve ``warm_ils_iterations`` when it is set (0 without ``local_search``)."""
+        if not self.local_search:
+            return 0
+        if warm and self.warm_ils_iterations is not None:
+            return self.warm_ils_iterations
+        return self.ils_iterations
+
     def stop_criterion(self) -> StopCriterion:
         """A fresh criterion: ``generations``, ``no_improvement_generations``, ``max_runtime_s``."""
         crits: list[StopCriterion] = [
@@ -528,9 +537,7 @@ def _memetic_ga(
     rng = np.random.default_rng(params.seed)
     size = params.population_size
     use_ls = params.local_search
-    steps = params.ils_iterations if use_ls else 0
-    if initial is not None and params.warm_ils_iterations is not None and use_ls:
-        steps = params.warm_ils_iterations
+    steps = params.ils_kicks(warm=initial is not None)
     if initial is not None and use_ls and params.warm_search == "ils":
         return _warm_ils(
             kern, work, search, neigh, eps, start, initial, steps, params, stop, callbacks, rng

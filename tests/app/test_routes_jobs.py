@@ -12,8 +12,10 @@ from typing import Any
 import numpy as np
 import pytest
 
+import planner
+
 from app.jobs.models import JobState
-from app.schemas.planning import EXAMPLE_TASK, EXAMPLE_URDF
+from app.schemas.planning import EXAMPLE_AXIS_TASK, EXAMPLE_TASK, EXAMPLE_URDF
 from tests.app.conftest import Paused
 
 
@@ -321,6 +323,28 @@ def test_absurd_options_are_bounded(api: Paused, options: dict[str, Any], settin
     detail = r.json()["detail"]
     assert detail["type"] == "LimitError" and setting in detail["message"]
     assert "bound" in detail["message"]
+
+
+def test_the_polish_budget_is_bounded_as_the_planner_resolves_it(api: Paused) -> None:
+    """A null polish_evaluations is the planner's budget for the robot: bounded like
+    max_evaluations once the robot is known (a six-axis arm polishes, the built-in arm3 not)."""
+    api.override(max_evaluations=3000)
+    doc = copy.deepcopy(EXAMPLE_AXIS_TASK)
+    doc["options"]["transfer"] = {"max_evaluations": 2000}
+    r = api.client.post("/v1/jobs", json=doc)
+    assert r.status_code == 422, r.text
+    detail = r.json()["detail"]
+    budget = planner.TransferParams(max_evaluations=2000).polish_budget(6)
+    assert budget > 3000
+    assert (detail["type"], detail["field"], detail["value"]) == (
+        "LimitError",
+        "options.transfer.polish_evaluations",
+        budget,
+    )
+    assert "null" in detail["message"] and "CYCLETIME_MAX_EVALUATIONS" in detail["message"]
+    small = _task(options={"transfer": {"max_evaluations": 2000}})
+    assert planner.TransferParams(max_evaluations=2000).polish_budget(3) == 0
+    assert api.client.post("/v1/jobs", json=small).status_code == 202
 
 
 def test_too_many_points(api: Paused) -> None:

@@ -25,7 +25,7 @@ from app.schemas.planning import (
     TaskIn,
 )
 from app.services import convert
-from app.services.limits import check_document_limits, check_task_limits
+from app.services.limits import check_document_limits, check_robot_limits, check_task_limits
 from app.services.offload import HelperPool, check_task, leg_document, render_plot
 from app.services.robots import resolve_robot
 
@@ -101,6 +101,7 @@ def submit_job(
     checked = helpers.call(check_task, doc)
     if "error" in checked:
         raise HTTPException(422, detail=checked["error"])
+    check_robot_limits(task, int(checked["ok"]["dof"]), settings)
     job = enqueue(
         store,
         settings,
