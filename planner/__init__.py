@@ -92,9 +92,11 @@ from planner.matrix.fill import fill_transfer_matrix as fill_transfer_matrix
 from planner.matrix.fill import pair_key as pair_key
 from planner.outputs.export import CB3_PERIOD_S as CB3_PERIOD_S
 from planner.outputs.export import E_SERIES_PERIOD_S as E_SERIES_PERIOD_S
+from planner.outputs.export import TOOL_POSE_COLUMNS as TOOL_POSE_COLUMNS
 from planner.outputs.export import CycleSetpoints as CycleSetpoints
 from planner.outputs.export import ExportParams as ExportParams
 from planner.outputs.export import cycle_setpoints as cycle_setpoints
+from planner.outputs.export import samples_csv as samples_csv
 from planner.outputs.plot import plot_plan as plot_plan
 from planner.outputs.plot import save_plan_plot as save_plan_plot
 from planner.plan import STAGES as STAGES
@@ -160,6 +162,7 @@ __all__ = [
     "STAGES",
     "START_ID",
     "SUBMIT_IK_BUDGET_S",
+    "TOOL_POSE_COLUMNS",
     "BaselineLeg",
     "Baselines",
     "ConventionalBaseline",
@@ -250,6 +253,7 @@ __all__ = [
     "retime_leg",
     "robot_from_spec",
     "sample_with_torques",
+    "samples_csv",
     "save_plan_plot",
     "solve_points",
     "solve_position_ik",

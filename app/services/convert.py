@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 import re
@@ -31,7 +29,6 @@ __all__ = [
     "robot_options",
     "robot_out",
     "robot_summary",
-    "samples_csv",
     "task_document",
     "validation_issues",
 ]
@@ -209,25 +206,6 @@ def _error_detail(err: Mapping[str, Any]) -> PlannerErrorDetail:
         return PlannerErrorDetail(
             type=str(err.get("type", "Error")), message=str(err.get("message", ""))
         )
-
-
-def samples_csv(joint_names: Sequence[str], samples: Mapping[str, Any]) -> str:
-    """CSV text of sampled trajectory arrays: t, then q_, qd_, qdd_, tau_ per joint, then the
-    tool pose (tool_x_m, tool_y_m, tool_z_m, approach_x, approach_y, approach_z) if given."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    has_tau = samples.get("tau") is not None
-    kinds = ("q", "qd", "qdd", "tau") if has_tau else ("q", "qd", "qdd")
-    pose = ("tool_position_m", "tool_approach") if "tool_position_m" in samples else ()
-    pose_cols = ["tool_x_m", "tool_y_m", "tool_z_m", "approach_x", "approach_y", "approach_z"]
-    names = [f"{k}_{j}" for k in kinds for j in joint_names]
-    w.writerow(["t_s", *names, *pose_cols[: 3 * len(pose)]])
-    for i, t in enumerate(samples["t"]):
-        row: list[Any] = [repr(float(t))]
-        for k in (*kinds, *pose):
-            row.extend(repr(float(v)) for v in samples[k][i])
-        w.writerow(row)
-    return buf.getvalue()
 
 
 def field_path(loc: Iterable[str | int]) -> str:

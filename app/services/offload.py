@@ -29,7 +29,7 @@ from typing import Any, TypeVar
 import planner
 from app.core.logging import configure_logging
 from app.jobs.procs import spawn_context, watch_parent
-from app.services.convert import robot_summary, samples_csv
+from app.services.convert import robot_summary
 
 __all__ = [
     "HelperError",
@@ -198,7 +198,15 @@ def leg_document(
         smp["tool_approach"] = pose.approach.tolist()
     names = list(result.robot.joint_names)
     if fmt == "csv":
-        return {"ok": samples_csv(names, smp)}
+        kinds = ("q", "qd", "qdd") if smp.get("tau") is None else ("q", "qd", "qdd", "tau")
+        text = planner.samples_csv(
+            names,
+            smp["t"],
+            {k: smp[k] for k in kinds},
+            tool_position_m=smp.get("tool_position_m"),
+            tool_approach=smp.get("tool_approach"),
+        )
+        return {"ok": text}
     doc = {
         "job_id": job_id,
         "leg": k,

@@ -49,9 +49,11 @@ if TYPE_CHECKING:
 __all__ = [
     "CB3_PERIOD_S",
     "E_SERIES_PERIOD_S",
+    "TOOL_POSE_COLUMNS",
     "CycleSetpoints",
     "ExportParams",
     "cycle_setpoints",
+    "samples_csv",
 ]
 
 logger = logging.getLogger(__name__)
@@ -196,35 +198,14 @@ class CycleSetpoints:
         controller joint; ``tool_x_m``, ``tool_y_m``, ``tool_z_m``; ``approach_x``,
         ``approach_y``, ``approach_z``; ``segment``. Numbers are written exactly (``repr``).
         """
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(
-            [
-                "t_s",
-                *(f"q_{j}" for j in self.joint_names),
-                *(f"qd_{j}" for j in self.joint_names),
-                "tool_x_m",
-                "tool_y_m",
-                "tool_z_m",
-                "approach_x",
-                "approach_y",
-                "approach_z",
-                "segment",
-            ]
+        return samples_csv(
+            self.joint_names,
+            self.t_s,
+            {"q": self.q, "qd": self.qd},
+            tool_position_m=self.tool.position_m,
+            tool_approach=self.tool.approach,
+            segment=self.segment,
         )
-        pos, app = self.tool.position_m, self.tool.approach
-        for n in range(self.n_samples):
-            w.writerow(
-                [
-                    repr(float(self.t_s[n])),
-                    *(repr(v) for v in self.q[n].tolist()),
-                    *(repr(v) for v in self.qd[n].tolist()),
-                    *(repr(v) for v in pos[n].tolist()),
-                    *(repr(v) for v in app[n].tolist()),
-                    self.segment[n],
-                ]
-            )
-        return buf.getvalue()
 
     def urscript(self) -> str:
         """A URScript program that replays the cycle with ``servoj`` every ``period_s``.
@@ -459,6 +440,64 @@ def cycle_setpoints(
 
 # --------------------------------------------------------------------------------------------
 # Helpers
+
+
+TOOL_POSE_COLUMNS = ("tool_x_m", "tool_y_m", "tool_z_m", "approach_x", "approach_y", "approach_z")
+"""The CSV columns of the tool pose: position (m), then approach axis (unit vector, base frame)."""
+
+
+def samples_csv(
+    joint_names: Sequence[str],
+    t_s: Sequence[float] | FloatArray,
+    per_joint: Mapping[str, Any],
+    *,
+    tool_position_m: Any = None,
+    tool_approach: Any = None,
+    segment: Sequence[str] | None = None,
+) -> str:
+    """The one CSV writer of sampled trajectories: a cycle's set-points
+    (:meth:`CycleSetpoints.csv`) and a leg's samples (the service's leg CSV).
+
+    Columns: ``t_s``; ``<kind>_<joint>`` for each kind of ``per_joint`` in its order (``q``,
+    ``qd``, ``qdd``, ``tau``...), each joint in ``joint_names``' order; with a tool pose,
+    :data:`TOOL_POSE_COLUMNS`; with ``segment``, ``segment``. Numbers are written exactly
+    (``repr`` of the float), one row per sample, ``\n`` line ends.
+
+    Parameters
+    ----------
+    joint_names
+        (n,) joint names.
+    t_s
+        (m,) sample times, s.
+    per_joint
+        Kind -> (m, n) values per sample and joint (arrays or nested lists).
+    tool_position_m, tool_approach
+        (m, 3) the tool pose per sample (both or neither).
+    segment
+        (m,) a label per sample.
+    """
+    kinds = list(per_joint)
+    tool = [] if tool_position_m is None else [tool_position_m, tool_approach]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(
+        [
+            "t_s",
+            *(f"{k}_{j}" for k in kinds for j in joint_names),
+            *(TOOL_POSE_COLUMNS if tool else ()),
+            *(("segment",) if segment is not None else ()),
+        ]
+    )
+    columns = [np.asarray(per_joint[k], dtype=float).tolist() for k in kinds]
+    columns += [np.asarray(a, dtype=float).tolist() for a in tool]
+    for n, t in enumerate(np.asarray(t_s, dtype=float).tolist()):
+        row = [repr(t)]
+        for col in columns:
+            row.extend(repr(v) for v in col[n])
+        if segment is not None:
+            row.append(segment[n])
+        w.writerow(row)
+    return buf.getvalue()
 
 
 def _check_range(name: str, value: Any, lo: float, hi: float) -> None:
