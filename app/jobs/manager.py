@@ -48,6 +48,7 @@ from typing import IO, Any
 
 from app.core.config import Settings
 from app.jobs.models import JobState
+from app.jobs.pipeline import FILL_STAGE
 from app.jobs.procs import spawn_context
 from app.jobs.runner import RunnerConfig, runner_main
 from app.jobs.store import JobStore
@@ -73,6 +74,7 @@ class _Run:
     large: bool = False
     started: float = field(default_factory=time.monotonic)
     cancel_seen: float | None = None
+    stage: str | None = None  # of pipeline.STAGES, as the runner reported it
 
 
 @dataclass(slots=True)
@@ -311,7 +313,10 @@ class JobManager:
                 continue  # it died: _reap deals with it
 
     def _on_message(self, runner: _Runner, msg: tuple[Any, ...]) -> None:
-        if msg[0] == "ready":
+        if msg[0] == "stage":
+            if runner.run is not None and runner.run.job_id == msg[1]:
+                runner.run.stage = str(msg[2])
+        elif msg[0] == "ready":
             runner.ready, runner.rss_kb = True, int(msg[1])
             logger.info("planning process %s ready (%d MB)", runner.pid, runner.rss_kb // 1024)
         elif msg[0] == "done":
@@ -419,7 +424,7 @@ class JobManager:
                 continue
             if run.cancel_seen is None:
                 run.cancel_seen = now
-            in_fill = (job.stage or "").startswith("matrix")  # it stops after the pairs in flight
+            in_fill = run.stage == FILL_STAGE  # it stops by itself after the pairs in flight
             if (
                 not in_fill
                 and now - run.cancel_seen >= CANCEL_GRACE_S

@@ -1,5 +1,12 @@
 """One run of a job: task -> robot -> IK -> T_ij (through the pair store) -> sequence -> result.
 
+A run goes through the planner's stages, :data:`STAGES` (:data:`planner.STAGES`): ``ik``,
+``estimates``, ``matrix``, ``sequencing``, ``baselines``, ``polish``, ``legs`` (a lazy
+matrix repeats ``matrix`` and ``sequencing`` by round; a stage a plan does not need is
+skipped). The job's status shows the stage, with the round of a lazy matrix
+(``matrix (round 2)``); the run also reports it, structured, to ``on_stage`` (the job manager
+learns there whether a run is in the T_ij fill, :data:`FILL_STAGE`).
+
 :func:`run` does the work; a warm planning process (:mod:`app.jobs.runner`) calls it for each
 job the manager sends it, and it can be called in-process as well.
 Everything a run writes is fenced by its attempt number (see :mod:`app.jobs.store`), and every
@@ -9,8 +16,9 @@ is resumed by the next one without recomputing a stored pair.
 Test hook (never set it in production): ``CYCLETIME_TEST_PAUSE_AT`` makes a planning process stop
 and sleep (``CYCLETIME_TEST_PAUSE_S`` seconds, default 600) at given points of a run, so that a
 test can kill the server exactly there. It is a comma-separated list of ``POINT`` or
-``POINT@RUN`` (only on that attempt), where ``POINT`` is a stage (``ik``, ``matrix``,
-``sequencing``, ``baselines``, ``legs``: as the stage begins, once it is recorded),
+``POINT@RUN`` (only on that attempt), where ``POINT`` is a stage of :data:`STAGES` (``ik``,
+``estimates``, ``matrix``, ``sequencing``, ``baselines``, ``polish``, ``legs``: as the stage
+begins, once it is recorded),
 ``matrix:N`` (once N pairs of the fill are done) or ``finish`` (inside the transaction that
 stores the result, before it commits). Each pause logs a warning with the pairs this run took
 from the store and the ones it computed.
@@ -22,15 +30,32 @@ import concurrent.futures as cf
 import logging
 import os
 import time
+from collections.abc import Callable
 
 import planner
 from app.jobs.models import JobState
 from app.jobs.procs import make_pair_executor
 from app.jobs.store import JobStore, SqlitePairStore, dumps_result
 
-__all__ = ["TEST_PAUSE_ENV", "run"]
+__all__ = ["FILL_STAGE", "STAGES", "TEST_PAUSE_ENV", "StageHook", "run", "stage_label"]
 
 logger = logging.getLogger(__name__)
+
+STAGES: tuple[str, ...] = planner.STAGES
+"""The stages of a run, in order: the planner's."""
+FILL_STAGE = "matrix"
+"""The stage of the T_ij fill: a cancel there stops the run once the pairs in flight finish."""
+assert FILL_STAGE in STAGES
+
+StageHook = Callable[[str, int], None]
+"""``on_stage(name, round)``: a stage of :data:`STAGES` begins (``round`` of a lazy matrix, from
+1; 0 for a full matrix)."""
+
+
+def stage_label(name: str, round_: int = 0) -> str:
+    """The stage as the job's status shows it: ``matrix``, or ``matrix (round 2)``."""
+    return f"{name} (round {round_})" if round_ else name
+
 
 TEST_PAUSE_ENV = "CYCLETIME_TEST_PAUSE_AT"
 """The test hook's variable (see the module docstring)."""
@@ -86,10 +111,12 @@ class _Reporter(planner.PlanCallbacks):
         attempt: int,
         interval_s: float,
         pause: _TestPause | None = None,
+        on_stage: StageHook | None = None,
     ) -> None:
         self.store, self.job_id, self.attempt = store, job_id, attempt
         self.interval_s = interval_s
         self.pause = pause
+        self.hook = on_stage
         self._last_write = 0.0
         self._last_poll = 0.0
         self._pending: tuple[int, int] | None = None
@@ -101,9 +128,11 @@ class _Reporter(planner.PlanCallbacks):
 
     def on_stage(self, name: str) -> None:
         self.flush()
-        shown = f"{name} (round {self.round})" if self.round else name
+        shown = stage_label(name, self.round)
         if not self.store.set_stage(self.job_id, self.attempt, shown):
             self._stop = True
+        if self.hook is not None:
+            self.hook(name, self.round)
         logger.info("job %s (run %d): %s", self.job_id, self.attempt, shown)
         if self.pause is not None:
             self.pause.at(name)
@@ -147,6 +176,7 @@ def run(
     executor: str = "local",
     progress_interval_s: float = 0.2,
     pool: cf.Executor | None = None,
+    on_stage: StageHook | None = None,
 ) -> JobState | None:
     """Run a claimed job to its end and record that end.
 
@@ -155,7 +185,8 @@ def run(
 
     ``pool`` is the pair executor of a warm planning process (:mod:`app.jobs.runner`), used
     and left running; without it the run makes its own from ``workers`` and ``executor`` and
-    shuts it down at its end.
+    shuts it down at its end. ``on_stage`` is told each stage as it begins (see
+    :data:`StageHook`).
     """
     task = store.get_task(job_id)
     if task is None:
@@ -164,7 +195,7 @@ def run(
     pairs = SqlitePairStore(store)
     spec = os.environ.get(TEST_PAUSE_ENV, "")
     pause = _TestPause(spec, job_id, attempt, pairs) if spec else None
-    rep = _Reporter(store, job_id, attempt, progress_interval_s, pause)
+    rep = _Reporter(store, job_id, attempt, progress_interval_s, pause, on_stage)
     own_pool = pool is None
     t0 = time.perf_counter()
     try:

@@ -21,10 +21,11 @@ Isolation stays what a process per job gave:
   (:func:`app.jobs.procs.die_with_parent`, :func:`app.jobs.procs.watch_parent`).
 
 The pipe protocol (pickled tuples): the manager sends ``("run", job_id, attempt)`` or
-``("stop",)``; the runner answers ``("ready", rss_kb)`` once warm and ``("done", job_id,
-state, rss_kb)`` after each job (``state`` the final state written, or ``None`` when the run was
-fenced off). Everything else about a run (its stage, progress, end) goes through the store, as
-it did from a job process.
+``("stop",)``; the runner answers ``("ready", rss_kb)`` once warm, ``("stage", job_id, name,
+round)`` as each stage of a job begins (:data:`app.jobs.pipeline.StageHook`) and ``("done",
+job_id, state, rss_kb)`` after each job (``state`` the final state written, or ``None`` when the
+run was fenced off). Everything else about a run (the stage its status shows, progress, end)
+goes through the store, as it did from a job process.
 """
 
 from __future__ import annotations
@@ -200,6 +201,10 @@ def runner_main(cfg: RunnerConfig, conn: Connection) -> None:
             if _broken(pool):
                 logger.warning("the pair pool of planning process %d broke: replaced", os.getpid())
                 pool = _make_pool(cfg)
+
+            def report_stage(name: str, round_: int, job_id: str = job_id) -> None:
+                conn.send(("stage", job_id, name, round_))
+
             state = pipeline.run(
                 store,
                 job_id,
@@ -208,6 +213,7 @@ def runner_main(cfg: RunnerConfig, conn: Connection) -> None:
                 executor=cfg.executor,
                 progress_interval_s=cfg.progress_interval_s,
                 pool=pool,
+                on_stage=report_stage,
             )
             conn.send(("done", job_id, None if state is None else state.value, _tree_rss_kb(pool)))
     finally:

@@ -6,6 +6,7 @@ from datetime import datetime
 
 from pydantic import BaseModel, Field
 
+import planner
 from app.jobs.models import JobState
 from app.schemas.errors import PlannerErrorDetail
 
@@ -39,8 +40,8 @@ class JobStatus(BaseModel):
     name: str
     state: JobState
     stage: str | None = Field(
-        description="Planner stage of the current run: ik, estimates, matrix, sequencing, "
-        "baselines, polish, legs; a lazy matrix shows its round, e.g. 'matrix (round 2)'."
+        description=f"Planner stage of the current run: {', '.join(planner.STAGES)}; a lazy "
+        "matrix shows its round, e.g. 'matrix (round 2)'."
     )
     progress: JobProgress
     n_points: int

@@ -30,6 +30,28 @@ def _claim(store: JobStore, task: dict[str, Any]) -> tuple[str, int]:
     return job.id, claimed.attempt
 
 
+def test_stages_are_the_planners(store: JobStore) -> None:
+    """The run reports the planner's stages as each begins (structured: name and lazy round);
+    the docstrings of the pipeline and the status list all of them."""
+    task = {**planner.example_task("plate"), "options": {"matrix": {"mode": "lazy"}}}
+    task["points"] = task["points"][:6]
+    jid, attempt = _claim(store, task)
+    seen: list[tuple[str, int]] = []
+    assert pipeline.run(store, jid, attempt, on_stage=lambda s, r: seen.append((s, r)))
+    names = [s for s, _ in seen]
+    assert set(names) <= set(planner.STAGES) and names[0] == "ik" and names[-1] == "legs"
+    assert pipeline.STAGES == planner.STAGES and pipeline.FILL_STAGE in names
+    assert all(r >= 1 for s, r in seen if s == pipeline.FILL_STAGE)  # a lazy matrix's rounds
+    job = store.get_job(jid)
+    assert job is not None and job.stage == pipeline.stage_label(*seen[-1])
+    from app.schemas.jobs import JobStatus
+
+    described = JobStatus.model_fields["stage"].description or ""
+    for stage in planner.STAGES:
+        assert f"``{stage}``" in (pipeline.__doc__ or ""), stage
+        assert stage in described, stage
+
+
 def test_run_succeeds_like_the_planner(
     store: JobStore, example_task: dict[str, Any], example_result: dict[str, Any]
 ) -> None:

@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 
 import planner
-
 from app.jobs.models import JobState
 from app.schemas.planning import EXAMPLE_AXIS_TASK, EXAMPLE_TASK, EXAMPLE_URDF
 from tests.app.conftest import Paused
