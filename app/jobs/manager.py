@@ -457,7 +457,7 @@ class JobManager:
             claimed = self.store.claim_next(max_points=max_points)
             if claimed is None:
                 continue
-            large = len(claimed.task.get("points", ())) > self.settings.small_job_points
+            large = claimed.n_points > self.settings.small_job_points
             try:
                 runner.conn.send(("run", claimed.id, claimed.attempt))
             except (OSError, ValueError):

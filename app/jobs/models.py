@@ -130,11 +130,12 @@ class JobRecord:
 
 @dataclass(frozen=True, slots=True)
 class ClaimedJob:
-    """A job just claimed to run: its id, the attempt number of this run and its task."""
+    """A job just claimed to run: its id, the attempt number of this run and its task's number
+    of points (the run reads the task itself)."""
 
     id: str
     attempt: int
-    task: dict[str, Any]
+    n_points: int
 
 
 @dataclass(frozen=True, slots=True)

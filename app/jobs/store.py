@@ -344,7 +344,8 @@ class JobStore:
         return times[len(times) // 2] if times else None
 
     def claim_next(self, *, max_points: int | None = None) -> ClaimedJob | None:
-        """Atomically move the oldest queued job to ``running`` (attempt + 1) and return it.
+        """Atomically move the oldest queued job to ``running`` (attempt + 1) and return it
+        (its id, attempt and points: the task itself is not read).
 
         ``max_points``: the oldest queued job of at most that many points (a small job).
         """
@@ -362,12 +363,13 @@ class JobStore:
                 "UPDATE jobs SET state = 'running', attempt = attempt + 1, stage = NULL, "
                 "pid = NULL, started_at = ?, updated_at = ? "
                 "WHERE seq = (SELECT seq FROM jobs WHERE state = 'queued'"
-                f"{size} ORDER BY seq LIMIT 1) AND state = 'queued' RETURNING id, attempt, task",
+                f"{size} ORDER BY seq LIMIT 1) AND state = 'queued' "
+                "RETURNING id, attempt, n_points",
                 (now, now, *size_args),
             ).fetchone()
         if row is None:
             return None
-        return ClaimedJob(row["id"], int(row["attempt"]), dict(json.loads(row["task"])))
+        return ClaimedJob(row["id"], int(row["attempt"]), int(row["n_points"]))
 
     def _move(
         self,

@@ -59,11 +59,11 @@ def test_robot_crud(store: JobStore) -> None:
 
 
 def test_claims_follow_submission_order(store: JobStore) -> None:
-    """claim_next takes the oldest queued job, bumps its attempt and returns its task."""
+    """claim_next takes the oldest queued job, bumps its attempt and returns its size."""
     ids = _queue(store, 3)
     claimed = [store.claim_next() for _ in range(3)]
     assert [c.id for c in claimed if c] == ids
-    assert all(c is not None and c.attempt == 1 and c.task == TASK for c in claimed)
+    assert all(c is not None and c.attempt == 1 and c.n_points == 1 for c in claimed)
     assert store.claim_next() is None
     job = store.get_job(ids[0])
     assert job is not None and job.state is JobState.RUNNING and job.started_at is not None
