@@ -83,6 +83,7 @@ from planner.legs import retime_leg as retime_leg
 from planner.matrix.executors import SerialExecutor as SerialExecutor
 from planner.matrix.executors import default_workers as default_workers
 from planner.matrix.executors import make_executor as make_executor
+from planner.matrix.executors import process_pool as process_pool
 from planner.matrix.fill import PairOutcome as PairOutcome
 from planner.matrix.fill import PairStatus as PairStatus
 from planner.matrix.fill import PairStore as PairStore
@@ -250,6 +251,7 @@ __all__ = [
     "pair_key",
     "plan",
     "plot_plan",
+    "process_pool",
     "retime_leg",
     "robot_from_spec",
     "sample_with_torques",

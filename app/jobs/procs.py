@@ -34,7 +34,7 @@ from collections.abc import Callable
 from importlib import metadata
 from typing import Any, TypeVar
 
-from planner import PlannerError, Robot, SerialExecutor
+from planner import PlannerError, Robot, make_executor
 
 __all__ = [
     "LOCAL",
@@ -107,9 +107,9 @@ def make_pair_executor(workers: int, executor: str = LOCAL) -> cf.Executor:
 
     With ``executor == "local"``: ``workers == 1`` runs pairs in the job process itself
     (:class:`planner.SerialExecutor`); more gives a ``spawn`` process pool whose workers die with
-    the job process (the planner's :func:`planner.make_executor` builds the same pool, but without
-    that initializer). With a Dask scheduler address: a :class:`DaskPairExecutor` on that
-    cluster (``workers`` is not used: the cluster's workers decide the parallelism).
+    the job process (:func:`planner.make_executor`, with that start method and initializer).
+    With a Dask scheduler address: a :class:`DaskPairExecutor` on that cluster (``workers`` is
+    not used: the cluster's workers decide the parallelism).
 
     Parameters
     ----------
@@ -124,10 +124,8 @@ def make_pair_executor(workers: int, executor: str = LOCAL) -> cf.Executor:
         The Dask scheduler did not answer, or it had no usable worker in time.
     """
     if executor == LOCAL:
-        if workers <= 1:
-            return SerialExecutor()
-        return cf.ProcessPoolExecutor(
-            max_workers=workers,
+        return make_executor(
+            max(1, workers),
             mp_context=spawn_context(),
             initializer=die_with_parent,
             initargs=(os.getpid(),),

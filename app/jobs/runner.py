@@ -147,10 +147,8 @@ def _make_pool(cfg: RunnerConfig) -> cf.Executor | None:
     """The runner's pair pool, kept across jobs (``None``: a Dask client per run instead)."""
     if cfg.executor != LOCAL:
         return None
-    if cfg.workers <= 1:
-        return planner.SerialExecutor()
-    return cf.ProcessPoolExecutor(
-        max_workers=cfg.workers,
+    return planner.make_executor(
+        max(1, cfg.workers),
         mp_context=spawn_context(),
         initializer=warm_pair_worker,
         initargs=(os.getpid(),),

@@ -279,8 +279,8 @@ class HelperPool:
         self.restarts = 0
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
-        return cf.ProcessPoolExecutor(
-            max_workers=self.processes,
+        return planner.process_pool(
+            self.processes,
             mp_context=spawn_context(),
             initializer=_init_helper,
             initargs=(os.getpid(), self.log_level),

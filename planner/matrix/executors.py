@@ -1,21 +1,23 @@
-"""Executors for the T_ij fill: an in-process serial executor and a process-pool factory.
+"""Executors for the T_ij fill: an in-process serial executor and the process-pool factory.
 
 :func:`planner.matrix.fill.fill_transfer_matrix` accepts any :class:`concurrent.futures.Executor`
 (serial, threads, processes, ``distributed``'s ``ClientExecutor``); these are the two it offers
-by itself.
+by itself. :func:`process_pool` is the one place a process pool is built, the service's
+included (its pair pools and helper processes pass their start method and initializer).
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from multiprocessing.context import BaseContext
 from typing import Any, TypeVar
 
 from planner.exceptions import PlannerError
 
-__all__ = ["SerialExecutor", "default_workers", "make_executor"]
+__all__ = ["SerialExecutor", "default_workers", "make_executor", "process_pool"]
 
 T = TypeVar("T")
 
@@ -54,22 +56,60 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def make_executor(workers: int | None = None) -> Executor:
-    """A serial executor for ``workers == 1``, else a process pool of ``workers`` processes.
+def process_pool(
+    workers: int,
+    *,
+    mp_context: BaseContext | None = None,
+    initializer: Callable[..., object] | None = None,
+    initargs: Sequence[Any] = (),
+) -> ProcessPoolExecutor:
+    """A pool of ``workers`` processes.
 
-    The pool uses the ``forkserver`` start method where available (``spawn`` elsewhere): forking
-    a process that runs threads (a web server, a progress bar) is unsafe.
+    Parameters
+    ----------
+    workers
+        Number of worker processes (>= 1).
+    mp_context
+        The start method; default ``forkserver`` where available (``spawn`` elsewhere): forking
+        a process that runs threads (a web server, a progress bar) is unsafe.
+    initializer, initargs
+        Run ``initializer(*initargs)`` in every worker as it starts.
+    """
+    if workers < 1:
+        raise PlannerError(f"workers must be >= 1, got {workers!r}", field="workers", value=workers)
+    if mp_context is None:
+        methods = multiprocessing.get_all_start_methods()
+        mp_context = multiprocessing.get_context(
+            "forkserver" if "forkserver" in methods else "spawn"
+        )
+    return ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=mp_context,
+        initializer=initializer,
+        initargs=tuple(initargs),
+    )
+
+
+def make_executor(
+    workers: int | None = None,
+    *,
+    mp_context: BaseContext | None = None,
+    initializer: Callable[..., object] | None = None,
+    initargs: Sequence[Any] = (),
+) -> Executor:
+    """A serial executor for ``workers == 1``, else a :func:`process_pool` of ``workers``
+    processes.
 
     Parameters
     ----------
     workers
         Number of worker processes; default :func:`default_workers`.
+    mp_context, initializer, initargs
+        Those of the pool (:func:`process_pool`; unused by the serial executor).
     """
     n = default_workers() if workers is None else int(workers)
     if n < 1:
         raise PlannerError(f"workers must be >= 1, got {workers!r}", field="workers", value=workers)
     if n == 1:
         return SerialExecutor()
-    methods = multiprocessing.get_all_start_methods()
-    ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
-    return ProcessPoolExecutor(max_workers=n, mp_context=ctx)
+    return process_pool(n, mp_context=mp_context, initializer=initializer, initargs=initargs)
