@@ -17,6 +17,8 @@ from starlette.datastructures import Headers
 from starlette.responses import JSONResponse
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from app.api.errors import error_body
+
 __all__ = ["BodyLimitMiddleware"]
 
 
@@ -37,14 +39,19 @@ class BodyLimitMiddleware:
         self.separators_bound = separators_bound
 
     async def _refuse(
-        self, scope: Scope, receive: Receive, send: Send, detail: str | None = None
+        self,
+        scope: Scope,
+        receive: Receive,
+        send: Send,
+        message: str | None = None,
+        value: int | None = None,
     ) -> None:
+        message = message or (
+            f"the request body is larger than this service's bound of {self.max_bytes} bytes "
+            "(CYCLETIME_MAX_BODY_BYTES)"
+        )
         response = JSONResponse(
-            {
-                "detail": detail
-                or f"the request body is larger than this service's bound of "
-                f"{self.max_bytes} bytes (CYCLETIME_MAX_BODY_BYTES)"
-            },
+            error_body(413, message, type="LimitError", field="body", value=value),
             status_code=413,
             headers={"Connection": "close"},
         )
@@ -59,11 +66,12 @@ class BodyLimitMiddleware:
             try:
                 too_large = int(declared) > self.max_bytes
             except ValueError:
-                response = JSONResponse({"detail": "invalid Content-Length header"}, 400)
+                bad = error_body(400, "invalid Content-Length header", field="Content-Length")
+                response = JSONResponse(bad, 400)
                 await response(scope, receive, send)
                 return
             if too_large:
-                await self._refuse(scope, receive, send)
+                await self._refuse(scope, receive, send, value=int(declared))
                 return
         chunks: list[bytes] = []
         size = 0
@@ -89,6 +97,7 @@ class BodyLimitMiddleware:
                     send,
                     f"the request body has {n} JSON separators (',', '{{', '['), more than this "
                     f"service's bound of {self.max_separators}{self.separators_bound}",
+                    n,
                 )
                 return
         replayed = False

@@ -21,12 +21,13 @@ import email.message
 import hmac
 from typing import Annotated
 
-from fastapi import Depends, HTTPException, Request, Security
+from fastapi import Depends, Request, Security
 from fastapi.security import APIKeyHeader
 from starlette.datastructures import Headers
 from starlette.responses import JSONResponse
 from starlette.types import ASGIApp, Receive, Scope, Send
 
+from app.api.errors import error_body, http_error
 from app.core.config import Settings
 from app.jobs.manager import JobManager
 from app.jobs.store import JobStore
@@ -112,7 +113,9 @@ async def require_api_key(
 ) -> None:
     """401 unless the request carries the configured API key (no key configured: open)."""
     if not _key_ok(settings, key):
-        raise HTTPException(401, detail=_UNAUTHORIZED, headers={"WWW-Authenticate": "ApiKey"})
+        raise http_error(
+            401, _UNAUTHORIZED, field=API_KEY_HEADER, headers={"WWW-Authenticate": "ApiKey"}
+        )
 
 
 class ApiKeyMiddleware:
@@ -141,7 +144,7 @@ class ApiKeyMiddleware:
             raw = Headers(scope=scope).get(API_KEY_HEADER)
             if not _key_ok(self.settings, raw):
                 response = JSONResponse(
-                    {"detail": _UNAUTHORIZED},
+                    error_body(401, _UNAUTHORIZED, field=API_KEY_HEADER),
                     status_code=401,
                     headers={"WWW-Authenticate": "ApiKey"},
                 )
@@ -170,16 +173,16 @@ async def require_json_body(request: Request) -> None:
     if raw is None:
         if not await request.body():
             return
-        detail = (
+        message = (
             "the request has a body but no Content-Type header; this route takes JSON: send "
             "Content-Type: application/json"
         )
     elif _is_json(raw):
         return
     else:
-        detail = (
+        message = (
             f"unsupported content type {raw[:100]!r}: this route takes a JSON body, sent as "
             "Content-Type: application/json (curl -d sends application/x-www-form-urlencoded "
             "unless told otherwise with -H)"
         )
-    raise HTTPException(415, detail=detail)
+    raise http_error(415, message, field="Content-Type", value=None if raw is None else raw[:100])

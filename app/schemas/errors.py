@@ -1,8 +1,13 @@
-"""Error bodies: every error response is ``{"detail": ...}``.
+"""Error bodies: every error response (4xx, 5xx) is ``{"detail": ErrorDetail}``.
 
-``detail`` is a message (401, 404, 409, 413, 503), a list of validation issues (422 from the
-request schemas: the field path of each), or a planner error (422: its type, message and what
-it is about: ``field``, ``index``, ``joint``, ``value``).
+``detail.type`` says what kind of error it is: the planner's error class for planner errors
+(``TaskError``, ``RobotModelError``, ``IKError``, ...), ``ValidationError`` for a body or query
+that does not fit the request schema (its ``issues``: the field path of each), ``LimitError``
+for a service bound, ``QueueFull`` for a submission past the queue's bound, and for the plain
+HTTP errors ``BadRequest``, ``Unauthorized``, ``NotFound``, ``MethodNotAllowed``, ``Conflict``,
+``PayloadTooLarge``, ``UnsupportedMediaType``, ``TooManyRequests``, ``InternalError``,
+``ServiceUnavailable``. ``detail.message`` says it in one line; ``field``, ``index``, ``joint``
+and ``value``, when present, say what it is about.
 """
 
 from __future__ import annotations
@@ -11,7 +16,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
-__all__ = ["ErrorResponse", "PlannerErrorDetail", "ValidationIssue"]
+__all__ = ["ErrorDetail", "ErrorResponse", "ValidationIssue"]
 
 
 class ValidationIssue(BaseModel):
@@ -23,21 +28,34 @@ class ValidationIssue(BaseModel):
     type: str
 
 
-class PlannerErrorDetail(BaseModel):
-    """A planner error: what it is, and which field, point index, joint and value it is about."""
+class ErrorDetail(BaseModel):
+    """What went wrong: its type, a message, and which field, point index, joint and value it
+    is about (also a failed job's ``error_detail``)."""
 
     model_config = ConfigDict(extra="allow")
 
-    type: str = Field(description="Error class, e.g. TaskError, RobotModelError, IKError.")
-    message: str
-    field: str | None = None
-    index: int | None = None
-    joint: str | None = None
-    value: Any = None
-    unreachable: list[dict[str, Any]] | None = None
+    type: str = Field(
+        description="Error class: a planner error (TaskError, RobotModelError, IKError...), "
+        "ValidationError, LimitError, QueueFull, or the HTTP error (NotFound, Conflict, "
+        "Unauthorized, PayloadTooLarge, UnsupportedMediaType, ServiceUnavailable, "
+        "InternalError...); a failed job's also JobCrashed, TimeLimitExceeded."
+    )
+    message: str = Field(description="What went wrong, in one line.")
+    field: str | None = Field(
+        default=None, description="The field it is about: points[3].q[1], job_id, a setting..."
+    )
+    index: int | None = Field(default=None, description="The point (or leg) index.")
+    joint: str | None = Field(default=None, description="The joint name.")
+    value: Any = Field(default=None, description="The offending value.")
+    issues: list[ValidationIssue] | None = Field(
+        default=None, description="ValidationError: every issue found, with its field path."
+    )
+    unreachable: list[dict[str, Any]] | None = Field(
+        default=None, description="IKError: the unreachable points (id, index, gap_m)."
+    )
 
 
 class ErrorResponse(BaseModel):
     """The body of every error response."""
 
-    detail: str | PlannerErrorDetail | list[ValidationIssue]
+    detail: ErrorDetail

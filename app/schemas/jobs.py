@@ -8,7 +8,7 @@ from pydantic import BaseModel, Field
 
 import planner
 from app.jobs.models import JobState
-from app.schemas.errors import PlannerErrorDetail
+from app.schemas.errors import ErrorDetail
 
 __all__ = [
     "LIST_LIMIT_DEFAULT",
@@ -54,7 +54,7 @@ class JobStatus(BaseModel):
     finished_at: datetime | None
     updated_at: datetime
     error: str | None = Field(description="What went wrong, when failed.")
-    error_detail: PlannerErrorDetail | None = Field(
+    error_detail: ErrorDetail | None = Field(
         description="The same, structured: type, message, field, index, joint, value."
     )
 

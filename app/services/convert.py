@@ -13,7 +13,7 @@ from pydantic import ValidationError
 
 import planner
 from app.jobs.models import JobRecord
-from app.schemas.errors import PlannerErrorDetail
+from app.schemas.errors import ErrorDetail
 from app.schemas.jobs import JobProgress, JobStatus
 from app.schemas.planning import RobotOptions, RobotSpec, TaskIn
 from app.schemas.robots import RobotOut
@@ -199,13 +199,11 @@ def jobs_list_json(jobs: Iterable[JobRecord]) -> bytes:
     return _dumps({"jobs": [job_status_doc(j) for j in jobs]})
 
 
-def _error_detail(err: Mapping[str, Any]) -> PlannerErrorDetail:
+def _error_detail(err: Mapping[str, Any]) -> ErrorDetail:
     try:
-        return PlannerErrorDetail.model_validate(err)
+        return ErrorDetail.model_validate(err)
     except ValidationError:  # a stored error of an unexpected shape: keep what reads
-        return PlannerErrorDetail(
-            type=str(err.get("type", "Error")), message=str(err.get("message", ""))
-        )
+        return ErrorDetail(type=str(err.get("type", "Error")), message=str(err.get("message", "")))
 
 
 def field_path(loc: Iterable[str | int]) -> str:

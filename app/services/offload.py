@@ -161,7 +161,8 @@ def leg_document(
         message = f"leg {k} does not exist: the plan has {len(legs)} leg(s)"
         if legs:
             message += f", 0 to {len(legs) - 1}"
-        return {"error": {"type": "NotFound", "message": message, "field": "k"}, "status": 404}
+        error = {"type": "NotFound", "message": message, "field": "k", "index": k}
+        return {"error": error, "status": 404}
     leg = legs[k]
     n = math.floor(leg.duration_s / dt_s) + 2
     if n > max_samples:

@@ -52,7 +52,11 @@ def test_api_key_guards_every_v1_route(api: Paused, keyed: TestClient) -> None:
             r = keyed.request(method, path, headers=headers, json={})
             assert r.status_code == 401, (method, path)
             assert r.json() == {
-                "detail": "missing or wrong API key: send it in the X-API-Key header"
+                "detail": {
+                    "type": "Unauthorized",
+                    "message": "missing or wrong API key: send it in the X-API-Key header",
+                    "field": "X-API-Key",
+                }
             }
             assert r.headers["www-authenticate"] == "ApiKey"
 
@@ -84,8 +88,13 @@ def test_body_over_the_limit_is_413(small_body: TestClient) -> None:
     r = small_body.post("/v1/robots", content=body, headers={"content-type": "application/json"})
     assert r.status_code == 413
     assert r.json() == {
-        "detail": "the request body is larger than this service's bound of 2000 bytes "
-        "(CYCLETIME_MAX_BODY_BYTES)"
+        "detail": {
+            "type": "LimitError",
+            "message": "the request body is larger than this service's bound of 2000 bytes "
+            "(CYCLETIME_MAX_BODY_BYTES)",
+            "field": "body",
+            "value": len(body),
+        }
     }
 
 

@@ -303,21 +303,22 @@ def test_a_generated_client_drives_every_operation(
 
     # Errors, each parsed into the generated error model.
     gone = d.op("cancel_job").sync(job.id, client=c)
-    assert isinstance(gone, error) and gone.detail == f"job {job.id} already succeeded"
+    assert isinstance(gone, error) and gone.detail.message == f"job {job.id} already succeeded"
+    assert (gone.detail.type_, gone.detail.field) == ("Conflict", "job_id")
     missing = d.op("get_job").sync("0" * 32, client=c)
-    assert isinstance(missing, error) and missing.detail == f"no job with id {'0' * 32!r}"
+    assert isinstance(missing, error) and missing.detail.message == f"no job with id {'0' * 32!r}"
     no_leg = d.op("get_leg_trajectory_csv").sync(job.id, 99, client=c)
     assert isinstance(no_leg, error) and "does not exist" in no_leg.detail.message
     unauthorized = d.op("list_jobs").sync(client=d.anonymous)
-    assert isinstance(unauthorized, error) and "X-API-Key" in unauthorized.detail
+    assert isinstance(unauthorized, error) and "X-API-Key" in unauthorized.detail.message
     bad = dict(doc, points=[{"id": "p0", "q": [0.0, 0.0, 9.0]}])
     refused = d.op("submit_job").sync(client=c, body=d.model("TaskIn").from_dict(bad))
     assert isinstance(refused, error), refused
-    assert isinstance(refused.detail, d.model("PlannerErrorDetail")), refused.detail
+    assert isinstance(refused.detail, d.model("ErrorDetail")), refused.detail
     assert (refused.detail.field, refused.detail.index) == ("points[0].q[2]", 0)
     issues = d.op("list_jobs").sync_detailed(client=c, limit=0)
     assert issues.status_code == 422
-    assert [i.field for i in issues.parsed.detail] == ["limit"]
+    assert [i.field for i in issues.parsed.detail.issues] == ["limit"]
 
     deleted = d.op("delete_robot").sync_detailed(robot.id, client=c)
     assert deleted.status_code == 204

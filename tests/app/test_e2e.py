@@ -276,11 +276,20 @@ def test_error_cases(server_a: Server, planned: dict[str, Any], ur5_urdf: str) -
         for c in (anon, wrong):
             r = c.get("/v1/jobs")
             assert r.status_code == 401
-            assert r.json()["detail"] == "missing or wrong API key: send it in the X-API-Key header"
+            assert r.json()["detail"] == {
+                "type": "Unauthorized",
+                "message": "missing or wrong API key: send it in the X-API-Key header",
+                "field": "X-API-Key",
+            }
         assert anon.get("/healthz").status_code == 200 and anon.get("/readyz").status_code == 200
     with server_a.client() as c:
         r = c.get("/v1/jobs/" + "0" * 32)
-        assert r.status_code == 404 and r.json()["detail"] == f"no job with id {'0' * 32!r}"
+        assert r.status_code == 404 and r.json()["detail"] == {
+            "type": "NotFound",
+            "message": f"no job with id {'0' * 32!r}",
+            "field": "job_id",
+            "value": "0" * 32,
+        }
         assert c.get("/v1/robots/" + "0" * 32).status_code == 404
         task = _ur5_task(planned["robot_id"])
         task["points"][4]["q"] = [0.0, 0.0, 4.0]
@@ -296,16 +305,19 @@ def test_error_cases(server_a: Server, planned: dict[str, Any], ur5_urdf: str) -
         task["points"][5] = {"id": "p5", "position": [1.0, "x", 0.0]}
         r = c.post("/v1/jobs", json=task)
         assert r.status_code == 422
-        assert [i["field"] for i in r.json()["detail"]] == ["points[5].position[1]"]
+        assert r.json()["detail"]["type"] == "ValidationError"
+        assert [i["field"] for i in r.json()["detail"]["issues"]] == ["points[5].position[1]"]
         big = ur5_urdf + "<!--" + "x" * 100_000 + "-->"
         r = c.post("/v1/robots", json={"urdf": big})
         assert r.status_code == 413 and "CYCLETIME_MAX_URDF_BYTES" in r.json()["detail"]["message"]
         r = c.post("/v1/robots", json={"urdf": big * 10})
-        assert r.status_code == 413 and "CYCLETIME_MAX_BODY_BYTES" in r.json()["detail"]
+        assert r.status_code == 413 and "CYCLETIME_MAX_BODY_BYTES" in r.json()["detail"]["message"]
         r = c.get(f"/v1/jobs/{planned['job_id']}/legs/99/trajectory")
         assert r.status_code == 404 and "does not exist" in r.json()["detail"]["message"]
+        assert r.json()["detail"]["index"] == 99
         r = c.delete(f"/v1/jobs/{planned['job_id']}")
-        assert r.status_code == 409 and r.json()["detail"].endswith("already succeeded")
+        assert r.status_code == 409 and r.json()["detail"]["type"] == "Conflict"
+        assert r.json()["detail"]["message"].endswith("already succeeded")
         # A job cancelled right away has no result.
         jid = c.post("/v1/jobs", json=_ur5_task(planned["robot_id"]) | {"name": "x"}).json()["id"]
         assert c.delete(f"/v1/jobs/{jid}").status_code in (200, 202)
@@ -313,7 +325,7 @@ def test_error_cases(server_a: Server, planned: dict[str, Any], ur5_urdf: str) -
         r = c.get(f"/v1/jobs/{jid}/result")
         assert (
             r.status_code == 409
-            and r.json()["detail"] == f"job {jid} is cancelled: it has no result"
+            and r.json()["detail"]["message"] == f"job {jid} is cancelled: it has no result"
         )
 
 

@@ -24,7 +24,13 @@ from app.schemas.planning import EXAMPLE_TASK, EXAMPLE_URDF
 from tests.app._hardening import Server, inject_succeeded
 
 KEY = "access-test-key-0123"
-UNAUTHORIZED = {"detail": "missing or wrong API key: send it in the X-API-Key header"}
+UNAUTHORIZED = {
+    "detail": {
+        "type": "Unauthorized",
+        "message": "missing or wrong API key: send it in the X-API-Key header",
+        "field": "X-API-Key",
+    }
+}
 
 
 @dataclass

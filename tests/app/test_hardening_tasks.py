@@ -56,10 +56,11 @@ def _post(c: httpx.Client, body: dict[str, Any] | str) -> tuple[httpx.Response, 
 def _where(r: httpx.Response) -> tuple[str, int | None, str]:
     """(field, point index, message) of a 422: a schema issue or a planner/limit error."""
     detail = r.json()["detail"]
-    if isinstance(detail, list):
-        field = detail[0]["field"]
+    if detail["type"] == "ValidationError":
+        first = detail["issues"][0]
+        field = first["field"]
         index = int(field.split("[", 2)[1].split("]")[0]) if field.startswith("points[") else None
-        return field, index, detail[0]["msg"]
+        return field, index, first["msg"]
     return detail.get("field"), detail.get("index"), detail["message"]
 
 
@@ -319,7 +320,9 @@ def test_a_flood_of_points_is_refused_before_parsing(server: Server, client: htt
     assert 14e6 < len(body) < 16 * 2**20
     r, elapsed = _post(client, body)
     assert r.status_code == 413, r.text[:300]
-    assert "JSON separators" in r.json()["detail"] and "CYCLETIME_MAX_POINTS" in r.json()["detail"]
+    d = r.json()["detail"]
+    assert d["type"] == "LimitError" and "JSON separators" in d["message"]
+    assert "CYCLETIME_MAX_POINTS" in d["message"]
     assert elapsed < FAST_S
     assert (memory_kb(pid)[0] - rss0) / 1024 < 100
 

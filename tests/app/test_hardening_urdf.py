@@ -220,7 +220,7 @@ def _hostile(trap: Trap) -> dict[str, tuple[str, int, str]]:
 
 def _message(r: httpx.Response) -> str:
     detail = r.json()["detail"]
-    return str(detail["message"] if isinstance(detail, dict) else detail)
+    return str(detail["message"])
 
 
 def test_hostile_urdfs_get_a_4xx_fast(env: Env, capsys: pytest.CaptureFixture[str]) -> None:

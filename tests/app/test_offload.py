@@ -123,6 +123,9 @@ def test_helper_failure_is_503(api: Paused) -> None:
     r = api.client.post("/v1/robots", json={"urdf": EXAMPLE_URDF})
     assert r.status_code == 503
     assert r.json() == {
-        "detail": "the service could not finish the request: "
-        "the helper process working on the request died"
+        "detail": {
+            "type": "ServiceUnavailable",
+            "message": "the service could not finish the request: "
+            "the helper process working on the request died",
+        }
     }

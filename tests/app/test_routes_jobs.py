@@ -85,7 +85,14 @@ def test_unknown_job_is_404(api: Paused) -> None:
     for path in ("", "/result", "/legs/0/trajectory", "/plot.png"):
         r = api.client.get(f"/v1/jobs/{jid}{path}")
         assert r.status_code == 404, path
-        assert r.json() == {"detail": f"no job with id {jid!r}"}
+        assert r.json() == {
+            "detail": {
+                "type": "NotFound",
+                "message": f"no job with id {jid!r}",
+                "field": "job_id",
+                "value": jid,
+            }
+        }
     assert api.client.delete(f"/v1/jobs/{jid}").status_code == 404
 
 
@@ -95,7 +102,12 @@ def test_unfinished_job_has_no_result(api: Paused) -> None:
     for path in ("/result", "/legs/0/trajectory", "/plot.png"):
         r = api.client.get(f"/v1/jobs/{jid}{path}")
         assert r.status_code == 409
-        assert r.json()["detail"] == f"job {jid} is queued: it has no result"
+        assert r.json()["detail"] == {
+            "type": "Conflict",
+            "message": f"job {jid} is queued: it has no result",
+            "field": "job_id",
+            "value": jid,
+        }
 
 
 def test_cancel_queued(api: Paused) -> None:
@@ -112,7 +124,7 @@ def test_cancel_finished_is_409(api: Paused) -> None:
     """A succeeded job cannot be cancelled."""
     r = api.client.delete(f"/v1/jobs/{api.finished_id}")
     assert r.status_code == 409
-    assert r.json()["detail"] == f"job {api.finished_id} already succeeded"
+    assert r.json()["detail"]["message"] == f"job {api.finished_id} already succeeded"
 
 
 def test_result(api: Paused) -> None:
@@ -168,13 +180,17 @@ def test_leg_trajectory_errors(api: Paused) -> None:
     n = len(api.result["legs"])
     r = api.client.get(f"{url}/{n}/trajectory")
     assert r.status_code == 404
-    assert (
-        r.json()["detail"]["message"]
-        == f"leg {n} does not exist: the plan has {n} leg(s), 0 to {n - 1}"
-    )
+    assert r.json()["detail"] == {
+        "type": "NotFound",
+        "message": f"leg {n} does not exist: the plan has {n} leg(s), 0 to {n - 1}",
+        "field": "k",
+        "index": n,
+    }
     for dt in (0, -1, 2.0, "x"):
         r = api.client.get(f"{url}/0/trajectory", params={"dt": dt})
-        assert r.status_code == 422 and r.json()["detail"][0]["field"] == "dt"
+        assert r.status_code == 422 and r.json()["detail"]["issues"][0]["field"] == "dt"
+        assert r.json()["detail"]["type"] == "ValidationError"
+        assert r.json()["detail"]["field"] == "dt"
     assert api.client.get(f"{url}/-1/trajectory").status_code == 422
     api.override(max_trajectory_samples=10)
     r = api.client.get(f"{url}/0/trajectory", params={"dt": 0.001})
@@ -223,9 +239,13 @@ def test_schema_errors_name_the_field(api: Paused, change: dict[str, Any], field
     """Schema violations are 422 listing each issue with its field path."""
     r = api.client.post("/v1/jobs", json=_task(**change))
     assert r.status_code == 422, r.text
-    issues = r.json()["detail"]
+    detail = r.json()["detail"]
+    issues = detail["issues"]
     assert field in [i["field"] for i in issues], issues
     assert all(i["loc"][0] == "body" and i["msg"] for i in issues)
+    assert detail["type"] == "ValidationError" and detail["message"].startswith(issues[0]["msg"])
+    if len(issues) > 1:
+        assert f"(and {len(issues) - 1} more issue" in detail["message"]
 
 
 def test_nan_and_inf_are_rejected(api: Paused) -> None:
@@ -233,14 +253,16 @@ def test_nan_and_inf_are_rejected(api: Paused) -> None:
     body = json.dumps(_task()).replace("0.95", "NaN", 1).replace("0.2", "Infinity", 1)
     r = api.client.post("/v1/jobs", content=body, headers={"content-type": "application/json"})
     assert r.status_code == 422
-    fields = [i["field"] for i in r.json()["detail"]]
+    fields = [i["field"] for i in r.json()["detail"]["issues"]]
     assert "points[0].position[0]" in fields and "points[0].position[1]" in fields
 
 
 def test_malformed_json_is_422(api: Paused) -> None:
     """A body that is not JSON is a 422 pointing at the body."""
     r = api.client.post("/v1/jobs", content=b"{nope", headers={"content-type": "application/json"})
-    assert r.status_code == 422 and r.json()["detail"][0]["type"] == "json_invalid"
+    assert r.status_code == 422 and r.json()["detail"]["issues"][0]["type"] == "json_invalid"
+    assert r.json()["detail"]["type"] == "ValidationError"
+    assert r.json()["detail"]["message"].startswith("the body is not valid JSON")
 
 
 @pytest.mark.parametrize(
@@ -389,7 +411,7 @@ def test_urdf_file_is_refused_naming_the_field(api: Paused, robot: dict[str, Any
     before = len(api.store.list_jobs(limit=1000))
     r = api.client.post("/v1/jobs", json=_task(robot=robot))
     assert r.status_code == 422, r.text
-    issues = r.json()["detail"]
+    issues = r.json()["detail"]["issues"]
     assert [i["field"] for i in issues] == ["robot.urdf_file"], issues
     msg = issues[0]["msg"]
     assert msg.startswith("robot.urdf_file: the API does not read files on the server")
@@ -411,8 +433,9 @@ def test_non_json_bodies_are_415_naming_the_content_type(api: Paused, content_ty
     r = api.client.post("/v1/jobs", content=body, headers={"content-type": content_type})
     assert r.status_code == 415, r.text
     detail = r.json()["detail"]
-    assert f"unsupported content type {content_type!r}" in detail
-    assert "Content-Type: application/json" in detail
+    assert detail["type"] == "UnsupportedMediaType"
+    assert f"unsupported content type {content_type!r}" in detail["message"]
+    assert "Content-Type: application/json" in detail["message"]
     assert len(api.store.list_jobs(limit=1000)) == before
 
 
@@ -425,7 +448,7 @@ def test_json_content_types_and_a_missing_header(api: Paused) -> None:
         r = api.client.post("/v1/jobs", content=body, headers={"content-type": ct})
         assert r.status_code == 202, (ct, r.text)
     r = api.client.post("/v1/jobs", content=body)
-    assert r.status_code == 415 and "no Content-Type header" in r.json()["detail"]
+    assert r.status_code == 415 and "no Content-Type header" in r.json()["detail"]["message"]
     r = api.client.post("/v1/jobs")
     assert r.status_code == 422, r.text
     assert "415" in api.app.openapi()["paths"]["/v1/jobs"]["post"]["responses"]

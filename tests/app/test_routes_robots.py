@@ -65,7 +65,14 @@ def test_create_get_delete(api: Paused) -> None:
     assert rid in [x["id"] for x in api.client.get("/v1/robots").json()["robots"]]
     assert api.client.delete(f"/v1/robots/{rid}").status_code == 204
     r = api.client.get(f"/v1/robots/{rid}")
-    assert r.status_code == 404 and r.json() == {"detail": f"no robot with id {rid!r}"}
+    assert r.status_code == 404 and r.json() == {
+        "detail": {
+            "type": "NotFound",
+            "message": f"no robot with id {rid!r}",
+            "field": "robot_id",
+            "value": rid,
+        }
+    }
     assert api.client.delete(f"/v1/robots/{rid}").status_code == 404
 
 
@@ -73,7 +80,8 @@ def test_builtin_cannot_be_deleted(api: Paused) -> None:
     """DELETE of a built-in robot answers 409."""
     r = api.client.delete("/v1/robots/builtin:arm3")
     assert r.status_code == 409
-    assert "built-in robot" in r.json()["detail"]
+    assert r.json()["detail"]["type"] == "Conflict"
+    assert "built-in robot" in r.json()["detail"]["message"]
 
 
 def test_vendor_urdf_reduced_to_three_axes(api: Paused, ur5_urdf: str) -> None:
@@ -129,7 +137,7 @@ def test_bad_bodies_are_422_with_field_path(
     """Schema violations answer 422 naming the field path."""
     r = api.client.post("/v1/robots", json=body)
     assert r.status_code == 422, r.text
-    fields = [i["field"] for i in r.json()["detail"]]
+    fields = [i["field"] for i in r.json()["detail"]["issues"]]
     assert any(f.startswith(field) for f in fields), fields
 
 
@@ -159,13 +167,13 @@ def test_urdf_file_is_refused_naming_the_field(api: Paused) -> None:
     naming urdf_file and saying the API takes the URDF text; the file is never read."""
     r = api.client.post("/v1/robots", json={"urdf_file": "/etc/hostname"})
     assert r.status_code == 422, r.text
-    issues = {i["field"]: i for i in r.json()["detail"]}
+    issues = {i["field"]: i for i in r.json()["detail"]["issues"]}
     assert issues["urdf_file"]["type"] == "urdf_file_not_accepted"
     assert "does not read files on the server" in issues["urdf_file"]["msg"]
     assert "URDF text as 'urdf'" in issues["urdf_file"]["msg"]
     r = api.client.post("/v1/robots", json={"urdf": EXAMPLE_URDF, "urdf_file": "x.urdf"})
     assert r.status_code == 422
-    assert [i["field"] for i in r.json()["detail"]] == ["urdf_file"]
+    assert [i["field"] for i in r.json()["detail"]["issues"]] == ["urdf_file"]
 
 
 @pytest.mark.parametrize("content_type", ["application/x-www-form-urlencoded", "text/plain"])
@@ -176,7 +184,12 @@ def test_non_json_bodies_are_415_naming_the_content_type(api: Paused, content_ty
     r = api.client.post("/v1/robots", content=body, headers={"content-type": content_type})
     assert r.status_code == 415, r.text
     detail = r.json()["detail"]
-    assert repr(content_type) in detail and "application/json" in detail
+    assert (detail["type"], detail["field"], detail["value"]) == (
+        "UnsupportedMediaType",
+        "Content-Type",
+        content_type,
+    )
+    assert repr(content_type) in detail["message"] and "application/json" in detail["message"]
     assert "415" in api.app.openapi()["paths"]["/v1/robots"]["post"]["responses"]
     r = api.client.post("/v1/robots", content=body, headers={"content-type": "application/json"})
     assert r.status_code == 201, r.text

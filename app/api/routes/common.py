@@ -5,8 +5,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi import HTTPException, Response
+from fastapi import Response
 
+from app.api.errors import http_error
 from app.jobs.models import JobRecord, JobState
 from app.jobs.store import JobStore
 from app.schemas.errors import ErrorResponse
@@ -34,7 +35,7 @@ def job_or_404(store: JobStore, job_id: str) -> JobRecord:
     """The job ``job_id``, or a 404."""
     job = store.get_job(job_id)
     if job is None:
-        raise HTTPException(404, detail=f"no job with id {job_id!r}")
+        raise http_error(404, f"no job with id {job_id!r}", field="job_id", value=job_id)
     return job
 
 
@@ -51,5 +52,7 @@ def succeeded(store: JobStore, job_id: str) -> tuple[JobRecord, str]:
             where += ")"
         else:
             where = job.state.value
-        raise HTTPException(409, detail=f"job {job_id} is {where}: it has no result")
+        raise http_error(
+            409, f"job {job_id} is {where}: it has no result", field="job_id", value=job_id
+        )
     return job, result

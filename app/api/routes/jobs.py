@@ -5,11 +5,17 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Body, Depends, HTTPException, Path, Query, Request, Response, status
+from fastapi import APIRouter, Body, Depends, Path, Query, Request, Response, status
 
 import planner
 from app.api.deps import HelpersDep, ManagerDep, SettingsDep, StoreDep, require_json_body
-from app.api.errors import HELPER_RESPONSES, JSON_BODY_RESPONSES, QUEUE_FULL_RESPONSES
+from app.api.errors import (
+    HELPER_RESPONSES,
+    JSON_BODY_RESPONSES,
+    QUEUE_FULL_RESPONSES,
+    helper_error,
+    http_error,
+)
 from app.api.routes.common import NON_JSON, NOT_FOUND, NOT_READY, job_or_404, succeeded
 from app.core.config import Settings
 from app.jobs.models import JobState
@@ -100,7 +106,7 @@ def submit_job(
     doc = task.as_dict()
     checked = helpers.call(check_task, doc)
     if "error" in checked:
-        raise HTTPException(422, detail=checked["error"])
+        raise helper_error(checked)
     check_robot_limits(task, int(checked["ok"]["dof"]), settings)
     job = enqueue(
         store,
@@ -148,7 +154,7 @@ async def get_job(job_id: str, request: Request) -> Response:
     store: JobStore = request.app.state.store
     job = store.get_job(job_id, reader=True)
     if job is None:
-        raise HTTPException(404, detail=f"no job with id {job_id!r}")
+        raise http_error(404, f"no job with id {job_id!r}", field="job_id", value=job_id)
     return Response(content=convert.job_status_json(job), media_type="application/json")
 
 
@@ -194,7 +200,7 @@ def _leg(
         leg_document, task, result, job_id, k, dt, settings.max_trajectory_samples, fmt, tool_pose
     )
     if "error" in out:
-        raise HTTPException(out.get("status", 422), detail=out["error"])
+        raise helper_error(out)
     text: str = out["ok"]
     return text
 
@@ -291,7 +297,7 @@ def get_plot(job_id: str, store: StoreDep, helpers: HelpersDep) -> Response:
     if png is None:
         out = helpers.call(render_plot, result, store.get_task_text(job_id))
         if "error" in out:
-            raise HTTPException(422, detail=out["error"])
+            raise helper_error(out)
         png = out["ok"]
         store.set_plot(job_id, png)
     return Response(content=png, media_type="image/png")
@@ -310,12 +316,16 @@ def cancel_job(job_id: str, response: Response, store: StoreDep, manager: Manage
     """Cancel a job: a queued one at once, a running one after the pairs in flight."""
     job = job_or_404(store, job_id)
     if job.state in (JobState.SUCCEEDED, JobState.FAILED):
-        raise HTTPException(409, detail=f"job {job_id} already {job.state.value}")
+        raise http_error(
+            409, f"job {job_id} already {job.state.value}", field="job_id", value=job_id
+        )
     after = store.request_cancel(job_id)
     assert after is not None
     if after.state is JobState.RUNNING:
         response.status_code = status.HTTP_202_ACCEPTED
         manager.wake()
     elif after.state in (JobState.SUCCEEDED, JobState.FAILED):  # it ended meanwhile
-        raise HTTPException(409, detail=f"job {job_id} already {after.state.value}")
+        raise http_error(
+            409, f"job {job_id} already {after.state.value}", field="job_id", value=job_id
+        )
     return convert.job_status(after)

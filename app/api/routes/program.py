@@ -8,10 +8,10 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, HTTPException, Query, Response
+from fastapi import APIRouter, Query, Response
 
 from app.api.deps import HelpersDep, SettingsDep, StoreDep
-from app.api.errors import HELPER_RESPONSES
+from app.api.errors import HELPER_RESPONSES, helper_error
 from app.api.routes.common import NON_JSON, NOT_READY, succeeded
 from app.core.config import Settings
 from app.jobs.store import JobStore
@@ -107,7 +107,7 @@ def _program(
         program_document, task, result, format, period_s, settings.max_trajectory_samples
     )
     if "error" in out:
-        raise HTTPException(422, detail=out["error"])
+        raise helper_error(out)
     return Response(
         content=out["ok"],
         media_type=_MEDIA_TYPES[format],

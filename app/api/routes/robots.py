@@ -7,7 +7,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Body, Depends, HTTPException, Query, Response, status
 
 from app.api.deps import BuiltinsDep, HelpersDep, SettingsDep, StoreDep, require_json_body
-from app.api.errors import HELPER_RESPONSES, JSON_BODY_RESPONSES
+from app.api.errors import HELPER_RESPONSES, JSON_BODY_RESPONSES, helper_error, http_error
 from app.jobs.models import RobotRecord
 from app.schemas.errors import ErrorResponse
 from app.schemas.planning import EXAMPLE_URDF, RobotIn
@@ -69,6 +69,10 @@ def _builtin(name: str, out: dict[str, Any], include_urdf: bool = False) -> Robo
     )
 
 
+def _no_robot(robot_id: str) -> HTTPException:
+    return http_error(404, f"no robot with id {robot_id!r}", field="robot_id", value=robot_id)
+
+
 @router.post(
     "",
     status_code=status.HTTP_201_CREATED,
@@ -92,7 +96,7 @@ def create_robot(
     options = convert.robot_options(body)
     out = helpers.call(inspect_robot, {"urdf": body.urdf, **options})
     if "error" in out:
-        raise HTTPException(422, detail=out["error"])
+        raise helper_error(out)
     summary = out["ok"]
     rec = store.create_robot(
         name=body.name or summary["name"], urdf=body.urdf, options=options, summary=summary
@@ -126,7 +130,7 @@ def get_robot(
         rec = store.get_robot(robot_id)
         if rec is not None:
             return _stored(rec, include_urdf)
-    raise HTTPException(404, detail=f"no robot with id {robot_id!r}")
+    raise _no_robot(robot_id)
 
 
 @router.delete(
@@ -140,7 +144,12 @@ def get_robot(
 def delete_robot(robot_id: str, store: StoreDep) -> Response:
     """Delete a stored robot (jobs that used it keep their own copy)."""
     if robot_id.startswith(BUILTIN_PREFIX):
-        raise HTTPException(409, detail=f"{robot_id!r} is a built-in robot and cannot be deleted")
+        raise http_error(
+            409,
+            f"{robot_id!r} is a built-in robot and cannot be deleted",
+            field="robot_id",
+            value=robot_id,
+        )
     if not store.delete_robot(robot_id):
-        raise HTTPException(404, detail=f"no robot with id {robot_id!r}")
+        raise _no_robot(robot_id)
     return Response(status_code=status.HTTP_204_NO_CONTENT)
