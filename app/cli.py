@@ -26,6 +26,7 @@ import time
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
+from app.core.version import version
 from planner import PlanCallbacks
 
 if TYPE_CHECKING:
@@ -64,6 +65,9 @@ def _parser() -> argparse.ArgumentParser:
         description="Minimum cycle time planning for drilling and spot-welding robots.",
     )
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
+    parser.add_argument(
+        "--version", action="version", version=f"cycletime {version()}", help="print the version"
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     tr = sub.add_parser(
         "transfer",

@@ -13,7 +13,6 @@ from __future__ import annotations
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from importlib import metadata
 
 from fastapi import FastAPI
 from fastapi.routing import APIRoute
@@ -27,6 +26,7 @@ from app.api.main import api_router
 from app.api.routes import health
 from app.core.config import Settings, get_settings
 from app.core.logging import configure_logging, log_in_background
+from app.core.version import version
 from app.jobs.manager import JobManager
 from app.jobs.store import JobStore
 from app.services.offload import HelperPool
@@ -69,13 +69,6 @@ def _operation_id(route: APIRoute) -> str:
     return route.name
 
 
-def _version() -> str:
-    try:
-        return metadata.version("cycletime")
-    except metadata.PackageNotFoundError:  # pragma: no cover - not installed
-        return "0.0.0"
-
-
 def create_app(settings: Settings | None = None, *, fast_reads: bool = True) -> FastAPI:
     """Build the application.
 
@@ -108,7 +101,7 @@ def create_app(settings: Settings | None = None, *, fast_reads: bool = True) -> 
         app.state.builtins = BuiltinRobots()
         logger.info(
             "cycletime %s: data in %s, %d worker(s) per job, API key %s",
-            _version(),
+            version(),
             settings.data_dir,
             settings.workers,
             "required" if settings.api_key else "not required",
@@ -126,7 +119,7 @@ def create_app(settings: Settings | None = None, *, fast_reads: bool = True) -> 
     app = FastAPI(
         generate_unique_id_function=_operation_id,
         title="cycletime",
-        version=_version(),
+        version=version(),
         summary="Minimum cycle time planning for drilling and spot-welding robots.",
         description=DESCRIPTION,
         openapi_tags=TAGS,

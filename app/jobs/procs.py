@@ -34,6 +34,7 @@ from collections.abc import Callable
 from importlib import metadata
 from typing import Any, TypeVar
 
+from app.core.version import version as cycletime_version
 from planner import PlannerError, Robot, make_executor
 
 __all__ = [
@@ -447,7 +448,7 @@ class DaskPairExecutor(cf.Executor):
 
     def _check_workers(self) -> None:
         """Every worker must have cycletime installed; a different version is only logged."""
-        ours = _cycletime_version()
+        ours = cycletime_version()
         theirs = self._client.run(metadata.version, "cycletime", on_error="return")
         for worker, version in sorted(theirs.items()):
             if isinstance(version, BaseException):
@@ -465,13 +466,6 @@ class DaskPairExecutor(cf.Executor):
 
     def _unavailable(self, message: str) -> ExecutorUnavailableError:
         return ExecutorUnavailableError(message, field="CYCLETIME_EXECUTOR", value=self.address)
-
-
-def _cycletime_version() -> str:
-    try:
-        return metadata.version("cycletime")
-    except metadata.PackageNotFoundError:  # pragma: no cover - running from a bare checkout
-        return "unknown"
 
 
 def probe_executor(executor: str, *, workers: int, timeout_s: float = PROBE_TIMEOUT_S) -> str:

@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
-from pydantic import BaseModel
+from pydantic import BaseModel, Field
 
 __all__ = ["Health", "Readiness"]
 
 
 class Health(BaseModel):
-    """The process answers."""
+    """The process answers, and which version it runs."""
 
     status: str
+    version: str = Field(description="The cycletime version (the OpenAPI info.version too).")
 
 
 class Readiness(BaseModel):

@@ -197,3 +197,12 @@ def test_second_server_on_the_same_data_dir_is_refused(tmp_path: Path) -> None:
         TestClient(create_app(settings)),
     ):
         pass
+
+
+def test_version_in_healthz_and_openapi(api: Paused) -> None:
+    """/healthz and the OpenAPI info name the same version as `cycletime --version`."""
+    from app.core.version import version
+
+    r = api.client.get("/healthz")
+    assert r.status_code == 200 and r.json() == {"status": "ok", "version": version()}
+    assert api.app.openapi()["info"]["version"] == version() != "0.0.0"

@@ -354,3 +354,23 @@ def test_export_of_a_builtin_robot_needs_no_task(
     assert "6 joints" in capsys.readouterr().err
     assert main(["export", str(result), "--period", "0"]) == 2
     assert "period_s" in capsys.readouterr().err
+
+
+def test_version(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    """`cycletime --version` prints the installed package's version; a bare checkout (not
+    installed) falls back to pyproject.toml's."""
+    import tomllib
+    from importlib import metadata
+
+    from app.core import version as v
+
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out == f"cycletime {metadata.version('cycletime')}\n"
+
+    def missing(name: str) -> str:
+        raise metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(metadata, "version", missing)
+    pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
+    expected = tomllib.loads(pyproject.read_text())["project"]["version"]
+    assert v.version.__wrapped__() == expected

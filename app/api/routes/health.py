@@ -7,6 +7,7 @@ import sqlite3
 from fastapi import APIRouter, Response
 
 from app.api.deps import HelpersDep, ManagerDep, SettingsDep, StoreDep
+from app.core.version import version
 from app.jobs.models import JobState
 from app.jobs.procs import probe_executor
 from app.schemas.health import Health, Readiness
@@ -18,8 +19,8 @@ router = APIRouter(tags=["health"])
 
 @router.get("/healthz", response_model=Health)
 def get_health() -> Health:
-    """Liveness: the process answers."""
-    return Health(status="ok")
+    """Liveness: the process answers (with its version)."""
+    return Health(status="ok", version=version())
 
 
 @router.get("/readyz", response_model=Readiness, responses={503: {"model": Readiness}})
