@@ -7,15 +7,13 @@ database, and task builders with the cheapest planning options.
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import httpx
-
 from app.jobs.store import JobStore, dumps_result
 from tests.app.test_e2e import Server, _alive, _descendants
+from tests.helpers import FINAL, wait_job
 
 __all__ = [
     "FINAL",
@@ -30,8 +28,6 @@ __all__ = [
     "task",
     "wait_job",
 ]
-
-FINAL = ("succeeded", "failed", "cancelled")
 
 LINE_ONLY: dict[str, Any] = {"transfer": {"optimizer": "none"}}
 """The cheapest transfers: the straight joint line, timed."""
@@ -73,25 +69,6 @@ def memory_kb(pid: int) -> tuple[int, int]:
 def family_memory(pid: int) -> dict[int, tuple[int, int]]:
     """pid -> (current, peak) resident kB of a process and each of its descendants."""
     return {p: memory_kb(p) for p in {pid, *descendants(pid)}}
-
-
-def wait_job(
-    c: httpx.Client,
-    jid: str,
-    until: Callable[[dict[str, Any]], bool] = lambda j: j["state"] in FINAL,
-    timeout_s: float = 120.0,
-    poll_s: float = 0.05,
-) -> dict[str, Any]:
-    """Poll a job's status until ``until(status)``; fails the test after ``timeout_s``."""
-    t0 = time.monotonic()
-    while True:
-        r = c.get(f"/v1/jobs/{jid}")
-        assert r.status_code == 200, r.text
-        job = dict(r.json())
-        if until(job):
-            return job
-        assert time.monotonic() - t0 < timeout_s, job
-        time.sleep(poll_s)
 
 
 def store_of(server: Server) -> JobStore:

@@ -19,7 +19,7 @@ import sqlite3
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -28,10 +28,10 @@ import numpy as np
 import pytest
 
 from tests.app.conftest import UR5_ARM, UR5_WRIST
+from tests.helpers import wait_job
 
 ROOT = Path(__file__).resolve().parents[2]
 KEY = "e2e-secret-key"
-FINAL = ("succeeded", "failed", "cancelled")
 
 
 def _free_port() -> int:
@@ -146,20 +146,6 @@ def _ur5_task(robot_id: str) -> dict[str, Any]:
     return {"name": "ur5 e2e", "robot": {"id": robot_id}, "points": points}
 
 
-def _wait(
-    c: httpx.Client, jid: str, until: Callable[[dict[str, Any]], bool], timeout_s: float = 120
-) -> dict[str, Any]:
-    t0 = time.monotonic()
-    while True:
-        r = c.get(f"/v1/jobs/{jid}")
-        assert r.status_code == 200, r.text
-        job = dict(r.json())
-        if until(job):
-            return job
-        assert time.monotonic() - t0 < timeout_s, job
-        time.sleep(0.02)
-
-
 def _upload_ur5(c: httpx.Client, urdf: str) -> str:
     r = c.post(
         "/v1/robots",
@@ -199,7 +185,7 @@ def planned(server_a: Server, ur5_urdf: str) -> dict[str, Any]:
         assert r.status_code == 202, r.text
         assert r.headers["location"] == f"/v1/jobs/{r.json()['id']}"
         jid = r.json()["id"]
-        job = _wait(c, jid, lambda j: j["state"] in FINAL)
+        job = wait_job(c, jid)
         assert job["state"] == "succeeded", job
         result = c.get(f"/v1/jobs/{jid}/result").json()
     return {"robot_id": rid, "job_id": jid, "job": job, "result": result}
@@ -233,7 +219,7 @@ def test_resubmission_is_served_from_the_store(server_a: Server, planned: dict[s
     """The same task again computes no pair and gives the same plan."""
     with server_a.client() as c:
         jid = c.post("/v1/jobs", json=_ur5_task(planned["robot_id"])).json()["id"]
-        assert _wait(c, jid, lambda j: j["state"] in FINAL)["state"] == "succeeded"
+        assert wait_job(c, jid)["state"] == "succeeded"
         res = c.get(f"/v1/jobs/{jid}/result").json()
     assert res["matrix"]["pairs_computed"] == 0 and res["matrix"]["pairs_reused"] == 28
     for key in ("order", "cycle_time_s", "matrix_s"):
@@ -249,7 +235,7 @@ def test_concurrent_status_polls_while_a_job_runs(server_a: Server) -> None:
     }
     with server_a.client() as c:
         jid = c.post("/v1/jobs", json=task).json()["id"]
-        _wait(c, jid, lambda j: j["state"] == "running")
+        wait_job(c, jid, lambda j: j["state"] == "running")
 
         def poll(_: int) -> tuple[int, str, float]:
             with server_a.client() as mine:
@@ -261,7 +247,10 @@ def test_concurrent_status_polls_while_a_job_runs(server_a: Server) -> None:
             got = list(pool.map(poll, range(50)))
         running_after = c.get(f"/v1/jobs/{jid}").json()["state"]
         c.delete(f"/v1/jobs/{jid}")  # done with it
-        assert _wait(c, jid, lambda j: j["state"] in FINAL)["state"] in ("succeeded", "cancelled")
+        assert wait_job(c, jid)["state"] in (
+            "succeeded",
+            "cancelled",
+        )
     assert [code for code, _, _ in got] == [200] * 50
     assert {state for _, state, _ in got} <= {"running", "succeeded"}
     assert running_after in ("running", "succeeded")
@@ -321,7 +310,7 @@ def test_error_cases(server_a: Server, planned: dict[str, Any], ur5_urdf: str) -
         # A job cancelled right away has no result.
         jid = c.post("/v1/jobs", json=_ur5_task(planned["robot_id"]) | {"name": "x"}).json()["id"]
         assert c.delete(f"/v1/jobs/{jid}").status_code in (200, 202)
-        assert _wait(c, jid, lambda j: j["state"] in FINAL)["state"] == "cancelled"
+        assert wait_job(c, jid)["state"] == "cancelled"
         r = c.get(f"/v1/jobs/{jid}/result")
         assert (
             r.status_code == 409
@@ -338,7 +327,7 @@ def test_kill9_mid_fill_resumes_with_the_same_result(
         with server.client(key=None) as c:
             rid = _upload_ur5(c, ur5_urdf)
             jid = c.post("/v1/jobs", json=_ur5_task(rid)).json()["id"]
-            job = _wait(c, jid, lambda j: 0 < j["progress"]["pairs_done"] < 24)
+            job = wait_job(c, jid, lambda j: 0 < j["progress"]["pairs_done"] < 24)
         family = server.kill9()
         assert family, "the server had no job processes"
         t0 = time.monotonic()
@@ -353,7 +342,7 @@ def test_kill9_mid_fill_resumes_with_the_same_result(
 
         server.start()
         with server.client(key=None) as c:
-            job = _wait(c, jid, lambda j: j["state"] in FINAL)
+            job = wait_job(c, jid)
             assert job["state"] == "succeeded" and job["attempt"] == 2
             res = c.get(f"/v1/jobs/{jid}/result").json()
     finally:
@@ -382,7 +371,7 @@ def test_lazy_job_resumes_after_kill9_reusing_its_pairs(tmp_path: Path) -> None:
     try:
         with server.client(key=None) as c:
             ref_id = c.post("/v1/jobs", json=_lazy_task() | {"name": "reference"}).json()["id"]
-            ref_job = _wait(c, ref_id, lambda j: j["state"] in FINAL)
+            ref_job = wait_job(c, ref_id)
             assert ref_job["state"] == "succeeded", ref_job
             ref = c.get(f"/v1/jobs/{ref_id}/result").json()
             assert ref["matrix"]["mode"] == "lazy" and ref["matrix"]["rounds"] >= 2
@@ -394,7 +383,7 @@ def test_lazy_job_resumes_after_kill9_reusing_its_pairs(tmp_path: Path) -> None:
         ).start()
         with server.client(key=None) as c:
             jid = c.post("/v1/jobs", json=_lazy_task()).json()["id"]
-            job = _wait(c, jid, lambda j: j["progress"]["pairs_done"] >= 6)
+            job = wait_job(c, jid, lambda j: j["progress"]["pairs_done"] >= 6)
             assert job["state"] == "running" and "round" in job["stage"], job
         family = server.kill9()
         t0 = time.monotonic()
@@ -407,7 +396,7 @@ def test_lazy_job_resumes_after_kill9_reusing_its_pairs(tmp_path: Path) -> None:
         assert stored > 0
         server.start()
         with server.client(key=None) as c:
-            job = _wait(c, jid, lambda j: j["state"] in FINAL)
+            job = wait_job(c, jid)
             assert job["state"] == "succeeded", job
             res = c.get(f"/v1/jobs/{jid}/result").json()
     finally:

@@ -18,31 +18,9 @@ from app.jobs.store import JobStore
 from app.main import create_app
 from app.schemas.planning import EXAMPLE_AXIS_TASK, EXAMPLE_TASK
 from tests.app.conftest import make_settings
+from tests.helpers import FINAL, submit_job, wait_job
 
 MakeClient = Callable[..., TestClient]
-FINAL = ("succeeded", "failed", "cancelled")
-
-
-def _wait(
-    client: TestClient, jid: str, until: Callable[[dict[str, Any]], bool], timeout_s: float = 60
-) -> dict[str, Any]:
-    t0 = time.monotonic()
-    while True:
-        job = dict(client.get(f"/v1/jobs/{jid}").json())
-        if until(job):
-            return job
-        assert time.monotonic() - t0 < timeout_s, job
-        time.sleep(0.02)
-
-
-def _final(client: TestClient, jid: str) -> dict[str, Any]:
-    return _wait(client, jid, lambda j: j["state"] in FINAL)
-
-
-def _submit(client: TestClient, doc: dict[str, Any]) -> str:
-    r = client.post("/v1/jobs", json=doc)
-    assert r.status_code == 202, r.text
-    return str(r.json()["id"])
 
 
 def _slow_task() -> dict[str, Any]:
@@ -56,8 +34,8 @@ def _slow_task() -> dict[str, Any]:
 def test_run_resubmit_and_extend(make_client: MakeClient, example_result: dict[str, Any]) -> None:
     """A job runs to the planner's result; resubmitting it, or adding a point, reuses pairs."""
     client = make_client()
-    jid = _submit(client, EXAMPLE_TASK)
-    job = _final(client, jid)
+    jid = submit_job(client, EXAMPLE_TASK)["id"]
+    job = wait_job(client, jid)
     assert job["state"] == "succeeded", job
     assert job["attempt"] == 1 and job["started_at"] and job["finished_at"]
     total = example_result["matrix"]["pairs_total"]
@@ -66,14 +44,16 @@ def test_run_resubmit_and_extend(make_client: MakeClient, example_result: dict[s
     for key in ("order", "cycle_time_s", "matrix_s"):
         assert res[key] == example_result[key], key
 
-    again = _final(client, _submit(client, EXAMPLE_TASK))
+    again = wait_job(client, submit_job(client, EXAMPLE_TASK)["id"])
     res2 = client.get(f"/v1/jobs/{again['id']}/result").json()
     assert res2["matrix"]["pairs_computed"] == 0 and res2["matrix"]["pairs_reused"] == total
     assert res2["cycle_time_s"] == res["cycle_time_s"]
 
     bigger = copy.deepcopy(EXAMPLE_TASK)
     bigger["points"].append({"id": "h5", "position": [0.95, -0.2, 0.65]})
-    res3 = client.get(f"/v1/jobs/{_final(client, _submit(client, bigger))['id']}/result").json()
+    res3 = client.get(
+        f"/v1/jobs/{wait_job(client, submit_job(client, bigger)['id'])['id']}/result"
+    ).json()
     n_new = len(bigger["points"])  # one new node: a pair with each other node (T_ij = T_ji)
     assert res3["matrix"]["pairs_reused"] == total
     assert res3["matrix"]["pairs_computed"] == n_new
@@ -82,11 +62,13 @@ def test_run_resubmit_and_extend(make_client: MakeClient, example_result: dict[s
 def test_cancel_running_job_after_pairs_in_flight(make_client: MakeClient) -> None:
     """DELETE during the fill: 202, then cancelled once the pair in flight is done; it is kept."""
     client = make_client()
-    jid = _submit(client, _slow_task())
-    job = _wait(client, jid, lambda j: j["stage"] == "matrix" and j["progress"]["pairs_done"] > 0)
+    jid = submit_job(client, _slow_task())["id"]
+    job = wait_job(
+        client, jid, lambda j: j["stage"] == "matrix" and j["progress"]["pairs_done"] > 0
+    )
     r = client.delete(f"/v1/jobs/{jid}")
     assert r.status_code == 202 and r.json()["cancel_requested"] is True
-    job = _final(client, jid)
+    job = wait_job(client, jid)
     assert job["state"] == "cancelled"
     store: JobStore = client.app.state.store  # type: ignore[attr-defined]
     stored = store.count_pairs()
@@ -97,20 +79,20 @@ def test_cancel_running_job_after_pairs_in_flight(make_client: MakeClient) -> No
 def test_cancel_before_the_fill_stops_at_once(make_client: MakeClient) -> None:
     """A cancel while the job process starts kills it: cancelled within a second or so."""
     client = make_client()
-    jid = _submit(client, _slow_task())
-    _wait(client, jid, lambda j: j["state"] == "running")
+    jid = submit_job(client, _slow_task())["id"]
+    wait_job(client, jid, lambda j: j["state"] == "running")
     t0 = time.monotonic()
     r = client.delete(f"/v1/jobs/{jid}")
     assert r.status_code in (200, 202)
-    job = _final(client, jid)
+    job = wait_job(client, jid)
     assert job["state"] == "cancelled" and time.monotonic() - t0 < 5
 
 
 def test_time_limit(make_client: MakeClient) -> None:
     """A run over CYCLETIME_JOB_TIME_LIMIT_S is stopped and failed with a clear message."""
     client = make_client(job_time_limit_s=0.5)
-    jid = _submit(client, _slow_task())
-    job = _final(client, jid)
+    jid = submit_job(client, _slow_task())["id"]
+    job = wait_job(client, jid)
     assert job["state"] == "failed"
     assert job["error_detail"]["type"] == "TimeLimitExceeded"
     assert job["error"].startswith("the job ran longer than its time limit of 0.5 s")
@@ -126,14 +108,14 @@ def test_crashed_job_process_is_retried_then_failed(make_client: MakeClient) -> 
     """A killed job process is requeued while runs are left, then the job fails naming it."""
     client = make_client(job_max_attempts=2)
     manager = client.app.state.manager  # type: ignore[attr-defined]
-    jid = _submit(client, _slow_task())
+    jid = submit_job(client, _slow_task())["id"]
     for attempt in (1, 2):
-        _wait(client, jid, lambda j, a=attempt: j["state"] == "running" and j["attempt"] == a)
+        wait_job(client, jid, lambda j, a=attempt: j["state"] == "running" and j["attempt"] == a)
         pid = _wait_pid(manager, jid)
         os.kill(pid, signal.SIGKILL)
         if attempt == 1:
-            _wait(client, jid, lambda j: j["attempt"] == 2 or j["state"] in FINAL)
-    job = _final(client, jid)
+            wait_job(client, jid, lambda j: j["attempt"] == 2 or j["state"] in FINAL)
+    job = wait_job(client, jid)
     assert job["state"] == "failed" and job["attempt"] == 2
     assert job["error_detail"]["type"] == "JobCrashed"
     assert job["error"].startswith("the job process was killed by SIGKILL (run 2 of at most 2)")
@@ -151,8 +133,8 @@ def test_shutdown_requeues_and_restart_resumes(tmp_path: Path) -> None:
     """Stopping the server mid-fill requeues the job; the next start resumes from the store."""
     settings = make_settings(tmp_path / "data")
     with TestClient(create_app(settings)) as client:
-        jid = _submit(client, _slow_task())
-        _wait(client, jid, lambda j: j["stage"] == "matrix" and j["progress"]["pairs_done"] >= 2)
+        jid = submit_job(client, _slow_task())["id"]
+        wait_job(client, jid, lambda j: j["stage"] == "matrix" and j["progress"]["pairs_done"] >= 2)
     store = JobStore(settings.db_path)
     job = store.get_job(jid)
     assert job is not None and job.state.value == "queued" and job.attempt == 1
@@ -160,7 +142,7 @@ def test_shutdown_requeues_and_restart_resumes(tmp_path: Path) -> None:
     store.close()
     assert stored >= 2
     with TestClient(create_app(settings)) as again:
-        job2 = _final(again, jid)
+        job2 = wait_job(again, jid)
         assert job2["state"] == "succeeded" and job2["attempt"] == 2
         res = again.get(f"/v1/jobs/{jid}/result").json()
     assert res["matrix"]["pairs_reused"] == stored
@@ -171,7 +153,7 @@ def test_job_process_is_niced(make_client: MakeClient) -> None:
     """Job processes run at CYCLETIME_JOB_NICE above the server's niceness."""
     client = make_client(job_nice=7)
     manager = client.app.state.manager  # type: ignore[attr-defined]
-    jid = _submit(client, _slow_task())
+    jid = submit_job(client, _slow_task())["id"]
     pid = _wait_pid(manager, jid)
     t0 = time.monotonic()
     while True:  # the process renices itself as it starts
@@ -182,14 +164,14 @@ def test_job_process_is_niced(make_client: MakeClient) -> None:
         time.sleep(0.02)
     assert nice == os.nice(0) + 7
     client.delete(f"/v1/jobs/{jid}")
-    _final(client, jid)
+    wait_job(client, jid)
 
 
 def test_six_axis_example_runs_and_returns_the_orientation(make_client: MakeClient) -> None:
     """The six-axis OpenAPI example plans through the service: every point gets its chosen
     spin, branch and reached axis, and the fixed-spin baseline is reported."""
     client = make_client()
-    job = _wait(client, _submit(client, EXAMPLE_AXIS_TASK), lambda j: j["state"] in FINAL, 300)
+    job = wait_job(client, submit_job(client, EXAMPLE_AXIS_TASK)["id"], timeout_s=300)
     assert job["state"] == "succeeded", job
     res = client.get(f"/v1/jobs/{job['id']}/result").json()
     assert res["robot"]["tool_frame"] == "tool0" and res["robot"]["locked_joints"] == {}

@@ -16,18 +16,13 @@ import planner
 from app.jobs.models import JobState
 from app.schemas.planning import EXAMPLE_AXIS_TASK, EXAMPLE_TASK, EXAMPLE_URDF
 from tests.app.conftest import Paused
+from tests.helpers import submit_job
 
 
 def _task(**changes: Any) -> dict[str, Any]:
     doc = copy.deepcopy(EXAMPLE_TASK)
     doc.update(changes)
     return doc
-
-
-def _submit(api: Paused, doc: dict[str, Any]) -> dict[str, Any]:
-    r = api.client.post("/v1/jobs", json=doc)
-    assert r.status_code == 202, r.text
-    return dict(r.json())
 
 
 def test_submit_queues_the_job(api: Paused, example_task: dict[str, Any]) -> None:
@@ -53,7 +48,7 @@ def test_stored_robot_is_snapshotted(api: Paused) -> None:
     ).json()["id"]
     doc = _task(robot={"id": rid}, points=[{"id": "a", "q": [0.1, 0.2]}, {"id": "b", "q": [1, 1]}])
     doc.pop("start")
-    job = _submit(api, doc)
+    job = submit_job(api.client, doc)
     assert job["robot_id"] == rid and job["robot"] == "demo2"
     api.client.delete(f"/v1/robots/{rid}")
     robot = api.store.get_task(job["id"])["robot"]  # type: ignore[index]
@@ -62,14 +57,14 @@ def test_stored_robot_is_snapshotted(api: Paused) -> None:
 
 def test_builtin_by_id(api: Paused) -> None:
     """{"id": "builtin:arm3"} names the built-in arm."""
-    job = _submit(api, _task(robot={"id": "builtin:arm3"}))
+    job = submit_job(api.client, _task(robot={"id": "builtin:arm3"}))
     assert job["robot_id"] == "builtin:arm3"
     assert api.store.get_task(job["id"])["robot"] == {"builtin": "arm3"}  # type: ignore[index]
 
 
 def test_list_jobs(api: Paused) -> None:
     """Most recent first, with a limit and a state filter."""
-    a, b = _submit(api, EXAMPLE_TASK), _submit(api, EXAMPLE_TASK)
+    a, b = submit_job(api.client, EXAMPLE_TASK), submit_job(api.client, EXAMPLE_TASK)
     jobs = api.client.get("/v1/jobs", params={"limit": 2}).json()["jobs"]
     assert [j["id"] for j in jobs] == [b["id"], a["id"]]
     done = api.client.get("/v1/jobs", params={"state": "succeeded"}).json()["jobs"]
@@ -98,7 +93,7 @@ def test_unknown_job_is_404(api: Paused) -> None:
 
 def test_unfinished_job_has_no_result(api: Paused) -> None:
     """Result, legs and plot answer 409 while the job is queued."""
-    jid = _submit(api, EXAMPLE_TASK)["id"]
+    jid = submit_job(api.client, EXAMPLE_TASK)["id"]
     for path in ("/result", "/legs/0/trajectory", "/plot.png"):
         r = api.client.get(f"/v1/jobs/{jid}{path}")
         assert r.status_code == 409
@@ -112,7 +107,7 @@ def test_unfinished_job_has_no_result(api: Paused) -> None:
 
 def test_cancel_queued(api: Paused) -> None:
     """A queued job is cancelled at once (200); cancelling again is harmless; no result."""
-    jid = _submit(api, EXAMPLE_TASK)["id"]
+    jid = submit_job(api.client, EXAMPLE_TASK)["id"]
     r = api.client.delete(f"/v1/jobs/{jid}")
     assert r.status_code == 200
     assert r.json()["state"] == "cancelled" and r.json()["finished_at"] is not None

@@ -18,9 +18,9 @@ from fastapi.testclient import TestClient
 from app.jobs.pipeline import TEST_PAUSE_ENV
 from app.jobs.store import JobStore, QueueFullError
 from tests.app._hardening import LINE_ONLY
+from tests.helpers import submit_job, wait_job
 
 MakeClient = Callable[..., TestClient]
-FINAL = ("succeeded", "failed", "cancelled")
 
 
 def _task(n: int, k: int = 0, options: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -33,27 +33,6 @@ def _task(n: int, k: int = 0, options: dict[str, Any] | None = None) -> dict[str
         for i in range(n)
     ]
     return {"robot": {"builtin": "arm3"}, "points": points, "options": options or LINE_ONLY}
-
-
-def _submit(client: TestClient, doc: dict[str, Any]) -> str:
-    r = client.post("/v1/jobs", json=doc)
-    assert r.status_code == 202, r.text
-    return str(r.json()["id"])
-
-
-def _wait(
-    client: TestClient,
-    jid: str,
-    until: Callable[[dict[str, Any]], bool] = lambda j: j["state"] in FINAL,
-    timeout_s: float = 90,
-) -> dict[str, Any]:
-    t0 = time.monotonic()
-    while True:
-        job = dict(client.get(f"/v1/jobs/{jid}").json())
-        if until(job):
-            return job
-        assert time.monotonic() - t0 < timeout_s, job
-        time.sleep(0.02)
 
 
 def _state(pid: int) -> str:
@@ -85,7 +64,7 @@ def test_submissions_past_the_bound_get_429_with_retry_after(make_client: MakeCl
     """With the queue at CYCLETIME_MAX_QUEUED_JOBS, POST /v1/jobs answers 429, Retry-After and
     a body naming the bound; nothing more is queued; once a job leaves the queue, 202 again."""
     client = make_client(concurrent_jobs=0, max_queued_jobs=2)
-    ids = [_submit(client, _task(3, k)) for k in range(2)]
+    ids = [submit_job(client, _task(3, k))["id"] for k in range(2)]
     for _ in range(2):
         r = client.post("/v1/jobs", json=_task(3, 7))
         assert r.status_code == 429, r.text
@@ -96,7 +75,7 @@ def test_submissions_past_the_bound_get_429_with_retry_after(make_client: MakeCl
     listed = client.get("/v1/jobs", params={"state": "queued"}).json()
     assert sorted(j["id"] for j in listed["jobs"]) == sorted(ids)
     assert client.delete(f"/v1/jobs/{ids[0]}").status_code == 200
-    _submit(client, _task(3, 8))
+    submit_job(client, _task(3, 8))["id"]
 
 
 def test_the_bound_holds_in_the_insert(tmp_path: Any) -> None:
@@ -124,11 +103,11 @@ def test_a_small_job_does_not_wait_behind_a_large_one(
     monkeypatch.setenv(TEST_PAUSE_ENV, "matrix:40")  # small jobs have fewer pairs than 40
     monkeypatch.setenv("CYCLETIME_TEST_PAUSE_S", "60")
     client = make_client(small_job_points=6, workers=2)
-    large = _submit(client, _task(14, 1))
-    _wait(client, large, lambda j: j["progress"]["pairs_done"] >= 40)
+    large = submit_job(client, _task(14, 1))["id"]
+    wait_job(client, large, lambda j: j["progress"]["pairs_done"] >= 40)
     t0 = time.monotonic()
-    small = _submit(client, _task(4, 2))
-    job = _wait(client, small, timeout_s=60)
+    small = submit_job(client, _task(4, 2))["id"]
+    job = wait_job(client, small, timeout_s=60)
     elapsed = time.monotonic() - t0
     assert job["state"] == "succeeded", job
     big = client.get(f"/v1/jobs/{large}").json()
@@ -154,8 +133,8 @@ def test_runners_are_recycled_after_n_jobs_and_above_the_memory_bound(
     client = make_client(runner_max_jobs=2, small_job_lane=False)
     pids = []
     for k in range(3):
-        jid = _submit(client, _task(3, k))
-        assert _wait(client, jid)["state"] == "succeeded"
+        jid = submit_job(client, _task(3, k))["id"]
+        assert wait_job(client, jid)["state"] == "succeeded"
         pids.append(_pid(client, jid))
     assert pids[0] == pids[1] != pids[2]
     manager = client.app.state.manager  # type: ignore[attr-defined]
@@ -164,8 +143,8 @@ def test_runners_are_recycled_after_n_jobs_and_above_the_memory_bound(
     tight = make_client(runner_max_rss_mb=50, small_job_lane=False)
     pids = []
     for k in range(2):
-        jid = _submit(tight, _task(3, 10 + k))
-        assert _wait(tight, jid)["state"] == "succeeded"
+        jid = submit_job(tight, _task(3, 10 + k))["id"]
+        assert wait_job(tight, jid)["state"] == "succeeded"
         pids.append(_pid(tight, jid))
     assert pids[0] != pids[1]
     assert tight.app.state.manager.recycled >= 1  # type: ignore[attr-defined]
@@ -179,20 +158,20 @@ def test_cancel_on_a_warm_runner(make_client: MakeClient, monkeypatch: pytest.Mo
     monkeypatch.setenv("CYCLETIME_TEST_PAUSE_S", "60")
     client = make_client(small_job_lane=False)
     slow = _task(9, 3, {"transfer": {"max_evaluations": 300}})
-    jid = _submit(client, slow)
-    _wait(client, jid, lambda j: j["stage"] == "matrix" and j["progress"]["pairs_done"] > 0)
+    jid = submit_job(client, slow)["id"]
+    wait_job(client, jid, lambda j: j["stage"] == "matrix" and j["progress"]["pairs_done"] > 0)
     pid = _pid(client, jid)
     t0 = time.monotonic()
     assert client.delete(f"/v1/jobs/{jid}").status_code == 202
-    job = _wait(client, jid, timeout_s=30)
+    job = wait_job(client, jid, timeout_s=30)
     in_fill_s = time.monotonic() - t0
     assert job["state"] == "cancelled"
-    nxt = _submit(client, _task(3, 4))  # held at sequencing (its first run)
-    _wait(client, nxt, lambda j: j["stage"] == "sequencing")
+    nxt = submit_job(client, _task(3, 4))["id"]  # held at sequencing (its first run)
+    wait_job(client, nxt, lambda j: j["stage"] == "sequencing")
     assert _pid(client, nxt) == pid  # the same warm process
     t0 = time.monotonic()
     assert client.delete(f"/v1/jobs/{nxt}").status_code == 202
-    job = _wait(client, nxt, timeout_s=30)
+    job = wait_job(client, nxt, timeout_s=30)
     held_s = time.monotonic() - t0
     assert job["state"] == "cancelled"
     assert held_s < 5.0, held_s  # the grace (0.5 s) and a kill; generous for a loaded machine

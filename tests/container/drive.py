@@ -124,7 +124,8 @@ def main() -> int:
             check("the API is ready with its workers", False, f"{exc}; last /readyz: {seen}")
             return finish(check)
         check("/readyz names the scheduler", "Dask scheduler tcp://scheduler:8786" in str(body))
-        check("/healthz", c.get("/healthz").json() == {"status": "ok"})
+        health = c.get("/healthz").json()
+        check("/healthz", health.get("status") == "ok" and bool(health.get("version")), health)
         # The docs pages take their scripts and styles from the image, not from a CDN.
         assets = ["swagger-ui-bundle.js", "swagger-ui.css", "redoc.standalone.js"]
         got = {a: c.get(f"/docs-assets/{a}") for a in assets}
