@@ -28,7 +28,8 @@ import planner
 from app.core.config import Settings
 from app.jobs.procs import DaskPairExecutor, ExecutorUnavailableError, make_pair_executor
 from app.schemas.planning import CHEAP_OPTIONS
-from tests.app.test_e2e import FINAL, Server, _free_port
+from tests.app.test_e2e import Server, _free_port
+from tests.helpers import submit_job, wait_job
 
 DASK = str(Path(sys.executable).with_name("dask"))
 # Run a command so that it dies with this process (PR_SET_PDEATHSIG survives exec).
@@ -150,15 +151,10 @@ def _run(
 ) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """Submit, optionally act while it runs, wait for the end: (job, result or None)."""
     with s.client(key=None) as c:
-        r = c.post("/v1/jobs", json=task)
-        assert r.status_code == 202, r.text
-        jid = r.json()["id"]
+        jid = submit_job(c, task)["id"]
         if while_running is not None:
             while_running(jid)
-        t0 = time.monotonic()
-        while (job := c.get(f"/v1/jobs/{jid}").json())["state"] not in FINAL:
-            assert time.monotonic() - t0 < 120, job
-            time.sleep(0.05)
+        job = wait_job(c, jid, poll_s=0.05)
         result = c.get(f"/v1/jobs/{jid}/result").json() if job["state"] == "succeeded" else None
     return job, result
 

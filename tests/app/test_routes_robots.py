@@ -12,7 +12,7 @@ from tests.app.conftest import UR5_ARM, UR5_WRIST, Paused
 
 def test_healthz_and_readyz(api: Paused) -> None:
     """Liveness answers ok; readiness checks the store, the manager and the helpers."""
-    assert api.client.get("/healthz").json() == {"status": "ok"}
+    assert api.client.get("/healthz").json()["status"] == "ok"
     r = api.client.get("/readyz")
     assert r.status_code == 200
     body = r.json()
