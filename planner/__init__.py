@@ -86,6 +86,7 @@ from planner.legs import retime_leg as retime_leg
 from planner.matrix.executors import SerialExecutor as SerialExecutor
 from planner.matrix.executors import default_workers as default_workers
 from planner.matrix.executors import make_executor as make_executor
+from planner.matrix.executors import process_pool as process_pool
 from planner.matrix.fill import PairOutcome as PairOutcome
 from planner.matrix.fill import PairStatus as PairStatus
 from planner.matrix.fill import PairStore as PairStore
@@ -100,9 +101,11 @@ from planner.options import SequencerOptions as SequencerOptions
 from planner.options import ToolOptions as ToolOptions
 from planner.outputs.export import CB3_PERIOD_S as CB3_PERIOD_S
 from planner.outputs.export import E_SERIES_PERIOD_S as E_SERIES_PERIOD_S
+from planner.outputs.export import TOOL_POSE_COLUMNS as TOOL_POSE_COLUMNS
 from planner.outputs.export import CycleSetpoints as CycleSetpoints
 from planner.outputs.export import ExportParams as ExportParams
 from planner.outputs.export import cycle_setpoints as cycle_setpoints
+from planner.outputs.export import samples_csv as samples_csv
 from planner.outputs.plot import plot_plan as plot_plan
 from planner.outputs.plot import save_plan_plot as save_plan_plot
 from planner.params import unknown_key_error as unknown_key_error
@@ -166,6 +169,7 @@ __all__ = [
     "STAGES",
     "START_ID",
     "SUBMIT_IK_BUDGET_S",
+    "TOOL_POSE_COLUMNS",
     "BaselineLeg",
     "Baselines",
     "ConventionalBaseline",
@@ -258,9 +262,11 @@ __all__ = [
     "pair_key",
     "plan",
     "plot_plan",
+    "process_pool",
     "retime_leg",
     "robot_from_spec",
     "sample_with_torques",
+    "samples_csv",
     "save_plan_plot",
     "solve_points",
     "solve_position_ik",

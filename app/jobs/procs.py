@@ -34,7 +34,8 @@ from collections.abc import Callable
 from importlib import metadata
 from typing import Any, TypeVar
 
-from planner import PlannerError, Robot, SerialExecutor
+from app.core.version import version as cycletime_version
+from planner import PlannerError, Robot, make_executor
 
 __all__ = [
     "LOCAL",
@@ -107,9 +108,9 @@ def make_pair_executor(workers: int, executor: str = LOCAL) -> cf.Executor:
 
     With ``executor == "local"``: ``workers == 1`` runs pairs in the job process itself
     (:class:`planner.SerialExecutor`); more gives a ``spawn`` process pool whose workers die with
-    the job process (the planner's :func:`planner.make_executor` builds the same pool, but without
-    that initializer). With a Dask scheduler address: a :class:`DaskPairExecutor` on that
-    cluster (``workers`` is not used: the cluster's workers decide the parallelism).
+    the job process (:func:`planner.make_executor`, with that start method and initializer).
+    With a Dask scheduler address: a :class:`DaskPairExecutor` on that cluster (``workers`` is
+    not used: the cluster's workers decide the parallelism).
 
     Parameters
     ----------
@@ -124,10 +125,8 @@ def make_pair_executor(workers: int, executor: str = LOCAL) -> cf.Executor:
         The Dask scheduler did not answer, or it had no usable worker in time.
     """
     if executor == LOCAL:
-        if workers <= 1:
-            return SerialExecutor()
-        return cf.ProcessPoolExecutor(
-            max_workers=workers,
+        return make_executor(
+            max(1, workers),
             mp_context=spawn_context(),
             initializer=die_with_parent,
             initargs=(os.getpid(),),
@@ -449,7 +448,7 @@ class DaskPairExecutor(cf.Executor):
 
     def _check_workers(self) -> None:
         """Every worker must have cycletime installed; a different version is only logged."""
-        ours = _cycletime_version()
+        ours = cycletime_version()
         theirs = self._client.run(metadata.version, "cycletime", on_error="return")
         for worker, version in sorted(theirs.items()):
             if isinstance(version, BaseException):
@@ -467,13 +466,6 @@ class DaskPairExecutor(cf.Executor):
 
     def _unavailable(self, message: str) -> ExecutorUnavailableError:
         return ExecutorUnavailableError(message, field="CYCLETIME_EXECUTOR", value=self.address)
-
-
-def _cycletime_version() -> str:
-    try:
-        return metadata.version("cycletime")
-    except metadata.PackageNotFoundError:  # pragma: no cover - running from a bare checkout
-        return "unknown"
 
 
 def probe_executor(executor: str, *, workers: int, timeout_s: float = PROBE_TIMEOUT_S) -> str:

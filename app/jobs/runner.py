@@ -2,7 +2,7 @@
 
 A job used to get a fresh process, and its pairs a fresh pool whose workers each loaded the
 compiled kernels again: ~6 s of start-up for a plan that takes half a second in a warm
-process. A *runner* is started once by the job manager (:mod:`app.jobs.worker`), warms up
+process. A *runner* is started once by the job manager (:mod:`app.jobs.manager`), warms up
 (imports the planner, loads the built-in arm, plans a three-point task so that every numba
 kernel and toppra are loaded, in itself and in each of its pair processes) and then runs the
 jobs the manager sends it, keeping its pair pool (``CYCLETIME_WORKERS`` processes) between jobs.
@@ -21,10 +21,11 @@ Isolation stays what a process per job gave:
   (:func:`app.jobs.procs.die_with_parent`, :func:`app.jobs.procs.watch_parent`).
 
 The pipe protocol (pickled tuples): the manager sends ``("run", job_id, attempt)`` or
-``("stop",)``; the runner answers ``("ready", rss_kb)`` once warm and ``("done", job_id,
-state, rss_kb)`` after each job (``state`` the final state written, or ``None`` when the run was
-fenced off). Everything else about a run (its stage, progress, end) goes through the store, as
-it did from a job process.
+``("stop",)``; the runner answers ``("ready", rss_kb)`` once warm, ``("stage", job_id, name,
+round)`` as each stage of a job begins (:data:`app.jobs.pipeline.StageHook`) and ``("done",
+job_id, state, rss_kb)`` after each job (``state`` the final state written, or ``None`` when the
+run was fenced off). Everything else about a run (the stage its status shows, progress, end)
+goes through the store, as it did from a job process.
 """
 
 from __future__ import annotations
@@ -146,10 +147,8 @@ def _make_pool(cfg: RunnerConfig) -> cf.Executor | None:
     """The runner's pair pool, kept across jobs (``None``: a Dask client per run instead)."""
     if cfg.executor != LOCAL:
         return None
-    if cfg.workers <= 1:
-        return planner.SerialExecutor()
-    return cf.ProcessPoolExecutor(
-        max_workers=cfg.workers,
+    return planner.make_executor(
+        max(1, cfg.workers),
         mp_context=spawn_context(),
         initializer=warm_pair_worker,
         initargs=(os.getpid(),),
@@ -200,6 +199,10 @@ def runner_main(cfg: RunnerConfig, conn: Connection) -> None:
             if _broken(pool):
                 logger.warning("the pair pool of planning process %d broke: replaced", os.getpid())
                 pool = _make_pool(cfg)
+
+            def report_stage(name: str, round_: int, job_id: str = job_id) -> None:
+                conn.send(("stage", job_id, name, round_))
+
             state = pipeline.run(
                 store,
                 job_id,
@@ -208,6 +211,7 @@ def runner_main(cfg: RunnerConfig, conn: Connection) -> None:
                 executor=cfg.executor,
                 progress_interval_s=cfg.progress_interval_s,
                 pool=pool,
+                on_stage=report_stage,
             )
             conn.send(("done", job_id, None if state is None else state.value, _tree_rss_kb(pool)))
     finally:

@@ -6,8 +6,9 @@ from datetime import datetime
 
 from pydantic import BaseModel, Field
 
+import planner
 from app.jobs.models import JobState
-from app.schemas.errors import PlannerErrorDetail
+from app.schemas.errors import ErrorDetail
 
 __all__ = [
     "LIST_LIMIT_DEFAULT",
@@ -39,8 +40,8 @@ class JobStatus(BaseModel):
     name: str
     state: JobState
     stage: str | None = Field(
-        description="Planner stage of the current run: ik, estimates, matrix, sequencing, "
-        "baselines, polish, legs; a lazy matrix shows its round, e.g. 'matrix (round 2)'."
+        description=f"Planner stage of the current run: {', '.join(planner.STAGES)}; a lazy "
+        "matrix shows its round, e.g. 'matrix (round 2)'."
     )
     progress: JobProgress
     n_points: int
@@ -53,7 +54,7 @@ class JobStatus(BaseModel):
     finished_at: datetime | None
     updated_at: datetime
     error: str | None = Field(description="What went wrong, when failed.")
-    error_detail: PlannerErrorDetail | None = Field(
+    error_detail: ErrorDetail | None = Field(
         description="The same, structured: type, message, field, index, joint, value."
     )
 

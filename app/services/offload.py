@@ -29,7 +29,7 @@ from typing import Any, TypeVar
 import planner
 from app.core.logging import configure_logging
 from app.jobs.procs import spawn_context, watch_parent
-from app.services.convert import robot_summary, samples_csv
+from app.services.convert import robot_summary
 
 __all__ = [
     "HelperError",
@@ -161,7 +161,8 @@ def leg_document(
         message = f"leg {k} does not exist: the plan has {len(legs)} leg(s)"
         if legs:
             message += f", 0 to {len(legs) - 1}"
-        return {"error": {"type": "NotFound", "message": message, "field": "k"}, "status": 404}
+        error = {"type": "NotFound", "message": message, "field": "k", "index": k}
+        return {"error": error, "status": 404}
     leg = legs[k]
     n = math.floor(leg.duration_s / dt_s) + 2
     if n > max_samples:
@@ -198,7 +199,15 @@ def leg_document(
         smp["tool_approach"] = pose.approach.tolist()
     names = list(result.robot.joint_names)
     if fmt == "csv":
-        return {"ok": samples_csv(names, smp)}
+        kinds = ("q", "qd", "qdd") if smp.get("tau") is None else ("q", "qd", "qdd", "tau")
+        text = planner.samples_csv(
+            names,
+            smp["t"],
+            {k: smp[k] for k in kinds},
+            tool_position_m=smp.get("tool_position_m"),
+            tool_approach=smp.get("tool_approach"),
+        )
+        return {"ok": text}
     doc = {
         "job_id": job_id,
         "leg": k,
@@ -271,8 +280,8 @@ class HelperPool:
         self.restarts = 0
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
-        return cf.ProcessPoolExecutor(
-            max_workers=self.processes,
+        return planner.process_pool(
+            self.processes,
             mp_context=spawn_context(),
             initializer=_init_helper,
             initargs=(os.getpid(), self.log_level),

@@ -5,14 +5,21 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Body, Depends, HTTPException, Path, Query, Request, Response, status
+from fastapi import APIRouter, Body, Depends, Path, Query, Request, Response, status
 
 import planner
 from app.api.deps import HelpersDep, ManagerDep, SettingsDep, StoreDep, require_json_body
-from app.api.errors import HELPER_RESPONSES, JSON_BODY_RESPONSES
+from app.api.errors import (
+    HELPER_RESPONSES,
+    JSON_BODY_RESPONSES,
+    QUEUE_FULL_RESPONSES,
+    helper_error,
+    http_error,
+)
+from app.api.routes.common import NON_JSON, NOT_FOUND, NOT_READY, job_or_404, succeeded
 from app.core.config import Settings
-from app.jobs.models import JobRecord, JobState
-from app.jobs.queue import QUEUE_FULL_RESPONSES, check_room, enqueue
+from app.jobs.models import JobState
+from app.jobs.queue import check_room, enqueue
 from app.jobs.store import JobStore
 from app.schemas.errors import ErrorResponse
 from app.schemas.jobs import LIST_LIMIT_DEFAULT, LIST_LIMIT_MAX, JobList, JobStatus, LegTrajectory
@@ -24,21 +31,13 @@ from app.schemas.planning import (
     TaskIn,
 )
 from app.services import convert
-from app.services.limits import check_document_limits, check_task_limits
+from app.services.limits import check_document_limits, check_robot_limits, check_task_limits
 from app.services.offload import HelperPool, check_task, leg_document, render_plot
 from app.services.robots import resolve_robot
 
 __all__ = ["router"]
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
-
-_NOT_FOUND: dict[int | str, dict[str, Any]] = {
-    404: {"model": ErrorResponse, "description": "No job with this id."}
-}
-_NOT_READY: dict[int | str, dict[str, Any]] = {
-    **_NOT_FOUND,
-    409: {"model": ErrorResponse, "description": "The job has not succeeded (yet)."},
-}
 
 JOB_EXAMPLES: dict[str, Any] = {
     "holes": {
@@ -69,28 +68,6 @@ JOB_EXAMPLES: dict[str, Any] = {
         "value": planner.example_task("plate"),
     },
 }
-
-
-def _job_or_404(store: StoreDep, job_id: str) -> JobRecord:
-    job = store.get_job(job_id)
-    if job is None:
-        raise HTTPException(404, detail=f"no job with id {job_id!r}")
-    return job
-
-
-def _succeeded(store: StoreDep, job_id: str) -> tuple[JobRecord, str]:
-    job = _job_or_404(store, job_id)
-    result = store.get_result(job_id) if job.state is JobState.SUCCEEDED else None
-    if result is None:
-        if job.state is JobState.RUNNING:
-            where = f"running (stage {job.stage or 'starting'}"
-            if job.pairs_total:
-                where += f", {job.pairs_done}/{job.pairs_total} pairs"
-            where += ")"
-        else:
-            where = job.state.value
-        raise HTTPException(409, detail=f"job {job_id} is {where}: it has no result")
-    return job, result
 
 
 @router.post(
@@ -129,7 +106,8 @@ def submit_job(
     doc = task.as_dict()
     checked = helpers.call(check_task, doc)
     if "error" in checked:
-        raise HTTPException(422, detail=checked["error"])
+        raise helper_error(checked)
+    check_robot_limits(task, int(checked["ok"]["dof"]), settings)
     job = enqueue(
         store,
         settings,
@@ -168,7 +146,7 @@ async def list_jobs(
 @router.get(
     "/{job_id}",
     response_model=None,
-    responses={200: {"model": JobStatus, "description": "The job's status."}, **_NOT_FOUND},
+    responses={200: {"model": JobStatus, "description": "The job's status."}, **NOT_FOUND},
 )
 async def get_job(job_id: str, request: Request) -> Response:
     """A job's state, stage, progress, timestamps and error."""
@@ -176,26 +154,20 @@ async def get_job(job_id: str, request: Request) -> Response:
     store: JobStore = request.app.state.store
     job = store.get_job(job_id, reader=True)
     if job is None:
-        raise HTTPException(404, detail=f"no job with id {job_id!r}")
+        raise http_error(404, f"no job with id {job_id!r}", field="job_id", value=job_id)
     return Response(content=convert.job_status_json(job), media_type="application/json")
 
 
 @router.get(
     "/{job_id}/result",
     response_model=None,
-    responses={200: {"model": PlanResultDoc, "description": "The result document."}, **_NOT_READY},
+    responses={200: {"model": PlanResultDoc, "description": "The result document."}, **NOT_READY},
 )
 def get_result(job_id: str, store: StoreDep) -> Response:
     """The result document of a succeeded job (409 until then)."""
-    _, result = _succeeded(store, job_id)
+    _, result = succeeded(store, job_id)
     return Response(content=result, media_type="application/json")
 
-
-_NON_JSON = Response
-"""The response class of the routes that answer other than JSON: Starlette's ``Response`` has
-no media type, so the schema lists only the one its ``responses`` name for 200 (FastAPI would
-add ``application/json`` beside it, and list the error bodies under the route's media type
-instead of as JSON)."""
 
 LegIndex = Annotated[int, Path(ge=0, le=1_000_000, description="Leg index in the order, from 0.")]
 SamplingStep = Annotated[float, Query(ge=1e-4, le=1.0, description="Sampling step, s.")]
@@ -204,7 +176,7 @@ ToolPose = Annotated[
 ]
 
 _NO_LEG: dict[int | str, dict[str, Any]] = {
-    **_NOT_READY,
+    **NOT_READY,
     404: {"model": ErrorResponse, "description": "No job with this id, or no leg k in its plan."},
 }
 
@@ -221,14 +193,14 @@ def _leg(
 ) -> str:
     """Leg k of a succeeded job as JSON or CSV text, made by a helper process (with the tool
     pose per sample when ``tool_pose``)."""
-    _, result = _succeeded(store, job_id)
+    _, result = succeeded(store, job_id)
     task = store.get_task_text(job_id)
     assert task is not None
     out = helpers.call(
         leg_document, task, result, job_id, k, dt, settings.max_trajectory_samples, fmt, tool_pose
     )
     if "error" in out:
-        raise HTTPException(out.get("status", 422), detail=out["error"])
+        raise helper_error(out)
     text: str = out["ok"]
     return text
 
@@ -281,7 +253,7 @@ def _csv_response(job_id: str, k: int, text: str) -> Response:
 
 @router.get(
     "/{job_id}/legs/{k}/trajectory.csv",
-    response_class=_NON_JSON,
+    response_class=NON_JSON,
     responses={
         200: {
             "content": {"text/csv": {"schema": {"type": "string"}}},
@@ -308,24 +280,24 @@ def get_leg_trajectory_csv(
 
 @router.get(
     "/{job_id}/plot.png",
-    response_class=_NON_JSON,
+    response_class=NON_JSON,
     responses={
         200: {
             "content": {"image/png": {"schema": {"type": "string", "format": "binary"}}},
             "description": "The plan picture.",
         },
-        **_NOT_READY,
+        **NOT_READY,
         **HELPER_RESPONSES,
     },
 )
 def get_plot(job_id: str, store: StoreDep, helpers: HelpersDep) -> Response:
     """The plan picture: both orders in 3-D and the limit usage over the cycle (PNG)."""
-    _, result = _succeeded(store, job_id)
+    _, result = succeeded(store, job_id)
     png = store.get_plot(job_id)
     if png is None:
         out = helpers.call(render_plot, result, store.get_task_text(job_id))
         if "error" in out:
-            raise HTTPException(422, detail=out["error"])
+            raise helper_error(out)
         png = out["ok"]
         store.set_plot(job_id, png)
     return Response(content=png, media_type="image/png")
@@ -336,20 +308,24 @@ def get_plot(job_id: str, store: StoreDep, helpers: HelpersDep) -> Response:
     response_model=JobStatus,
     responses={
         202: {"model": JobStatus, "description": "Running: it stops after the pairs in flight."},
-        **_NOT_FOUND,
+        **NOT_FOUND,
         409: {"model": ErrorResponse, "description": "The job already succeeded or failed."},
     },
 )
 def cancel_job(job_id: str, response: Response, store: StoreDep, manager: ManagerDep) -> JobStatus:
     """Cancel a job: a queued one at once, a running one after the pairs in flight."""
-    job = _job_or_404(store, job_id)
+    job = job_or_404(store, job_id)
     if job.state in (JobState.SUCCEEDED, JobState.FAILED):
-        raise HTTPException(409, detail=f"job {job_id} already {job.state.value}")
+        raise http_error(
+            409, f"job {job_id} already {job.state.value}", field="job_id", value=job_id
+        )
     after = store.request_cancel(job_id)
     assert after is not None
     if after.state is JobState.RUNNING:
         response.status_code = status.HTTP_202_ACCEPTED
         manager.wake()
     elif after.state in (JobState.SUCCEEDED, JobState.FAILED):  # it ended meanwhile
-        raise HTTPException(409, detail=f"job {job_id} already {after.state.value}")
+        raise http_error(
+            409, f"job {job_id} already {after.state.value}", field="job_id", value=job_id
+        )
     return convert.job_status(after)
