@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 from app.core.version import version
-from planner import PlanCallbacks
+from planner import PlanCallbacks, PlanProgress
 
 if TYPE_CHECKING:
     from planner import PlanResult, Robot, Task
@@ -324,49 +324,55 @@ def _transfer(args: argparse.Namespace) -> int:
 
 
 class _ProgressBar(PlanCallbacks):
-    """The plan's callbacks for a terminal: stage lines and a progress bar on stderr (one
-    redrawn line when stderr is a terminal, else sparse lines)."""
+    """The plan's callbacks for a terminal: one progress bar on stderr over the whole plan
+    (:class:`planner.PlanProgress`: the share of the plan done, which never goes back, the
+    stage, the time left), one redrawn line when stderr is a terminal, else sparse lines."""
 
     def __init__(self, enabled: bool) -> None:
         super().__init__()
         self.enabled = enabled
         self.tty = sys.stderr.isatty()
-        self.t0 = time.perf_counter()
         self.last = -1.0
-        self.stage = ""
+        self.shown_stage = ""
 
-    def on_round(self, round_: int) -> None:
-        if self.enabled:
-            print(
-                f"cycletime: round {round_}: sequence on exact times where known and estimates "
-                "elsewhere, then confirm the pairs the order needs",
-                file=sys.stderr,
-                flush=True,
-            )
-
-    def on_stage(self, name: str) -> None:
-        self.stage = name
-        if self.enabled and name != "matrix":
-            print(f"cycletime: {name} ...", file=sys.stderr, flush=True)
-
-    def on_progress(self, done: int, total: int) -> None:
+    def on_plan_progress(self, progress: PlanProgress) -> None:
         if not self.enabled:
             return
         now = time.perf_counter()
-        if done < total and now - self.last < (0.2 if self.tty else 5.0):
+        done = progress.stage == "done"
+        changed = progress.stage != self.shown_stage
+        if not done and not changed and now - self.last < (0.2 if self.tty else 5.0):
             return
-        self.last = now
-        frac = done / total if total else 1.0
+        self.last, self.shown_stage = now, progress.stage
         width = 30
-        filled = round(width * frac)
+        filled = round(width * progress.fraction)
         bar = "#" * filled + "-" * (width - filled)
-        line = f"cycletime: T_ij [{bar}] {done}/{total} pairs, {now - self.t0:.0f} s"
+        stage = progress.stage
+        if progress.round and stage in ("matrix", "sequencing"):
+            stage = f"{stage} (round {progress.round})"
+        pairs = ""
+        if progress.pairs_total:
+            pairs = f", {progress.pairs_done}/{progress.pairs_total} pairs"
+        left = "" if progress.eta_s is None or done else f", ~{_duration(progress.eta_s)} left"
+        line = (
+            f"cycletime: [{bar}] {100 * progress.fraction:3.0f} % {stage}{pairs}, "
+            f"{_duration(progress.elapsed_s)}{left}"
+        )
         if self.tty:
-            print("\r" + line, end="", file=sys.stderr, flush=True)
-            if done >= total:
+            print("\r" + line.ljust(100), end="", file=sys.stderr, flush=True)
+            if done:
                 print(file=sys.stderr, flush=True)
         else:
             print(line, file=sys.stderr, flush=True)
+
+
+def _duration(s: float) -> str:
+    """Seconds as ``42 s`` or ``3 min 05 s``."""
+    s = max(s, 0.0)
+    if s < 60.0:
+        return f"{s:.0f} s"
+    m, sec = divmod(round(s), 60)
+    return f"{m} min {sec:02d} s"
 
 
 def _load_task(arg: str) -> Task:

@@ -123,6 +123,8 @@ class JobManager:
         self.settings = settings
         self.store = store
         self.poll_interval_s = poll_interval_s
+        self._waiting_told: str | None = None
+        self._waiting_at = -1.0
         self.warm_up = warm_up
         self._runners: list[_Runner | None] = []
         self._retiring: list[tuple[BaseProcess, float]] = []
@@ -268,6 +270,36 @@ class JobManager:
         if not self._stopping.is_set():
             self._spawn_missing()
             self._start_runs()
+            self._tell_waiting()
+
+    def warming(self) -> tuple[int, int]:
+        """(ready, all): the planning processes warm and taking jobs, of those there should be."""
+        slots = len(self._slots())
+        ready = sum(1 for r in self._live_runners() if r.ready and r.process.is_alive())
+        return ready, slots
+
+    def _waiting_reason(self) -> str | None:
+        ready, slots = self.warming()
+        if ready < slots:
+            return (
+                f"the planning processes to warm up ({ready} of {slots} ready: they load the "
+                "robot models and compile the timing kernels)"
+            )
+        busy = sum(1 for r in self._live_runners() if r.run is not None)
+        if busy:
+            return f"a free planning process ({busy} of {slots} are running jobs)"
+        return None
+
+    def _tell_waiting(self) -> None:
+        """Write what the queued jobs wait for, when it changed or every half second (new
+        submissions are told on the next write)."""
+        reason = self._waiting_reason()
+        now = time.monotonic()
+        if reason == self._waiting_told and now - self._waiting_at < 0.5:
+            return
+        self._waiting_told, self._waiting_at = reason, now
+        if self.store.count_jobs(JobState.QUEUED):
+            self.store.set_waiting(reason)
 
     def _spawn_missing(self) -> None:
         now = time.monotonic()

@@ -90,7 +90,8 @@ class JobRecord:
     state
         The :class:`JobState`.
     stage
-        The planner stage of the current run (``ik``, ``matrix``, ...), or ``None``.
+        The planner stage of the current run (``ik``, ``matrix``, ...), ``done`` once it
+        succeeded, or ``None``.
     pairs_done, pairs_total
         Progress of the T_ij fill (``pairs_total`` is 0 until the fill starts).
     attempt
@@ -106,6 +107,12 @@ class JobRecord:
         Unix times, s (``None`` until they happen).
     pid
         Process id of the current run's job process.
+    fraction, eta_s
+        The plan's progress (:class:`planner.PlanProgress`): the share of its estimated work
+        done (0 to 1, never decreasing within a run) and the time left, s (``None`` until
+        known).
+    waiting
+        What a queued job waits for (the job manager's view), else ``None``.
     """
 
     id: str
@@ -126,6 +133,9 @@ class JobRecord:
     finished_at: float | None
     updated_at: float
     pid: int | None
+    fraction: float = 0.0
+    eta_s: float | None = None
+    waiting: str | None = None
 
 
 @dataclass(frozen=True, slots=True)

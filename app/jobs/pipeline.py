@@ -120,6 +120,8 @@ class _Reporter(planner.PlanCallbacks):
         self._last_write = 0.0
         self._last_poll = 0.0
         self._pending: tuple[int, int] | None = None
+        self._pending_plan: planner.PlanProgress | None = None
+        self._last_plan_write = 0.0
         self._stop = False
         self.round = 0  # the lazy matrix's round, 0 for a full matrix
 
@@ -151,7 +153,22 @@ class _Reporter(planner.PlanCallbacks):
             self.flush()  # the pause shows in the job's status
             self.pause.progress(done)
 
+    def on_plan_progress(self, progress: planner.PlanProgress) -> None:
+        self._pending_plan = progress
+        now = time.monotonic()
+        if now - self._last_plan_write >= self.interval_s:
+            self._write_plan(now)
+
+    def _write_plan(self, now: float) -> None:
+        p, self._pending_plan = self._pending_plan, None
+        if p is None:
+            return
+        self._last_plan_write = now
+        if not self.store.set_plan_progress(self.job_id, self.attempt, p.fraction, p.eta_s):
+            self._stop = True
+
     def flush(self) -> None:
+        self._write_plan(time.monotonic())
         if self._pending is not None:
             done, total = self._pending
             self._pending = None

@@ -63,7 +63,10 @@ CREATE TABLE IF NOT EXISTS jobs (
     started_at REAL,
     finished_at REAL,
     updated_at REAL NOT NULL,
-    pid INTEGER
+    pid INTEGER,
+    fraction REAL NOT NULL DEFAULT 0,
+    eta_s REAL,
+    waiting TEXT
 );
 CREATE INDEX IF NOT EXISTS jobs_by_state ON jobs (state, seq);
 CREATE TABLE IF NOT EXISTS results (
@@ -79,8 +82,11 @@ CREATE TABLE IF NOT EXISTS pairs (
 """
 _JOB_COLUMNS = (
     "id, seq, state, stage, pairs_done, pairs_total, attempt, cancel_requested, error, name, "
-    "n_points, robot_id, robot_name, created_at, started_at, finished_at, updated_at, pid"
+    "n_points, robot_id, robot_name, created_at, started_at, finished_at, updated_at, pid, "
+    "fraction, eta_s, waiting"
 )
+_ADDED_COLUMNS = {"fraction": "REAL NOT NULL DEFAULT 0", "eta_s": "REAL", "waiting": "TEXT"}
+"""Columns of ``jobs`` added after the first schema: a store made before them gets them."""
 _IN_CHUNK = 500  # keys per SELECT ... IN (...): well below SQLite's variable limit
 
 
@@ -129,6 +135,11 @@ class JobStore:
             f"BEGIN IMMEDIATE; {_SCHEMA} INSERT OR IGNORE INTO meta (key, value) "
             f"VALUES ('schema_version', '{SCHEMA_VERSION}'); COMMIT;"
         )
+        with self._write() as con:  # a store made before the progress columns gets them
+            have = {row[1] for row in con.execute("PRAGMA table_info(jobs)")}
+            for name, decl in _ADDED_COLUMNS.items():
+                if name not in have:
+                    con.execute(f"ALTER TABLE jobs ADD COLUMN {name} {decl}")
 
     # ---------------------------------------------------------------------------- connections
 
@@ -361,7 +372,8 @@ class JobStore:
         with self._write() as con:
             row = con.execute(
                 "UPDATE jobs SET state = 'running', attempt = attempt + 1, stage = NULL, "
-                "pid = NULL, started_at = ?, updated_at = ? "
+                "pid = NULL, waiting = NULL, fraction = 0, eta_s = NULL, started_at = ?, "
+                "updated_at = ? "
                 "WHERE seq = (SELECT seq FROM jobs WHERE state = 'queued'"
                 f"{size} ORDER BY seq LIMIT 1) AND state = 'queued' "
                 "RETURNING id, attempt, n_points",
@@ -411,7 +423,14 @@ class JobStore:
         killed there must leave the job ``running`` and no result).
         """
         with self._write() as con:
-            if not self._move(con, job_id, JobState.SUCCEEDED, attempt=attempt, final=True):
+            if not self._move(
+                con,
+                job_id,
+                JobState.SUCCEEDED,
+                attempt=attempt,
+                sets="stage = 'done', fraction = 1, eta_s = 0",
+                final=True,
+            ):
                 return False
             con.execute(
                 "INSERT OR REPLACE INTO results (job_id, doc, plot) VALUES (?, ?, NULL)",
@@ -523,6 +542,22 @@ class JobStore:
         """Record the fill's progress (fenced); False when the run was given up on."""
         return self._update_run(job_id, attempt, "pairs_done = ?, pairs_total = ?", (done, total))
 
+    def set_plan_progress(
+        self, job_id: str, attempt: int, fraction: float, eta_s: float | None
+    ) -> bool:
+        """Record the plan's progress (:class:`planner.PlanProgress`: the fraction of the whole
+        plan, never decreasing, and the time left in s; fenced)."""
+        return self._update_run(job_id, attempt, "fraction = ?, eta_s = ?", (fraction, eta_s))
+
+    def set_waiting(self, reason: str | None) -> None:
+        """Say what the queued jobs wait for (the job manager's view: a warm-up, a free planning
+        process); written only where it changed."""
+        with self._write() as con:
+            con.execute(
+                "UPDATE jobs SET waiting = ? WHERE state = 'queued' AND waiting IS NOT ?",
+                (reason, reason),
+            )
+
     def _update_run(self, job_id: str, attempt: int, sets: str, args: Sequence[Any]) -> bool:
         with self._write() as con:
             cur = con.execute(
@@ -629,6 +664,7 @@ def _job(row: Sequence[Any]) -> JobRecord:
     (
         jid, seq, state, stage, done, total, attempt, cancel, error, name,
         n_points, robot_id, robot_name, created, started, finished, updated, pid,
+        fraction, eta, waiting,
     ) = row  # fmt: skip
     return JobRecord(
         id=jid,
@@ -649,6 +685,9 @@ def _job(row: Sequence[Any]) -> JobRecord:
         finished_at=_opt_float(finished),
         updated_at=float(updated),
         pid=None if pid is None else int(pid),
+        fraction=float(fraction),
+        eta_s=_opt_float(eta),
+        waiting=waiting,
     )
 
 

@@ -26,9 +26,21 @@ LIST_LIMIT_MAX = 500
 
 
 class JobProgress(BaseModel):
-    """Progress of the T_ij fill (pairs_total is 0 until the fill starts). A lazy matrix counts
-    the exact pairs done and planned so far over its rounds: pairs_total grows by round."""
+    """Progress of the job: the share of the whole plan done (weighted by the stages' measured
+    and estimated costs; it never goes back, across lazy rounds too), the stage, the time left,
+    and the T_ij fill's pairs. A lazy matrix counts the exact pairs done and planned so far over
+    its rounds: pairs_total grows by round."""
 
+    fraction: float = Field(description="Share of the plan done, 0 to 1 (1 once succeeded).")
+    stage: str | None = Field(
+        description=f"The planner stage ({', '.join(planner.STAGES)}), 'done' once succeeded, "
+        "'queued' while waiting; null before the run begins."
+    )
+    eta_s: float | None = Field(description="Estimated time left, s; null until estimated.")
+    waiting_for: str | None = Field(
+        description="What a queued job waits for (a warm-up of the planning processes, the "
+        "jobs ahead of it); null otherwise."
+    )
     pairs_done: int
     pairs_total: int
 

@@ -12,7 +12,7 @@ from typing import Any
 from pydantic import ValidationError
 
 import planner
-from app.jobs.models import JobRecord
+from app.jobs.models import JobRecord, JobState
 from app.schemas.errors import ErrorDetail
 from app.schemas.jobs import JobProgress, JobStatus
 from app.schemas.planning import RobotOptions, RobotSpec, TaskIn
@@ -142,7 +142,7 @@ def job_status(job: JobRecord) -> JobStatus:
         name=job.name,
         state=job.state,
         stage=job.stage,
-        progress=JobProgress(pairs_done=job.pairs_done, pairs_total=job.pairs_total),
+        progress=JobProgress.model_validate(_progress(job)),
         n_points=job.n_points,
         robot=job.robot_name,
         robot_id=job.robot_id,
@@ -170,7 +170,7 @@ def job_status_doc(job: JobRecord) -> dict[str, Any]:
         "name": job.name,
         "state": job.state.value,
         "stage": job.stage,
-        "progress": {"pairs_done": job.pairs_done, "pairs_total": job.pairs_total},
+        "progress": _progress(job),
         "n_points": job.n_points,
         "robot": job.robot_name,
         "robot_id": job.robot_id,
@@ -182,6 +182,23 @@ def job_status_doc(job: JobRecord) -> dict[str, Any]:
         "updated_at": _iso_z(job.updated_at),
         "error": None if err is None else str(err.get("message", "")),
         "error_detail": None if err is None else _error_detail(err).model_dump(mode="json"),
+    }
+
+
+def _progress(job: JobRecord) -> dict[str, Any]:
+    """The ``progress`` of a job's status (see :class:`JobProgress`)."""
+    stage = job.stage
+    if job.state is JobState.QUEUED:
+        stage = "queued"
+    elif stage is not None:
+        stage = stage.split(" ", 1)[0]  # "matrix (round 2)" -> "matrix"
+    return {
+        "fraction": 1.0 if job.state is JobState.SUCCEEDED else job.fraction,
+        "stage": stage,
+        "eta_s": 0.0 if job.state is JobState.SUCCEEDED else job.eta_s,
+        "waiting_for": job.waiting if job.state is JobState.QUEUED else None,
+        "pairs_done": job.pairs_done,
+        "pairs_total": job.pairs_total,
     }
 
 

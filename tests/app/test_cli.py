@@ -103,7 +103,12 @@ def test_plan_example_and_plot(tmp_path: Any, capsys: pytest.CaptureFixture[str]
         sum(leg["duration_s"] for leg in doc["legs"]) + 0.4, rel=1e-12
     )
     assert "minimum-time plan" in err and "saving" in err and "order: start" in err
-    assert "T_ij [" in err  # the progress bar
+    # One bar over the whole plan: its stages, ending at 100 % (never going back).
+    bars = [line for line in err.splitlines() if line.startswith("cycletime: [")]
+    assert bars and "100 % done" in bars[-1]
+    percents = [int(line.split("]")[1].split("%")[0]) for line in bars]
+    assert percents == sorted(percents)
+    assert any(" matrix" in line for line in bars)
     png = tmp_path / "plan.png"
     assert main(["plot", str(out), "-o", str(png)]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

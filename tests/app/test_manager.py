@@ -39,7 +39,10 @@ def test_run_resubmit_and_extend(make_client: MakeClient, example_result: dict[s
     assert job["state"] == "succeeded", job
     assert job["attempt"] == 1 and job["started_at"] and job["finished_at"]
     total = example_result["matrix"]["pairs_total"]
-    assert job["progress"] == {"pairs_done": total, "pairs_total": total}
+    progress = job["progress"]
+    assert (progress["pairs_done"], progress["pairs_total"]) == (total, total)
+    assert progress["fraction"] == 1.0 and progress["stage"] == "done" and job["stage"] == "done"
+    assert progress["eta_s"] == 0.0 and progress["waiting_for"] is None
     res = client.get(f"/v1/jobs/{jid}/result").json()
     for key in ("order", "cycle_time_s", "matrix_s"):
         assert res[key] == example_result[key], key
@@ -57,6 +60,36 @@ def test_run_resubmit_and_extend(make_client: MakeClient, example_result: dict[s
     n_new = len(bigger["points"])  # one new node: a pair with each other node (T_ij = T_ji)
     assert res3["matrix"]["pairs_reused"] == total
     assert res3["matrix"]["pairs_computed"] == n_new
+
+
+def test_progress_never_goes_back_and_ends_done(make_client: MakeClient) -> None:
+    """Polled while it runs, a job's progress.fraction never decreases, its stage is one of the
+    planner's (or queued), it reports a time left once something is measured, and it ends at
+    fraction 1 in stage 'done'; a job queued behind it says what it waits for."""
+    client = make_client()
+    first = submit_job(client, _slow_task())["id"]
+    second = submit_job(client, EXAMPLE_TASK)["id"]
+    seen: list[dict[str, Any]] = []
+    waits: list[str] = []
+
+    def record(job: dict[str, Any]) -> bool:
+        seen.append(job["progress"])
+        other = client.get(f"/v1/jobs/{second}").json()
+        if other["state"] == "queued" and other["progress"]["waiting_for"]:
+            waits.append(other["progress"]["waiting_for"])
+        return job["state"] in FINAL
+
+    job = wait_job(client, first, until=record, poll_s=0.05)
+    assert job["state"] == "succeeded", job
+    fractions = [p["fraction"] for p in seen]
+    assert fractions == sorted(fractions) and fractions[-1] == 1.0
+    assert {p["stage"] for p in seen} <= {*planner.STAGES, "queued", "done", None}
+    assert any(p["eta_s"] is not None and p["eta_s"] > 0 for p in seen if p["stage"] != "done")
+    assert waits and all(
+        w.startswith(("a free planning process", "the planning processes to warm up"))
+        for w in waits
+    )
+    wait_job(client, second)
 
 
 def test_cancel_running_job_after_pairs_in_flight(make_client: MakeClient) -> None:

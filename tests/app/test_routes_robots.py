@@ -17,7 +17,7 @@ def test_healthz_and_readyz(api: Paused) -> None:
     assert r.status_code == 200
     body = r.json()
     assert body["status"] == "ready"
-    assert set(body["checks"]) == {"store", "jobs", "helpers", "executor"}
+    assert set(body["checks"]) == {"store", "jobs", "helpers", "executor", "planning"}
     assert body["queued"] >= 0
 
 
@@ -27,12 +27,40 @@ def test_readyz_reports_a_stopped_manager(api: Paused) -> None:
     class Stopped:
         alive = False
 
+        def warming(self) -> tuple[int, int]:
+            return 0, 0
+
     from app.api.deps import get_manager
 
     api.app.dependency_overrides[get_manager] = lambda: Stopped()
     r = api.client.get("/readyz")
     assert r.status_code == 503
     assert r.json()["checks"]["jobs"] == "error: the job manager is not running"
+
+
+def test_readyz_waits_for_the_planning_processes(api: Paused) -> None:
+    """While the planning processes warm up, /readyz answers 503 'warming up' and says what it
+    waits for; once they are warm, 200."""
+
+    class Warming:
+        alive = True
+
+        def __init__(self, ready: int) -> None:
+            self.ready = ready
+
+        def warming(self) -> tuple[int, int]:
+            return self.ready, 2
+
+    from app.api.deps import get_manager
+
+    api.app.dependency_overrides[get_manager] = lambda: Warming(1)
+    r = api.client.get("/readyz")
+    assert r.status_code == 503
+    assert r.json()["status"] == "warming up"
+    assert r.json()["checks"]["planning"].startswith("warming up: 1 of 2 planning processes warm")
+    api.app.dependency_overrides[get_manager] = lambda: Warming(2)
+    r = api.client.get("/readyz")
+    assert r.status_code == 200 and r.json()["status"] == "ready"
 
 
 def test_builtins_are_listed(api: Paused) -> None:

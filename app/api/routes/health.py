@@ -31,8 +31,9 @@ def get_readiness(
     manager: ManagerDep,
     helpers: HelpersDep,
 ) -> Readiness:
-    """Readiness: the store answers, the job manager and the helpers run, and the pair executor
-    is usable (a configured Dask scheduler answers and has workers); 503 otherwise."""
+    """Readiness: the store answers, the job manager and the helpers run, every planning process
+    is warm, and the pair executor is usable (a configured Dask scheduler answers and has
+    workers); 503 otherwise, saying what it waits for."""
     checks: dict[str, str] = {}
     queued = running = 0
     try:
@@ -43,10 +44,19 @@ def get_readiness(
         checks["store"] = f"error: {exc}"
     checks["jobs"] = "ok" if manager.alive else "error: the job manager is not running"
     checks["helpers"] = "ok" if helpers.running else "error: the helper processes are stopped"
+    warm, slots = manager.warming()
+    checks["planning"] = (
+        f"ok: {warm} of {slots} planning processes warm"
+        if warm >= slots
+        else f"warming up: {warm} of {slots} planning processes warm (they load the robot "
+        "models and compile the timing kernels; jobs wait until one is)"
+    )
     checks["executor"] = probe_executor(settings.executor, workers=settings.workers)
     ready = all(v.startswith("ok") for v in checks.values())
     if not ready:
         response.status_code = 503
-    return Readiness(
-        status="ready" if ready else "not ready", checks=checks, queued=queued, running=running
+    warming = not ready and all(
+        v.startswith("ok") for k, v in checks.items() if k != "planning"
     )
+    status = "ready" if ready else "warming up" if warming else "not ready"
+    return Readiness(status=status, checks=checks, queued=queued, running=running)
