@@ -8,7 +8,8 @@
       "ik":        {...},   # IKOptions: IKParams (planner.kinematics.ik) + policy, spin_step_deg
       "output":    {...},   # OutputOptions
       "matrix":    {...},   # MatrixParams     (planner.matrix.lazy)
-      "tool":      {...}    # ToolOptions
+      "tool":      {...},   # ToolOptions
+      "collision": {...}    # CollisionOptions (used by a task with a ``cell``)
     }
 
 :meth:`PlanOptions.from_dict` is :func:`planner.params.params_from_dict` and nothing else: an
@@ -38,6 +39,7 @@ from planner.timing.transfer import TransferParams
 
 __all__ = [
     "IK_POLICIES",
+    "CollisionOptions",
     "SPIN_MODES",
     "IKOptions",
     "OutputOptions",
@@ -243,6 +245,59 @@ class ToolOptions:
 
 
 @dataclass(frozen=True, slots=True)
+class CollisionOptions:
+    """Clearance checks of a task with a ``cell`` (``options.collision``; a task without one
+    checks nothing).
+
+    Attributes
+    ----------
+    margin_m
+        The clearance every checked body pair must keep, m (0 to 0.5).
+    allow_unchecked
+        Plan a cell task whose robot has no collision geometry at all (only the tool, if it has
+        one, is checked); default false: such a task is refused.
+    self_collision
+        Check the robot's links against each other (adjacent links, rigidly attached ones and
+        pairs touching in the reference configuration excluded).
+    contact_radius_m
+        The tool may touch the point's own ``on`` object while the tool tip is within this
+        distance of the point, m (0 to 0.5; default ``None``: twice ``margin_m``). Every other
+        pair, and the tool against every other object, keeps the margin.
+    """
+
+    margin_m: float = 0.005
+    allow_unchecked: bool = False
+    self_collision: bool = True
+    contact_radius_m: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("allow_unchecked", "self_collision"):
+            value = getattr(self, name)
+            if not isinstance(value, bool):
+                raise TaskError(
+                    f"{name} must be true or false, got {value!r}", field=name, value=repr(value)
+                )
+        m = read_number(self.margin_m, "margin_m")
+        if not 0.0 <= m <= 0.5:
+            raise TaskError(f"margin_m must be in [0, 0.5] m, got {m!r}", field="margin_m", value=m)
+        object.__setattr__(self, "margin_m", m)
+        if self.contact_radius_m is not None:
+            r = read_number(self.contact_radius_m, "contact_radius_m")
+            if not 0.0 <= r <= 0.5:
+                raise TaskError(
+                    f"contact_radius_m must be in [0, 0.5] m, got {r!r}",
+                    field="contact_radius_m",
+                    value=r,
+                )
+            object.__setattr__(self, "contact_radius_m", r)
+
+    @property
+    def contact_radius(self) -> float:
+        """``contact_radius_m``, or twice the margin when not set, m."""
+        return 2.0 * self.margin_m if self.contact_radius_m is None else self.contact_radius_m
+
+
+@dataclass(frozen=True, slots=True)
 class PlanOptions:
     """Planner options, in sections; every field is optional (the defaults are shown).
 
@@ -261,6 +316,8 @@ class PlanOptions:
         (:class:`~planner.matrix.lazy.MatrixParams`).
     tool
         The approach axis and the orientation defaults (:class:`ToolOptions`).
+    collision
+        The clearance checks of a task with a ``cell`` (:class:`CollisionOptions`).
     """
 
     transfer: TransferParams = field(default_factory=TransferParams)
@@ -269,6 +326,7 @@ class PlanOptions:
     output: OutputOptions = field(default_factory=OutputOptions)
     matrix: MatrixParams = field(default_factory=MatrixParams)
     tool: ToolOptions = field(default_factory=ToolOptions)
+    collision: CollisionOptions = field(default_factory=CollisionOptions)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any] | None) -> PlanOptions:

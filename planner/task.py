@@ -6,8 +6,13 @@ The task document (JSON; the CLI reads it from a file, the REST API takes it as 
       "robot":  {"builtin": "arm3"}  or  {"urdf": "<robot ...>", "active_joints": [...],
                  "locked_joints": {"name": value}, "tool_frame": "...", "limits": {...}}
                  or {"urdf_file": "arm.urdf", ...},   # read by the library / CLI, not the API
+                 # and optionally: "tool_offset": {"xyz": [...], "rpy": [...]} (the TCP in
+                 # tool_frame), "tool_geometry": [shapes], "package_dirs": [...],
+                 # "srdf": "<robot ...>" or "srdf_file": "arm.srdf"
+      "cell":   [{"name": "panel", "type": "box", ...}],  # planner.cell.shapes; optional
       "points": [{"id": "h1", "position": [x, y, z]},     # tool-frame origin, base frame, m
                  {"id": "h2", "q": [q1, q2, q3]}],        # a joint configuration, rad
+                 # a point may name the cell object it lies on: "on": "panel"
       "start":  {"q": [...]} or {"point": "h1"} or null,  # default: the first point
       "return_to_start": false,                           # open path (default) or closed tour
       "dwell_s": 0.0,                                     # process time at each point, s
@@ -21,11 +26,18 @@ The task document (JSON; the CLI reads it from a file, the REST API takes it as 
 A ``robot.urdf_file`` is a path relative to the task file's directory (``base_dir``) or
 absolute; :meth:`Task.from_dict` reads it and keeps the text as ``robot.urdf``, so a parsed task
 holds no path (it plans the same on any machine). The REST API takes the text (or a stored
-robot's id) and never reads a file on the server.
+robot's id) and never reads a file on the server. The same holds for ``robot.srdf_file`` (kept
+as ``robot.srdf``) and for the ``cell`` and ``tool_geometry`` mesh files (read at parse, relative
+to ``base_dir``); ``robot.package_dirs`` (where the URDF's collision meshes are found) are kept
+as absolute paths, and the URDF file's own folder is tried first for relative mesh paths.
+
+A task with a ``cell`` is checked for clearance (:mod:`planner.collision`); one without plans
+exactly as before.
 """
 
 from __future__ import annotations
 
+import difflib
 import logging
 import os
 from collections.abc import Mapping
@@ -33,6 +45,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from planner.cell.shapes import CellObject, cell_from_dict, tool_geometry_from_dict
 from planner.exceptions import PlannerError, TaskError
 from planner.kinematics.robot import Robot, load_builtin_robot, load_robot
 from planner.kinematics.urdf import read_urdf_text
@@ -53,9 +66,11 @@ START_ID = "start"
 """Node id of a start given as a joint configuration (no point may use it then)."""
 
 MAX_ID_LENGTH = 128
-_TASK_KEYS = {"robot", "points", "start", "return_to_start", "dwell_s", "options", "name"}
+_TASK_KEYS = {"robot", "points", "start", "return_to_start", "dwell_s", "options", "name", "cell"}
 _ROBOT_KINDS = ("builtin", "urdf", "urdf_file", "id")
-_ROBOT_KEYS = {*_ROBOT_KINDS, "name", "active_joints", "locked_joints", "tool_frame", "limits"}
+_LOAD_KEYS = ("active_joints", "locked_joints", "tool_frame", "limits", "tool_offset")
+_CELL_ROBOT_KEYS = ("tool_geometry", "package_dirs", "srdf", "srdf_file")
+_ROBOT_KEYS = {*_ROBOT_KINDS, "name", *_LOAD_KEYS, *_CELL_ROBOT_KEYS}
 _ORIENT_KEYS = {"spin", "spin_deg", "spin_range_deg", "axis_tolerance_deg"}
 
 
@@ -91,6 +106,9 @@ class TaskPoint:
         ``(lo, hi)`` the allowed spins, deg, ``lo <= hi``, at most one turn wide.
     axis_tolerance_deg
         Half-angle of the cone the approach axis may lie in, deg (``None``: the task default).
+    on
+        The name of the cell object the point lies on (``None``: the nearest object, found when
+        the task is checked).
     """
 
     id: str
@@ -101,6 +119,7 @@ class TaskPoint:
     spin_deg: float | None = None
     spin_range_deg: tuple[float, float] | None = None
     axis_tolerance_deg: float | None = None
+    on: str | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -128,6 +147,16 @@ class Task:
         :class:`PlanOptions`.
     name
         Optional task name.
+    cell
+        The cell's objects (:func:`~planner.cell.shapes.cell_from_dict`); empty: no clearance
+        checks at all.
+    tool_geometry
+        The tool's shapes, posed in the tool centre point's frame (``robot.tool_geometry``).
+    package_dirs
+        Absolute folders the URDF's ``package://`` and relative collision meshes resolve
+        against (``robot.package_dirs``), the URDF file's folder first when it was a file.
+    srdf
+        The SRDF text (``robot.srdf``, or the file ``robot.srdf_file``), or ``None``.
     """
 
     robot: Mapping[str, Any]
@@ -139,6 +168,15 @@ class Task:
     dwell_s: float
     options: PlanOptions
     name: str = ""
+    cell: tuple[CellObject, ...] = ()
+    tool_geometry: tuple[CellObject, ...] = ()
+    package_dirs: tuple[str, ...] = ()
+    srdf: str | None = None
+
+    @property
+    def has_cell(self) -> bool:
+        """True when the task has a cell (its plans are checked for clearance)."""
+        return bool(self.cell)
 
     @classmethod
     def from_dict(
@@ -173,9 +211,15 @@ class Task:
                 field="robot",
                 value=sorted(robot),
             )
+        dirs: list[str] = []
         if "urdf_file" in robot:
             text = _read_urdf_file(robot["urdf_file"], base_dir)
+            urdf_path = Path(robot["urdf_file"])
+            if not urdf_path.is_absolute() and base_dir is not None:
+                urdf_path = Path(base_dir) / urdf_path
+            dirs.append(os.path.abspath(urdf_path.parent))
             robot = {**{k: v for k, v in robot.items() if k != "urdf_file"}, "urdf": text}
+        cell, tool_geometry, package_dirs, srdf, robot = _cell_parts(doc, robot, base_dir, dirs)
         raw_points = doc.get("points")
         if not isinstance(raw_points, list) or not raw_points:
             raise TaskError(
@@ -191,7 +235,8 @@ class Task:
         for k, raw in enumerate(raw_points):
             where = f"points[{k}]"
             p = _mapping(raw, where)
-            _no_unknown(p, {"id", "position", "q", "axis", *_ORIENT_KEYS}, where)
+            _no_unknown(p, {"id", "position", "q", "axis", "on", *_ORIENT_KEYS}, where)
+            on = _point_on(p, where, k, cell)
             pid = p.get("id")
             if not isinstance(pid, str) or not pid or len(pid) > MAX_ID_LENGTH:
                 raise TaskError(
@@ -246,7 +291,7 @@ class Task:
                     )
                 points.append(
                     TaskPoint(pid, (pos[0], pos[1], pos[2]), None, axis, spin, spin_deg,
-                              spin_range, tol)
+                              spin_range, tol, on)
                 )  # fmt: skip
             else:
                 extra = sorted(set(p) & {"axis", *_ORIENT_KEYS})
@@ -269,7 +314,7 @@ class Task:
                         value=list(q),
                     )
                 configs[q] = k
-                points.append(TaskPoint(pid, None, q))
+                points.append(TaskPoint(pid, None, q, on=on))
         start = doc.get("start")
         start_kind, start_point, start_q = "point", 0, None
         if start is not None:
@@ -327,6 +372,10 @@ class Task:
             dwell_s=dwell,
             options=PlanOptions.from_dict(doc.get("options")),
             name=name,
+            cell=cell,
+            tool_geometry=tool_geometry,
+            package_dirs=package_dirs,
+            srdf=srdf,
         )
 
     @property
@@ -352,17 +401,19 @@ class Task:
         }
         if self.name:
             out["name"] = self.name
+        if self.cell:
+            out["cell"] = [o.as_dict() for o in self.cell]
         return out
 
 
 def _point_dict(p: TaskPoint) -> dict[str, Any]:
     """A point of the task document."""
     if p.position is None:
-        return {"id": p.id, "q": list(p.q or ())}
+        return {"id": p.id, "q": list(p.q or ())} | ({"on": p.on} if p.on is not None else {})
     out: dict[str, Any] = {"id": p.id, "position": list(p.position)}
     if p.axis is not None:
         out["axis"] = list(p.axis)
-    for key in ("spin", "spin_deg", "axis_tolerance_deg"):
+    for key in ("spin", "spin_deg", "axis_tolerance_deg", "on"):
         if getattr(p, key) is not None:
             out[key] = getattr(p, key)
     if p.spin_range_deg is not None:
@@ -380,7 +431,7 @@ def robot_from_spec(
     """
     spec = _mapping(spec, "robot")
     opts: dict[str, Any] = {}
-    for key in ("active_joints", "locked_joints", "tool_frame", "limits"):
+    for key in _LOAD_KEYS:
         if spec.get(key) is not None:
             opts[key] = spec[key]
     if "builtin" in spec:
@@ -449,6 +500,110 @@ def _read_urdf_file(path: Any, base_dir: str | os.PathLike[str] | None) -> str:
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
         raise TaskError(
             f"{where}: cannot read the URDF file {shown}: {reason}", field=where, value=path
+        ) from None
+
+
+def _cell_parts(
+    doc: Mapping[str, Any],
+    robot: Mapping[str, Any],
+    base_dir: str | os.PathLike[str] | None,
+    dirs: list[str],
+) -> tuple[
+    tuple[CellObject, ...], tuple[CellObject, ...], tuple[str, ...], str | None, dict[str, Any]
+]:
+    """The cell, the tool's shapes, the package folders and the SRDF of a task document; the
+    robot object with ``srdf_file`` replaced by the text and ``package_dirs`` made absolute."""
+    robot = dict(robot)
+    cell: tuple[CellObject, ...] = ()
+    if doc.get("cell") is not None:
+        cell = cell_from_dict(doc["cell"], base_dir=base_dir)
+    tool: tuple[CellObject, ...] = ()
+    if robot.get("tool_geometry") is not None:
+        tool = tool_geometry_from_dict(robot["tool_geometry"], base_dir=base_dir)
+    raw_dirs = robot.get("package_dirs")
+    if raw_dirs is not None:
+        if not isinstance(raw_dirs, list | tuple) or len(raw_dirs) > 64:
+            raise TaskError(
+                f"robot.package_dirs must be a list of folders, got {raw_dirs!r}"[:200],
+                field="robot.package_dirs",
+                value=repr(raw_dirs)[:80],
+            )
+        given: list[str] = []
+        for i, d in enumerate(raw_dirs):
+            if not isinstance(d, str) or not d.strip():
+                raise TaskError(
+                    f"robot.package_dirs[{i}] must be a folder path, got {d!r}"[:200],
+                    field=f"robot.package_dirs[{i}]",
+                    index=i,
+                    value=repr(d)[:80],
+                )
+            full = Path(d) if Path(d).is_absolute() or base_dir is None else Path(base_dir) / d
+            given.append(os.path.abspath(full))
+        robot["package_dirs"] = given
+        dirs.extend(given)
+    if "srdf" in robot and "srdf_file" in robot:
+        raise TaskError(
+            "robot takes one of 'srdf' (the text) or 'srdf_file', not both",
+            field="robot.srdf_file",
+            value="srdf_file",
+        )
+    srdf = robot.get("srdf")
+    if "srdf_file" in robot:
+        srdf = _read_text_file(robot.pop("srdf_file"), base_dir, "robot.srdf_file", "SRDF")
+        robot["srdf"] = srdf
+    if srdf is not None and (not isinstance(srdf, str) or "<" not in srdf):
+        raise TaskError(
+            "robot.srdf must be the SRDF XML text", field="robot.srdf", value=repr(srdf)[:80]
+        )
+    return cell, tool, tuple(dirs), srdf, robot
+
+
+def _point_on(
+    p: Mapping[str, Any], where: str, index: int, cell: tuple[CellObject, ...]
+) -> str | None:
+    """A point's ``on``: the name of one of the cell's objects, or None."""
+    on = p.get("on")
+    if on is None:
+        return None
+    names = [o.name for o in cell]
+    if not isinstance(on, str) or on not in names:
+        if not cell:
+            why = "the task has no cell"
+        else:
+            close = difflib.get_close_matches(str(on), names, n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            why = f"{hint}the cell's objects are {', '.join(map(repr, names[:20]))}"
+        raise TaskError(
+            f"{where}.on {on!r} names no cell object: {why}"[:400],
+            field=f"{where}.on",
+            index=index,
+            value=on if isinstance(on, str) else repr(on),
+        )
+    return on
+
+
+def _read_text_file(
+    path: Any, base_dir: str | os.PathLike[str] | None, where: str, what: str
+) -> str:
+    """The text of a small XML file named by the task (the SRDF), relative to ``base_dir``."""
+    if not isinstance(path, str) or not path.strip():
+        raise TaskError(
+            f"{where} must be the path of a file, got {path!r}"[:200],
+            field=where,
+            value=repr(path)[:80],
+        )
+    full = Path(path) if Path(path).is_absolute() or base_dir is None else Path(base_dir) / path
+    try:
+        if full.stat().st_size > 8 * 1024 * 1024:
+            raise TaskError(f"{where}: {what} file {str(full)!r} is larger than 8 MB", field=where,
+                            value=path)  # fmt: skip
+        return full.read_text("utf-8")
+    except (OSError, ValueError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise TaskError(
+            f"{where}: cannot read the {what} file {os.path.abspath(full)!r}: {reason}",
+            field=where,
+            value=path,
         ) from None
 
 

@@ -138,9 +138,17 @@ class Robot:
     viscous
         Viscous friction, N·m·s/rad or N·s/m, from ``<dynamics damping>``.
     tool_frame
-        Name of the frame whose origin is the tool point (for IK).
+        Name of the frame whose origin is the tool point (for IK, forward kinematics, the plan
+        and the export). With a ``tool_offset`` it is a frame added to the model at load,
+        ``<flange>+tcp``, fixed to the URDF frame :attr:`flange_frame`.
     locked_joints
         The other movable joints and the values they are locked at.
+    flange_frame
+        The URDF frame the tool centre point is given relative to (``tool_frame`` without an
+        offset).
+    tool_offset
+        ``(xyz, rpy)`` of the tool centre point in :attr:`flange_frame` (m, rad, URDF
+        conventions), or ``None``.
     """
 
     name: str
@@ -161,6 +169,8 @@ class Robot:
     model: pin.Model = field(repr=False)
     kernel: KernelModel = field(repr=False)
     _source: tuple[str, dict[str, Any]] = field(repr=False)
+    flange_frame: str = ""
+    tool_offset: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
 
     @property
     def dof(self) -> int:
@@ -340,6 +350,7 @@ def load_robot(
     locked_joints: Mapping[str, float] | None = None,
     tool_frame: str | None = None,
     limits: Mapping[str, Mapping[str, Any]] | None = None,
+    tool_offset: Mapping[str, Any] | None = None,
 ) -> Robot:
     """Load a robot from URDF text or a URDF file.
 
@@ -359,6 +370,12 @@ def load_robot(
         Per-joint overrides: ``{joint: {"effort": 300.0, "velocity": [-2.0, 3.0],
         "acceleration": 10.0, "lower": -1.0, "upper": 1.0, "friction": 2.0, "damping": 0.5}}``.
         A scalar effort/velocity/acceleration ``x`` means ``[-x, x]``.
+    tool_offset
+        ``{"xyz": [x, y, z], "rpy": [r, p, y]}`` (m, rad; each default zeros): the tool centre
+        point relative to ``tool_frame``. A fixed frame ``<tool_frame>+tcp`` is added to the
+        model there and becomes :attr:`Robot.tool_frame`, so that IK, forward kinematics and
+        everything downstream use the offset TCP. The dynamics are unchanged (a frame has no
+        inertia).
 
     Returns
     -------
@@ -380,6 +397,8 @@ def load_robot(
         "tool_frame": tool_frame,
         "limits": {k: dict(v) for k, v in limits.items()} if limits is not None else None,
     }
+    if tool_offset is not None:  # only when given: the fingerprints of other robots stay
+        options["tool_offset"] = _read_tool_offset(tool_offset)
     root = parse_urdf_xml(text)
     info = check_urdf_tree(root)
     return _build(text, info, options, pinocchio_text(root, text))
@@ -432,6 +451,10 @@ def _build(text: str, info: dict[str, JointInfo], options: dict[str, Any], pin_t
     # The default tool frame is chosen on the whole joint tree (a locked gripper joint's jaw
     # would otherwise become the end of the trunk).
     tool = _tool_frame(model, options["tool_frame"] or _default_tool_frame(full))
+    flange = tool
+    offset = options.get("tool_offset")
+    if offset is not None:
+        tool = _add_tcp_frame(model, flange, offset)
     kernel = _kernel_model(model, active)
     for a in arrays.values():
         a.setflags(write=False)
@@ -454,7 +477,59 @@ def _build(text: str, info: dict[str, JointInfo], options: dict[str, Any], pin_t
         model=model,
         kernel=kernel,
         _source=(text, options),
+        flange_frame=flange,
+        tool_offset=None if offset is None else (tuple(offset["xyz"]), tuple(offset["rpy"])),
     )
+
+
+def _read_tool_offset(raw: Any) -> dict[str, list[float]]:
+    """``tool_offset`` as ``{"xyz": [3 floats], "rpy": [3 floats]}``; else RobotModelError."""
+    if not isinstance(raw, Mapping):
+        raise RobotModelError(
+            f"tool_offset must be an object {{xyz, rpy}}, got {raw!r}"[:200],
+            field="tool_offset",
+            value=repr(raw)[:80],
+        )
+    extra = sorted(set(raw) - {"xyz", "rpy"})
+    if extra:
+        raise RobotModelError(
+            f"tool_offset: unknown key {extra[0]!r}; allowed: xyz, rpy",
+            field=f"tool_offset.{extra[0]}",
+            value=extra[0],
+        )
+    out: dict[str, list[float]] = {}
+    for key in ("xyz", "rpy"):
+        v = raw.get(key, [0.0, 0.0, 0.0])
+        ok = isinstance(v, list | tuple) and len(v) == 3
+        vals = [float(x) for x in v] if ok and all(
+            isinstance(x, int | float) and not isinstance(x, bool) for x in v
+        ) else []
+        if len(vals) != 3 or not all(math.isfinite(x) for x in vals):
+            raise RobotModelError(
+                f"tool_offset.{key} must be 3 finite numbers, got {v!r}"[:200],
+                field=f"tool_offset.{key}",
+                value=repr(v)[:80],
+            )
+        out[key] = vals
+    return out
+
+
+def _add_tcp_frame(model: pin.Model, flange: str, offset: Mapping[str, Any]) -> str:
+    """Add the fixed frame ``<flange>+tcp`` at ``offset`` from ``flange``; its name."""
+    import pinocchio as pin
+
+    fid = frame_id(model, flange)
+    parent = model.frames[fid]
+    rot = pin.rpy.rpyToMatrix(*(float(v) for v in offset["rpy"]))  # Rz(yaw) Ry(pitch) Rx(roll)
+    local = pin.SE3(np.ascontiguousarray(rot), np.asarray(offset["xyz"], dtype=float))
+    name = f"{flange}+tcp"
+    while model.existFrame(name):
+        name += "+"
+    model.addFrame(
+        pin.Frame(name, int(parent.parentJoint), fid, parent.placement * local,
+                  pin.FrameType.OP_FRAME)
+    )  # fmt: skip
+    return name
 
 
 def _full_model(pin_text: str) -> pin.Model:

@@ -488,7 +488,7 @@ def _controller_joints(
     value."""
     from planner.kinematics.inspection import inspect_robot
 
-    info = inspect_robot(robot.urdf, tool_frame=robot.tool_frame)
+    info = inspect_robot(robot.urdf, tool_frame=robot.flange_frame or robot.tool_frame)
     kinds = {j.name: j.type for j in info.joints}
     active = {name: i for i, name in enumerate(robot.joint_names)}
     locked = dict(robot.locked_joints)
