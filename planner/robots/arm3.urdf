@@ -6,7 +6,9 @@
   a 10 kg tool are lumped into the fixed "tool0" link at the wrist centre. Masses and inertias are
   those of hollow cast links of that size; torque limits are chosen so that gravity uses roughly half
   of the shoulder and elbow torque with the arm stretched out, as on real arms of this class.
-  Units: m, kg, kg*m^2, N*m, rad, rad/s.
+  Collision shapes are simple primitives around each link (the tool0 link, the tool point
+  itself, has none: a task gives its tool as robot.tool_geometry); they do not change the
+  dynamics. Units: m, kg, kg*m^2, N*m, rad, rad/s.
 -->
 <robot name="arm3">
   <link name="base_link">
@@ -15,6 +17,10 @@
       <mass value="60.0"/>
       <inertia ixx="1.0" ixy="0" ixz="0" iyy="1.0" iyz="0" izz="1.2"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0.1" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.22" length="0.2"/></geometry>
+    </collision>
   </link>
 
   <joint name="waist" type="revolute">
@@ -31,6 +37,10 @@
       <mass value="45.0"/>
       <inertia ixx="1.20" ixy="0" ixz="0.05" iyy="1.30" iyz="0" izz="0.90"/>
     </inertial>
+    <collision>
+      <origin xyz="0.05 0 0.32" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.2" length="0.24"/></geometry>
+    </collision>
   </link>
 
   <joint name="shoulder" type="revolute">
@@ -47,6 +57,10 @@
       <mass value="22.0"/>
       <inertia ixx="0.75" ixy="0" ixz="0" iyy="0.78" iyz="0" izz="0.12"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0.3" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.09" length="0.66"/></geometry>
+    </collision>
   </link>
 
   <joint name="elbow" type="revolute">
@@ -63,6 +77,10 @@
       <mass value="16.0"/>
       <inertia ixx="0.10" ixy="0" ixz="0" iyy="0.60" iyz="0" izz="0.60"/>
     </inertial>
+    <collision>
+      <origin xyz="0.28 0 0" rpy="0 1.5707963267949 0"/>
+      <geometry><cylinder radius="0.07" length="0.6"/></geometry>
+    </collision>
   </link>
 
   <joint name="wrist_fixed" type="fixed">

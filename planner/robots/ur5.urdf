@@ -4,7 +4,10 @@
   (ur_description, kinetic-devel, BSD licence), as shipped by the example-robot-data package
   (robots/ur_description/urdf/ur5_robot.urdf). Visual and collision meshes, Gazebo and
   transmission elements removed: the planner uses the kinematic tree, the inertias and the
-  joint limits only. Limits as published: effort 150 N·m (base, shoulder, elbow) and
+  joint limits. The <collision> boxes (1 to 3 per link) contain the vendor collision meshes
+  (meshes/ur5/collision/*.stl): each is the bounding box of the mesh's surface within a slab
+  along the link's long axis, padded by 1 mm (tests/planner/test_cell_plan.py checks it); they
+  do not change the dynamics (pinocchio reads the inertias from <inertial>). Limits as published: effort 150 N·m (base, shoulder, elbow) and
   28 N·m (wrists); velocity 3.15 rad/s and 3.2 rad/s; positions ±2π (elbow ±π).
 -->
 <robot name="ur5">
@@ -14,6 +17,14 @@
       <origin rpy="0 0 0" xyz="0.0 0.0 0.0" />
       <inertia ixx="0.00443333156" ixy="0.0" ixz="0.0" iyy="0.00443333156" iyz="0.0" izz="0.0072" />
     </inertial>
+    <collision>
+      <origin xyz="0.0000 -0.0916 0.0055" rpy="0 0 0" />
+      <geometry><box size="0.014 0.039 0.019" /></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.0000 0.0001 0.0090" rpy="0 0 0" />
+      <geometry><box size="0.150 0.149 0.027" /></geometry>
+    </collision>
   </link>
   <joint name="shoulder_pan_joint" type="revolute">
     <parent link="base_link" />
@@ -29,6 +40,10 @@
       <origin rpy="0 0 0" xyz="0.0 0.0 0.0" />
       <inertia ixx="0.010267495893" ixy="0.0" ixz="0.0" iyy="0.010267495893" iyz="0.0" izz="0.00666" />
     </inertial>
+    <collision>
+      <origin xyz="0.0000 0.0054 0.0016" rpy="0 0 0" />
+      <geometry><box size="0.121 0.133 0.136" /></geometry>
+    </collision>
   </link>
   <joint name="shoulder_lift_joint" type="revolute">
     <parent link="shoulder_link" />
@@ -44,6 +59,10 @@
       <origin rpy="0 0 0" xyz="0.0 0.0 0.28" />
       <inertia ixx="0.22689067591" ixy="0.0" ixz="0.0" iyy="0.22689067591" iyz="0.0" izz="0.0151074" />
     </inertial>
+    <collision>
+      <origin xyz="-0.0002 0.0017 0.2126" rpy="0 0 0" />
+      <geometry><box size="0.122 0.136 0.547" /></geometry>
+    </collision>
   </link>
   <joint name="elbow_joint" type="revolute">
     <parent link="upper_arm_link" />
@@ -59,6 +78,18 @@
       <origin rpy="0 0 0" xyz="0.0 0.0 0.25" />
       <inertia ixx="0.049443313556" ixy="0.0" ixz="0.0" iyy="0.049443313556" iyz="0.0" izz="0.004095" />
     </inertial>
+    <collision>
+      <origin xyz="0.0003 0.0074 0.0093" rpy="0 0 0" />
+      <geometry><box size="0.119 0.097 0.137" /></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.0001 0.0001 0.2111" rpy="0 0 0" />
+      <geometry><box size="0.078 0.078 0.272" /></geometry>
+    </collision>
+    <collision>
+      <origin xyz="-0.0000 -0.0048 0.3885" rpy="0 0 0" />
+      <geometry><box size="0.080 0.107 0.088" /></geometry>
+    </collision>
   </link>
   <joint name="wrist_1_joint" type="revolute">
     <parent link="forearm_link" />
@@ -74,6 +105,10 @@
       <origin rpy="0 0 0" xyz="0.0 0.0 0.0" />
       <inertia ixx="0.111172755531" ixy="0.0" ixz="0.0" iyy="0.111172755531" iyz="0.0" izz="0.21942" />
     </inertial>
+    <collision>
+      <origin xyz="0.0001 0.0900 -0.0048" rpy="0 0 0" />
+      <geometry><box size="0.080 0.088 0.107" /></geometry>
+    </collision>
   </link>
   <joint name="wrist_2_joint" type="revolute">
     <parent link="wrist_1_link" />
@@ -89,6 +124,10 @@
       <origin rpy="0 0 0" xyz="0.0 0.0 0.0" />
       <inertia ixx="0.111172755531" ixy="0.0" ixz="0.0" iyy="0.111172755531" iyz="0.0" izz="0.21942" />
     </inertial>
+    <collision>
+      <origin xyz="-0.0001 -0.0048 0.0913" rpy="0 0 0" />
+      <geometry><box size="0.080 0.107 0.087" /></geometry>
+    </collision>
   </link>
   <joint name="wrist_3_joint" type="revolute">
     <parent link="wrist_2_link" />
@@ -104,6 +143,10 @@
       <origin rpy="0 0 0" xyz="0.0 0.0 0.0" />
       <inertia ixx="0.0171364731454" ixy="0.0" ixz="0.0" iyy="0.0171364731454" iyz="0.0" izz="0.033822" />
     </inertial>
+    <collision>
+      <origin xyz="0.0000 0.0646 0.0027" rpy="0 0 0" />
+      <geometry><box size="0.078 0.037 0.083" /></geometry>
+    </collision>
   </link>
   <joint name="ee_fixed_joint" type="fixed">
     <parent link="wrist_3_link" />
