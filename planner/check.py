@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from planner.candidates import solve_axis_points
+from planner.collision import TaskCollision, task_collision
 from planner.exceptions import IKError, PlannerError, TaskError
 from planner.kinematics.ik import solve_points, solve_position_ik
 from planner.task import Task, robot_from_spec
@@ -31,6 +32,7 @@ __all__ = [
     "SUBMIT_IK_BUDGET_S",
     "TaskCheck",
     "check_task",
+    "collision_prelude",
     "position_policy",
     "prelude",
     "task_ik_error",
@@ -121,6 +123,22 @@ def prelude(
         raise task_ik_error(exc) from None
     _check_orientation(task, robot)
     return task, robot, start_q, given
+
+
+def collision_prelude(task: Task, robot: Robot, start_q: FloatArray | None) -> TaskCollision | None:
+    """A task with a ``cell``: its collision world (:func:`planner.collision.task_collision`),
+    with the start configuration checked when it is not a point (``None`` without a cell).
+
+    Raises
+    ------
+    TaskError
+        A robot with no collision geometry (unless ``options.collision.allow_unchecked``), or a
+        start configuration ``start.q`` within the margin (naming the bodies).
+    """
+    collision = task_collision(task, robot)
+    if collision is not None and task.start_kind == "q" and start_q is not None:
+        collision.check_start(start_q)
+    return collision
 
 
 def _check_orientation(task: Task, robot: Robot) -> None:
@@ -266,7 +284,15 @@ def check_task(
         Unreachable points (``field`` ``points[k].position``, ``unreachable`` lists them) or
         unusable IK options (``options.ik.<name>``).
     """
-    task, robot, start_q, _ = prelude(task, robot)
+    task, robot, start_q, given = prelude(task, robot)
+    collision = collision_prelude(task, robot, start_q)
+    collide: list[tuple[int, str]] = []
+    if collision is not None:
+        collide = collision.depth_errors()
+        for k, q in given.items():
+            mask, first = collision.colliding(k, q[None, :])
+            if mask.all() and k not in {i for i, _ in collide}:
+                collide.append((k, "collides: " + ", ".join(f"{a}/{b}" for a, b, _ in first[:5])))
     params = task.options.ik
     quick = dataclasses.replace(params, n_seeds=min(params.n_seeds, _QUICK_SEEDS))
     positions = [
@@ -296,6 +322,11 @@ def check_task(
         if not r.reachable:
             bad.append((k, float(r.best_position_error_m)))
             axis_err[k] = float(r.best_axis_error_deg)
+        elif collision is not None and k not in {i for i, _ in collide}:
+            mask, first = collision.colliding(k, np.asarray(r.q, dtype=float))
+            if mask.all():
+                pairs = ", ".join(f"{a}/{b}" for a, b, _ in first[:5])
+                collide.append((k, f"collides in all {len(mask)} configuration(s): {pairs}"))
         checked += 1
     n_solved = len(positions) + len(posed)
     complete = checked == n_solved
@@ -308,5 +339,18 @@ def check_task(
             n_solved,
             stopped_after_s=None if complete else budget_s,
             axis_error_deg=axis_err,
+        )
+    if collide:
+        collide.sort()
+        listing = "; ".join(f"{task.points[k].id!r} (index {k}) {why}" for k, why in collide)
+        k0 = collide[0][0]
+        what = "position" if task.points[k0].position is not None else "q"
+        assert collision is not None
+        raise TaskError(
+            f"{len(collide)} of {task.n_points} task points cannot be reached clear of the cell "
+            f"(margin {collision.margin * 1e3:g} mm): {listing}"[:2000],
+            field=f"points[{k0}].{what}",
+            index=k0,
+            value=[task.points[k].id for k, _ in collide],
         )
     return TaskCheck(task, robot, checked, complete)

@@ -2,8 +2,9 @@
 
 :func:`build_leg` turns a T_ij cell into a :class:`~planner.result.Leg` (the trajectory re-timed
 with toppra from the stored Hermite parameters, verified against the limits at a fine step, its
-limit usage sampled); :func:`leg_trajectory` rebuilds that trajectory from a result, exactly as
-the plan timed it (the same duration, the same samples).
+limit usage sampled; for a task with a cell, its clearance proven at the same step by
+:meth:`planner.collision.TaskCollision.verify_leg`); :func:`leg_trajectory` rebuilds that
+trajectory from a result, exactly as the plan timed it (the same duration, the same samples).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from planner.types import FloatArray
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
+    from planner.collision import TaskCollision
     from planner.kinematics.robot import Robot
     from planner.matrix.fill import TransferMatrix
     from planner.options import PlanOptions
@@ -45,8 +47,14 @@ def build_leg(
     i: int,
     j: int,
     opts: PlanOptions,
+    collision: TaskCollision | None = None,
+    ends: tuple[int | None, int | None] = (None, None),
 ) -> Leg:
     """Re-time leg i -> j from its stored parameters, verify it, and describe it.
+
+    With ``collision`` (a task with a cell) the trajectory's clearance is verified too;
+    ``ends`` are the task indices of the leg's two points (``None`` for a start configuration),
+    for the contact rule.
 
     Raises
     ------
@@ -108,12 +116,21 @@ def build_leg(
         trajectory = SampledTrajectory.from_samples(
             sample_with_torques(robot, traj, opts.trajectory_dt_s)
         )
+    extra = {}
+    if collision is not None:
+        lc = collision.verify_leg(traj, ends[0], ends[1], opts.transfer.timing.verify_dt_s)
+        extra = {
+            "min_clearance_m": lc.min_clearance_m if math.isfinite(lc.min_clearance_m) else None,
+            "closest_pair": lc.closest_pair,
+            "collisions": lc.collisions,
+        }
     return dataclasses.replace(
         leg,
         params=_vec(path.to_vector()),
         verification=ver,
         usage=usage,
         trajectory=trajectory,
+        **extra,  # type: ignore[arg-type]
     )
 
 

@@ -39,8 +39,8 @@ from planner.timing.transfer import TransferParams
 
 __all__ = [
     "IK_POLICIES",
-    "CollisionOptions",
     "SPIN_MODES",
+    "CollisionOptions",
     "IKOptions",
     "OutputOptions",
     "PlanOptions",
@@ -468,8 +468,7 @@ def read_orientation(
     spin = p.get("spin")
     if spin is not None and spin not in SPIN_MODES:
         raise TaskError(
-            f"{_at(where, 'spin')} must be one of {', '.join(map(repr, SPIN_MODES))}, "
-            f"got {spin!r}",
+            f"{_at(where, 'spin')} must be one of {', '.join(map(repr, SPIN_MODES))}, got {spin!r}",
             field=_at(where, "spin"),
             index=index,
             value=repr(spin),

@@ -12,7 +12,13 @@ what the later ones need:
   (and the fixed-spin plan for configuration-choosing plans);
 - ``polish`` (six-axis robots, ``options.transfer.polish_evaluations``): the search of every leg
   of the order continued from its solution;
-- ``legs``: every leg of the order re-timed with toppra, verified at a fine step.
+- ``legs``: every leg of the order re-timed with toppra, verified at a fine step (for a task
+  with a ``cell``, its clearance too: :mod:`planner.collision`).
+
+A task with a ``cell`` builds its collision world in the ``ik`` stage; colliding start and point
+configurations are refused or dropped there (:mod:`planner.collision`). The transfers themselves
+are not collision-aware yet: a plan whose legs collide is returned with ``verified`` false and
+``collision.legs_in_collision`` naming them.
 
 :func:`planner.check.check_task` runs the same prelude (:func:`planner.check.prelude`: task,
 robot, given configurations, IK options) and a budgeted reachability check, so a service can
@@ -36,7 +42,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from planner.candidates import PointCandidates, point_candidates
-from planner.check import position_policy, prelude, task_ik_error, unreachable_error, uses_gtsp
+from planner.check import (
+    collision_prelude,
+    position_policy,
+    prelude,
+    task_ik_error,
+    unreachable_error,
+    uses_gtsp,
+)
 from planner.exceptions import IKError, TaskError, TransferError
 from planner.kinematics.ik import forward_position
 from planner.kinematics.tool import tool_pose
@@ -46,8 +59,10 @@ from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
 from planner.result import (
     BaselineLeg,
     Baselines,
+    CollisionInfo,
     ConventionalBaseline,
     Leg,
+    LegCollision,
     MatrixStats,
     OrderBaseline,
     PairFailure,
@@ -64,6 +79,7 @@ from planner.task import START_ID, Task
 from planner.types import FloatArray, IntArray
 
 if TYPE_CHECKING:
+    from planner.collision import TaskCollision
     from planner.kinematics.robot import Robot
     from planner.matrix.fill import PairOutcome, PairStore, TransferMatrix
     from planner.timing.transfer import TransferParams
@@ -186,16 +202,21 @@ def resolve_nodes(
     robot: Robot,
     start_q: FloatArray | None,
     given: Mapping[int, FloatArray],
+    collision: TaskCollision | None = None,
 ) -> Nodes:
     """The ``ik`` stage: the candidate configurations of the points, then the nodes.
 
     With the ``gtsp`` policy every candidate is a node and the nodes form one cluster per point
-    (and one for a separate start); otherwise one configuration per point by the policy.
+    (and one for a separate start); otherwise one configuration per point by the policy. With
+    ``collision`` (a task with a cell) colliding candidates are dropped first.
 
     Raises
     ------
     IKError
         Unreachable points, all of them in one error (``field`` ``points[k].position``).
+    TaskError
+        With a cell: points whose every configuration collides, or that lie inside their
+        object.
     """
     gtsp = uses_gtsp(task)
     try:
@@ -214,6 +235,8 @@ def resolve_nodes(
                 task, robot, bad, _n_solved(task), axis_error_deg=axis_err
             ) from None
         raise task_ik_error(exc) from None
+    if collision is not None:
+        cands = collision.filter_candidates(cands)
     total = sum(c.n for c in cands)
     if gtsp and total > MAX_CANDIDATE_NODES:
         raise TaskError(
@@ -666,7 +689,8 @@ def plan(
 
     with stage("ik"):
         task, robot, start_q, given = prelude(task, robot)
-        nodes = resolve_nodes(task, robot, start_q, given)
+        collision = collision_prelude(task, robot, start_q)
+        nodes = resolve_nodes(task, robot, start_q, given, collision)
     opts, closed = task.options, task.return_to_start
     # T_ij and the order, in rounds: every pair then one sequence (full), or sequence on
     # estimates and confirm the pairs the order needs until it needs no new one (lazy).
@@ -715,10 +739,46 @@ def plan(
         minimum = moving + task.dwell_s * task.n_points
         baselines = _baselines(task, nodes, matrix, minimum, seq.order, euclid, fixed_seq)
         point_ids = tuple(nodes.point_id(v) for v in range(nodes.n))
-        legs = tuple(build_leg(robot, legs_matrix, point_ids, i, j, opts) for i, j in legs_ij)
+        shift = 1 if task.start_kind == "q" else 0
+
+        def point_of(v: int) -> int | None:
+            k = nodes.cluster_of(v) - shift
+            return k if k >= 0 else None
+
+        legs = tuple(
+            build_leg(robot, legs_matrix, point_ids, i, j, opts, collision,
+                      (point_of(i), point_of(j)))
+            for i, j in legs_ij
+        )  # fmt: skip
     timings["total"] = time.perf_counter() - t_total
 
-    return _result(task, robot, nodes, source, matrix, seq, baselines, legs, timings)
+    info = None if collision is None else _collision_info(collision, legs)
+    return _result(task, robot, nodes, source, matrix, seq, baselines, legs, timings, info)
+
+
+def _collision_info(collision: TaskCollision, legs: Sequence[Leg]) -> CollisionInfo:
+    """The result's ``collision`` section."""
+    hits = tuple(
+        LegCollision(k, leg.from_id, leg.to_id, tuple(leg.collisions), leg.min_clearance_m)
+        for k, leg in enumerate(legs)
+        if leg.collisions
+    )
+    finite = [leg for leg in legs if leg.min_clearance_m is not None]
+    worst = min(finite, key=lambda leg: leg.min_clearance_m or 0.0) if finite else None
+    task = collision.task
+    return CollisionInfo(
+        margin_m=collision.margin,
+        contact_radius_m=collision.contact_radius,
+        unchecked_links=tuple(collision.geometry.unchecked_links),
+        tool_bodies=collision.tool_bodies,
+        points_on={p.id: on for p, on in zip(task.points, collision.on, strict=True)},
+        pairs_checked=len(collision.world.pairs),
+        clear=not hits,
+        legs_in_collision=hits,
+        min_clearance_m=None if worst is None else worst.min_clearance_m,
+        closest_pair=None if worst is None else worst.closest_pair,
+        verification_s=collision.verify_s,
+    )
 
 
 def _polish(
@@ -773,6 +833,7 @@ def _result(
     baselines: Baselines,
     legs: tuple[Leg, ...],
     timings: dict[str, float],
+    collision: CollisionInfo | None = None,
 ) -> PlanResult:
     """Assemble the result of the stages."""
     ids, q, pos = nodes.ids, nodes.q, nodes.positions
@@ -823,7 +884,8 @@ def _result(
         dwell_s=task.dwell_s,
         order=tuple(point_ids[i] for i in seq.order),
         cycle_time_s=cycle,
-        verified=all(leg.verification is None or leg.verification.ok for leg in legs),
+        verified=all(leg.verification is None or leg.verification.ok for leg in legs)
+        and (collision is None or collision.clear),
         legs=legs,
         nodes=ids,
         matrix_s=_json_matrix(matrix.duration_s) if dense else None,
@@ -853,6 +915,7 @@ def _result(
         baselines=baselines,
         timings_s=timings,
         options=task.options,
+        collision=collision,
     )
 
 

@@ -21,8 +21,10 @@ from planner.timing.timer import TrajectorySamples, Verification
 __all__ = [
     "BaselineLeg",
     "Baselines",
+    "CollisionInfo",
     "ConventionalBaseline",
     "Leg",
+    "LegCollision",
     "LegUsage",
     "MatrixStats",
     "OrderBaseline",
@@ -170,6 +172,13 @@ class Leg(Document):
         Limit usage over the leg.
     trajectory
         The sampled trajectory, when the output options ask for it.
+    min_clearance_m
+        A task with a ``cell``: the smallest distance between the checked bodies over the leg,
+        m (negative: a penetration depth; ``None`` without a cell or when no pair is checked).
+    closest_pair
+        Its two bodies (link names, ``"tool"``, cell object names).
+    collisions
+        The body pairs that break the margin on this leg (empty when it keeps it).
     """
 
     from_id: str = field(metadata=json_key("from"))
@@ -186,6 +195,9 @@ class Leg(Document):
     verification: Verification | None
     usage: LegUsage
     trajectory: SampledTrajectory | None = field(default=None, metadata=OMIT_NONE)
+    min_clearance_m: float | None = field(default=None, metadata=OMIT_NONE)
+    closest_pair: tuple[str, ...] | None = field(default=None, metadata=OMIT_NONE)
+    collisions: tuple[tuple[str, ...], ...] | None = field(default=None, metadata=OMIT_NONE)
 
     def path(self) -> HermitePath | None:
         """The leg's joint path from its Hermite parameters, in the computed direction
@@ -199,6 +211,61 @@ class Leg(Document):
             self.n_via,
             free_tangents=True,
         )
+
+
+@dataclass(frozen=True, slots=True)
+class LegCollision(Document):
+    """A leg that breaks the margin: its index in ``legs``, its ends and the body pairs."""
+
+    leg: int
+    from_id: str = field(metadata=json_key("from"))
+    to_id: str = field(metadata=json_key("to"))
+    pairs: tuple[tuple[str, ...], ...]
+    min_clearance_m: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class CollisionInfo(Document):
+    """The clearance checks of a task with a ``cell`` (see :mod:`planner.collision`).
+
+    Attributes
+    ----------
+    margin_m
+        The clearance every checked pair must keep, m.
+    contact_radius_m
+        The tool may touch a point's own object while the tool tip is within this distance of
+        the point, m.
+    unchecked_links
+        Links with a visual or inertial but no collision geometry (not checked).
+    tool_bodies
+        The bodies the contact rule counts as the tool (the tool's shapes, the flange's links).
+    points_on
+        The object every point lies on, by point id (given, or the nearest).
+    pairs_checked
+        Body-geometry pairs checked (robot and tool against the cell, and self pairs).
+    clear
+        True when every leg keeps the margin.
+    legs_in_collision
+        The legs that do not, with the body pairs.
+    min_clearance_m
+        The smallest clearance over all legs, m.
+    closest_pair
+        Its body pair.
+    verification_s
+        Wall time of the clearance verification of the legs, s.
+    """
+
+    margin_m: float
+    contact_radius_m: float
+    unchecked_links: tuple[str, ...]
+    tool_bodies: tuple[str, ...]
+    points_on: dict[str, str]
+    pairs_checked: int
+    clear: bool
+    legs_in_collision: tuple[LegCollision, ...]
+    min_clearance_m: float | None
+    closest_pair: tuple[str, ...] | None
+    verification_s: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -395,7 +462,8 @@ class PlanResult(Document):
     cycle_time_s
         Sum of the legs plus ``dwell_s`` at every point, s.
     verified
-        True when every leg's trajectory passed the verification against the limits.
+        True when every leg's trajectory passed the verification against the limits and, for a
+        task with a ``cell``, keeps the clearance margin (``collision``).
     legs
         The legs, in order.
     nodes
@@ -423,6 +491,8 @@ class PlanResult(Document):
         Wall time of each stage and the ``total``, s.
     options
         The options used, every default filled in.
+    collision
+        A task with a ``cell``: the clearance checks and the legs in collision.
     """
 
     name: str
@@ -447,6 +517,7 @@ class PlanResult(Document):
     baselines: Baselines
     timings_s: dict[str, float]
     options: PlanOptions
+    collision: CollisionInfo | None = field(default=None, metadata=OMIT_NONE)
 
     def __post_init__(self) -> None:
         ids: dict[str, int] = {}
@@ -497,6 +568,17 @@ class PlanResult(Document):
         ]
         if self.matrix.failures:
             lines.append(f"  {len(self.matrix.failures)} pair(s) failed (see matrix.failures)")
+        c = self.collision
+        if c is not None:
+            worst = "n/a" if c.min_clearance_m is None else f"{c.min_clearance_m * 1e3:.1f} mm"
+            lines.append(
+                f"  clearance (margin {c.margin_m * 1e3:g} mm): "
+                f"{len(c.legs_in_collision)} of {len(self.legs)} legs in collision, "
+                f"min {worst}"
+                + (f" ({'/'.join(c.closest_pair)})" if c.closest_pair else "")
+                + (f"; unchecked links: {', '.join(c.unchecked_links)}" if c.unchecked_links
+                   else "")
+            )  # fmt: skip
         return "\n".join(lines)
 
     def __str__(self) -> str:

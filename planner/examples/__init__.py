@@ -9,6 +9,11 @@
 * ``ur5-panel`` (``ur5-panel-N``) — six-axis drilling: 40 (N) holes on a doubly curved panel
   lying in front of the built-in UR5, each drilled along the surface normal (into the surface),
   the spin about the drill free (:func:`oriented_panel_task` with seed 0).
+* ``ur5-cell`` (``ur5-cell-N``) — ``ur5-panel-N`` (16 holes by default) in a cell
+  (:func:`cell_panel_task`): the panel as a part (the slab under the dome, its top face at the
+  dome's lowest edge, so every hole lies on or above it), the table it rests on as a
+  halfspace, and a 0.12 m drill: ``robot.tool_offset`` puts the TCP at the drill's tip and
+  ``robot.tool_geometry`` gives its body as a cylinder. Every plan is checked for clearance.
 * ``door`` — spot welding: 40 welds on a curved door-like panel (it bulges 0.18 m towards the arm
   at its middle), 28 along the outer flange and 12 around the window opening, 0.3 s dwell each.
 
@@ -26,9 +31,9 @@ from planner.exceptions import TaskError
 if TYPE_CHECKING:
     import numpy as np
 
-__all__ = ["EXAMPLES", "example_task", "oriented_panel_task", "panel_task"]
+__all__ = ["EXAMPLES", "cell_panel_task", "example_task", "oriented_panel_task", "panel_task"]
 
-EXAMPLES: tuple[str, ...] = ("plate", "door", "ur5-panel")
+EXAMPLES: tuple[str, ...] = ("plate", "door", "ur5-panel", "ur5-cell")
 """Names of the built-in example tasks."""
 
 
@@ -50,9 +55,13 @@ def example_task(name: str) -> dict[str, Any]:
         return oriented_panel_task(40)
     if isinstance(name, str) and name.startswith("ur5-panel-") and name[10:].isdigit():
         return oriented_panel_task(int(name[10:]))
+    if name == "ur5-cell":
+        return cell_panel_task(CELL_EXAMPLE_POINTS)
+    if isinstance(name, str) and name.startswith("ur5-cell-") and name[9:].isdigit():
+        return cell_panel_task(int(name[9:]))
     raise TaskError(
         f"unknown example {name!r}; available: {', '.join(EXAMPLES)}, panel-N (N holes), "
-        "ur5-panel-N",
+        "ur5-panel-N, ur5-cell-N",
         field="name",
         value=name,
     )
@@ -275,4 +284,65 @@ def oriented_panel_task(n_points: int, seed: int = 0, *, dwell_s: float = 0.0) -
         "return_to_start": True,
         "dwell_s": dwell_s,
         "options": {"sequencer": {"seed": seed}},
+    }
+
+
+CELL_EXAMPLE_POINTS = 16
+"""Holes of the ``ur5-cell`` example."""
+
+CELL_TOOL_LENGTH_M = 0.12
+"""The ``ur5-cell`` drill: its length from the flange to the tip, m."""
+
+
+def cell_panel_task(n_points: int, seed: int = 0, *, dwell_s: float = 0.0) -> dict[str, Any]:
+    """:func:`oriented_panel_task` in a cell: the panel as a part, its table, a drill.
+
+    The part is the slab under the dome of the panel: a box covering the holes' footprint
+    (2 cm beyond it on every side), its top face at the lowest hole (the dome's edge), 3 cm
+    thick, named ``panel``; every hole lies on it (``on``), on or above its top face. The table
+    is the halfspace below the part's bottom face. The tool is a drill of
+    :data:`CELL_TOOL_LENGTH_M` along the flange's z-axis: ``tool_offset`` puts the TCP at its
+    tip, ``tool_geometry`` is a cylinder of radius 2 cm from the flange to the tip. The spin is
+    sampled every 60° (``options.ik.spin_step_deg``) so that the example plans in about a minute.
+
+    Raises
+    ------
+    TaskError
+        As :func:`oriented_panel_task`.
+    """
+    doc = oriented_panel_task(n_points, seed, dwell_s=dwell_s)
+    pts = doc["points"]
+    xs = [p["position"][0] for p in pts]
+    ys = [p["position"][1] for p in pts]
+    top = min(p["position"][2] for p in pts)
+    pad, thick = 0.02, 0.03
+    x0, x1, y0, y1 = min(xs) - pad, max(xs) + pad, min(ys) - pad, max(ys) + pad
+    panel = {
+        "name": "panel",
+        "type": "box",
+        "size": [round(x1 - x0, 6), round(y1 - y0, 6), thick],
+        "xyz": [round((x0 + x1) / 2, 6), round((y0 + y1) / 2, 6), round(top - thick / 2, 6)],
+    }
+    table = {"name": "table", "type": "halfspace", "normal": [0, 0, 1],
+             "offset": round(top - thick, 6)}  # fmt: skip
+    length = CELL_TOOL_LENGTH_M
+    return {
+        **doc,
+        "name": f"ur5-cell-{n_points}-seed{seed}",
+        "robot": {
+            "builtin": "ur5",
+            "tool_offset": {"xyz": [0.0, 0.0, length], "rpy": [0.0, 0.0, 0.0]},
+            "tool_geometry": [
+                {
+                    "name": "drill",
+                    "type": "cylinder",
+                    "radius": 0.02,
+                    "length": length,
+                    "xyz": [0.0, 0.0, -length / 2],
+                }
+            ],
+        },  # fmt: skip
+        "cell": [panel, table],
+        "points": [{**p, "on": "panel"} for p in pts],
+        "options": {**doc["options"], "ik": {"spin_step_deg": 60.0}},
     }

@@ -501,9 +501,11 @@ def _read_tool_offset(raw: Any) -> dict[str, list[float]]:
     for key in ("xyz", "rpy"):
         v = raw.get(key, [0.0, 0.0, 0.0])
         ok = isinstance(v, list | tuple) and len(v) == 3
-        vals = [float(x) for x in v] if ok and all(
-            isinstance(x, int | float) and not isinstance(x, bool) for x in v
-        ) else []
+        vals = (
+            [float(x) for x in v]
+            if ok and all(isinstance(x, int | float) and not isinstance(x, bool) for x in v)
+            else []
+        )
         if len(vals) != 3 or not all(math.isfinite(x) for x in vals):
             raise RobotModelError(
                 f"tool_offset.{key} must be 3 finite numbers, got {v!r}"[:200],
