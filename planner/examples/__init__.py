@@ -341,7 +341,7 @@ def cell_panel_task(n_points: int, seed: int = 0, *, dwell_s: float = 0.0) -> di
                     "xyz": [0.0, 0.0, -length / 2],
                 }
             ],
-        },  # fmt: skip
+        },
         "cell": [panel, table],
         "points": [{**p, "on": "panel"} for p in pts],
         "options": {**doc["options"], "ik": {"spin_step_deg": 60.0}},
