@@ -100,6 +100,25 @@ class RobotOptions(BaseModel):
     limits: dict[Name, JointLimitsIn] | None = Field(
         None, description="Per-joint limit overrides, by joint name."
     )
+    tool_offset: dict[Literal["xyz", "rpy"], Annotated[list[float], Field(min_length=3,
+                      max_length=3)]] | None = Field(
+        None,
+        description="The tool centre point relative to tool_frame: {xyz (m), rpy (rad, "
+        "fixed-axis roll-pitch-yaw)}; IK, the plan and the export use the offset TCP.",
+    )  # fmt: skip
+
+
+def _no_mesh_file(objects: list[dict[str, Any]] | None, where: str) -> None:
+    """Mesh files cannot be read on the server: a mesh object needs a stored mesh's id."""
+    for i, obj in enumerate(objects or ()):
+        if isinstance(obj, dict) and obj.get("type") == "mesh" and "file" in obj:
+            raise PydanticCustomError(
+                "mesh_file",
+                "{where}[{i}].file: the service does not read files; a mesh needs 'mesh_id', "
+                "the id of a stored mesh (uploading meshes, POST /v1/meshes, is not available "
+                "yet: give the part as primitives)",
+                {"where": where, "i": i},
+            )
 
 
 class RobotIn(RobotOptions):
@@ -127,8 +146,38 @@ class RobotSpec(RobotOptions):
     )
     name: Name | None = Field(None, description="Display name.")
     urdf_file: SkipJsonSchema[Any] = _urdf_file_field()
+    tool_geometry: list[dict[str, Any]] | None = Field(
+        None,
+        max_length=64,
+        description="Shapes fixed to the tool centre point (the drill, the gun), in its frame: "
+        "box (size), sphere (radius), cylinder / capsule (radius, length along z), mesh "
+        "(mesh_id); each with xyz, rpy (URDF conventions). Checked against the cell.",
+    )
+    srdf: str | None = Field(
+        None,
+        min_length=1,
+        max_length=8 * 1024 * 1024,
+        description="SRDF text whose <disable_collisions> pairs are not self-checked.",
+    )
+    package_dirs: SkipJsonSchema[Any] = Field(None, exclude=True)
+    srdf_file: SkipJsonSchema[Any] = Field(None, exclude=True)
 
     _urdf = field_validator("urdf")(_check_urdf_text)
+
+    @field_validator("tool_geometry", mode="after")
+    @classmethod
+    def _tool_meshes(cls, v: list[dict[str, Any]] | None) -> list[dict[str, Any]] | None:
+        _no_mesh_file(v, "robot.tool_geometry")
+        return v
+
+    @field_validator("package_dirs", "srdf_file", mode="before")
+    @classmethod
+    def _server_files(cls, v: Any) -> Any:
+        raise PydanticCustomError(
+            "server_file",
+            "the service does not read files: give the SRDF text as 'srdf'; collision meshes "
+            "of an uploaded robot (mesh bundles) are not available yet",
+        )
 
     @field_validator("urdf_file", mode="before")
     @classmethod
@@ -183,6 +232,11 @@ class TaskPointIn(BaseModel):
     )
     axis_tolerance_deg: float | None = Field(
         None, description="Half-angle of the cone the approach axis may lie in, deg [0, 90]."
+    )
+    on: Name | None = Field(
+        None,
+        description="The cell object the point lies on (default: the nearest); the tool may "
+        "touch it near the point.",
     )
 
     @model_validator(mode="after")
@@ -403,6 +457,20 @@ class TaskIn(BaseModel):
     return_to_start: bool = Field(False, description="Closed tour (true) or open path.")
     dwell_s: float = Field(0.0, ge=0.0, le=3600.0, description="Process time per point, s.")
     options: OptionsIn | None = Field(None, description="Planner options.")
+    cell: list[dict[str, Any]] | None = Field(
+        None,
+        max_length=256,
+        description="The static solids around the robot, in its base frame (URDF conventions): "
+        "each {name, type: box | sphere | cylinder | capsule | halfspace | mesh, its sizes, "
+        "xyz, rpy}; a mesh needs 'mesh_id'. A task with a cell is checked for clearance "
+        "(options.collision).",
+    )
+
+    @field_validator("cell", mode="after")
+    @classmethod
+    def _cell_meshes(cls, v: list[dict[str, Any]] | None) -> list[dict[str, Any]] | None:
+        _no_mesh_file(v, "cell")
+        return v
 
 
 # --------------------------------------------------------------------------------------------

@@ -39,7 +39,7 @@ __all__ = [
 BUILTIN_PREFIX = "builtin:"
 """Ids of the built-in robots are ``builtin:<name>``."""
 
-_OPTION_KEYS = ("active_joints", "locked_joints", "tool_frame", "limits")
+_OPTION_KEYS = ("active_joints", "locked_joints", "tool_frame", "limits", "tool_offset")
 _TYPE_TAG = re.compile(r"^(constrained-\w+|function-\w+|\w+\[.*\]|float|int|str|bool|none)$")
 
 
@@ -123,6 +123,9 @@ def robot_object(spec: RobotSpec) -> dict[str, Any]:
         obj["urdf"] = spec.urdf
     if spec.name is not None:
         obj["name"] = spec.name
+    for key in ("tool_geometry", "srdf"):  # the cell's robot parts (not load options)
+        if getattr(spec, key) is not None:
+            obj[key] = getattr(spec, key)
     return obj
 
 

@@ -303,7 +303,8 @@ def cell_panel_task(n_points: int, seed: int = 0, *, dwell_s: float = 0.0) -> di
     is the halfspace below the part's bottom face. The tool is a drill of
     :data:`CELL_TOOL_LENGTH_M` along the flange's z-axis: ``tool_offset`` puts the TCP at its
     tip, ``tool_geometry`` is a cylinder of radius 2 cm from the flange to the tip. The spin is
-    sampled every 60° (``options.ik.spin_step_deg``) so that the example plans in about a minute.
+    sampled every 60° (``options.ik.spin_step_deg``) and the legs are not polished
+    (``options.transfer.polish_evaluations`` 0) so that the example plans in about a minute.
 
     Raises
     ------
@@ -344,5 +345,9 @@ def cell_panel_task(n_points: int, seed: int = 0, *, dwell_s: float = 0.0) -> di
         },
         "cell": [panel, table],
         "points": [{**p, "on": "panel"} for p in pts],
-        "options": {**doc["options"], "ik": {"spin_step_deg": 60.0}},
+        "options": {
+            **doc["options"],
+            "ik": {"spin_step_deg": 60.0},
+            "transfer": {"polish_evaluations": 0},
+        },
     }
