@@ -253,8 +253,9 @@ def test_panda_and_its_srdf() -> None:
 
 
 @pytest.mark.parametrize("name", ["ur5", "arm3"])
-def test_builtin_robots_have_no_collision_geometry(name: str) -> None:
-    """The built-in URDFs carry no <collision> elements: every physical link is unchecked."""
+def test_builtin_robots_have_collision_geometry(name: str) -> None:
+    """The built-in URDFs carry <collision> primitives on every moving link (only the frames
+    with dummy inertias, and arm3's tool point, are unchecked)."""
     geom = robot_geometry(load_builtin_robot(name))
-    assert not geom.has_robot_geometry and geom.bodies == ()
-    assert "base_link" in geom.unchecked_links
+    assert geom.has_robot_geometry and "base_link" in geom.bodies
+    assert "base_link" not in geom.unchecked_links
