@@ -152,7 +152,8 @@ class Task:
         The tool's shapes, posed in the tool centre point's frame (``robot.tool_geometry``).
     package_dirs
         Absolute folders the URDF's ``package://`` and relative collision meshes resolve
-        against (``robot.package_dirs``), the URDF file's folder first when it was a file.
+        against (``robot.package_dirs``), the URDF file's folder first when it was a file
+        (empty for a task without a cell: they serve the clearance checks only).
     srdf
         The SRDF text (``robot.srdf``, or the file ``robot.srdf_file``), or ``None``.
     """
@@ -218,6 +219,8 @@ class Task:
             dirs.append(os.path.abspath(urdf_path.parent))
             robot = {**{k: v for k, v in robot.items() if k != "urdf_file"}, "urdf": text}
         cell, tool_geometry, package_dirs, srdf, robot = _cell_parts(doc, robot, base_dir, dirs)
+        if not cell:  # the folders only serve the clearance checks
+            package_dirs = ()
         raw_points = doc.get("points")
         if not isinstance(raw_points, list) or not raw_points:
             raise TaskError(

@@ -57,6 +57,7 @@ LAYERS: dict[str, int] = {
     "plan": 5,
     "result": 5,
     "legs": 5,
+    "collision": 5,
     "examples": 5,
     "outputs": 6,
 }
@@ -65,7 +66,18 @@ LAYERS: dict[str, int] = {
 GROUPS = {
     **dict.fromkeys(("exceptions", "params", "types", "document"), "foundation"),
     **dict.fromkeys(
-        ("task", "options", "candidates", "check", "plan", "result", "legs", "examples"), "pipeline"
+        (
+            "task",
+            "options",
+            "candidates",
+            "check",
+            "plan",
+            "result",
+            "legs",
+            "collision",
+            "examples",
+        ),
+        "pipeline",
     ),
 }
 

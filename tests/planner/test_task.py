@@ -343,7 +343,7 @@ def test_task_round_trips_with_defaults() -> None:
 def test_examples_parse(name: str) -> None:
     """The built-in examples are valid task documents of the advertised sizes."""
     t = Task.from_dict(example_task(name))
-    assert t.n_points == {"plate": 20, "door": 40, "ur5-panel": 40}[name]
+    assert t.n_points == {"plate": 20, "door": 40, "ur5-panel": 40, "ur5-cell": 16}[name]
 
 
 # --------------------------------------------------------------------------------------------
