@@ -58,6 +58,7 @@ LAYERS: dict[str, int] = {
     "plan": 5,
     "result": 5,
     "legs": 5,
+    "collision": 5,
     "examples": 5,
     "outputs": 6,
 }
@@ -75,6 +76,7 @@ GROUPS = {
             "plan",
             "result",
             "legs",
+            "collision",
             "examples",
         ),
         "pipeline",
