@@ -94,6 +94,7 @@ from planner.matrix.fill import TransferMatrix as TransferMatrix
 from planner.matrix.fill import compute_pair as compute_pair
 from planner.matrix.fill import fill_transfer_matrix as fill_transfer_matrix
 from planner.matrix.fill import pair_key as pair_key
+from planner.nodes import Nodes as Nodes
 from planner.options import IKOptions as IKOptions
 from planner.options import OutputOptions as OutputOptions
 from planner.options import PlanOptions as PlanOptions
@@ -109,7 +110,6 @@ from planner.outputs.export import samples_csv as samples_csv
 from planner.outputs.plot import plot_plan as plot_plan
 from planner.outputs.plot import save_plan_plot as save_plan_plot
 from planner.params import unknown_key_error as unknown_key_error
-from planner.plan import Nodes as Nodes
 from planner.plan import PlanCallbacks as PlanCallbacks
 from planner.plan import plan as plan
 from planner.progress import STAGES as STAGES

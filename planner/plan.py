@@ -41,20 +41,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from planner.candidates import PointCandidates, point_candidates
 from planner.check import (
     collision_prelude,
-    position_policy,
     prelude,
-    task_ik_error,
-    unreachable_error,
-    uses_gtsp,
 )
-from planner.exceptions import IKError, TaskError, TransferError
-from planner.kinematics.tool import forward_position, tool_pose
+from planner.exceptions import TransferError
 from planner.legs import build_leg, saving_pct
 from planner.matrix.fill import fill_transfer_matrix, lexicographic_ranks
 from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
+from planner.nodes import Nodes, point_ik, resolve_nodes
 from planner.progress import STAGES, PlanProgress, ProgressModel, StageCosts
 from planner.result import (
     BaselineLeg,
@@ -67,7 +62,6 @@ from planner.result import (
     OrderBaseline,
     PairFailure,
     PlanResult,
-    PointIK,
     PointResult,
     RobotInfo,
     SequencerInfo,
@@ -75,7 +69,7 @@ from planner.result import (
 )
 from planner.sequencing.gtsp import solve_gtsp
 from planner.sequencing.sequencer import GAParams, SequenceResult, solve_sequence
-from planner.task import START_ID, Task
+from planner.task import Task
 from planner.types import FloatArray, IntArray
 
 if TYPE_CHECKING:
@@ -84,23 +78,12 @@ if TYPE_CHECKING:
     from planner.matrix.fill import PairOutcome, PairStore, TransferMatrix
     from planner.timing.transfer import TransferParams
 
-__all__ = [
-    "MAX_CANDIDATE_NODES",
-    "STAGES",
-    "Nodes",
-    "PlanCallbacks",
-    "plan",
-    "resolve_nodes",
-]
+__all__ = ["STAGES", "PlanCallbacks", "plan"]
 
 logger = logging.getLogger(__name__)
 
 _BASELINE_DETOURS = 8
 """Most times the tool-path order is solved again around failed transfers."""
-
-MAX_CANDIDATE_NODES = 6000
-"""Most candidate configurations (nodes) of a ``gtsp`` plan: its lazy matrix keeps a few dense
-(n, n) arrays over them (6000 nodes: about 0.3 GB each)."""
 
 
 class PlanCallbacks:
@@ -127,212 +110,6 @@ class PlanCallbacks:
     def should_cancel(self) -> bool:
         """Polled between pairs; True stops the plan with a ``CancelledError``."""
         return False
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class Nodes:
-    """The nodes of a plan: every point's configuration, and the start.
-
-    Attributes
-    ----------
-    ids
-        (n,) node ids: the points in input order, preceded by :data:`~planner.task.START_ID`
-        when the start is a separate configuration.
-    q
-        (n, n_dof) configurations, rad.
-    positions
-        (n, 3) tool positions, m.
-    start
-        Index of the start node.
-    ik
-        The IK choice of every task point, in input order (for clusters: the fixed choice;
-        the plan's own choice is known after sequencing).
-    clusters
-        (n,) for the ``gtsp`` policy the cluster of every node: 0..m-1, the start's (when a
-        separate configuration) and the points' in input order; ``None`` otherwise.
-    cluster_ids
-        (m,) the id of each cluster (the start's, then the points').
-    fixed
-        (m,) the node of each cluster the one-configuration-per-point policy takes.
-    candidates
-        The candidates of every task point (``gtsp`` only).
-    axes
-        (n, 3) the tool's approach axis at every node, base frame (``None`` without axis
-        points).
-    """
-
-    ids: tuple[str, ...]
-    q: FloatArray
-    positions: FloatArray
-    start: int
-    ik: tuple[PointIK, ...]
-    clusters: IntArray | None = None
-    cluster_ids: tuple[str, ...] = ()
-    fixed: IntArray | None = None
-    candidates: tuple[PointCandidates, ...] = ()
-    axes: FloatArray | None = None
-
-    @property
-    def n(self) -> int:
-        """Number of nodes."""
-        return len(self.ids)
-
-    @property
-    def gtsp(self) -> bool:
-        """True when the nodes are clusters of candidates (a configuration is chosen per point
-        with the order)."""
-        return self.clusters is not None
-
-    def point_id(self, node: int) -> str:
-        """The id of the point (or the start) a node belongs to."""
-        return (
-            self.cluster_ids[int(self.clusters[node])]
-            if self.clusters is not None
-            else self.ids[node]
-        )
-
-    def cluster_of(self, node: int) -> int:
-        """The cluster index of a node (the node itself without clusters)."""
-        return int(self.clusters[node]) if self.clusters is not None else node
-
-
-# --------------------------------------------------------------------------------------------
-# Stages
-
-
-def resolve_nodes(
-    task: Task,
-    robot: Robot,
-    start_q: FloatArray | None,
-    given: Mapping[int, FloatArray],
-    collision: TaskCollision | None = None,
-) -> Nodes:
-    """The ``ik`` stage: the candidate configurations of the points, then the nodes.
-
-    With the ``gtsp`` policy every candidate is a node and the nodes form one cluster per point
-    (and one for a separate start); otherwise one configuration per point by the policy. With
-    ``collision`` (a task with a cell) colliding candidates are dropped first.
-
-    Raises
-    ------
-    IKError
-        Unreachable points, all of them in one error (``field`` ``points[k].position``).
-    TaskError
-        With a cell: points whose every configuration collides, or that lie inside their
-        object.
-    """
-    gtsp = uses_gtsp(task)
-    try:
-        cands = point_candidates(
-            task, robot, start_q, given, all_solutions=gtsp, ik_policy=position_policy(task)
-        )
-    except IKError as exc:
-        if exc.unreachable:
-            bad = [(int(u["index"]), float(u["gap_m"])) for u in exc.unreachable]
-            axis_err = {
-                int(u["index"]): float(u["axis_error_deg"])
-                for u in exc.unreachable
-                if u.get("axis_error_deg") is not None
-            }
-            raise unreachable_error(
-                task, robot, bad, _n_solved(task), axis_error_deg=axis_err
-            ) from None
-        raise task_ik_error(exc) from None
-    if collision is not None:
-        cands = collision.filter_candidates(cands)
-    total = sum(c.n for c in cands)
-    if gtsp and total > MAX_CANDIDATE_NODES:
-        raise TaskError(
-            f"{task.n_points} points have {total} candidate configurations in all, more than "
-            f"the {MAX_CANDIDATE_NODES} the configuration-choosing plan holds (its matrices are "
-            "dense over the candidates): sample the spin more coarsely "
-            f"(options.ik.spin_step_deg, now {task.options.spin_step_deg:g}), bound it "
-            "(spin_range_deg), or choose one configuration per point (options.ik.policy "
-            "'fixed')",
-            field="options.ik.spin_step_deg",
-            value=total,
-        )
-    has_axes = any(p.axis is not None for p in task.points)
-    shift = 1 if task.start_kind == "q" else 0
-    pids = [p.id for p in task.points]
-    cluster_ids = ((START_ID,) if shift else ()) + tuple(pids)
-    sep = "#"  # candidate i of point p is node "p#i" (more '#' if a point id has that form)
-    while any(sep in pid for pid in pids):
-        sep += "#"
-    q_rows: list[FloatArray] = []
-    clusters: list[int] = []
-    ids: list[str] = []
-    fixed: list[int] = []
-    if shift:
-        assert start_q is not None
-        q_rows.append(start_q[None, :])
-        clusters.append(0)
-        ids.append(START_ID)
-        fixed.append(0)
-    for k, c in enumerate(cands):
-        base = len(ids)
-        if gtsp:
-            q_rows.append(c.q)
-            clusters += [k + shift] * c.n
-            ids += [pids[k]] if c.n == 1 else [f"{pids[k]}{sep}{i}" for i in range(c.n)]
-            fixed.append(base + c.fixed)
-        else:
-            q_rows.append(c.q[c.fixed][None, :])
-            clusters.append(k + shift)
-            ids.append(pids[k])
-            fixed.append(base)
-    q_nodes = np.vstack(q_rows)
-    axes = (
-        tool_pose(robot, q_nodes, approach_axis=task.options.tool.approach_axis).approach
-        if has_axes
-        else None
-    )
-    ik = tuple(_point_ik(task, k, c, c.fixed) for k, c in enumerate(cands))
-    if gtsp:
-        start = fixed[0] if shift else fixed[task.start_point]
-    else:
-        start = 0 if shift else task.start_point
-    return Nodes(
-        tuple(ids),
-        q_nodes,
-        forward_position(robot, q_nodes),
-        start,
-        ik,
-        clusters=np.array(clusters, dtype=np.int64) if gtsp else None,
-        cluster_ids=cluster_ids,
-        fixed=np.array(fixed, dtype=np.int64),
-        candidates=tuple(cands),
-        axes=axes,
-    )
-
-
-def _n_solved(task: Task) -> int:
-    return sum(1 for p in task.points if p.position is not None)
-
-
-def _point_ik(task: Task, k: int, c: PointCandidates, i: int) -> PointIK:
-    """The IK record of point ``k`` with candidate ``i`` chosen."""
-    pid = task.points[k].id
-    if c.given:
-        return PointIK(id=pid, q=tuple(c.q[0].tolist()), given=True, n_solutions=1)
-    axis = c.spin_deg is not None
-    assert not axis or (c.position_error_m is not None and c.axis_error_deg is not None)
-    return PointIK(
-        id=pid,
-        q=tuple(c.q[i].tolist()),
-        given=False,
-        n_solutions=c.n_solutions,
-        branch=c.branch[i],
-        fallback=c.fallback if i == c.fixed else False,
-        solutions=None
-        if axis
-        else tuple(tuple(row.tolist()) for row in (c.q if c.solutions is None else c.solutions)),
-        spin_deg=float(c.spin_deg[i]) if axis else None,  # type: ignore[index]
-        position_error_m=float(c.position_error_m[i]) if axis else None,  # type: ignore[index]
-        axis_error_deg=float(c.axis_error_deg[i]) if axis else None,  # type: ignore[index]
-        n_candidates=c.n if axis else None,
-        sampled=True if c.sampled else None,
-    )
 
 
 def _round_params(task: Task, warm: SequenceResult | None) -> GAParams:
@@ -918,7 +695,7 @@ def _result(
         at = [chosen[c] for c in range(len(nodes.cluster_ids))]
         s = seq.order[0]
         ik = tuple(
-            _point_ik(task, k, c, _candidate_index(nodes, k + shift, at[k + shift]))
+            point_ik(task, k, c, _candidate_index(nodes, k + shift, at[k + shift]))
             for k, c in enumerate(nodes.candidates)
         )
     else:

@@ -21,7 +21,7 @@ import numpy as np
 import planner
 from planner.examples import panel_task
 from planner.matrix.fill import compute_pair
-from planner.plan import resolve_nodes
+from planner.nodes import resolve_nodes
 from planner.timing.path import HermitePath
 from planner.timing.timer import PathTimer, TimingParams
 

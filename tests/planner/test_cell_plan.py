@@ -15,8 +15,8 @@ from planner.cell.robot_geometry import robot_geometry
 from planner.collision import task_collision
 from planner.examples import cell_panel_task, example_task
 from planner.exceptions import PlannerError, TaskError
-from planner.kinematics.tool import forward_position
 from planner.kinematics.robot import load_builtin_robot
+from planner.kinematics.tool import forward_position
 from planner.legs import leg_trajectory
 from planner.task import Task
 from tests.helpers import vendor_urdf
