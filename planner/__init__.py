@@ -105,6 +105,7 @@ from planner.outputs.export import ExportParams as ExportParams
 from planner.outputs.export import cycle_setpoints as cycle_setpoints
 from planner.outputs.plot import plot_plan as plot_plan
 from planner.outputs.plot import save_plan_plot as save_plan_plot
+from planner.outputs.view import view_plan as view_plan
 from planner.params import unknown_key_error as unknown_key_error
 from planner.plan import STAGES as STAGES
 from planner.plan import Nodes as Nodes
@@ -268,6 +269,7 @@ __all__ = [
     "tour_cost",
     "unknown_key_error",
     "verify_trajectory",
+    "view_plan",
 ]
 
 logging.getLogger("planner").addHandler(logging.NullHandler())

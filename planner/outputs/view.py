@@ -65,7 +65,7 @@ DEFAULT_RATE_HZ = 30.0
 """Animation samples per second of cycle."""
 DEFAULT_MAX_FRAMES = 4000
 """Most animation samples per page (a longer cycle is sampled more sparsely)."""
-DEFAULT_MAX_TRIANGLES = 60000
+DEFAULT_MAX_TRIANGLES = 30000
 """Most triangles of the robot's meshes, and of the cell's, per page."""
 
 _PATH_SAMPLES = 41  # tool path samples per leg

@@ -365,7 +365,7 @@
   }
 
   load().catch(function (e) {
-    state.errors.push("the view could not start: " + ((e && e.stack) || e));
+    console.error("the view could not start: " + ((e && e.stack) || e));
     var n = document.getElementById("notes");
     if (n) n.textContent = "The 3-D view could not start: " + e;
     report();
