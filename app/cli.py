@@ -6,6 +6,7 @@ Subcommands:
 * ``plan`` — plan a whole task document: the minimum-cycle-time order and its verified legs.
 * ``example`` — print a built-in example task (``plate``, ``door``, ``panel-N``, ``ur5-panel``).
 * ``plot`` — draw a plan result: points and swept tool paths in 3-D, limit usage over the cycle.
+* ``view`` — a plan result as one offline HTML page: the robot replaying the cycle in 3-D.
 * ``export`` — a plan result as a controller program: URScript (``servoj`` at the controller
   period) or CSV joint set-points.
 * ``robot inspect`` — what a URDF holds: joints and limits, frames, the tool chain, mass.
@@ -132,6 +133,31 @@ def _parser() -> argparse.ArgumentParser:
     pt.add_argument("-o", "--output", default="plan.png", help="PNG file [plan.png]")
     pt.add_argument("--dpi", type=int, default=110, help="resolution [dots per inch]")
     _robot_arguments(pt, "to draw the swept tool paths (default: chords between the points)")
+
+    vw = sub.add_parser(
+        "view",
+        help="a plan result as a 3-D page (HTML) replaying the cycle",
+        description="Write one self-contained HTML page (works offline) that shows the robot, "
+        "the cell, the points with their axes and the tool path of every leg, and replays the "
+        "cycle (the verified legs, dwell included) with play/pause, speed and a scrubber.",
+    )
+    vw.add_argument("result", help="result JSON file written by `cycletime plan`")
+    vw.add_argument("-o", "--output", default="cycle.html", help="HTML file [cycle.html]")
+    vw.add_argument(
+        "--package-dir",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="folder that the URDF's package:// mesh paths resolve against (repeatable; the "
+        "URDF's own folder and its ancestors named like the package are tried too)",
+    )
+    vw.add_argument(
+        "--cell",
+        metavar="JSON",
+        help="the cell's objects to draw: a JSON list, or a task document with a 'cell' "
+        "(default: the --task file's cell)",
+    )
+    _robot_arguments(vw, "the plan was made with")
 
     xp = sub.add_parser(
         "export",
@@ -473,6 +499,47 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _view(args: argparse.Namespace) -> int:
+    from planner import BUILTIN_ROBOTS, view_plan
+    from planner.cell.shapes import cell_from_dict
+
+    result = _load_result(args.result)
+    robot = _result_robot(args, result, required=True)
+    assert robot is not None
+    urdf_dir: str | None = None
+    cell_doc: Any = None
+    cell_dir: str | None = None
+    if args.robot and args.robot not in BUILTIN_ROBOTS:
+        urdf_dir = os.path.dirname(os.path.abspath(args.robot))
+    if args.task and not args.task.startswith("example:"):
+        with open(args.task, encoding="utf-8") as fh:
+            task_doc = json.load(fh)
+        cell_dir = os.path.dirname(os.path.abspath(args.task))
+        urdf_file = (task_doc.get("robot") or {}).get("urdf_file")
+        if isinstance(urdf_file, str):
+            urdf_dir = os.path.dirname(os.path.join(cell_dir, urdf_file))
+        cell_doc = task_doc.get("cell")
+    if args.cell:
+        with open(args.cell, encoding="utf-8") as fh:
+            try:
+                cell_doc = json.load(fh)
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"{args.cell}: not valid JSON: {exc}") from None
+        if isinstance(cell_doc, dict):
+            cell_doc = cell_doc.get("cell", [])
+        cell_dir = os.path.dirname(os.path.abspath(args.cell))
+    cell = cell_from_dict(cell_doc, base_dir=cell_dir) if cell_doc else ()
+    page = view_plan(result, robot, cell=cell, package_dirs=args.package_dir, urdf_dir=urdf_dir)
+    with open(args.output, "w", encoding="utf-8") as fh:
+        fh.write(page)
+    print(
+        f"cycletime: 3-D view of the {result.cycle_time_s:.3f} s cycle "
+        f"({len(page) / 1e6:.2f} MB, opens offline in a browser) written to {args.output}",
+        file=sys.stderr,
+    )
+    return 0
+
+
 def _export(args: argparse.Namespace) -> int:
     from planner import ExportParams, cycle_setpoints
 
@@ -573,6 +640,7 @@ _COMMANDS = {
     "plan": _plan,
     "example": _example,
     "plot": _plot,
+    "view": _view,
     "export": _export,
     "robot": _robot,
     "serve": _serve,

@@ -6,7 +6,7 @@ from fastapi import APIRouter, Depends
 
 from app.api.deps import require_api_key
 from app.api.errors import ERROR_RESPONSES
-from app.api.routes import jobs, program, robots
+from app.api.routes import jobs, program, robots, view
 
 __all__ = ["api_router"]
 
@@ -14,3 +14,4 @@ api_router = APIRouter(dependencies=[Depends(require_api_key)], responses=ERROR_
 api_router.include_router(robots.router)
 api_router.include_router(jobs.router)
 api_router.include_router(program.router)
+api_router.include_router(view.router)

@@ -39,6 +39,7 @@ __all__ = [
     "leg_document",
     "program_document",
     "render_plot",
+    "render_view",
     "warm_up",
 ]
 
@@ -220,6 +221,27 @@ def render_plot(result_json: str, task_json: str | None = None) -> Outcome:
         result = planner.PlanResult.from_dict(json.loads(result_json))
         robot = _robot(json.loads(task_json)["robot"]) if task_json is not None else None
         return {"ok": planner.plot_plan(result, robot=robot)}
+    except planner.PlannerError as exc:
+        return {"error": exc.as_dict()}
+
+
+def render_view(result_json: str, task_json: str) -> Outcome:
+    """The 3-D page (HTML text) of a job: :func:`planner.view_plan` with the task's robot and
+    the task's ``cell`` objects when it has them. The service reads no mesh file: the robot is
+    drawn from its URDF's primitive shapes or as capsules, and cell meshes are left out."""
+    try:
+        from planner.cell.shapes import cell_from_dict
+
+        result = planner.PlanResult.from_dict(json.loads(result_json))
+        task = json.loads(task_json)
+        robot = _robot(task["robot"])
+        objects = [
+            o
+            for o in task.get("cell") or []
+            if not (isinstance(o, dict) and o.get("type") == "mesh")
+        ]
+        cell = cell_from_dict(objects) if objects else ()
+        return {"ok": planner.view_plan(result, robot, cell=cell)}
     except planner.PlannerError as exc:
         return {"error": exc.as_dict()}
 
