@@ -391,8 +391,8 @@ def _build_figure(
 
     durations = {(leg.src, leg.dst): leg.duration_s for leg in plan.legs}
     conv_durations = _conventional_durations(plan.baselines)
-    base = _colormap("plasma")
-    cmap = ListedColormap(base(np.linspace(0.0, 0.82, 256)), name="legs")
+    base = _colormap("viridis")
+    cmap = ListedColormap(base(np.linspace(0.0, 1.0, 256)), name="legs")
     # One colour scale for both panels, so that the two orders' legs compare directly.
     values = [leg.duration_s for leg in plan.legs] + list(conv_durations.values())
     lo, hi = (min(values), max(values)) if values else (0.0, 1.0)
@@ -424,7 +424,7 @@ def _build_figure(
     )
 
     _draw_strip(ax_strip, plan, cmap, norm, fig_width_in=float(size[0]), dpi=float(dpi))
-    _draw_usage(ax_tau, plan, "torque", "torque share\n|τ| / limit")
+    _draw_binding(ax_tau, plan, "peak torque share\nper leg, |τ| / limit")
     _draw_usage(ax_vel, plan, "velocity", "velocity share\n|q̇| / limit")
     ax_vel.set_xlabel("time in cycle (s)", fontsize=9)
     ax_tau.tick_params(labelbottom=False)
@@ -544,7 +544,11 @@ def _draw_tour(
         ends = np.array([plan.positions[i] for i in plan.axes])
         dirs = np.array(list(plan.axes.values()))
         stubs = np.stack([ends - length * dirs, ends], axis=1)
-        ax.add_collection3d(Line3DCollection(stubs, colors="tab:red", linewidths=1.6, zorder=2))
+        ax.add_collection3d(
+            Line3DCollection(
+                stubs, colors="tab:red", linewidths=1.6, zorder=2, label="approach axis"
+            )
+        )
     labels = _Labels(marker_px=max(3.0, 0.5 * float(np.sqrt(size))))
     labels.markers += [p for p in task]
     if n <= _POINT_LABELS_MAX:
@@ -591,6 +595,21 @@ def _draw_tour(
                 (str(k + 1), c, colors[k]) for k, c in enumerate(curves) if _arc_length(c) > 0.0
             ]
 
+    # The robot's base (the base frame's origin), when it is inside the panel: taking it in
+    # would shrink a workpiece that lies far from the robot.
+    if bool(np.all((limits[:, 0] <= 0.0) & (limits[:, 1] >= 0.0))):
+        ax.scatter(
+            [0.0],
+            [0.0],
+            [0.0],
+            s=120,
+            marker="^",
+            c="0.2",
+            depthshade=False,
+            label="robot base",
+            zorder=6,
+        )
+        labels.markers.append(np.zeros(3))
     start = plan.positions[plan.start_id]
     labels.markers.append(start)
     ax.scatter(
@@ -825,10 +844,14 @@ def _draw_conventional(
 
 
 def _lengths(chords_m: float, swept: Sequence[FloatArray]) -> str:
-    """The tool path length: swept (when drawn) and by chords, m."""
+    """The tool path length: along the drawn paths when the robot is given, else point to
+    point (straight lines), m."""
     if not swept:
-        return f"tool path {chords_m:.2f} m by chords (no robot given: chords drawn)"
-    return f"swept tool path {sum(_arc_length(c) for c in swept):.2f} m (chords {chords_m:.2f} m)"
+        return f"tool path length {chords_m:.2f} m point to point (no robot given)"
+    return (
+        f"tool path length {sum(_arc_length(c) for c in swept):.2f} m "
+        f"({chords_m:.2f} m in straight lines)"
+    )
 
 
 def _title_min(plan: _Plan) -> str:
@@ -939,6 +962,69 @@ def _draw_strip(
             color=ink,
             clip_on=True,
         )
+
+
+def _draw_binding(ax: Axes, plan: _Plan, ylabel: str) -> None:
+    """Per leg, a bar as high as its peak torque share, coloured by the joint that reaches it
+    (the binding joint), its name written in the bar where it fits."""
+    ax.set_ylim(0.0, 1.05)
+    ax.set_ylabel(ylabel, fontsize=8)
+    ax.tick_params(labelsize=7)
+    if plan.dwells:
+        ax.broken_barh(plan.dwells, (0.0, 1.05), facecolors="0.92", edgecolors="none", zorder=0)
+    ax.axhline(1.0, color="black", linestyle="--", linewidth=0.9, zorder=2)
+    missing = [
+        (leg.start_s, leg.duration_s)
+        for leg in plan.legs
+        if leg.torque is None and leg.duration_s > 0.0
+    ]
+    bars = [leg for leg in plan.legs if leg.torque is not None and leg.torque.size]
+    if missing and bars:
+        ax.broken_barh(
+            missing, (0.0, 1.05), facecolors="none", edgecolors="0.75", hatch="///", linewidth=0
+        )
+    if not bars:
+        ax.text(
+            0.5,
+            0.5,
+            "no torque usage samples in this result",
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            fontsize=8,
+            color="0.35",
+        )
+        return
+    labelled: set[int] = set()
+    span = max(plan.total_s, 1e-9)
+    for leg in bars:
+        assert leg.torque is not None
+        peaks = np.abs(leg.torque).max(axis=0)
+        j = int(np.argmax(peaks))
+        name = plan.joint_names[j] if j < len(plan.joint_names) else f"joint {j}"
+        ax.broken_barh(
+            [(leg.start_s, leg.duration_s)],
+            (0.0, float(min(peaks[j], 1.05))),
+            facecolors=f"C{j % 10}",
+            edgecolors="white",
+            linewidths=0.4,
+            zorder=3,
+            label=name if j not in labelled else None,
+        )
+        labelled.add(j)
+        if leg.duration_s / span > 0.012 * max(len(name), 3) / 4:
+            ax.text(
+                leg.start_s + leg.duration_s / 2.0,
+                min(peaks[j], 1.0) / 2.0,
+                name,
+                rotation=90,
+                ha="center",
+                va="center",
+                fontsize=6,
+                color="white",
+                clip_on=True,
+                zorder=4,
+            )
 
 
 def _draw_usage(ax: Axes, plan: _Plan, kind: str, ylabel: str) -> None:

@@ -646,4 +646,28 @@ def test_one_title_carries_the_cycle_time(arm3: Robot, rng: np.random.Generator)
     assert sum(t.count(cycle) for t in titles) == 1 and cycle in fig.get_suptitle()
     pct = f"{result.baselines.saving_vs_conventional_pct:.1f} %"
     assert sum(t.count(pct) for t in titles) == 1
-    assert "swept tool path" in fig.axes[0].get_title() and "chords" in fig.axes[1].get_title()
+    assert "tool path length" in fig.axes[0].get_title()
+    assert "tool path length" in fig.axes[1].get_title()
+    assert "swept" not in " ".join(titles) and "chords" not in " ".join(titles)
+
+
+def test_base_axis_legend_and_binding_joints(arm3: Robot, rng: np.random.Generator) -> None:
+    """The 3-D panels draw the robot base (when inside them) and name the approach axis stubs in
+    their legend;
+    the torque panel has one bar per leg, coloured by the joint that binds there."""
+    from planner.outputs.plot import _build_figure
+
+    doc = _planned_with(arm3, 6, rng).as_dict()
+    for p in doc["points"]:
+        p["axis"] = [1.0, 0.0, 0.0]
+    result = PlanResult.from_dict(doc)
+    fig = _build_figure(result, robot=arm3, dpi=40, figsize=None)
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert "approach axis" in legend
+    ax_tau = fig.axes[3]
+    names = {t.get_text() for t in ax_tau.get_legend().get_texts()}
+    binding = set()
+    for leg in result.legs:
+        peaks = np.abs(np.array(leg.usage.torque_ratio)).max(axis=0)
+        binding.add(result.robot.joint_names[int(np.argmax(peaks))])
+    assert binding <= names
