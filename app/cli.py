@@ -501,7 +501,6 @@ def _plot(args: argparse.Namespace) -> int:
 
 def _view(args: argparse.Namespace) -> int:
     from planner import BUILTIN_ROBOTS, view_plan
-    from planner.cell.shapes import cell_from_dict
 
     result = _load_result(args.result)
     robot = _result_robot(args, result, required=True)
@@ -528,8 +527,14 @@ def _view(args: argparse.Namespace) -> int:
         if isinstance(cell_doc, dict):
             cell_doc = cell_doc.get("cell", [])
         cell_dir = os.path.dirname(os.path.abspath(args.cell))
-    cell = cell_from_dict(cell_doc, base_dir=cell_dir) if cell_doc else ()
-    page = view_plan(result, robot, cell=cell, package_dirs=args.package_dir, urdf_dir=urdf_dir)
+    page = view_plan(
+        result,
+        robot,
+        cell=cell_doc or (),
+        cell_dir=cell_dir,
+        package_dirs=args.package_dir,
+        urdf_dir=urdf_dir,
+    )
     with open(args.output, "w", encoding="utf-8") as fh:
         fh.write(page)
     print(

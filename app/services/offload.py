@@ -230,8 +230,6 @@ def render_view(result_json: str, task_json: str) -> Outcome:
     the task's ``cell`` objects when it has them. The service reads no mesh file: the robot is
     drawn from its URDF's primitive shapes or as capsules, and cell meshes are left out."""
     try:
-        from planner.cell.shapes import cell_from_dict
-
         result = planner.PlanResult.from_dict(json.loads(result_json))
         task = json.loads(task_json)
         robot = _robot(task["robot"])
@@ -240,8 +238,7 @@ def render_view(result_json: str, task_json: str) -> Outcome:
             for o in task.get("cell") or []
             if not (isinstance(o, dict) and o.get("type") == "mesh")
         ]
-        cell = cell_from_dict(objects) if objects else ()
-        return {"ok": planner.view_plan(result, robot, cell=cell)}
+        return {"ok": planner.view_plan(result, robot, cell=objects)}
     except planner.PlannerError as exc:
         return {"error": exc.as_dict()}
 

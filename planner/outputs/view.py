@@ -41,7 +41,7 @@ import json
 import logging
 import math
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from importlib import resources
 from os import PathLike
 from pathlib import Path
@@ -49,12 +49,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from planner.cell.shapes import CellObject, cell_from_dict
 from planner.exceptions import PlannerError
 from planner.result import PlanResult
 from planner.types import FloatArray
 
 if TYPE_CHECKING:
-    from planner.cell.shapes import CellObject
     from planner.kinematics.robot import Robot
 
 __all__ = ["view_plan"]
@@ -101,7 +101,8 @@ def view_plan(
     result: PlanResult,
     robot: Robot,
     *,
-    cell: Sequence[CellObject] = (),
+    cell: Sequence[CellObject] | Sequence[Mapping[str, Any]] = (),
+    cell_dir: str | PathLike[str] | None = None,
     package_dirs: Sequence[str | PathLike[str]] = (),
     urdf_dir: str | PathLike[str] | None = None,
     rate_hz: float = DEFAULT_RATE_HZ,
@@ -117,8 +118,11 @@ def view_plan(
     robot
         The robot the plan was made with (its fingerprint must match ``result.robot``).
     cell
-        The cell's objects to draw (:func:`planner.cell.shapes.cell_from_dict`), fixed in the
-        robot's base frame.
+        The cell's objects to draw, fixed in the robot's base frame: ``CellObject`` values
+        (:func:`planner.cell.shapes.cell_from_dict`), or the task document's ``cell`` list,
+        read here.
+    cell_dir
+        The folder a ``cell`` list's mesh files are read from (the task file's).
     package_dirs
         Folders that the URDF's ``package://`` (and relative) mesh paths resolve against.
     urdf_dir
@@ -158,10 +162,16 @@ def view_plan(
     _check_number("rate_hz", rate_hz, 1.0, 200.0)
     _check_number("max_frames", max_frames, 2, 10**7, integer=True)
     _check_number("max_triangles", max_triangles, 100, 10**8, integer=True)
+    given = tuple(cell)
+    objects: tuple[CellObject, ...]
+    if all(isinstance(o, CellObject) for o in given):
+        objects = tuple(o for o in given if isinstance(o, CellObject))
+    else:
+        objects = cell_from_dict(list(given), base_dir=cell_dir)
     data = _scene(
         result,
         robot,
-        cell=tuple(cell),
+        cell=objects,
         dirs=[Path(d) for d in package_dirs],
         urdf_dir=Path(urdf_dir) if urdf_dir is not None else None,
         rate_hz=float(rate_hz),

@@ -68,6 +68,7 @@ NAMED = {
     ("get", "/v1/jobs/{job_id}/plot.png"): "get_plot",
     ("get", "/v1/jobs/{job_id}/program"): "get_program",
     ("get", "/v1/jobs/{job_id}/program.csv"): "get_program_csv",
+    ("get", "/v1/jobs/{job_id}/view"): "get_view",
 }
 """The operation id of each operation this test knows."""
 
@@ -76,6 +77,7 @@ SUCCESS_MEDIA = {
     "get_leg_trajectory_csv": ["text/csv"],
     "get_program": ["text/plain"],
     "get_program_csv": ["text/csv"],
+    "get_view": ["text/html"],
 }
 """Success answers that are not JSON (every other success is JSON or empty)."""
 
@@ -294,6 +296,8 @@ def test_a_generated_client_drives_every_operation(
     png = d.op("get_plot").sync(job.id, client=c)
     assert isinstance(png, client_pkg.types.File), png
     assert png.payload.read(8) == b"\x89PNG\r\n\x1a\n"
+    page = d.op("get_view").sync(job.id, client=c)
+    assert isinstance(page, str) and page.startswith("<!doctype html>"), page
 
     # Cancel: a second job at once (queued or already running: 200 or 202, both a JobStatus).
     other = d.op("submit_job").sync(client=c, body=d.model("TaskIn").from_dict(doc))

@@ -409,7 +409,13 @@ def _open(
         and "url" in e.get("params", {})
         and e["params"].get("initiator") != "not an origin"
     ]
-    console = [line for line in out.stderr.splitlines() if ":CONSOLE" in line]
+    # SwiftShader's own performance notes (a stall on the page's one readPixels) are the
+    # browser's, not the page's: every other console line counts.
+    console = [
+        line
+        for line in out.stderr.splitlines()
+        if ":CONSOLE" in line and "GL Driver Message (OpenGL, Performance" not in line
+    ]
     return state, urls, console
 
 
