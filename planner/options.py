@@ -410,7 +410,8 @@ def read_orientation(
     spin = p.get("spin")
     if spin is not None and spin not in SPIN_MODES:
         raise TaskError(
-            f"{_at(where, 'spin')} must be one of {', '.join(map(repr, SPIN_MODES))}, got {spin!r}",
+            f"{_at(where, 'spin')} must be one of {', '.join(map(repr, SPIN_MODES))}, "
+            f"got {spin!r}",
             field=_at(where, "spin"),
             index=index,
             value=repr(spin),

@@ -63,6 +63,8 @@ _ORIENT_KEYS = {"spin", "spin_deg", "spin_range_deg", "axis_tolerance_deg"}
 # The task document
 
 
+
+
 @dataclass(frozen=True, slots=True)
 class TaskPoint:
     """One task point: a tool position (m), with an optional tool axis, or a joint
