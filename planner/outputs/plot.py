@@ -44,6 +44,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from planner.exceptions import PlannerError
+from planner.outputs.panels import draw_binding, draw_strip, draw_usage
 from planner.result import Baselines, Leg, PlanResult
 from planner.types import FloatArray
 
@@ -66,7 +67,6 @@ _POINT_LABELS_MAX = 400  # try to label point ids up to this many points
 _LEG_NUMBERS_MAX = 400  # try to number the 3-D legs up to this many legs
 _PATH_SAMPLES = 41  # forward-kinematics samples per swept leg
 _CHEVRONS_MAX = 120  # direction chevrons on the 3-D legs up to this many legs
-_STRIP_FONT_PT = 7.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -423,9 +423,9 @@ def _build_figure(
         ax_conv, plan, limits, cmap=cmap, norm=norm, durations=conv_durations
     )
 
-    _draw_strip(ax_strip, plan, cmap, norm, fig_width_in=float(size[0]), dpi=float(dpi))
-    _draw_binding(ax_tau, plan, "peak torque share\nper leg, |τ| / limit")
-    _draw_usage(ax_vel, plan, "velocity", "velocity share\n|q̇| / limit")
+    draw_strip(ax_strip, plan, cmap, norm, fig_width_in=float(size[0]), dpi=float(dpi))
+    draw_binding(ax_tau, plan, "peak torque share\nper leg, |τ| / limit")
+    draw_usage(ax_vel, plan, "velocity", "velocity share\n|q̇| / limit")
     ax_vel.set_xlabel("time in cycle (s)", fontsize=9)
     ax_tau.tick_params(labelbottom=False)
     ax_strip.tick_params(labelbottom=False)
@@ -903,183 +903,3 @@ def _suptitle(plan: _Plan) -> str:
     if len(parts) > 2:  # three comparisons do not fit one line
         return first + "\nagainst: " + "; ".join(parts[:2]) + ";\n" + "; ".join(parts[2:])
     return first + ("\nagainst: " + "; ".join(parts) if parts else "")
-
-
-def _fmt_s(value: float | None) -> str:
-    return "–" if value is None else f"{value:.2f} s"
-
-
-def _draw_strip(
-    ax: Axes, plan: _Plan, cmap: Colormap, norm: Normalize, *, fig_width_in: float, dpi: float
-) -> None:
-    ax.set_ylim(0.0, 1.0)
-    ax.set_yticks([])
-    ax.set_ylabel("legs", fontsize=8, rotation=0, ha="right", va="center")
-    for side in ("top", "right", "left"):
-        ax.spines[side].set_visible(False)
-    if plan.dwells:
-        ax.broken_barh(plan.dwells, (0.1, 0.8), facecolors="0.88", edgecolors="none")
-    if not plan.legs:
-        ax.text(
-            0.5,
-            0.5,
-            "no legs in this result",
-            transform=ax.transAxes,
-            ha="center",
-            va="center",
-            fontsize=8,
-            color="0.35",
-        )
-        return
-    colors = [cmap(norm(leg.duration_s)) for leg in plan.legs]
-    ax.broken_barh(
-        [(leg.start_s, leg.duration_s) for leg in plan.legs],
-        (0.1, 0.8),
-        facecolors=colors,
-        edgecolors="white",
-        linewidths=0.5 if len(plan.legs) <= 150 else 0.0,
-    )
-    # Width of the strip in pixels is about 86 % of the figure (legend and labels take the rest).
-    px_per_s = 0.86 * fig_width_in * dpi / max(plan.total_s, 1e-9)
-    char_px = 0.6 * _STRIP_FONT_PT * dpi / 72.0
-    # One kind of label for all legs: from→to if every one fits, else leg numbers where they fit.
-    names = [f"{leg.src}→{leg.dst}" for leg in plan.legs]
-    rooms = [leg.duration_s * px_per_s - 4.0 for leg in plan.legs]
-    if any(len(t) * char_px > r for t, r in zip(names, rooms, strict=True)):
-        names = [str(leg.number) for leg in plan.legs]
-    for leg, color, text, room in zip(plan.legs, colors, names, rooms, strict=True):
-        if len(text) * char_px > room:
-            continue
-        r, g, b = color[:3]
-        ink = "black" if 0.299 * r + 0.587 * g + 0.114 * b > 0.55 else "white"
-        ax.text(
-            leg.start_s + leg.duration_s / 2.0,
-            0.5,
-            text,
-            ha="center",
-            va="center",
-            fontsize=_STRIP_FONT_PT,
-            color=ink,
-            clip_on=True,
-        )
-
-
-def _draw_binding(ax: Axes, plan: _Plan, ylabel: str) -> None:
-    """Per leg, a bar as high as its peak torque share, coloured by the joint that reaches it
-    (the binding joint), its name written in the bar where it fits."""
-    ax.set_ylim(0.0, 1.05)
-    ax.set_ylabel(ylabel, fontsize=8)
-    ax.tick_params(labelsize=7)
-    if plan.dwells:
-        ax.broken_barh(plan.dwells, (0.0, 1.05), facecolors="0.92", edgecolors="none", zorder=0)
-    ax.axhline(1.0, color="black", linestyle="--", linewidth=0.9, zorder=2)
-    missing = [
-        (leg.start_s, leg.duration_s)
-        for leg in plan.legs
-        if leg.torque is None and leg.duration_s > 0.0
-    ]
-    bars = [leg for leg in plan.legs if leg.torque is not None and leg.torque.size]
-    if missing and bars:
-        ax.broken_barh(
-            missing, (0.0, 1.05), facecolors="none", edgecolors="0.75", hatch="///", linewidth=0
-        )
-    if not bars:
-        ax.text(
-            0.5,
-            0.5,
-            "no torque usage samples in this result",
-            transform=ax.transAxes,
-            ha="center",
-            va="center",
-            fontsize=8,
-            color="0.35",
-        )
-        return
-    labelled: set[int] = set()
-    span = max(plan.total_s, 1e-9)
-    for leg in bars:
-        assert leg.torque is not None
-        peaks = np.abs(leg.torque).max(axis=0)
-        j = int(np.argmax(peaks))
-        name = plan.joint_names[j] if j < len(plan.joint_names) else f"joint {j}"
-        ax.broken_barh(
-            [(leg.start_s, leg.duration_s)],
-            (0.0, float(min(peaks[j], 1.05))),
-            facecolors=f"C{j % 10}",
-            edgecolors="white",
-            linewidths=0.4,
-            zorder=3,
-            label=name if j not in labelled else None,
-        )
-        labelled.add(j)
-        if leg.duration_s / span > 0.012 * max(len(name), 3) / 4:
-            ax.text(
-                leg.start_s + leg.duration_s / 2.0,
-                min(peaks[j], 1.0) / 2.0,
-                name,
-                rotation=90,
-                ha="center",
-                va="center",
-                fontsize=6,
-                color="white",
-                clip_on=True,
-                zorder=4,
-            )
-
-
-def _draw_usage(ax: Axes, plan: _Plan, kind: str, ylabel: str) -> None:
-    ax.set_ylim(0.0, 1.05)
-    ax.set_ylabel(ylabel, fontsize=8)
-    ax.tick_params(labelsize=7)
-    if plan.dwells:
-        ax.broken_barh(plan.dwells, (0.0, 1.05), facecolors="0.92", edgecolors="none", zorder=0)
-    if plan.legs:
-        bounds = sorted(
-            {leg.start_s for leg in plan.legs} | {plan.legs[-1].start_s + plan.legs[-1].duration_s}
-        )
-        width = 0.6 if len(plan.legs) <= 100 else 0.3
-        ax.vlines(bounds, 0.0, 1.05, colors="0.65", linewidths=width, zorder=1)
-    ax.axhline(1.0, color="black", linestyle="--", linewidth=0.9, zorder=2)
-
-    pieces: list[tuple[FloatArray, FloatArray]] = []
-    missing: list[tuple[float, float]] = []
-    for leg in plan.legs:
-        ratio = leg.torque if kind == "torque" else leg.velocity
-        if ratio is None or leg.t_s is None:
-            missing.append((leg.start_s, leg.duration_s))
-        else:
-            pieces.append((leg.start_s + leg.t_s, ratio))
-    if missing and pieces:
-        # Legs without samples: hatched, so that a gap is not mistaken for an idle robot.
-        ax.broken_barh(
-            missing, (0.0, 1.05), facecolors="none", edgecolors="0.75", hatch="///", linewidth=0
-        )
-    if not pieces:
-        ax.text(
-            0.5,
-            0.5,
-            f"no {kind} usage samples in this result",
-            transform=ax.transAxes,
-            ha="center",
-            va="center",
-            fontsize=8,
-            color="0.35",
-        )
-        return
-    width = 1.1 if len(pieces) <= 60 else 0.7
-    for j, name in enumerate(plan.joint_names):
-        xs: list[FloatArray] = []
-        ys: list[FloatArray] = []
-        for t, ratio in pieces:
-            if j < ratio.shape[1]:
-                xs += [t, np.array([np.nan])]
-                ys += [ratio[:, j], np.array([np.nan])]
-        if xs:
-            ax.plot(
-                np.concatenate(xs),
-                np.concatenate(ys),
-                linewidth=width,
-                color=f"C{j % 10}",
-                label=name,
-                zorder=3,
-            )

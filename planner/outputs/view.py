@@ -272,7 +272,7 @@ def _scene(
     max_frames: int,
     max_triangles: int,
 ) -> dict[str, Any]:
-    from planner.kinematics.ik import forward_position
+    from planner.kinematics.tool import forward_position
     from planner.outputs.export import ExportParams, cycle_setpoints
 
     segments, total = _segments(result)

@@ -11,7 +11,7 @@ from fastapi import APIRouter, HTTPException, Response
 
 from app.api.deps import HelpersDep, StoreDep
 from app.api.errors import HELPER_RESPONSES
-from app.api.routes.jobs import _NON_JSON, _NOT_READY, _succeeded
+from app.api.routes.common import NON_JSON, NOT_READY, succeeded
 from app.services.offload import render_view
 
 __all__ = ["router"]
@@ -21,20 +21,20 @@ router = APIRouter(prefix="/jobs", tags=["jobs"])
 
 @router.get(
     "/{job_id}/view",
-    response_class=_NON_JSON,
+    response_class=NON_JSON,
     responses={
         200: {
             "content": {"text/html": {"schema": {"type": "string"}}},
             "description": "The cycle in 3-D: one HTML page that works offline.",
         },
-        **_NOT_READY,
+        **NOT_READY,
         **HELPER_RESPONSES,
     },
 )
 def get_view(job_id: str, store: StoreDep, helpers: HelpersDep) -> Response:
     """The cycle in 3-D: the robot replaying the verified legs with play/pause, speed and a
     scrubber, the points, their axes and the tool paths coloured by leg time (HTML)."""
-    _, result = _succeeded(store, job_id)
+    _, result = succeeded(store, job_id)
     task = store.get_task_text(job_id)
     assert task is not None
     out = helpers.call(render_view, result, task)

@@ -28,7 +28,15 @@ import pytest
 from numpy.testing import assert_allclose
 
 import planner
-from planner import ExportParams, PlannerError, PlanResult, Robot, cycle_setpoints, view_plan
+from planner import (
+    ExportParams,
+    PlannerError,
+    PlanResult,
+    Robot,
+    cycle_setpoints,
+    load_robot,
+    view_plan,
+)
 from planner.cell.shapes import cell_from_dict
 from planner.outputs.view import _decimate, _resolve
 from tests.helpers import vendor_urdf
@@ -237,9 +245,27 @@ def test_long_cycles_are_sampled_within_max_frames(arm3: Robot, arm3_plan: PlanR
     assert abs(d["duration_s"] - arm3_plan.cycle_time_s) < 1e-6
 
 
-def test_builtin_robot_is_drawn_as_capsules(arm3: Robot, arm3_plan: PlanResult) -> None:
-    """arm3 has no geometry: capsules between joint origins, a ball per joint, a base."""
+def test_builtin_robot_is_drawn_by_its_collision_shapes(arm3: Robot, arm3_plan: PlanResult) -> None:
+    """arm3 has no visual meshes but collision cylinders: those are drawn."""
     d = _data(view_plan(arm3_plan, arm3))
+    assert d["geometry"] == "collision shapes"
+
+
+def test_a_robot_without_geometry_is_drawn_as_capsules() -> None:
+    """arm3 without its collision elements has no geometry at all: capsules between joint
+    origins, a ball per joint, a base."""
+    import re
+    from importlib import resources
+
+    text = resources.files("planner").joinpath("robots/arm3.urdf").read_text("utf-8")
+    bare_text = re.sub(r"<collision>.*?</collision>", "", text, flags=re.S)
+    doc = {
+        "robot": {"urdf": bare_text},
+        "points": [{"id": f"h{k}", "position": [0.9, -0.2 + 0.2 * k, 0.45]} for k in range(3)],
+        "options": CHEAP,
+    }
+    arm3 = load_robot(bare_text)
+    d = _data(view_plan(planner.plan(doc, robot=arm3), arm3))
     assert d["geometry"] == "link capsules"
     types = [p["type"] for p in d["robot_parts"]]
     assert types.count("sphere") == arm3.dof and "cylinder" in types
@@ -455,7 +481,7 @@ def test_browser_three_joint_arm(arm3: Robot, arm3_plan: PlanResult, tmp_path: P
     """The 3-joint arm's page renders offline and replays the cycle."""
     probes = [0.0, 10 / 30.0, 40 / 30.0]
     state = _check_page(view_plan(arm3_plan, arm3), arm3_plan, tmp_path, probes)
-    assert state["geometry"] == "link capsules" and state["joints"] == 3
+    assert state["geometry"] == "collision shapes" and state["joints"] == 3
     _check_probes(arm3, arm3_plan, state, probes)
 
 
