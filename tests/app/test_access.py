@@ -45,7 +45,7 @@ def test_api_key_guards_every_v1_route(api: Paused, keyed: TestClient) -> None:
     status route asked about a job that exists)."""
     job_id = keyed.app.state.job_id  # type: ignore[attr-defined]
     routes = _v1_routes(api)
-    assert len(routes) == 14
+    assert len(routes) == 15
     for method, path in routes:
         path = path.replace("/jobs/0", f"/jobs/{job_id}")
         for headers in ({}, {"X-API-Key": "wrong-key-value"}):

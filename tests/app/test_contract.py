@@ -239,8 +239,15 @@ def test_a_generated_client_drives_every_operation(
     c = d.client
 
     assert d.op("get_health").sync(client=d.anonymous).status == "ok"
-    ready = d.op("get_readiness").sync(client=d.anonymous)
-    assert isinstance(ready, d.model("Readiness")) and ready.status == "ready", ready
+    deadline = time.monotonic() + 120.0  # the planning processes warm up first (503)
+    while True:
+        ready = d.op("get_readiness").sync(client=d.anonymous)
+        assert isinstance(ready, d.model("Readiness")), ready
+        if ready.status == "ready" or time.monotonic() > deadline:
+            break
+        assert ready.status == "warming up", ready
+        time.sleep(0.2)
+    assert ready.status == "ready", ready
 
     # Robots: store one, list, read, delete.
     body = d.model("RobotIn").from_dict({"name": "demo2", "urdf": EXAMPLE_URDF})

@@ -94,13 +94,14 @@ class Server:
                 [sys.executable, "-c", code], cwd=ROOT, env=env, stdout=log, stderr=log
             )
         t0 = time.monotonic()
-        while True:
+        while True:  # up, then past the planning processes' warm-up (/readyz 'warming up')
             try:
-                if httpx.get(f"{self.url}/healthz", timeout=1).status_code == 200:
+                r = httpx.get(f"{self.url}/readyz", timeout=2)
+                if r.status_code == 200 or r.json().get("status") != "warming up":
                     return self
-            except httpx.HTTPError:
+            except (httpx.HTTPError, ValueError):
                 pass
-            if self.proc.poll() is not None or time.monotonic() - t0 > 60:
+            if self.proc.poll() is not None or time.monotonic() - t0 > 180:
                 raise RuntimeError(f"server did not start:\n{self.log_path.read_text()[-3000:]}")
             time.sleep(0.05)
 

@@ -102,7 +102,7 @@ def test_every_v1_route_needs_the_key(env: Env) -> None:
     """Every documented /v1 operation, with real ids and any body: 401 without the key, with a
     wrong one, a prefix of it, it with a space, it in the query or as a bearer token."""
     requests = _requests(env)
-    assert len({m + " " + re.sub(r"[0-9a-f]{32}", "ID", p) for m, p in requests}) == 14
+    assert len({m + " " + re.sub(r"[0-9a-f]{32}", "ID", p) for m, p in requests}) == 15
     wrong = [
         {},
         {"X-API-Key": "wrong-key-value"},

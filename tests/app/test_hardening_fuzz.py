@@ -93,7 +93,7 @@ def test_fuzz_every_operation(
     statuses: dict[int, int] = {}
     t_start = time.perf_counter()
     operations = [res.ok() for res in schema.get_all_operations()]
-    assert len(operations) == 16, [op.label for op in operations]
+    assert len(operations) == 17, [op.label for op in operations]
     for op in operations:
         for mode in (GenerationMode.POSITIVE, GenerationMode.NEGATIVE):
             n = 0

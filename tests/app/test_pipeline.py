@@ -43,7 +43,7 @@ def test_stages_are_the_planners(store: JobStore) -> None:
     assert pipeline.STAGES == planner.STAGES and pipeline.FILL_STAGE in names
     assert all(r >= 1 for s, r in seen if s == pipeline.FILL_STAGE)  # a lazy matrix's rounds
     job = store.get_job(jid)
-    assert job is not None and job.stage == pipeline.stage_label(*seen[-1])
+    assert job is not None and job.stage == "done"  # a succeeded job's stage
     from app.schemas.jobs import JobStatus
 
     described = JobStatus.model_fields["stage"].description or ""
@@ -59,7 +59,8 @@ def test_run_succeeds_like_the_planner(
     jid, attempt = _claim(store, example_task)
     assert pipeline.run(store, jid, attempt) is JobState.SUCCEEDED
     job = store.get_job(jid)
-    assert job is not None and job.state is JobState.SUCCEEDED and job.stage == "legs"
+    assert job is not None and job.state is JobState.SUCCEEDED and job.stage == "done"
+    assert job.fraction == 1.0 and job.eta_s == 0.0
     assert job.pairs_done == job.pairs_total == example_result["matrix"]["pairs_total"]
     doc = json.loads(store.get_result(jid) or "")
     assert doc["order"] == example_result["order"]

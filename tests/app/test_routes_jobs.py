@@ -33,7 +33,9 @@ def test_submit_queues_the_job(api: Paused, example_task: dict[str, Any]) -> Non
     assert r.headers["location"] == f"/v1/jobs/{job['id']}"
     assert len(job["id"]) == 32
     assert job["state"] == "queued" and job["stage"] is None and job["attempt"] == 0
-    assert job["progress"] == {"pairs_done": 0, "pairs_total": 0}
+    progress = job["progress"]
+    assert (progress["pairs_done"], progress["pairs_total"], progress["fraction"]) == (0, 0, 0.0)
+    assert progress["stage"] == "queued" and progress["eta_s"] is None
     assert job["name"] == "four holes" and job["robot"] == "arm3" and job["n_points"] == 4
     assert job["error"] is None and job["created_at"].endswith("Z")
     assert api.store.get_task(job["id"]) == example_task
