@@ -10,6 +10,11 @@ ignored; ``+inf`` marks a pair whose transfer failed.
   subsets of equal size; about 0.1 s and 40 MB at n = 16, its limit (:data:`HELD_KARP_MAX_N`).
 * :func:`brute_force` — every permutation, n <= :data:`BRUTE_FORCE_MAX_N`; for tests.
 
+Both take order constraints (:class:`~planner.sequencing.constraints.OrderConstraints`:
+precedence, contiguous groups, an order of groups) and then return the optimum over the
+feasible orders: the dynamic program extends a subset only by a node whose predecessors are
+all in it, and a path that ends inside an unfinished group only by a node of that group.
+
 Infinite entries are replaced by a finite penalty larger than any finite tour, so an order that
 uses the fewest failed pairs is preferred; if even the best order needs one, its returned cost
 is ``inf`` (no error: the caller reports it).
@@ -22,7 +27,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -30,12 +35,17 @@ import numpy.typing as npt
 from planner.exceptions import SequencingError
 from planner.types import FloatArray, IntArray
 
+if TYPE_CHECKING:
+    from planner.sequencing.constraints import OrderConstraints
+
 __all__ = [
     "BRUTE_FORCE_MAX_N",
     "HELD_KARP_MAX_N",
     "brute_force",
+    "check_constraints",
     "check_cost_matrix",
     "check_start",
+    "feasible_rows",
     "held_karp",
     "order_cost",
     "penalized_matrix",
@@ -177,7 +187,11 @@ def _prepare(cost_s: npt.ArrayLike, start: Any, max_n: int, name: str) -> tuple[
 
 
 def held_karp(
-    cost_s: npt.ArrayLike, *, start: int = 0, closed: bool = False
+    cost_s: npt.ArrayLike,
+    *,
+    start: int = 0,
+    closed: bool = False,
+    constraints: OrderConstraints | None = None,
 ) -> tuple[tuple[int, ...], float]:
     """Optimal visiting order by Held-Karp dynamic programming.
 
@@ -194,6 +208,9 @@ def held_karp(
         Index of the first node.
     closed
         Minimize the closed tour (return arc to ``start`` included) instead of the open path.
+    constraints
+        Order constraints over the n nodes (read from the start; the return arc orders
+        nothing): the optimum over the feasible orders. ``None``: unconstrained.
 
     Returns
     -------
@@ -205,10 +222,13 @@ def held_karp(
     Raises
     ------
     SequencingError
-        On an invalid matrix or start, or n > :data:`HELD_KARP_MAX_N`.
+        On an invalid matrix or start, n > :data:`HELD_KARP_MAX_N`, constraints over another
+        number of nodes, or a start that the constraints do not allow first (field
+        ``"start"``).
     """
     cost, start = _prepare(cost_s, start, HELD_KARP_MAX_N, "held_karp")
     n = cost.shape[0]
+    constraints = check_constraints(constraints, n, start)
     if n == 1:
         return (start,), 0.0
     work = penalized_matrix(cost)
@@ -224,10 +244,15 @@ def held_karp(
     masks = np.arange(n_sets, dtype=np.int64)
     members = (masks[:, None] >> np.arange(m, dtype=np.int64)) & 1
     size = members.sum(axis=1)
+    rules = None if constraints is None else _DPRules(constraints, start, others)
+    if rules is not None:
+        dp[singles[~rules.first_ok], np.flatnonzero(~rules.first_ok)] = np.inf
     for k in range(1, m):
         layer = masks[size == k]
         cur = dp[layer]  # (L, m): inf where the end node is not in the subset
         cand = cur[:, :, None] + inner[None, :, :]  # (L, m_from, m_to)
+        if rules is not None:
+            cand[rules.blocked(layer)] = np.inf
         best_from = cand.argmin(axis=1)
         best = np.take_along_axis(cand, best_from[:, None, :], axis=1)[:, 0, :]
         rows, ends = np.nonzero(members[layer] == 0)
@@ -250,7 +275,11 @@ def held_karp(
 
 
 def brute_force(
-    cost_s: npt.ArrayLike, *, start: int = 0, closed: bool = False
+    cost_s: npt.ArrayLike,
+    *,
+    start: int = 0,
+    closed: bool = False,
+    constraints: OrderConstraints | None = None,
 ) -> tuple[tuple[int, ...], float]:
     """Optimal visiting order by enumerating every permutation (a test oracle).
 
@@ -262,6 +291,8 @@ def brute_force(
         Index of the first node.
     closed
         Minimize the closed tour instead of the open path.
+    constraints
+        Order constraints: only the feasible permutations are enumerated.
 
     Returns
     -------
@@ -273,16 +304,20 @@ def brute_force(
     Raises
     ------
     SequencingError
-        On an invalid matrix or start, or n > :data:`BRUTE_FORCE_MAX_N`.
+        On an invalid matrix or start, n > :data:`BRUTE_FORCE_MAX_N`, or constraints that do
+        not fit (as :func:`held_karp`).
     """
     cost, start = _prepare(cost_s, start, BRUTE_FORCE_MAX_N, "brute_force")
     n = cost.shape[0]
+    constraints = check_constraints(constraints, n, start)
     if n == 1:
         return (start,), 0.0
     work = penalized_matrix(cost)
     others = [k for k in range(n) if k != start]
     perms = np.array(list(itertools.permutations(others)), dtype=np.int64)
     full = np.concatenate([np.full((perms.shape[0], 1), start, dtype=np.int64), perms], axis=1)
+    if constraints is not None:
+        full = full[feasible_rows(constraints, full)]
     totals = work[full[:, :-1], full[:, 1:]].sum(axis=1)
     if closed:
         totals = totals + work[full[:, -1], start]
@@ -290,3 +325,97 @@ def brute_force(
     order = tuple(int(k) for k in full[best])
     total = order_cost(cost, order, closed=closed)
     return order, (total if math.isfinite(total) else math.inf)
+
+
+def check_constraints(
+    constraints: OrderConstraints | None, n: int, start: int
+) -> OrderConstraints | None:
+    """Validate a solver's ``constraints`` argument for an (n, n) matrix and a start.
+
+    Returns ``None`` for ``None`` or a set that constrains nothing (the unconstrained path,
+    unchanged), else the constraints.
+
+    Raises
+    ------
+    SequencingError
+        Not an :class:`~planner.sequencing.constraints.OrderConstraints` (field
+        ``"constraints"``), over another number of nodes (``"constraints.n"``), or the start
+        cannot be first (``"start"``, naming the nodes that must precede it).
+    """
+    if constraints is None:
+        return None
+    from planner.sequencing.constraints import OrderConstraints
+
+    if not isinstance(constraints, OrderConstraints):
+        raise SequencingError(
+            f"constraints must be an OrderConstraints, got {type(constraints).__name__}",
+            field="constraints",
+        )
+    if constraints.n != n:
+        raise SequencingError(
+            f"constraints are over {constraints.n} nodes, the matrix has {n}",
+            field="constraints.n",
+            value=constraints.n,
+        )
+    constraints.check_start(start)
+    return None if constraints.is_empty else constraints
+
+
+def feasible_rows(constraints: OrderConstraints, orders: IntArray) -> npt.NDArray[np.bool_]:
+    """(P,) which rows of the (P, n) ``orders`` (each a permutation, read from its first
+    node) honour every constraint: vectorized, for exhaustive searches."""
+    pos = np.empty_like(orders)
+    rows = np.arange(orders.shape[0])[:, None]
+    pos[rows, orders] = np.arange(orders.shape[1])[None, :]
+    ok = np.ones(orders.shape[0], dtype=bool)
+    for i, j in constraints.before:
+        ok &= pos[:, i] < pos[:, j]
+    spans = []
+    for members in constraints.groups:
+        p = pos[:, list(members)]
+        lo, hi = p.min(axis=1), p.max(axis=1)
+        spans.append((lo, hi))
+        ok &= hi - lo == len(members) - 1
+    for a, b in constraints.group_order:
+        ok &= spans[a][1] < spans[b][0]
+    return ok
+
+
+class _DPRules:
+    """The constraints as masks over Held-Karp's subsets of the non-start nodes ``others``."""
+
+    def __init__(self, constraints: OrderConstraints, start: int, others: IntArray) -> None:
+        m = others.size
+        local = {int(x): k for k, x in enumerate(others)}
+        pred = constraints.closure()
+        # pred_mask[j]: the non-start nodes that must precede others[j], as a bitmask.
+        self.pred_mask = np.zeros(m, dtype=np.int64)
+        for j, x in enumerate(others):
+            for i in np.flatnonzero(pred[:, x]):
+                if int(i) != start:
+                    self.pred_mask[j] |= 1 << local[int(i)]
+        gid = constraints.group_of()
+        g_others = gid[others]
+        # group_mask[j]: the non-start nodes of others[j]'s group (0 outside every group).
+        self.group_mask = np.zeros(m, dtype=np.int64)
+        for j in range(m):
+            if g_others[j] >= 0:
+                same = np.flatnonzero(g_others == g_others[j])
+                self.group_mask[j] = int(sum(1 << int(k) for k in same))
+        self.same = (g_others[:, None] == g_others[None, :]) & (g_others[:, None] >= 0)
+        # The first node after the start: its predecessors are the start only, and if the
+        # start's group has other nodes, it is one of them.
+        self.first_ok = self.pred_mask == 0
+        g0 = int(gid[start])
+        if g0 >= 0 and np.any(g_others == g0):
+            self.first_ok &= g_others == g0
+
+    def blocked(self, layer: IntArray) -> npt.NDArray[np.bool_]:
+        """(L, m_from, m_to): extensions of the subsets ``layer`` that break a constraint."""
+        missing = ~layer[:, None]  # (L, 1) the nodes not yet visited
+        pred_ok = (self.pred_mask[None, :] & missing) == 0  # (L, m_to)
+        unfinished = (self.group_mask[None, :] & missing) != 0  # (L, m_from): group left open
+        out: npt.NDArray[np.bool_] = ~pred_ok[:, None, :] | (
+            unfinished[:, :, None] & ~self.same[None, :, :]
+        )
+        return out
