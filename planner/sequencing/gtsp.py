@@ -41,7 +41,14 @@ import numpy.typing as npt
 
 from planner.exceptions import PlannerError
 from planner.sequencing.exact import order_cost, penalized_matrix
-from planner.sequencing.sequencer import GAParams, SequenceResult, _neighbour_lists, solve_sequence
+from planner.sequencing.sequencer import (
+    _NO_GID,
+    _NO_PREC,
+    GAParams,
+    SequenceResult,
+    _neighbour_lists,
+    solve_sequence,
+)
 from planner.types import FloatArray, IntArray
 
 __all__ = [
@@ -433,7 +440,7 @@ def _atsp_polish(sub: FloatArray, closed: bool) -> IntArray:
     neigh = _neighbour_lists(ranked, min(_NEIGHBOURS, m - 1))
     t = np.arange(m, dtype=np.int64)
     eps = 1e-12 * m * max(1.0, float(work.max()))
-    kern.local_search(work, neigh, t, eps)
+    kern.local_search(work, neigh, t, eps, _NO_PREC, _NO_GID)
     kern.rotate(t, 0, np.empty(m, dtype=np.int64))
     return t
 

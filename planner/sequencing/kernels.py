@@ -16,6 +16,16 @@ disk (a closure over a dispatcher would not be). Compiling them takes about 15 s
 
 The kernels allocate their scratch arrays once per call (per individual), never per move, and
 never call back into Python.
+
+**Order constraints** (:class:`planner.sequencing.constraints.OrderConstraints`) enter as two
+arrays, ``prec`` (n, W) int64, the bitsets of every node's predecessors (lifted transitive
+closure), and ``gid`` (n,), every node's group (-1: none); without constraints both are empty
+and every kernel runs exactly as before (the checks are skipped). With them, the tour holds
+the start at position 0 throughout (a move or a kick that would rewrite position 0 or wrap
+around it is not made), so the tour array is the order read from the start; every improving
+move and every kick is checked before it is made (:func:`_nb_block_ok`: precedence inside the
+rewritten block by bitsets, contiguity by counting same-group neighbours), so a feasible tour
+stays feasible.
 """
 
 from __future__ import annotations
@@ -36,6 +46,9 @@ _KERNEL_NAMES = (
     "_nb_rebuild",
     "_nb_refresh",
     "_nb_seg",
+    "_nb_block_ok",
+    "_nb_build",
+    "_nb_move_ok",
     "_nb_descend",
     "_nb_local_search",
     "_nb_rotate",
@@ -129,6 +142,132 @@ def _nb_seg(P: FloatArray, i: int, j: int, n: int) -> float:
     return float(P[n] - P[i] + P[j])
 
 
+def _nb_block_ok(
+    t: IntArray, lo: int, w: int, blk: IntArray, prec: IntArray, gid: IntArray, mark: IntArray
+) -> bool:
+    """Whether positions ``lo .. lo + w - 1`` of the feasible tour ``t`` (start at position
+    0) may hold ``blk[:w]`` (a permutation of them) without breaking a constraint.
+
+    The block may not touch position 0 nor wrap. Contiguity: the block's nodes and its two
+    neighbours keep as many same-group neighbour pairs as before (a feasible tour has the most
+    possible; fewer means a group was split; the arc back to the start is no neighbourhood).
+    Precedence: no node of the block is followed, inside it, by one of its predecessors
+    (``prec`` bitsets; ``mark`` (W,) all zero is scratch, zero again on return).
+    """
+    n = t.size
+    if lo < 1 or lo + w > n:
+        return False
+    prev_old = t[lo - 1]
+    prev_new = prev_old
+    old = 0
+    new = 0
+    for k in range(w):
+        x = t[lo + k]
+        if gid[x] >= 0 and gid[x] == gid[prev_old]:
+            old += 1
+        prev_old = x
+        y = blk[k]
+        if gid[y] >= 0 and gid[y] == gid[prev_new]:
+            new += 1
+        prev_new = y
+    if lo + w < n:
+        z = t[lo + w]
+        if gid[z] >= 0:
+            if gid[z] == gid[prev_old]:
+                old += 1
+            if gid[z] == gid[prev_new]:
+                new += 1
+    if new < old:
+        return False
+    words = prec.shape[1]
+    if words == 0:
+        return True
+    ok = True
+    for k in range(w - 1, -1, -1):
+        x = blk[k]
+        for q in range(words):
+            if prec[x, q] & mark[q] != 0:
+                ok = False
+                break
+        if not ok:
+            break
+        mark[x >> 6] |= np.int64(1) << (x & 63)
+    for k in range(w):
+        mark[blk[k] >> 6] = 0
+    return ok
+
+
+def _nb_build(t: IntArray, kind: int, p1: int, q: int, r: int, s1p: int, buf: IntArray) -> int:
+    """The new contents of positions ``p1 ..`` after a move of ``_nb_descend`` into ``buf``;
+    returns their number. Kind 1: ``[c..e] [sa..pc]`` (c at q, e at r); 2: ``sa .. c``
+    reversed; 3: ``[c .. s1] [sa .. pr]`` (s1 at s1p); 4: ``sa`` and ``c`` swapped."""
+    n = t.size
+    w = 0
+    if kind == 1:  # positions sa .. e become [c..e] [sa..pc]
+        k = q
+        while True:
+            buf[w] = t[k]
+            w += 1
+            if k == r:
+                break
+            k = k + 1 if k + 1 < n else 0
+        k = p1
+        while k != q:
+            buf[w] = t[k]
+            w += 1
+            k = k + 1 if k + 1 < n else 0
+    elif kind == 2:  # positions sa .. c reversed
+        k = q
+        while True:
+            buf[w] = t[k]
+            w += 1
+            if k == p1:
+                break
+            k = k - 1 if k > 0 else n - 1
+    elif kind == 3:  # positions sa .. c become [c .. s1] [sa .. pr]
+        k = q
+        while True:
+            buf[w] = t[k]
+            w += 1
+            if k == s1p:
+                break
+            k = k - 1 if k > 0 else n - 1
+        k = p1
+        while k != s1p:
+            buf[w] = t[k]
+            w += 1
+            k = k + 1 if k + 1 < n else 0
+    else:  # positions sa .. c with their ends swapped
+        k = p1
+        while True:
+            buf[w] = t[k]
+            w += 1
+            if k == q:
+                break
+            k = k + 1 if k + 1 < n else 0
+        x = buf[0]
+        buf[0] = buf[w - 1]
+        buf[w - 1] = x
+    return w
+
+
+def _nb_move_ok(
+    t: IntArray,
+    kind: int,
+    p1: int,
+    q: int,
+    r: int,
+    s1p: int,
+    buf: IntArray,
+    prec: IntArray,
+    gid: IntArray,
+    mark: IntArray,
+) -> bool:
+    """Whether a move of ``_nb_descend`` keeps the order constraints (``buf`` is scratch)."""
+    w = _nb_build(t, kind, p1, q, r, s1p, buf)
+    return _nb_block_ok(t, p1, w, buf, prec, gid, mark)
+
+
 def _nb_descend(
     C: FloatArray,
     neigh: IntArray,
@@ -142,6 +281,9 @@ def _nb_descend(
     queue: IntArray,
     inq: npt.NDArray[np.bool_],
     buf: IntArray,
+    prec: IntArray,
+    gid: IntArray,
+    mark: IntArray,
 ) -> None:
     """First-improvement local search on a tour and its companions, in place.
 
@@ -158,8 +300,13 @@ def _nb_descend(
     ``R``, (3) or-opt of 2..3 nodes ending at ``c``, inserted reversed between ``a`` and
     ``sa``, (4) swap of ``sa`` and ``c``. A move rewrites only the positions between ``sa`` and
     its far end.
+
+    With order constraints (``gid`` not empty; ``prec``, ``gid`` and the scratch ``mark`` as
+    in :func:`_nb_block_ok`) only the moves that keep a feasible tour feasible are made, and
+    ``t[0]`` (the start) never moves.
     """
     n = t.size
+    cons = gid.size > 0
     count = 0
     if active.size == 0:
         for k in range(n):
@@ -224,7 +371,9 @@ def _nb_descend(
                 rp = r + 1 if r + 1 < n else 0
                 e = t[r]
                 se = t[rp]
-                if base + C[e, sa] + C[pc, se] - C[e, se] < -eps:
+                if base + C[e, sa] + C[pc, se] - C[e, se] < -eps and (
+                    not cons or _nb_move_ok(t, 1, p1, q, r, -1, buf, prec, gid, mark)
+                ):
                     kind = 1
                     break
                 r = rp
@@ -239,14 +388,16 @@ def _nb_descend(
                         continue
                     rp = r + 1 if r + 1 < n else 0
                     se = t[rp]
-                    if base + C[e, sa] + C[pc, se] - C[e, se] < -eps:
+                    if base + C[e, sa] + C[pc, se] - C[e, se] < -eps and (
+                        not cons or _nb_move_ok(t, 1, p1, q, r, -1, buf, prec, gid, mark)
+                    ):
                         kind = 1
                         break
                 if kind:
                     break
             # (2) Reversal of [sa..c], its internal arcs recomputed exactly.
             d = C[a, c] + C[sa, sc] - c_as - C[c, sc] + _nb_seg(R, p1, q, n) - _nb_seg(F, p1, q, n)
-            if d < -eps:
+            if d < -eps and (not cons or _nb_move_ok(t, 2, p1, q, -1, -1, buf, prec, gid, mark)):
                 kind = 2
                 break
             # (3) Or-opt reversed: the segment of 2..3 nodes ending at c between a and sa.
@@ -270,7 +421,9 @@ def _nb_descend(
                     + _nb_seg(R, s1p, q, n)
                     - _nb_seg(F, s1p, q, n)
                 )
-                if d < -eps:
+                if d < -eps and (
+                    not cons or _nb_move_ok(t, 3, p1, q, -1, s1p, buf, prec, gid, mark)
+                ):
                     kind = 3
                     break
             if kind:
@@ -292,7 +445,9 @@ def _nb_descend(
                         - C[pc, c]
                         - C[c, sc]
                     )
-                if d < -eps:
+                if d < -eps and (
+                    not cons or _nb_move_ok(t, 4, p1, q, -1, -1, buf, prec, gid, mark)
+                ):
                     kind = 4
                     break
         if kind == 0:
@@ -314,48 +469,16 @@ def _nb_descend(
             t[q] = sa
             w = q - p1 + 1 if q >= p1 else q - p1 + 1 + n
         else:
-            w = 0
-            if kind == 1:  # positions sa .. e become [c..e] [sa..pc]
+            if kind == 1:
                 rp = r + 1 if r + 1 < n else 0
                 touched[5] = t[r]
                 touched[6] = t[rp]
                 n_touched = 7
-                k = q
-                while True:
-                    buf[w] = t[k]
-                    w += 1
-                    if k == r:
-                        break
-                    k = k + 1 if k + 1 < n else 0
-                k = p1
-                while k != q:
-                    buf[w] = t[k]
-                    w += 1
-                    k = k + 1 if k + 1 < n else 0
-            elif kind == 2:  # positions sa .. c reversed
-                k = q
-                while True:
-                    buf[w] = t[k]
-                    w += 1
-                    if k == p1:
-                        break
-                    k = k - 1 if k > 0 else n - 1
-            else:  # positions sa .. c become [c .. s1] [sa .. pr]
+            elif kind == 3:
                 touched[5] = t[s1p]
                 touched[6] = t[s1p - 1 if s1p > 0 else n - 1]
                 n_touched = 7
-                k = q
-                while True:
-                    buf[w] = t[k]
-                    w += 1
-                    if k == s1p:
-                        break
-                    k = k - 1 if k > 0 else n - 1
-                k = p1
-                while k != s1p:
-                    buf[w] = t[k]
-                    w += 1
-                    k = k + 1 if k + 1 < n else 0
+            w = _nb_build(t, kind, p1, q, r, s1p, buf)
             k = p1
             for i in range(w):
                 t[k] = buf[i]
@@ -372,8 +495,13 @@ def _nb_descend(
                 inq[x] = True
 
 
-def _nb_local_search(C: FloatArray, neigh: IntArray, t: IntArray, eps: float) -> float:
-    """Improve the cyclic tour ``t`` in place to a local optimum; returns its length."""
+def _nb_local_search(
+    C: FloatArray, neigh: IntArray, t: IntArray, eps: float, prec: IntArray, gid: IntArray
+) -> float:
+    """Improve the cyclic tour ``t`` in place to a local optimum; returns its length.
+
+    With order constraints (``gid`` not empty) ``t`` must be feasible with its start at
+    position 0, and stays so."""
     n = t.size
     if n < 3:
         return _nb_tour_length(C, t)
@@ -384,7 +512,24 @@ def _nb_local_search(C: FloatArray, neigh: IntArray, t: IntArray, eps: float) ->
     queue = np.empty(n, dtype=np.int64)
     buf = np.empty(n, dtype=np.int64)
     inq = np.zeros(n, dtype=np.bool_)
-    _nb_descend(C, neigh, t, pos, F, R, eps, np.empty(0, dtype=np.int64), True, queue, inq, buf)
+    mark = np.zeros(max(1, prec.shape[1]), dtype=np.int64)
+    _nb_descend(
+        C,
+        neigh,
+        t,
+        pos,
+        F,
+        R,
+        eps,
+        np.empty(0, dtype=np.int64),
+        True,
+        queue,
+        inq,
+        buf,
+        prec,
+        gid,
+        mark,
+    )
     return _nb_tour_length(C, t)
 
 
@@ -456,7 +601,14 @@ def _nb_exchange(child: IntArray, x: int, y: int, z: int, buf: IntArray) -> None
 
 
 def _nb_improve(
-    C: FloatArray, neigh: IntArray, t: IntArray, start: int, eps: float, kicks: IntArray
+    C: FloatArray,
+    neigh: IntArray,
+    t: IntArray,
+    start: int,
+    eps: float,
+    kicks: IntArray,
+    prec: IntArray,
+    gid: IntArray,
 ) -> float:
     """Local search to a local optimum, then iterated local search; in place.
 
@@ -465,10 +617,15 @@ def _nb_improve(
     reverse order (k = 3: ``B C D -> D C B``, which no single local-search move undoes); the
     local search repairs the trial from the nodes at the cuts, and the trial replaces the tour
     when it is no longer. The tour is finally rotated to begin with ``start``; returns its
-    length.
+    length. With order constraints (``gid`` not empty) ``t`` must be feasible; it is rotated
+    to begin with ``start`` first, and a kick that would break a constraint is skipped.
     """
     n = t.size
     buf = np.empty(n, dtype=np.int64)
+    cons = gid.size > 0
+    if cons:
+        _nb_rotate(t, start, buf)
+    mark = np.zeros(max(1, prec.shape[1]), dtype=np.int64)
     if n < 3:
         _nb_rotate(t, start, buf)
         return _nb_tour_length(C, t)
@@ -478,7 +635,23 @@ def _nb_improve(
     queue = np.empty(n, dtype=np.int64)
     inq = np.zeros(n, dtype=np.bool_)
     _nb_rebuild(C, t, pos, F, R)
-    _nb_descend(C, neigh, t, pos, F, R, eps, np.empty(0, dtype=np.int64), True, queue, inq, buf)
+    _nb_descend(
+        C,
+        neigh,
+        t,
+        pos,
+        F,
+        R,
+        eps,
+        np.empty(0, dtype=np.int64),
+        True,
+        queue,
+        inq,
+        buf,
+        prec,
+        gid,
+        mark,
+    )
     n_cut = kicks.shape[1]
     if kicks.shape[0] > 0 and n_cut >= 3:
         cur_t, cur_pos, cur_F, cur_R = t, pos, F, R
@@ -510,10 +683,28 @@ def _nb_improve(
                 for i in range(kicks[s, k - 1], kicks[s, k]):
                     buf[w] = cur_t[i]
                     w += 1
+            if cons and not _nb_block_ok(cur_t, lo, w, buf, prec, gid, mark):
+                continue
             for i in range(w):
                 try_t[lo + i] = buf[i]
             _nb_refresh(C, try_t, try_pos, try_F, try_R, lo, w)
-            _nb_descend(C, neigh, try_t, try_pos, try_F, try_R, eps, active, False, queue, inq, buf)
+            _nb_descend(
+                C,
+                neigh,
+                try_t,
+                try_pos,
+                try_F,
+                try_R,
+                eps,
+                active,
+                False,
+                queue,
+                inq,
+                buf,
+                prec,
+                gid,
+                mark,
+            )
             if try_F[n] <= cost:
                 cost = try_F[n]
                 cur_t, try_t = try_t, cur_t
@@ -535,13 +726,15 @@ def _nb_improve_all(
     eps: float,
     use_ls: bool,
     kicks: IntArray,
+    prec: IntArray,
+    gid: IntArray,
 ) -> FloatArray:
     size = pop.shape[0]
     costs = np.empty(size)
     for k in range(size):
         row = pop[k]
         if use_ls:
-            costs[k] = _nb_improve(C, neigh, row, start, eps, kicks[k])
+            costs[k] = _nb_improve(C, neigh, row, start, eps, kicks[k], prec, gid)
         else:
             costs[k] = _nb_tour_length(C, row)
     return costs
@@ -561,8 +754,13 @@ def _nb_breed(
     eps: float,
     use_ls: bool,
     off: IntArray,
+    prec: IntArray,
+    gid: IntArray,
 ) -> FloatArray:
-    """Offspring into ``off`` (crossover, mutation, improvement); returns their lengths."""
+    """Offspring into ``off`` (crossover, mutation, improvement); returns their lengths.
+
+    Unconstrained only (the crossover and the mutation do not keep order constraints; the
+    sequencer breeds a constrained population itself and repairs each child)."""
     n_off = parents.shape[0]
     n = pop.shape[1]
     costs = np.empty(n_off)
@@ -579,7 +777,7 @@ def _nb_breed(
         if do_mut[o]:
             _nb_exchange(child, mutations[o, 0], mutations[o, 1], mutations[o, 2], buf)
         if use_ls:
-            costs[o] = _nb_improve(C, neigh, child, start, eps, kicks[o])
+            costs[o] = _nb_improve(C, neigh, child, start, eps, kicks[o], prec, gid)
         else:
             costs[o] = _nb_tour_length(C, child)
     return costs

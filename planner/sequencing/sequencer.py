@@ -45,6 +45,13 @@ zero. Infinite entries become a finite penalty larger than any finite tour
 :class:`numpy.random.Generator` and handed to the kernels, so a seed fixes the result (unless
 the wall-time budget ``max_runtime_s`` fires first).
 
+Order constraints (``constraints``, :class:`~planner.sequencing.constraints.OrderConstraints`:
+precedence, contiguous groups, an order of groups) make every method return a feasible order:
+Held-Karp exactly; the GA from a feasible population (the nearest-neighbour seed respects
+them, every other seed and every child of crossover and mutation is repaired by a stable
+topological sort), with a local search and kicks that check every move against them. Without
+constraints (``None``, or a set that constrains nothing) every step is exactly as it was.
+
 The compiled kernels live in :mod:`planner.sequencing.kernels`. Numba is imported on the first
 GA solve, not by ``import planner``; the kernels are cached on disk (compiling them takes about
 15 s, once).
@@ -58,7 +65,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import SimpleNamespace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -67,6 +74,7 @@ from planner.exceptions import SequencingError
 from planner.params import params_as_dict, params_from_dict
 from planner.sequencing.exact import (
     HELD_KARP_MAX_N,
+    check_constraints,
     check_cost_matrix,
     check_start,
     held_karp,
@@ -75,6 +83,9 @@ from planner.sequencing.exact import (
 )
 from planner.sequencing.stop import FirstOf, MaxIterations, MaxRuntime, NoImprovement, StopCriterion
 from planner.types import FloatArray, IntArray
+
+if TYPE_CHECKING:
+    from planner.sequencing.constraints import OrderConstraints
 
 __all__ = [
     "METHODS",
@@ -397,6 +408,7 @@ def solve_sequence(
     stop: StopCriterion | None = None,
     callbacks: SequencerCallbacks | None = None,
     initial: Sequence[int] | None = None,
+    constraints: OrderConstraints | None = None,
 ) -> SequenceResult:
     """Best visiting order of the nodes of a transfer-time matrix.
 
@@ -423,7 +435,12 @@ def solve_sequence(
         little): it joins the GA's initial population (``params.warm_search = "ga"``) or the
         iterated local search starts from it (``"ils"``), with ``params.warm_ils_iterations``
         kicks per individual; either way the result is never worse than it on ``cost_s``.
-        Ignored by the exact methods.
+        Ignored by the exact methods. With ``constraints`` an infeasible warm order is
+        repaired first (:meth:`~planner.sequencing.constraints.OrderConstraints.repair`).
+    constraints
+        Order constraints over the n nodes (precedence, contiguous groups, group order; read
+        from the start for open and closed tours alike): the result honours all of them, and
+        Held-Karp's is the constrained optimum. ``None``: unconstrained (unchanged).
 
     Returns
     -------
@@ -435,8 +452,10 @@ def solve_sequence(
     ------
     SequencingError
         If the matrix is not square 2-D with n >= 1, holds NaN, a negative value or ``-inf`` off
-        the diagonal (the message names ``(i, j)`` and the value), ``start`` is out of range, or
-        ``exact_max_n`` is not an integer in [0, 16].
+        the diagonal (the message names ``(i, j)`` and the value), ``start`` is out of range,
+        ``exact_max_n`` is not an integer in [0, 16], or ``constraints`` are over another
+        number of nodes or do not allow ``start`` first (field ``"start"``, the nodes that
+        must precede it).
     """
     t0 = time.perf_counter()
     cost = check_cost_matrix(cost_s)
@@ -458,6 +477,7 @@ def solve_sequence(
             value=exact_max_n,
         )
     closed = bool(closed)
+    cons = check_constraints(constraints, n, start)
 
     if n <= 2:
         order: tuple[int, ...] = (start,) if n == 1 else (start, 1 - start)
@@ -471,7 +491,7 @@ def solve_sequence(
             seed=params.seed,
         )
     if n <= exact_max_n:
-        order, total = held_karp(cost, start=start, closed=closed)
+        order, total = held_karp(cost, start=start, closed=closed, constraints=cons)
         return SequenceResult(
             order=order,
             cost_s=total,
@@ -484,7 +504,10 @@ def solve_sequence(
     crit = params.stop_criterion() if stop is None else stop
     hooks = SequencerCallbacks() if callbacks is None else callbacks
     warm = None if initial is None else _check_order(initial, n)
-    best, generations, history = _memetic_ga(cost, start, closed, params, crit, hooks, warm)
+    best, generations, history = _memetic_ga(cost, start, closed, params, crit, hooks, warm, cons)
+    if cons is not None and not cons.is_feasible(best):  # pragma: no cover - a safety net
+        logger.warning("sequence: the GA's order broke a constraint; repaired")
+        best = cons.repair(_rotated(best, start))
     result = SequenceResult(
         order=tuple(int(k) for k in best),
         cost_s=order_cost(cost, best, closed=closed),
@@ -508,9 +531,16 @@ def _memetic_ga(
     stop: StopCriterion,
     callbacks: SequencerCallbacks,
     initial: IntArray | None = None,
+    cons: OrderConstraints | None = None,
 ) -> tuple[IntArray, int, list[float]]:
-    """Run the GA; returns the best order (start first), the generations run and the history."""
+    """Run the GA; returns the best order (start first), the generations run and the history.
+
+    With ``cons`` every individual is feasible: seeds and children are repaired, and the
+    kernels check every move (their ``prec`` and ``gid``)."""
     kern = _kernels()
+    prec, gid = (_NO_PREC, _NO_GID) if cons is None else cons.kernel_arrays()
+    if cons is not None and initial is not None:
+        initial = cons.repair(_rotated(initial, start))
     n = cost.shape[0]
     work = penalized_matrix(cost)
     if not closed:
@@ -533,7 +563,20 @@ def _memetic_ga(
         steps = params.warm_ils_iterations
     if initial is not None and use_ls and params.warm_search == "ils":
         return _warm_ils(
-            kern, work, search, neigh, eps, start, initial, steps, params, stop, callbacks, rng
+            kern,
+            work,
+            search,
+            neigh,
+            eps,
+            start,
+            initial,
+            steps,
+            params,
+            stop,
+            callbacks,
+            rng,
+            prec,
+            gid,
         )
 
     # Initial population: the patched assignment tour, nearest-neighbour tours from the start
@@ -547,7 +590,15 @@ def _memetic_ga(
         seeds.append(_patched_tour(work, succ))  # a cold start's best seed; a warm one has its own
     n_greedy = min(params.greedy_starts, n)
     firsts = [start, *rng.choice(others, size=max(0, n_greedy - 1), replace=False).tolist()]
-    seeds += [kern.nearest_neighbour(work, first, start) for first in firsts[:n_greedy]]
+    if cons is None:
+        seeds += [kern.nearest_neighbour(work, first, start) for first in firsts[:n_greedy]]
+    else:  # the nearest neighbour that respects the constraints, from the start
+        seeds += [
+            cons.nearest_neighbour(work, start)
+            if first == start
+            else kern.nearest_neighbour(work, first, start)
+            for first in firsts[:n_greedy]
+        ]
     buf = np.empty(n, dtype=np.int64)
     for k in range(size):
         if k < len(seeds):
@@ -556,6 +607,8 @@ def _memetic_ga(
         else:
             pop[k, 0] = start
             pop[k, 1:] = rng.permutation(others)
+        if cons is not None:
+            pop[k] = cons.repair(pop[k])
     costs = kern.improve_all(
         search,
         neigh,
@@ -564,6 +617,8 @@ def _memetic_ga(
         eps,
         use_ls,
         _draw_kicks(rng, size, steps, n, params.kick_length),
+        prec,
+        gid,
     )
 
     best_k = int(np.argmin(costs))
@@ -585,21 +640,27 @@ def _memetic_ga(
         mutations = np.sort(rng.integers(0, m + 1, size=(n_off, 3)), axis=1)
         kicks = _draw_kicks(rng, n_off, steps, n, params.kick_length)
         off = np.empty((n_off, n), dtype=np.int64)
-        off_cost = kern.breed(
-            search,
-            neigh,
-            pop,
-            parents,
-            cuts,
-            do_cx,
-            do_mut,
-            mutations,
-            kicks,
-            start,
-            eps,
-            use_ls,
-            off,
-        )
+        if cons is None:
+            off_cost = kern.breed(
+                search,
+                neigh,
+                pop,
+                parents,
+                cuts,
+                do_cx,
+                do_mut,
+                mutations,
+                kicks,
+                start,
+                eps,
+                use_ls,
+                off,
+                prec,
+                gid,
+            )
+        else:
+            _breed_repaired(kern, cons, pop, parents, cuts, do_cx, do_mut, mutations, off)
+            off_cost = kern.improve_all(search, neigh, off, start, eps, use_ls, kicks, prec, gid)
         pop, costs = _survivors(pop, costs, off, off_cost)
         k = int(np.argmin(costs))
         if costs[k] < best_search:
@@ -624,6 +685,8 @@ def _warm_ils(
     stop: StopCriterion,
     callbacks: SequencerCallbacks,
     rng: np.random.Generator,
+    prec: IntArray,
+    gid: IntArray,
 ) -> tuple[IntArray, int, list[float]]:
     """The warm start's iterated local search: the order is repaired by the local search, then
     each generation kicks it ``steps`` times (a kick is kept when the order is not longer, so
@@ -632,18 +695,57 @@ def _warm_ils(
     steps = max(1, steps)
     tour = initial.astype(np.int64).copy()
     kern.rotate(tour, start, np.empty(n, dtype=np.int64))
-    kern.improve(search, neigh, tour, start, eps, np.zeros((0, 4), dtype=np.int64))
+    kern.improve(search, neigh, tour, start, eps, np.zeros((0, 4), dtype=np.int64), prec, gid)
     best_cost = float(kern.tour_length(work, tour))
     history = [best_cost]
     generation = 0
     while not stop(best_cost):
         generation += 1
         kicks = _draw_kicks(rng, 1, steps, n, params.kick_length)[0]
-        kern.improve(search, neigh, tour, start, eps, kicks)
+        kern.improve(search, neigh, tour, start, eps, kicks, prec, gid)
         best_cost = float(kern.tour_length(work, tour))
         history.append(best_cost)
         callbacks.on_generation(generation, best_cost)
     return tour, generation, history
+
+
+_NO_PREC = np.zeros((0, 0), dtype=np.int64)
+_NO_GID = np.zeros(0, dtype=np.int64)
+"""The kernels' order constraints when there are none (every check skipped)."""
+
+
+def _rotated(order: IntArray, first: int) -> IntArray:
+    """``order`` rotated (cyclically) to begin with ``first``."""
+    k = int(np.flatnonzero(order == first)[0])
+    return np.roll(order, -k)
+
+
+def _breed_repaired(
+    kern: SimpleNamespace,
+    cons: OrderConstraints,
+    pop: IntArray,
+    parents: IntArray,
+    cuts: IntArray,
+    do_cx: npt.NDArray[np.bool_],
+    do_mut: npt.NDArray[np.bool_],
+    mutations: IntArray,
+    off: IntArray,
+) -> None:
+    """The constrained offspring into ``off``: the crossover and mutation of the kernels'
+    breeding (the same draws), each child then repaired to a feasible order (start first)."""
+    n = pop.shape[1]
+    used = np.zeros(n, dtype=np.int64)
+    buf = np.empty(n, dtype=np.int64)
+    for o in range(parents.shape[0]):
+        child = off[o]
+        first = pop[parents[o, 0]]
+        if do_cx[o]:
+            kern.order_crossover(first, pop[parents[o, 1]], cuts[o, 0], cuts[o, 1], child, used)
+        else:
+            child[:] = first
+        if do_mut[o]:
+            kern.exchange(child, mutations[o, 0], mutations[o, 1], mutations[o, 2], buf)
+        child[:] = cons.repair(child)
 
 
 def _assignment_relaxation(work: FloatArray) -> tuple[IntArray, FloatArray]:
