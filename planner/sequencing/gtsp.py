@@ -25,6 +25,12 @@ the candidates (a lower bound of every leg), or the caller's order (a warm start
 runs until an iteration improves nothing, then restarts from a seeded double-bridge kick of the
 best cluster order ``restarts`` times (deterministic for a seed). Tiny instances are solved by
 exhaustive search (:func:`exhaustive_gtsp`), which the tests also use as the reference.
+
+Order constraints (``constraints``, :class:`~planner.sequencing.constraints.OrderConstraints`
+over the *clusters*, i.e. the task points) are kept by every piece: the exhaustive search
+enumerates feasible cluster orders only, the first order is the constrained ATSP's, the
+ATSP polish is the constrained local search, a re-insertion goes only to a gap that keeps the
+order feasible, and a kicked restart is repaired. Without them every step is as before.
 """
 
 from __future__ import annotations
@@ -40,7 +46,8 @@ import numpy as np
 import numpy.typing as npt
 
 from planner.exceptions import PlannerError
-from planner.sequencing.exact import order_cost, penalized_matrix
+from planner.sequencing.constraints import OrderConstraints
+from planner.sequencing.exact import check_constraints, feasible_rows, order_cost, penalized_matrix
 from planner.sequencing.sequencer import (
     _NO_GID,
     _NO_PREC,
@@ -260,15 +267,23 @@ def exhaustive_gtsp(
     start_cluster: int,
     closed: bool,
     start_nodes: IntArray | None = None,
+    constraints: OrderConstraints | None = None,
 ) -> tuple[IntArray, float]:
     """The optimal schedule by exhaustive search over cluster orders (configurations by the
-    exact DP): the reference of the tests. Returns the node order and its time, s."""
+    exact DP): the reference of the tests. Returns the node order and its time, s.
+
+    With ``constraints`` (over the clusters) only the feasible cluster orders are searched."""
     cl = np.asarray(clusters, dtype=np.int64)
     groups = _groups(cl)
+    cons = check_constraints(constraints, len(groups), start_cluster)
     rest = [c for c in range(len(groups)) if c != start_cluster]
+    orders = [(start_cluster, *perm) for perm in itertools.permutations(rest)]
+    if cons is not None:
+        ok = feasible_rows(cons, np.array(orders, dtype=np.int64))
+        orders = [o for o, keep in zip(orders, ok, strict=True) if keep]
     best_nodes, best = np.empty(0, dtype=np.int64), math.inf
-    for perm in itertools.permutations(rest):
-        nodes, c = select_configurations(cost, groups, (start_cluster, *perm), closed, start_nodes)
+    for order in orders:
+        nodes, c = select_configurations(cost, groups, order, closed, start_nodes)
         if c < best:
             best, best_nodes = c, nodes
     return best_nodes, best
@@ -285,6 +300,7 @@ def solve_gtsp(
     exact_max_n: int = 12,
     start_nodes: IntArray | None = None,
     initial: Sequence[int] | None = None,
+    constraints: OrderConstraints | None = None,
 ) -> SequenceResult:
     """The schedule visiting one candidate of every cluster in least summed time.
 
@@ -305,13 +321,24 @@ def solve_gtsp(
     start_nodes
         The candidates of ``start_cluster`` the schedule may start from (default: any).
     initial
-        A node order to start from (a warm start: one node per cluster, the start's first).
+        A node order to start from (a warm start: one node per cluster, the start's first);
+        with ``constraints`` its cluster order is repaired if it breaks one.
+    constraints
+        Order constraints over the m clusters (the task points): the schedule's cluster order
+        honours them (``None``: unconstrained, unchanged).
 
     Returns
     -------
     SequenceResult
         ``order`` lists node indices (one per cluster; ``order[0]`` in ``start_cluster``);
         ``method`` is ``"gtsp-exhaustive"``, ``"gtsp-alternating"`` or ``"trivial"``.
+
+    Raises
+    ------
+    PlannerError
+        A cluster without candidates, ``start_cluster`` out of range, a bad ``initial``;
+        :class:`~planner.exceptions.SequencingError` (a subclass) for constraints over another
+        number of clusters or that do not allow ``start_cluster`` first.
     """
     t0 = time.perf_counter()
     params = params or GAParams()
@@ -327,6 +354,8 @@ def solve_gtsp(
             value=start_cluster,
         )
     starts = groups[start_cluster] if start_nodes is None else np.asarray(start_nodes)
+    cons = check_constraints(constraints, m, start_cluster)
+    before = None if cons is None else cons.closure()
 
     def result(nodes: IntArray, c: float, method: str, optimal: bool) -> SequenceResult:
         return SequenceResult(
@@ -351,7 +380,7 @@ def solve_gtsp(
         and math.factorial(m - 1) <= EXHAUSTIVE_MAX_ORDERS
         and math.factorial(m - 1) * dp_work <= EXHAUSTIVE_MAX_WORK
     ):
-        nodes, c = exhaustive_gtsp(cost, cl, start_cluster, closed, start_nodes)
+        nodes, c = exhaustive_gtsp(cost, cl, start_cluster, closed, start_nodes, cons)
         return result(nodes, c, "gtsp-exhaustive", True)
 
     rng = np.random.default_rng(params.seed)
@@ -373,13 +402,14 @@ def solve_gtsp(
         for _ in range(gtsp.max_iterations):
             improved = False
             anchor = int(nodes[0])
-            perm = _atsp_polish(cost[np.ix_(nodes, nodes)], closed)
+            sub_cons = None if cons is None else cons.relabel(cl[nodes])
+            perm = _atsp_polish(cost[np.ix_(nodes, nodes)], closed, sub_cons)
             c1 = order_cost(cost, nodes[perm], closed=closed)
             if c1 < c - 1e-12:
                 order = [int(cl[v]) for v in nodes[perm]]
                 nodes, c = select(order, anchor)
                 improved = True
-            nodes2, c2 = _reinsert(cost, groups, cl, nodes, closed, c)
+            nodes2, c2 = _reinsert(cost, groups, cl, nodes, closed, c, cons, before)
             if c2 < c - 1e-12:
                 order = [int(cl[v]) for v in nodes2]
                 nodes, c = select(order, anchor)
@@ -401,10 +431,17 @@ def solve_gtsp(
                 field="initial",
                 value=len(first),
             )
+        if cons is not None and not cons.is_feasible(first):
+            first = cons.repair(first).tolist()
     else:
         cm = cluster_matrix(cost, groups)
         seq = solve_sequence(
-            cm, start=start_cluster, closed=closed, params=params, exact_max_n=exact_max_n
+            cm,
+            start=start_cluster,
+            closed=closed,
+            params=params,
+            exact_max_n=exact_max_n,
+            constraints=cons,
         )
         first = list(seq.order)
     best_nodes, best = improve(first)
@@ -415,16 +452,22 @@ def solve_gtsp(
     n_restarts = max(1, min(n_restarts, int(budget // max(1.0, 4.0 * dp_work))))
     for _ in range(n_restarts):
         order = [int(cl[v]) for v in best_nodes]
-        nodes, c = improve(_double_bridge(order, rng))
+        kicked = _double_bridge(order, rng)
+        if cons is not None:
+            kicked = cons.repair(kicked).tolist()
+        nodes, c = improve(kicked)
         if c < best - 1e-12:
             best_nodes, best = nodes, c
             best_c = best
     return result(best_nodes, best, "gtsp-alternating", False)
 
 
-def _atsp_polish(sub: FloatArray, closed: bool) -> IntArray:
+def _atsp_polish(
+    sub: FloatArray, closed: bool, constraints: OrderConstraints | None = None
+) -> IntArray:
     """(m,) a locally optimal order of the nodes of ``sub`` (start 0 first), from the identity:
-    the sequencer's compiled local search (asymmetric-exact moves) on the fixed candidates."""
+    the sequencer's compiled local search (asymmetric-exact moves) on the fixed candidates;
+    with ``constraints`` (over the rows of ``sub``; the identity is feasible) it keeps them."""
     from planner.sequencing.kernels import compiled
 
     m = sub.shape[0]
@@ -440,7 +483,8 @@ def _atsp_polish(sub: FloatArray, closed: bool) -> IntArray:
     neigh = _neighbour_lists(ranked, min(_NEIGHBOURS, m - 1))
     t = np.arange(m, dtype=np.int64)
     eps = 1e-12 * m * max(1.0, float(work.max()))
-    kern.local_search(work, neigh, t, eps, _NO_PREC, _NO_GID)
+    prec, gid = (_NO_PREC, _NO_GID) if constraints is None else constraints.kernel_arrays()
+    kern.local_search(work, neigh, t, eps, prec, gid)
     kern.rotate(t, 0, np.empty(m, dtype=np.int64))
     return t
 
@@ -462,9 +506,14 @@ def _reinsert(
     nodes: IntArray,
     closed: bool,
     c: float,
+    cons: OrderConstraints | None = None,
+    before: npt.NDArray[np.bool_] | None = None,
 ) -> tuple[IntArray, float]:
     """First-improvement cluster re-insertion: each non-start cluster taken out and put back at
-    the gap and with the candidate of least added time. Returns the nodes and their time."""
+    the gap and with the candidate of least added time. Returns the nodes and their time.
+
+    With order constraints (``cons`` over the clusters, ``before`` its closure) only the gaps
+    that keep the cluster order feasible are tried."""
     nodes = nodes.copy()
     m = len(nodes)
     for pos in range(1, m):
@@ -488,6 +537,8 @@ def _reinsert(
         if not closed:  # or at the end of an open path
             tail = cost[rest[-1], cand][None, :]
             add = np.vstack([add, tail])
+        if cons is not None and before is not None:  # row g: inserted at index g + 1 of rest
+            add[~_feasible_gaps(cons, before, cl[rest], int(cl[v]))] = math.inf
         g, x = np.unravel_index(int(np.argmin(add)), add.shape)
         best_add = float(add[g, x])
         if not math.isfinite(best_add):
@@ -497,3 +548,29 @@ def _reinsert(
             nodes = np.insert(rest, int(g) + 1, int(cand[x]))
             c = c - gain if math.isfinite(gain) else order_cost(cost, nodes, closed=closed)
     return nodes, float(order_cost(cost, nodes, closed=closed)) if math.isfinite(c) else c
+
+
+def _feasible_gaps(
+    cons: OrderConstraints, before: npt.NDArray[np.bool_], rest: IntArray, c: int
+) -> npt.NDArray[np.bool_]:
+    """(L,) where cluster ``c`` may go back into the feasible cluster order ``rest`` (L
+    clusters, the start first): entry g is the insertion at index g + 1 (after ``rest[g]``)."""
+    size = rest.size
+    ins = np.arange(1, size + 1)  # insertion indices
+    ok = np.ones(size, dtype=bool)
+    preds = np.flatnonzero(before[rest, c])
+    if preds.size:
+        ok &= ins > preds.max()
+    succs = np.flatnonzero(before[c, rest])
+    if succs.size:
+        ok &= ins <= succs.min()
+    gid = cons.group_of()
+    g = gid[rest]
+    mine = np.flatnonzero(g == gid[c]) if gid[c] >= 0 else np.empty(0, dtype=np.int64)
+    if mine.size:  # next to or inside the rest of its group
+        ok &= (ins >= mine.min()) & (ins <= mine.max() + 1)
+    else:  # never inside a group's block
+        inside = np.zeros(size, dtype=bool)
+        inside[:-1] = (g[:-1] >= 0) & (g[:-1] == g[1:])
+        ok &= ~inside
+    return ok
