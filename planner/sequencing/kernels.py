@@ -21,11 +21,12 @@ never call back into Python.
 arrays, ``prec`` (n, W) int64, the bitsets of every node's predecessors (lifted transitive
 closure), and ``gid`` (n,), every node's group (-1: none); without constraints both are empty
 and every kernel runs exactly as before (the checks are skipped). With them, the tour holds
-the start at position 0 throughout (a move or a kick that would rewrite position 0 or wrap
-around it is not made), so the tour array is the order read from the start; every improving
-move and every kick is checked before it is made (:func:`_nb_block_ok`: precedence inside the
-rewritten block by bitsets, contiguity by counting same-group neighbours), so a feasible tour
-stays feasible.
+the start at position 0 between moves, so the tour array is the order read from the start;
+every improving move and every kick is checked before it is made, so a feasible tour stays
+feasible: a move inside positions 1 .. n-1 by :func:`_nb_block_ok` (precedence inside the
+rewritten block by bitsets, contiguity by counting same-group neighbours), a move that wraps
+around the start by :func:`_nb_tour_ok` on the whole new order (then the tour is rotated back
+to the start).
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ _KERNEL_NAMES = (
     "_nb_refresh",
     "_nb_seg",
     "_nb_block_ok",
+    "_nb_tour_ok",
     "_nb_build",
     "_nb_move_ok",
     "_nb_descend",
@@ -197,6 +199,59 @@ def _nb_block_ok(
     return ok
 
 
+def _nb_tour_ok(
+    t: IntArray,
+    lo: int,
+    w: int,
+    blk: IntArray,
+    first: int,
+    gmax: int,
+    prec: IntArray,
+    gid: IntArray,
+    mark: IntArray,
+    tmp: IntArray,
+) -> bool:
+    """Whether the tour ``t`` with positions ``lo .. lo + w - 1`` (cyclic) replaced by
+    ``blk[:w]``, read from the node ``first``, honours the constraints; ``gmax`` is the number
+    of same-group neighbour pairs of a feasible order, ``tmp`` (n,) scratch."""
+    n = t.size
+    for k in range(n):
+        tmp[k] = t[k]
+    k = lo
+    for i in range(w):
+        tmp[k] = blk[i]
+        k = k + 1 if k + 1 < n else 0
+    s = 0
+    while tmp[s] != first:
+        s += 1
+    same = 0
+    prev = tmp[s]
+    for i in range(1, n):
+        j = s + i if s + i < n else s + i - n
+        x = tmp[j]
+        if gid[x] >= 0 and gid[x] == gid[prev]:
+            same += 1
+        prev = x
+    if same < gmax:
+        return False
+    words = prec.shape[1]
+    ok = True
+    if words > 0:
+        for i in range(n - 1, -1, -1):
+            j = s + i if s + i < n else s + i - n
+            x = tmp[j]
+            for q in range(words):
+                if prec[x, q] & mark[q] != 0:
+                    ok = False
+                    break
+            if not ok:
+                break
+            mark[x >> 6] |= np.int64(1) << (x & 63)
+        for q in range(words):
+            mark[q] = 0
+    return ok
+
+
 def _nb_build(t: IntArray, kind: int, p1: int, q: int, r: int, s1p: int, buf: IntArray) -> int:
     """The new contents of positions ``p1 ..`` after a move of ``_nb_descend`` into ``buf``;
     returns their number. Kind 1: ``[c..e] [sa..pc]`` (c at q, e at r); 2: ``sa .. c``
@@ -262,10 +317,15 @@ def _nb_move_ok(
     prec: IntArray,
     gid: IntArray,
     mark: IntArray,
+    first: int,
+    gmax: int,
+    tmp: IntArray,
 ) -> bool:
     """Whether a move of ``_nb_descend`` keeps the order constraints (``buf`` is scratch)."""
     w = _nb_build(t, kind, p1, q, r, s1p, buf)
-    return _nb_block_ok(t, p1, w, buf, prec, gid, mark)
+    if p1 >= 1 and p1 + w <= t.size:
+        return _nb_block_ok(t, p1, w, buf, prec, gid, mark)
+    return _nb_tour_ok(t, p1, w, buf, first, gmax, prec, gid, mark, tmp)
 
 
 def _nb_descend(
@@ -302,11 +362,18 @@ def _nb_descend(
     its far end.
 
     With order constraints (``gid`` not empty; ``prec``, ``gid`` and the scratch ``mark`` as
-    in :func:`_nb_block_ok`) only the moves that keep a feasible tour feasible are made, and
-    ``t[0]`` (the start) never moves.
+    in :func:`_nb_block_ok`) ``t[0]`` must be the start of a feasible tour; only the moves
+    that keep it feasible are made, and after each the start is back at position 0.
     """
     n = t.size
     cons = gid.size > 0
+    first = t[0]
+    gmax = 0
+    tmp = np.empty(n if cons else 0, dtype=np.int64)
+    if cons:
+        for k in range(1, n):
+            if gid[t[k]] >= 0 and gid[t[k]] == gid[t[k - 1]]:
+                gmax += 1
     count = 0
     if active.size == 0:
         for k in range(n):
@@ -372,7 +439,8 @@ def _nb_descend(
                 e = t[r]
                 se = t[rp]
                 if base + C[e, sa] + C[pc, se] - C[e, se] < -eps and (
-                    not cons or _nb_move_ok(t, 1, p1, q, r, -1, buf, prec, gid, mark)
+                    not cons
+                    or _nb_move_ok(t, 1, p1, q, r, -1, buf, prec, gid, mark, first, gmax, tmp)
                 ):
                     kind = 1
                     break
@@ -389,7 +457,8 @@ def _nb_descend(
                     rp = r + 1 if r + 1 < n else 0
                     se = t[rp]
                     if base + C[e, sa] + C[pc, se] - C[e, se] < -eps and (
-                        not cons or _nb_move_ok(t, 1, p1, q, r, -1, buf, prec, gid, mark)
+                        not cons
+                        or _nb_move_ok(t, 1, p1, q, r, -1, buf, prec, gid, mark, first, gmax, tmp)
                     ):
                         kind = 1
                         break
@@ -397,7 +466,9 @@ def _nb_descend(
                     break
             # (2) Reversal of [sa..c], its internal arcs recomputed exactly.
             d = C[a, c] + C[sa, sc] - c_as - C[c, sc] + _nb_seg(R, p1, q, n) - _nb_seg(F, p1, q, n)
-            if d < -eps and (not cons or _nb_move_ok(t, 2, p1, q, -1, -1, buf, prec, gid, mark)):
+            if d < -eps and (
+                not cons or _nb_move_ok(t, 2, p1, q, -1, -1, buf, prec, gid, mark, first, gmax, tmp)
+            ):
                 kind = 2
                 break
             # (3) Or-opt reversed: the segment of 2..3 nodes ending at c between a and sa.
@@ -422,7 +493,8 @@ def _nb_descend(
                     - _nb_seg(F, s1p, q, n)
                 )
                 if d < -eps and (
-                    not cons or _nb_move_ok(t, 3, p1, q, -1, s1p, buf, prec, gid, mark)
+                    not cons
+                    or _nb_move_ok(t, 3, p1, q, -1, s1p, buf, prec, gid, mark, first, gmax, tmp)
                 ):
                     kind = 3
                     break
@@ -446,7 +518,8 @@ def _nb_descend(
                         - C[c, sc]
                     )
                 if d < -eps and (
-                    not cons or _nb_move_ok(t, 4, p1, q, -1, -1, buf, prec, gid, mark)
+                    not cons
+                    or _nb_move_ok(t, 4, p1, q, -1, -1, buf, prec, gid, mark, first, gmax, tmp)
                 ):
                     kind = 4
                     break
@@ -484,6 +557,9 @@ def _nb_descend(
                 t[k] = buf[i]
                 k = k + 1 if k + 1 < n else 0
         _nb_refresh(C, t, pos, F, R, p1, w)
+        if cons and t[0] != first:  # a move around the start: the order is read from it
+            _nb_rotate(t, first, buf)
+            _nb_rebuild(C, t, pos, F, R)
         for k in range(n_touched):
             x = touched[k]
             if not inq[x]:
