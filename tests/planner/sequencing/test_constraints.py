@@ -407,3 +407,35 @@ def test_gtsp_larger_instance_is_feasible_and_warm() -> None:
             initial=free.order,
         )
         assert cons.is_feasible(cl[list(warm.order)])
+
+
+def test_constrained_local_search_keeps_feasibility(rng: np.random.Generator) -> None:
+    """The compiled local search from a feasible tour (start at position 0) keeps it feasible
+    with the start first, reports its exact length, and with complete candidate lists leaves
+    no feasible improving segment exchange (brute-force check)."""
+    from planner.sequencing.sequencer import _kernels, _neighbour_lists
+
+    kernels = _kernels()
+    for trial in range(60):
+        n = int(rng.integers(4, 14))
+        cost = _robot_like(rng, n) if trial % 2 else rng.uniform(size=(n, n))
+        np.fill_diagonal(cost, 0.0)
+        ranked = cost.copy()
+        np.fill_diagonal(ranked, np.inf)
+        neigh = _neighbour_lists(ranked, n - 1)
+        start = int(rng.integers(n))
+        cons = _random_constraints(rng, n, start)
+        perm = [start, *rng.permutation([x for x in range(n) if x != start]).tolist()]
+        tour = cons.repair(perm)
+        before = order_cost(cost, tour, closed=True)
+        prec, gid = cons.kernel_arrays()
+        if cons.is_empty:
+            gid = np.full(n, -1, dtype=np.int64)  # still the constrained path
+        after = kernels.local_search(cost, neigh, tour, 1e-12, prec, gid)
+        assert tour[0] == start and cons.is_feasible(tour)
+        assert_allclose(after, order_cost(cost, tour, closed=True), rtol=1e-9)
+        assert after <= before + 1e-12
+        for i, j, k in itertools.combinations(range(1, n + 1), 3):
+            moved = np.concatenate([tour[:i], tour[j:k], tour[i:j], tour[k:]])
+            if cons.is_feasible(moved):
+                assert order_cost(cost, moved, closed=True) >= after - 1e-9

@@ -324,7 +324,7 @@ def test_plain_ga_runs(rng: np.random.Generator) -> None:
 def test_local_search_reaches_a_local_optimum(rng: np.random.Generator) -> None:
     """The compiled local search keeps a permutation, reports its exact length (1e-9) and, with
     complete candidate lists, leaves no improving segment exchange (brute-force check)."""
-    from planner.sequencing.sequencer import _kernels, _neighbour_lists
+    from planner.sequencing.sequencer import _NO_GID, _NO_PREC, _kernels, _neighbour_lists
 
     kernels = _kernels()
     for trial in range(60):
@@ -336,7 +336,7 @@ def test_local_search_reaches_a_local_optimum(rng: np.random.Generator) -> None:
         neigh = _neighbour_lists(ranked, n - 1)
         tour = rng.permutation(n).astype(np.int64)
         before = tour_cost(cost, tour, closed=True)
-        after = kernels.local_search(cost, neigh, tour, 1e-12)
+        after = kernels.local_search(cost, neigh, tour, 1e-12, _NO_PREC, _NO_GID)
         assert sorted(tour.tolist()) == list(range(n))
         assert_allclose(after, tour_cost(cost, tour, closed=True), rtol=1e-9)
         assert after <= before + 1e-12
