@@ -6,6 +6,9 @@
 * :mod:`~planner.sequencing.gtsp` chooses one candidate of every cluster with the order (each
   point's IK configuration and spin);
 * :mod:`~planner.sequencing.exact` is Held-Karp for small instances, and tour costs;
+* :mod:`~planner.sequencing.constraints` holds the order constraints every solver above takes
+  (``constraints=``): precedence, contiguous groups, an order of groups, with their checks,
+  a repair and a constrained nearest-neighbour order;
 * :mod:`~planner.sequencing.stop` holds the stopping criteria.
 
 May import: the foundation modules only (it works on matrices, not on robots).
