@@ -111,7 +111,7 @@ class _Model:
         cycle = _find_cycle([sorted(s) for s in succ])
         if cycle is not None:
             parts = [
-                f"group {s} {members_of[s]}" if s < n_groups else f"node {members_of[s][0]}"
+                f"groups[{s}] {members_of[s]}" if s < n_groups else f"node {members_of[s][0]}"
                 for s in cycle
             ]
             nodes = sorted({x for s in cycle[:-1] for x in members_of[s]})

@@ -49,6 +49,7 @@ _KERNEL_NAMES = (
     "_nb_seg",
     "_nb_block_ok",
     "_nb_tour_ok",
+    "_nb_exchange_ok",
     "_nb_build",
     "_nb_move_ok",
     "_nb_descend",
@@ -252,6 +253,52 @@ def _nb_tour_ok(
     return ok
 
 
+def _nb_exchange_ok(
+    t: IntArray, lo: int, mid: int, hi: int, prec: IntArray, gid: IntArray, mark: IntArray
+) -> bool:
+    """Whether the blocks ``P = t[lo:mid]`` and ``Q = t[mid:hi]`` (1 <= lo < mid < hi <= n) of
+    the feasible tour ``t`` (start at position 0) may exchange places (``Q P``): contiguity by
+    the three changed neighbourhoods, precedence by no node of Q having one in P before it."""
+    n = t.size
+    before = gid[t[lo - 1]]
+    g_p0 = gid[t[lo]]
+    g_pl = gid[t[mid - 1]]
+    g_q0 = gid[t[mid]]
+    g_ql = gid[t[hi - 1]]
+    after = gid[t[hi]] if hi < n else -1
+    old = 0
+    new = 0
+    if before >= 0:
+        old += before == g_p0
+        new += before == g_q0
+    if g_pl >= 0:
+        old += g_pl == g_q0
+        new += g_pl == after
+    if g_ql >= 0:
+        old += g_ql == after
+        new += g_ql == g_p0
+    if new < old:
+        return False
+    words = prec.shape[1]
+    if words == 0:
+        return True
+    for k in range(lo, mid):
+        x = t[k]
+        mark[x >> 6] |= np.int64(1) << (x & 63)
+    ok = True
+    for k in range(mid, hi):
+        x = t[k]
+        for q in range(words):
+            if prec[x, q] & mark[q] != 0:
+                ok = False
+                break
+        if not ok:
+            break
+    for k in range(lo, mid):
+        mark[t[k] >> 6] = 0
+    return ok
+
+
 def _nb_build(t: IntArray, kind: int, p1: int, q: int, r: int, s1p: int, buf: IntArray) -> int:
     """The new contents of positions ``p1 ..`` after a move of ``_nb_descend`` into ``buf``;
     returns their number. Kind 1: ``[c..e] [sa..pc]`` (c at q, e at r); 2: ``sa .. c``
@@ -321,7 +368,22 @@ def _nb_move_ok(
     gmax: int,
     tmp: IntArray,
 ) -> bool:
-    """Whether a move of ``_nb_descend`` keeps the order constraints (``buf`` is scratch)."""
+    """Whether a move of ``_nb_descend`` keeps the order constraints (``buf`` is scratch).
+
+    A segment exchange (kind 1) is an exchange of two blocks of the order read from the start,
+    also when it wraps around the start (the start in its first segment X: Y and the rest R
+    ``[se..a]`` exchange; in its second Y: R and X), checked in :func:`_nb_exchange_ok`."""
+    n = t.size
+    if kind == 1:
+        p = p1 - 1 if p1 > 0 else n - 1
+        off_start = (n - p1) % n  # offsets from p1 along the region X Y
+        off_q = q - p1 if q >= p1 else q - p1 + n
+        off_r = r - p1 if r >= p1 else r - p1 + n
+        if off_start > off_r:  # the region misses the start: X Y -> Y X
+            return _nb_exchange_ok(t, p1, q, r + 1, prec, gid, mark)
+        if off_start < off_q:  # the start in X: [Y][R] -> [R][Y]
+            return _nb_exchange_ok(t, q, r + 1, p + 1, prec, gid, mark)
+        return _nb_exchange_ok(t, r + 1, p1, q if q > 0 else n, prec, gid, mark)  # [R][X] -> [X][R]
     w = _nb_build(t, kind, p1, q, r, s1p, buf)
     if p1 >= 1 and p1 + w <= t.size:
         return _nb_block_ok(t, p1, w, buf, prec, gid, mark)
