@@ -38,6 +38,8 @@ nav:
       - Robots: robots.md
   - Topics:
       - Six-axis robots and tool axes: six-axis.md
+      - Cells and clearance: cell.md
+      - 3-D view and plan picture: view.md
       - Large cells: large-cells.md
       - Controller programs: export.md
   - Operations:
