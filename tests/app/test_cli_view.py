@@ -52,7 +52,7 @@ def test_view_writes_the_page(
     data = _data(out.read_text(encoding="utf-8"))
     cycle = json.loads(result_file.read_text())["cycle_time_s"]
     assert abs(data["duration_s"] - cycle) < 1e-6
-    assert data["geometry"] == "link capsules" and data["cell"] == []
+    assert data["geometry"] == "collision shapes" and data["cell"] == []
     assert "written to" in capsys.readouterr().err
 
 

@@ -26,7 +26,7 @@ def test_view_of_a_succeeded_job(api: Paused) -> None:
     data = _data(r.text)
     assert abs(data["duration_s"] - api.result["cycle_time_s"]) < 1e-6
     assert len(data["legs"]) == len(api.result["legs"])
-    assert data["geometry"] == "link capsules"  # the built-in arm has no meshes
+    assert data["geometry"] == "collision shapes"  # the built-in arm: collision primitives
     assert not re.search(r"<script[^>]*\bsrc=", r.text)
 
 
