@@ -35,14 +35,23 @@ def test_view_of_a_queued_job_is_409(api: Paused) -> None:
     jid = api.client.post("/v1/jobs", json=copy.deepcopy(EXAMPLE_TASK)).json()["id"]
     r = api.client.get(f"/v1/jobs/{jid}/view")
     assert r.status_code == 409
-    assert r.json()["detail"] == f"job {jid} is queued: it has no result"
+    detail = r.json()["detail"]
+    assert detail["type"] == "Conflict" and detail["field"] == "job_id" and detail["value"] == jid
+    assert detail["message"] == f"job {jid} is queued: it has no result"
 
 
 def test_view_of_an_unknown_job_is_404(api: Paused) -> None:
     jid = "0" * 32
     r = api.client.get(f"/v1/jobs/{jid}/view")
     assert r.status_code == 404
-    assert r.json() == {"detail": f"no job with id {jid!r}"}
+    assert r.json() == {
+        "detail": {
+            "type": "NotFound",
+            "message": f"no job with id {jid!r}",
+            "field": "job_id",
+            "value": jid,
+        }
+    }
 
 
 def test_view_is_in_the_schema(api: Paused) -> None:
