@@ -16,6 +16,9 @@ The task document (JSON; the CLI reads it from a file, the REST API takes it as 
       "start":  {"q": [...]} or {"point": "h1"} or null,  # default: the first point
       "return_to_start": false,                           # open path (default) or closed tour
       "dwell_s": 0.0,                                     # process time at each point, s
+                 # (a point may override it: "dwell_s": 1.5)
+      "groups": [{"id": "g1", "points": ["h1", "h2"], "contiguous": true}],   # optional
+      "group_order": [["g1", "g2"]],                      # optional: every point of g1 first
       "options": {"transfer": {...}, "sequencer": {...}, "ik": {...}, "output": {...}}
     }
 
@@ -33,20 +36,33 @@ as absolute paths, and the URDF file's own folder is tried first for relative me
 
 A task with a ``cell`` is checked for clearance (:mod:`planner.collision`); one without plans
 exactly as before.
+
+Order constraints (all optional; a task without them plans exactly as before): a point's
+``after`` lists the ids of points visited before it (not necessarily right before); a group
+with ``contiguous: true`` (the default) is visited without leaving it (a point is in at most
+one contiguous group); a group with ``contiguous: false`` only names a set of points;
+``group_order`` is a list of pairs ``[g, h]`` of group ids: every point of group g is visited
+before every point of group h. :meth:`Task.order_constraints` states them over node indices
+for the sequencers (:class:`~planner.sequencing.constraints.OrderConstraints`). A separate
+start configuration (``start.q``) comes first and is unconstrained; a start point must be
+allowed first (nothing ordered before it). Every bad constraint is a :class:`TaskError` naming
+the field and the ids (an unknown id with the closest one, a cycle with the ids along it).
 """
 
 from __future__ import annotations
 
 import difflib
+import itertools
 import logging
+import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from planner.cell.shapes import CellObject, cell_from_dict, tool_geometry_from_dict
-from planner.exceptions import PlannerError, TaskError
+from planner.exceptions import PlannerError, SequencingError, TaskError
 from planner.kinematics.robot import Robot, load_builtin_robot, load_robot
 from planner.kinematics.urdf import read_urdf_text
 from planner.options import (
@@ -57,8 +73,9 @@ from planner.options import (
     read_vector,
 )
 from planner.params import unknown_key_error
+from planner.sequencing.constraints import OrderConstraints
 
-__all__ = ["START_ID", "Task", "TaskPoint", "robot_from_spec"]
+__all__ = ["START_ID", "Task", "TaskGroup", "TaskPoint", "robot_from_spec"]
 
 logger = logging.getLogger(__name__)
 
@@ -66,7 +83,10 @@ START_ID = "start"
 """Node id of a start given as a joint configuration (no point may use it then)."""
 
 MAX_ID_LENGTH = 128
-_TASK_KEYS = {"robot", "points", "start", "return_to_start", "dwell_s", "options", "name", "cell"}
+_TASK_KEYS = {"robot", "points", "start", "return_to_start", "dwell_s", "options", "name", "cell",
+              "groups", "group_order"}  # fmt: skip
+_GROUP_KEYS = {"id", "points", "contiguous"}
+MAX_DWELL_S = 3600.0
 _ROBOT_KINDS = ("builtin", "urdf", "urdf_file", "id")
 _LOAD_KEYS = ("active_joints", "locked_joints", "tool_frame", "limits", "tool_offset")
 _CELL_ROBOT_KEYS = ("tool_geometry", "package_dirs", "srdf", "srdf_file")
@@ -107,6 +127,10 @@ class TaskPoint:
     on
         The name of the cell object the point lies on (``None``: the nearest object, found when
         the task is checked).
+    dwell_s
+        The process time at this point, s (``None``: the task's ``dwell_s``).
+    after
+        Ids of the points visited before this one (precedence).
     """
 
     id: str
@@ -118,6 +142,28 @@ class TaskPoint:
     spin_range_deg: tuple[float, float] | None = None
     axis_tolerance_deg: float | None = None
     on: str | None = None
+    dwell_s: float | None = None
+    after: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class TaskGroup:
+    """A named set of task points.
+
+    Attributes
+    ----------
+    id
+        The group's id (``group_order`` names it).
+    points
+        The ids of its points.
+    contiguous
+        True: the order visits the group without leaving it; False: the group only names the
+        set (for ``group_order``).
+    """
+
+    id: str
+    points: tuple[str, ...]
+    contiguous: bool = True
 
 
 @dataclass(frozen=True, slots=True)
@@ -140,7 +186,7 @@ class Task:
     return_to_start
         Closed tour (True) or open path (False).
     dwell_s
-        Process time at each point, s.
+        Process time at each point, s (a point's own ``dwell_s`` overrides it).
     options
         :class:`PlanOptions`.
     name
@@ -156,6 +202,10 @@ class Task:
         (empty for a task without a cell: they serve the clearance checks only).
     srdf
         The SRDF text (``robot.srdf``, or the file ``robot.srdf_file``), or ``None``.
+    groups
+        The groups of points (:class:`TaskGroup`).
+    group_order
+        ``(g, h)`` pairs of group ids: every point of g before every point of h.
     """
 
     robot: Mapping[str, Any]
@@ -171,6 +221,8 @@ class Task:
     tool_geometry: tuple[CellObject, ...] = ()
     package_dirs: tuple[str, ...] = ()
     srdf: str | None = None
+    groups: tuple[TaskGroup, ...] = ()
+    group_order: tuple[tuple[str, str], ...] = ()
 
     @property
     def has_cell(self) -> bool:
@@ -236,8 +288,10 @@ class Task:
         for k, raw in enumerate(raw_points):
             where = f"points[{k}]"
             p = _mapping(raw, where)
-            _no_unknown(p, {"id", "position", "q", "axis", "on", *_ORIENT_KEYS}, where)
+            _no_unknown(p, {"id", "position", "q", "axis", "on", "dwell_s", "after",
+                            *_ORIENT_KEYS}, where)  # fmt: skip
             on = _point_on(p, where, k, cell)
+            process = _point_process(p, where, k)
             pid = p.get("id")
             if not isinstance(pid, str) or not pid or len(pid) > MAX_ID_LENGTH:
                 raise TaskError(
@@ -292,7 +346,7 @@ class Task:
                     )
                 points.append(
                     TaskPoint(pid, (pos[0], pos[1], pos[2]), None, axis, spin, spin_deg,
-                              spin_range, tol, on)
+                              spin_range, tol, on, *process)
                 )  # fmt: skip
             else:
                 extra = sorted(set(p) & {"axis", *_ORIENT_KEYS})
@@ -315,7 +369,8 @@ class Task:
                         value=list(q),
                     )
                 configs[q] = k
-                points.append(TaskPoint(pid, None, q, on=on))
+                points.append(TaskPoint(pid, None, q, on=on, dwell_s=process[0],
+                                        after=process[1]))  # fmt: skip
         start = doc.get("start")
         start_kind, start_point, start_q = "point", 0, None
         if start is not None:
@@ -355,11 +410,8 @@ class Task:
                 field="return_to_start",
                 value=repr(closed),
             )
-        dwell = read_number(doc.get("dwell_s", 0.0), "dwell_s")
-        if not 0.0 <= dwell <= 3600.0:
-            raise TaskError(
-                f"dwell_s must be in [0, 3600] s, got {dwell!r}", field="dwell_s", value=dwell
-            )
+        dwell = _read_dwell(doc.get("dwell_s", 0.0), "dwell_s", None)
+        groups, group_order = _read_groups(doc, ids)
         name = doc.get("name", "")
         if not isinstance(name, str):
             raise TaskError(f"name must be a string, got {name!r}", field="name", value=repr(name))
@@ -377,12 +429,59 @@ class Task:
             tool_geometry=tool_geometry,
             package_dirs=package_dirs,
             srdf=srdf,
-        )
+            groups=groups,
+            group_order=group_order,
+        )._checked_order()
 
     @property
     def n_points(self) -> int:
         """Number of task points."""
         return len(self.points)
+
+    def point_dwell_s(self, k: int) -> float:
+        """The process time at point ``k``, s: its own ``dwell_s``, else the task's."""
+        own = self.points[k].dwell_s
+        return self.dwell_s if own is None else own
+
+    @property
+    def dwell_total_s(self) -> float:
+        """The process time of the cycle, s: every point's dwell once."""
+        if all(p.dwell_s is None for p in self.points):
+            return self.dwell_s * self.n_points  # as before per-point dwells
+        return math.fsum(self.point_dwell_s(k) for k in range(self.n_points))
+
+    @property
+    def has_order_constraints(self) -> bool:
+        """True when the task constrains the visiting order (``after``, ``groups``)."""
+        return self.order_constraints() is not None
+
+    def order_constraints(self, shift: int = 0) -> OrderConstraints | None:
+        """The task's order constraints over node indices: point k is node ``k + shift``
+        (``shift`` 1: a separate start is node 0, unconstrained), or ``None`` when the task
+        constrains nothing (then every sequencer runs exactly as without constraints)."""
+        return _order_model(self, shift)
+
+    def _checked_order(self) -> Task:
+        """Validate the order constraints (the sequencer's node errors translated into ids)
+        and that a start point may come first; ``self``."""
+        try:
+            cons = _order_model(self, 0)
+        except SequencingError as exc:
+            raise _order_error(self, exc) from None
+        if cons is None or self.start_kind != "point":
+            return self
+        try:
+            cons.check_start(self.start_point)
+        except SequencingError as exc:
+            ids = [self.points[int(i)].id for i in exc.value]
+            sid = self.points[self.start_point].id
+            raise TaskError(
+                f"start.point {sid!r} cannot be visited first: the order constraints (points[k]"
+                f".after, groups, group_order) put {_id_list(ids)} before it"[:600],
+                field="start.point",
+                value=[sid, *ids],
+            ) from None
+        return self
 
     def as_dict(self) -> dict[str, Any]:
         """The task document, every default filled in."""
@@ -404,13 +503,26 @@ class Task:
             out["name"] = self.name
         if self.cell:
             out["cell"] = [o.as_dict() for o in self.cell]
+        if self.groups:
+            out["groups"] = [
+                {"id": g.id, "points": list(g.points), "contiguous": g.contiguous}
+                for g in self.groups
+            ]
+        if self.group_order:
+            out["group_order"] = [list(pair) for pair in self.group_order]
         return out
 
 
 def _point_dict(p: TaskPoint) -> dict[str, Any]:
     """A point of the task document."""
+    process: dict[str, Any] = {}
+    if p.dwell_s is not None:
+        process["dwell_s"] = p.dwell_s
+    if p.after:
+        process["after"] = list(p.after)
     if p.position is None:
-        return {"id": p.id, "q": list(p.q or ())} | ({"on": p.on} if p.on is not None else {})
+        out_q = {"id": p.id, "q": list(p.q or ())} | ({"on": p.on} if p.on is not None else {})
+        return out_q | process
     out: dict[str, Any] = {"id": p.id, "position": list(p.position)}
     if p.axis is not None:
         out["axis"] = list(p.axis)
@@ -419,7 +531,7 @@ def _point_dict(p: TaskPoint) -> dict[str, Any]:
             out[key] = getattr(p, key)
     if p.spin_range_deg is not None:
         out["spin_range_deg"] = list(p.spin_range_deg)
-    return out
+    return out | process
 
 
 def robot_from_spec(
@@ -606,6 +718,252 @@ def _read_text_file(
             field=where,
             value=path,
         ) from None
+
+
+# --------------------------------------------------------------------------------------------
+# Process times and order constraints
+
+
+def _read_dwell(x: Any, where: str, index: int | None) -> float:
+    """A dwell, s, in [0, :data:`MAX_DWELL_S`]."""
+    dwell = read_number(x, where)
+    if not 0.0 <= dwell <= MAX_DWELL_S:
+        raise TaskError(
+            f"{where} must be in [0, {MAX_DWELL_S:g}] s, got {dwell!r}",
+            field=where,
+            index=index,
+            value=dwell,
+        )
+    return dwell
+
+
+def _id_strings(x: Any, where: str, index: int | None) -> tuple[str, ...]:
+    """A list of ids (strings), as given (checked against the points later)."""
+    if not isinstance(x, list | tuple) or not all(isinstance(v, str) for v in x):
+        raise TaskError(
+            f"{where} must be a list of point ids, got {x!r}"[:200],
+            field=where,
+            index=index,
+            value=repr(x)[:80],
+        )
+    seen: set[str] = set()
+    for v in x:
+        if v in seen:
+            raise TaskError(f"{where} lists {v!r} twice", field=where, index=index, value=v)
+        seen.add(v)
+    return tuple(x)
+
+
+def _point_process(
+    p: Mapping[str, Any], where: str, index: int
+) -> tuple[float | None, tuple[str, ...]]:
+    """A point's own ``dwell_s`` (or None) and its ``after`` ids (unchecked yet)."""
+    dwell = None
+    if p.get("dwell_s") is not None:
+        dwell = _read_dwell(p["dwell_s"], f"{where}.dwell_s", index)
+    after: tuple[str, ...] = ()
+    if p.get("after") is not None:
+        after = _id_strings(p["after"], f"{where}.after", index)
+    return dwell, after
+
+
+def _unknown_id(where: str, index: int | None, name: str, known: Sequence[str], what: str
+                ) -> TaskError:  # fmt: skip
+    """An id that names no point (or group), with the closest one."""
+    close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.5)
+    hint = f": did you mean {close[0]!r}?" if close else ""
+    return TaskError(
+        f"{where} {name!r} is not the id of a {what}{hint}"[:400],
+        field=where,
+        index=index,
+        value=name,
+    )
+
+
+def _read_groups(
+    doc: Mapping[str, Any], ids: Mapping[str, int]
+) -> tuple[tuple[TaskGroup, ...], tuple[tuple[str, str], ...]]:
+    """The task's ``groups`` and ``group_order`` (every id checked; a point in two contiguous
+    groups refused)."""
+    raw = doc.get("groups")
+    groups: list[TaskGroup] = []
+    if raw is not None:
+        if not isinstance(raw, list) or len(raw) > 10_000:
+            raise TaskError(
+                "groups must be a list of {id, points, contiguous} objects",
+                field="groups",
+                value=repr(raw)[:80],
+            )
+        gids: dict[str, int] = {}
+        owner: dict[str, int] = {}
+        for g, item in enumerate(raw):
+            where = f"groups[{g}]"
+            m = _mapping(item, where)
+            _no_unknown(m, _GROUP_KEYS, where)
+            gid = m.get("id")
+            if not isinstance(gid, str) or not gid or len(gid) > MAX_ID_LENGTH:
+                raise TaskError(
+                    f"{where}.id must be a non-empty string of at most {MAX_ID_LENGTH} "
+                    f"characters, got {gid!r}"[:200],
+                    field=f"{where}.id",
+                    index=g,
+                    value=repr(gid)[:80],
+                )
+            if gid in gids:
+                raise TaskError(f"{where}.id {gid!r} repeats groups[{gids[gid]}].id",
+                                field=f"{where}.id", index=g, value=gid)  # fmt: skip
+            gids[gid] = g
+            members = _id_strings(m.get("points"), f"{where}.points", g)
+            if not members:
+                raise TaskError(f"{where}.points is empty", field=f"{where}.points", index=g,
+                                value=[])  # fmt: skip
+            for pid in members:
+                if pid not in ids:
+                    raise _unknown_id(f"{where}.points", g, pid, list(ids), "point")
+            contiguous = m.get("contiguous", True)
+            if not isinstance(contiguous, bool):
+                raise TaskError(
+                    f"{where}.contiguous must be true or false, got {contiguous!r}"[:200],
+                    field=f"{where}.contiguous",
+                    index=g,
+                    value=repr(contiguous)[:80],
+                )
+            if contiguous:
+                for pid in members:
+                    if pid in owner:
+                        other = raw[owner[pid]]["id"]
+                        raise TaskError(
+                            f"{where}.points: point {pid!r} is also in groups[{owner[pid]}] "
+                            f"({other!r}); a point is in at most one contiguous group",
+                            field=f"{where}.points",
+                            index=g,
+                            value=[pid, other, gid],
+                        )
+                    owner[pid] = g
+            groups.append(TaskGroup(gid, members, contiguous))
+    order: list[tuple[str, str]] = []
+    raw_order = doc.get("group_order")
+    if raw_order is not None:
+        if not isinstance(raw_order, list):
+            raise TaskError(
+                "group_order must be a list of [group id, group id] pairs (the first group's "
+                "points before the second's)",
+                field="group_order",
+                value=repr(raw_order)[:80],
+            )
+        names = [g.id for g in groups]
+        for k, pair in enumerate(raw_order):
+            where = f"group_order[{k}]"
+            if (not isinstance(pair, list | tuple) or len(pair) != 2
+                    or not all(isinstance(v, str) for v in pair)):  # fmt: skip
+                raise TaskError(
+                    f"{where} must be a pair [group id, group id], got {pair!r}"[:200],
+                    field=where,
+                    index=k,
+                    value=repr(pair)[:80],
+                )
+            for v in pair:
+                if v not in names:
+                    if not names:
+                        raise TaskError(f"{where} names group {v!r} but the task has no groups",
+                                        field=where, index=k, value=v)  # fmt: skip
+                    raise _unknown_id(where, k, v, names, "group")
+            if pair[0] == pair[1]:
+                raise TaskError(f"{where}: group {pair[0]!r} cannot come before itself",
+                                field=where, index=k, value=list(pair))  # fmt: skip
+            order.append((pair[0], pair[1]))
+    return tuple(groups), tuple(order)
+
+
+def _order_parts(task: Task) -> tuple[
+    list[tuple[int, int]], list[str], list[tuple[int, ...]], list[int], list[tuple[int, int]]
+]:  # fmt: skip
+    """The constraints over point indices: ``before`` pairs with the field each came from, the
+    contiguous groups (with their index in ``task.groups``) and their order pairs; a
+    ``group_order`` pair with a non-contiguous group becomes ``before`` pairs."""
+    ids = {p.id: k for k, p in enumerate(task.points)}
+    before: list[tuple[int, int]] = []
+    origin: list[str] = []
+    for k, p in enumerate(task.points):
+        for a in p.after:
+            where = f"points[{k}].after"
+            if a not in ids:
+                raise _unknown_id(where, k, a, list(ids), "point")
+            if a == p.id:
+                raise TaskError(f"{where}: point {a!r} cannot come after itself", field=where,
+                                index=k, value=a)  # fmt: skip
+            before.append((ids[a], k))
+            origin.append(where)
+    contiguous = [g for g, grp in enumerate(task.groups) if grp.contiguous]
+    local = {task.groups[g].id: c for c, g in enumerate(contiguous)}
+    groups = [tuple(ids[pid] for pid in task.groups[g].points) for g in contiguous]
+    members = {g.id: [ids[pid] for pid in g.points] for g in task.groups}
+    order: list[tuple[int, int]] = []
+    for k, (a, b) in enumerate(task.group_order):
+        if a in local and b in local:
+            order.append((local[a], local[b]))
+            continue
+        for i in members[a]:
+            for j in members[b]:
+                if i != j:
+                    before.append((i, j))
+                    origin.append(f"group_order[{k}]")
+    return before, origin, groups, contiguous, order
+
+
+def _order_model(task: Task, shift: int) -> OrderConstraints | None:
+    """:meth:`Task.order_constraints`."""
+    if not task.groups and not any(p.after for p in task.points):
+        return None
+    before, _, groups, _, order = _order_parts(task)
+    cons = OrderConstraints(
+        task.n_points + shift,
+        before=tuple((i + shift, j + shift) for i, j in before),
+        groups=tuple(tuple(x + shift for x in g) for g in groups),
+        group_order=tuple(order),
+    )
+    return None if cons.is_empty else cons
+
+
+def _id_list(ids: Sequence[str]) -> str:
+    return ", ".join(repr(i) for i in ids[:20]) + (" ..." if len(ids) > 20 else "")
+
+
+def _order_error(task: Task, exc: SequencingError) -> TaskError:
+    """A :class:`SequencingError` of the task's constraints (over point indices) as a
+    :class:`TaskError` naming the task's fields and ids."""
+    before, origin, _, contiguous, _ = _order_parts(task)
+    pid = [p.id for p in task.points]
+    value = exc.value if isinstance(exc.value, list) else []
+    if exc.field == "before":  # a cycle of points: a -> b -> ... -> a
+        edges = {pair: origin[k] for k, pair in reversed(list(enumerate(before)))}
+        steps = [edges.get((int(a), int(b)), "?") for a, b in itertools.pairwise(value)]
+        ids = [pid[int(i)] for i in value]
+        field = steps[0] if steps else "points"
+        index = int(field[7 : field.index("]")]) if field.startswith("points[") else None
+        return TaskError(
+            f"the order constraints have a cycle: {' -> '.join(map(repr, ids))} (from "
+            f"{', '.join(dict.fromkeys(steps))}); each point would come before itself"[:600],
+            field=field,
+            index=index,
+            value=ids,
+        )
+    if exc.field == "group_order":  # a cycle of contiguous groups
+        gids = [task.groups[contiguous[int(g)]].id for g in value]
+        return TaskError(
+            f"group_order has a cycle: groups {' -> '.join(map(repr, gids))}; each would come "
+            "before itself"[:600],
+            field="group_order",
+            value=gids,
+        )
+    ids = [pid[int(i)] for i in value]  # a contradiction through a group's contiguity
+    return TaskError(
+        "the order constraints cannot all hold: a contiguous group is visited without leaving "
+        "it, so what one of its points must precede or follow, the whole group must; the "
+        f"points involved: {_id_list(ids)}"[:600],
+        field="groups",
+        value=ids,
+    )
 
 
 # --------------------------------------------------------------------------------------------
