@@ -8,7 +8,7 @@ clusters for a ``gtsp`` plan, with the start first when it is a configuration of
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -16,7 +16,7 @@ import numpy as np
 
 from planner.candidates import PointCandidates, point_candidates
 from planner.check import position_policy, task_ik_error, unreachable_error, uses_gtsp
-from planner.exceptions import IKError, TaskError
+from planner.exceptions import IKError, SequencingError, TaskError
 from planner.kinematics.tool import forward_position, tool_pose
 from planner.result import PointIK
 from planner.task import START_ID, Task
@@ -25,6 +25,7 @@ from planner.types import FloatArray, IntArray
 if TYPE_CHECKING:
     from planner.collision import TaskCollision
     from planner.kinematics.robot import Robot
+    from planner.sequencing.constraints import OrderConstraints
 
 __all__ = ["MAX_CANDIDATE_NODES", "Nodes", "n_solved", "point_ik", "resolve_nodes"]
 
@@ -65,6 +66,10 @@ class Nodes:
     axes
         (n, 3) the tool's approach axis at every node, base frame (``None`` without axis
         points).
+    constraints
+        The task's order constraints over the clusters (the start's, then the points'; without
+        clusters the nodes themselves): the form every sequencing call of the plan takes
+        (``None``: the task constrains nothing).
     """
 
     ids: tuple[str, ...]
@@ -77,6 +82,7 @@ class Nodes:
     fixed: IntArray | None = None
     candidates: tuple[PointCandidates, ...] = ()
     axes: FloatArray | None = None
+    constraints: OrderConstraints | None = None
 
     @property
     def n(self) -> int:
@@ -100,6 +106,24 @@ class Nodes:
     def cluster_of(self, node: int) -> int:
         """The cluster index of a node (the node itself without clusters)."""
         return int(self.clusters[node]) if self.clusters is not None else node
+
+    def check_order(self, order: Sequence[int], what: str) -> None:
+        """Raise :class:`~planner.exceptions.SequencingError` if the node order ``order`` (a
+        plan's or a baseline's) breaks a constraint: it must never happen."""
+        cons = self.constraints
+        if cons is None:
+            return
+        broken = cons.violations([self.cluster_of(v) for v in order])
+        if broken:
+            ids = self.cluster_ids
+            raise SequencingError(
+                f"internal error: the {what} order breaks {len(broken)} order constraint(s): "
+                + "; ".join(f"{b.field}[{b.index}] ({', '.join(ids[x] for x in b.nodes)})"
+                            if b.field != "group_order" else f"group_order[{b.index}]"
+                            for b in broken[:5]),
+                field="order",
+                value=[self.point_id(v) for v in order],
+            )  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------
@@ -209,6 +233,7 @@ def resolve_nodes(
         fixed=np.array(fixed, dtype=np.int64),
         candidates=tuple(cands),
         axes=axes,
+        constraints=task.order_constraints(shift),
     )
 
 

@@ -142,6 +142,7 @@ def _sequence(
             params=params,
             exact_max_n=opts.exact_max_n,
             initial=None if warm is None else warm.order,
+            constraints=nodes.constraints,
         )
     else:
         seq = solve_sequence(
@@ -151,6 +152,7 @@ def _sequence(
             params=params,
             exact_max_n=opts.exact_max_n,
             initial=None if warm is None else warm.order,
+            constraints=nodes.constraints,
         )
     if not math.isfinite(seq.cost_s):
         failed = failures()
@@ -259,7 +261,8 @@ def _euclidean_order(
 ) -> SequenceResult:
     """The conventional order: the shortest tool path (a Euclidean TSP, the same solver), over
     the nodes ``base`` (one per point; default all), as node indices; the node pairs
-    ``forbidden`` (transfers that failed) are used only where no order avoids them."""
+    ``forbidden`` (transfers that failed) are used only where no order avoids them; the
+    task's order constraints hold (``idx`` lists one node per cluster, in cluster order)."""
     opts = task.options
     idx = np.arange(nodes.n) if base is None else base
     pos = nodes.positions[idx]
@@ -276,6 +279,7 @@ def _euclidean_order(
         closed=task.return_to_start,
         params=opts.sequencer,
         exact_max_n=opts.exact_max_n,
+        constraints=nodes.constraints,
     )
     return dataclasses.replace(seq, order=tuple(int(idx[i]) for i in seq.order))
 
@@ -294,7 +298,7 @@ def _baselines(
     plan the one-configuration-per-point plan. ``minimum_s`` is the plan's own cycle."""
     closed = task.return_to_start
     legs = leg_pairs(euclid.order, closed)
-    dwell = task.dwell_s * task.n_points
+    dwell = task.dwell_total_s
     line = float(sum(matrix.line_duration_s[i, j] for i, j in legs)) + dwell
     optimized = float(sum(matrix.duration_s[i, j] for i, j in legs)) + dwell
     ids = [nodes.point_id(v) for v in range(nodes.n)]
@@ -431,6 +435,7 @@ def _fixed_sequencer(
             params=params,
             exact_max_n=opts.exact_max_n,
             initial=None if warm is None else [where[v] for v in warm.order],
+            constraints=nodes.constraints,  # over the clusters: the rows of sub
         )
         return dataclasses.replace(seq, order=tuple(int(fixed[i]) for i in seq.order))
 
@@ -571,6 +576,9 @@ def plan(
         ):  # the search missed the one-per-point plan: never return worse than it
             seq = dataclasses.replace(fixed_seq, method=seq.method, optimal=False)
         legs_ij = leg_pairs(seq.order, closed)
+        for what, order in (("plan's", seq), ("tool-path", euclid), ("fixed-spin", fixed_seq)):
+            if order is not None:
+                nodes.check_order(order.order, what)
 
     # The legs' own matrix: the final order's cells polished (six-axis robots). The result's
     # matrix and the baselines keep the times the sequencer saw, so that every baseline is a
@@ -582,7 +590,7 @@ def plan(
 
     with stage("legs"):
         moving = float(sum(legs_matrix.duration_s[i, j] for i, j in legs_ij))
-        minimum = moving + task.dwell_s * task.n_points
+        minimum = moving + task.dwell_total_s
         baselines = _baselines(task, nodes, matrix, minimum, seq.order, euclid, fixed_seq)
         point_ids = tuple(nodes.point_id(v) for v in range(nodes.n))
         shift = 1 if task.start_kind == "q" else 0
@@ -688,7 +696,7 @@ def _result(
     lazy = isinstance(source, LazyMatrix)
     dense = not lazy or task.options.dense_matrix
     shift = 1 if task.start_kind == "q" else 0
-    cycle = float(sum(leg.duration_s for leg in legs)) + task.dwell_s * task.n_points
+    cycle = float(sum(leg.duration_s for leg in legs)) + task.dwell_total_s
     # The node of every point (and of the start): the order's where chosen with it.
     if nodes.gtsp:
         chosen = {nodes.cluster_of(v): v for v in seq.order}
@@ -724,12 +732,14 @@ def _result(
                 _vec(pos[at[k + shift]]),
                 _vec(q[at[k + shift]]),
                 _vec(axes[at[k + shift]]) if axes is not None and p.axis is not None else None,
+                dwell_s=task.point_dwell_s(k),
             )
             for k, p in enumerate(task.points)
         ),
         start=StartInfo(point_ids[s], _vec(q[s]), _vec(pos[s])),
         return_to_start=task.return_to_start,
         dwell_s=task.dwell_s,
+        dwell_total_s=task.dwell_total_s,
         order=tuple(point_ids[i] for i in seq.order),
         cycle_time_s=cycle,
         verified=all(leg.verification is None or leg.verification.ok for leg in legs)

@@ -82,12 +82,28 @@ class RobotInfo(Document):
 @dataclass(frozen=True, slots=True)
 class PointResult(Document):
     """A task point as planned: its tool position (m) and joint configuration (rad); for a
-    point with an axis, the reached approach axis (unit, base frame)."""
+    point with an axis, the reached approach axis (unit, base frame).
+
+    Attributes
+    ----------
+    id
+        The point's id.
+    position
+        (3,) tool position, base frame, m.
+    q
+        (n_dof,) the configuration planned, rad.
+    axis
+        (3,) the reached approach axis (a point with an axis).
+    dwell_s
+        The process time at this point, s (its own, else the task's ``dwell_s``; absent in
+        documents written before per-point dwells: read as the task's).
+    """
 
     id: str
     position: Vector
     q: Vector
     axis: Vector | None = field(default=None, metadata=OMIT_NONE)
+    dwell_s: float | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True, slots=True)
@@ -456,11 +472,13 @@ class PlanResult(Document):
     return_to_start
         Closed tour (True) or open path.
     dwell_s
-        Process time at each point, s.
+        The task's process time at a point, s (a point's own ``points[k].dwell_s`` overrides
+        it).
     order
-        Node ids in visiting order, starting at the start (a closed tour does not repeat it).
+        Node ids in visiting order, starting at the start (a closed tour does not repeat it);
+        it honours the task's order constraints (``after``, ``groups``, ``group_order``).
     cycle_time_s
-        Sum of the legs plus ``dwell_s`` at every point, s.
+        Sum of the legs plus every point's dwell (``dwell_total_s``), s.
     verified
         True when every leg's trajectory passed the verification against the limits and, for a
         task with a ``cell``, keeps the clearance margin (``collision``).
@@ -493,6 +511,8 @@ class PlanResult(Document):
         The options used, every default filled in.
     collision
         A task with a ``cell``: the clearance checks and the legs in collision.
+    dwell_total_s
+        The process time of the cycle: the sum of the points' dwells, s.
     """
 
     name: str
@@ -518,6 +538,23 @@ class PlanResult(Document):
     timings_s: dict[str, float]
     options: PlanOptions
     collision: CollisionInfo | None = field(default=None, metadata=OMIT_NONE)
+    dwell_total_s: float | None = field(default=None, metadata=OMIT_NONE)
+
+    def dwell_of(self, point_id: str) -> float:
+        """The process time at a task point, s (``points[k].dwell_s``, else ``dwell_s``);
+        0 for an id that is no task point (a separate start)."""
+        for p in self.points:
+            if p.id == point_id:
+                return self.dwell_s if p.dwell_s is None else p.dwell_s
+        return 0.0
+
+    @property
+    def total_dwell_s(self) -> float:
+        """The cycle's process time, s: ``dwell_total_s``, or for an older document
+        ``dwell_s`` at every point."""
+        if self.dwell_total_s is not None:
+            return self.dwell_total_s
+        return sum(self.dwell_of(p.id) for p in self.points)
 
     def __post_init__(self) -> None:
         ids: dict[str, int] = {}
@@ -560,7 +597,12 @@ class PlanResult(Document):
                 if b.fixed_spin is not None
                 else []
             ),
-            f"  dwell {self.dwell_s:.3f} s per point; legs verified: "
+            (
+                f"  dwell {self.dwell_s:.3f} s per point"
+                if all(p.dwell_s in (None, self.dwell_s) for p in self.points)
+                else f"  dwell {self.total_dwell_s:.3f} s in all"
+            )
+            + "; legs verified: "
             f"{'yes' if self.verified else 'NO'}",
             "  stages: "
             + ", ".join(f"{k} {v:.2f} s" for k, v in self.timings_s.items() if k != "total")

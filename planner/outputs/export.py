@@ -2,7 +2,7 @@
 
 :func:`cycle_setpoints` replays a :class:`~planner.result.PlanResult` on the controller's clock:
 from the start, each leg's trajectory exactly as the plan timed and verified it (rebuilt by
-:func:`~planner.legs.leg_trajectory`), with ``dwell_s`` held at each task point where it is first
+:func:`~planner.legs.leg_trajectory`), with each point's ``dwell_s`` held at it where it is first
 reached (the start too, if it is a task point; the timeline of :mod:`planner.outputs.plot`), sampled
 every ``period_s`` on one uniform grid t_n = n * period_s from 0 until the cycle has ended. The
 result, :class:`CycleSetpoints`, carries per sample the controller's joint positions (the active
@@ -343,7 +343,6 @@ def cycle_setpoints(
     # The timeline: (start_s, duration_s, segment label, trajectory or hold configuration).
     events: list[tuple[float, float, str, Trajectory | None, FloatArray]] = []
     task_ids = {pt.id for pt in result.points}
-    dwell_s = max(result.dwell_s, 0.0)
     dwelled: set[str] = set()
     t = 0.0
 
@@ -351,6 +350,7 @@ def cycle_setpoints(
         nonlocal t
         if pid in task_ids and pid not in dwelled:
             dwelled.add(pid)
+            dwell_s = max(result.dwell_of(pid), 0.0)  # the point's own, else the task's
             if dwell_s > 0.0:
                 events.append((t, dwell_s, f"dwell {pid}", None, np.asarray(q, dtype=float)))
                 t += dwell_s

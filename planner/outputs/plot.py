@@ -25,9 +25,10 @@ neither each other nor the points (a label that finds no free place is left out,
 top of another); leg numbers sit on their leg's path, moved along it to stay clear of the point
 labels.
 
-Timeline convention: the cycle starts at the start, every task point dwells ``dwell_s`` once, when
-it is first reached (the start too, if it is a task point), and the legs follow each other in the
-order of ``legs``. Legs without ``usage`` keep their place on the time axis but draw no curves.
+Timeline convention: the cycle starts at the start, every task point dwells once (its
+``dwell_s``, else the task's), when it is first reached (the start too, if it is a task point),
+and the legs follow each other in the order of ``legs``. Legs without ``usage`` keep their place
+on the time axis but draw no curves.
 """
 
 from __future__ import annotations
@@ -287,7 +288,6 @@ def _timeline(
     result: PlanResult, task_ids: set[str]
 ) -> tuple[list[_Leg], list[tuple[float, float]], float]:
     """The legs on the cycle's time axis, with a dwell where a task point is first reached."""
-    dwell_s = max(result.dwell_s, 0.0)
     legs: list[_Leg] = []
     dwells: list[tuple[float, float]] = []
     dwelled: set[str] = set()
@@ -297,6 +297,7 @@ def _timeline(
         nonlocal t
         if pid in task_ids and pid not in dwelled:
             dwelled.add(pid)
+            dwell_s = max(result.dwell_of(pid), 0.0)  # the point's own, else the task's
             if dwell_s > 0.0:
                 dwells.append((t, dwell_s))
                 t += dwell_s
@@ -873,7 +874,11 @@ def _suptitle(plan: _Plan) -> str:
     if plan.legs:
         split = f"{len(plan.legs)} leg{'s' if len(plan.legs) != 1 else ''} {moving:.2f} s"
         if dwell > 0.0:
-            split += f" + dwell {dwell:.2f} s ({plan.dwell_s:g} s per point)"
+            split += f" + dwell {dwell:.2f} s"
+            if len(plan.dwells) == len(plan.task_ids) and all(
+                abs(d - plan.dwell_s) <= 1e-12 for _, d in plan.dwells
+            ):
+                split += f" ({plan.dwell_s:g} s per point)"
         first += f" ({split})"
     if not plan.verified:
         first += " — NOT verified against the limits"

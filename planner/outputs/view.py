@@ -15,11 +15,12 @@ itself). It shows
   leg (or dwell) and the time in the cycle.
 
 The motion is the cycle of :func:`~planner.outputs.export.cycle_setpoints`: every leg's verified
-trajectory (rebuilt by :func:`~planner.legs.leg_trajectory`) with ``dwell_s`` held where a task
-point is first reached, sampled every ``1 / rate_hz`` seconds (a longer period for long cycles,
-so that at most ``max_frames`` samples are sent) as the pose of every joint of the robot; the
-page interpolates between samples (positions linearly, rotations by slerp). Its duration is the
-replayed cycle's, the plan's ``cycle_time_s`` (``window.cycleDuration`` in the page).
+trajectory (rebuilt by :func:`~planner.legs.leg_trajectory`) with each point's ``dwell_s`` held
+where a task point is first reached, sampled every ``1 / rate_hz`` seconds (a longer period for
+long cycles, so that at most ``max_frames`` samples are sent) as the pose of every joint of the
+robot; the page interpolates between samples (positions linearly, rotations by slerp). Its
+duration is the replayed cycle's, the plan's ``cycle_time_s`` (``window.cycleDuration`` in the
+page).
 
 Meshes are read only from ``package_dirs`` and the URDF's folder ``urdf_dir`` (``package://pkg/
 rest`` as ``<dir>/pkg/rest``, or ``<dir>/rest`` for a ``<dir>`` named ``pkg``, also for the
@@ -231,7 +232,6 @@ def _segments(result: PlanResult) -> tuple[list[dict[str, Any]], float]:
     """The cycle's timeline, as :func:`~planner.outputs.export.cycle_setpoints` replays it:
     a dwell where a task point is first reached, the legs in order."""
     task_ids = {p.id for p in result.points}
-    dwell_s = max(result.dwell_s, 0.0)
     out: list[dict[str, Any]] = []
     dwelled: set[str] = set()
     t = 0.0
@@ -240,6 +240,7 @@ def _segments(result: PlanResult) -> tuple[list[dict[str, Any]], float]:
         nonlocal t
         if pid in task_ids and pid not in dwelled:
             dwelled.add(pid)
+            dwell_s = max(result.dwell_of(pid), 0.0)  # the point's own, else the task's
             if dwell_s > 0.0:
                 out.append({"kind": "dwell", "at": pid, "start": t, "end": t + dwell_s})
                 t += dwell_s
