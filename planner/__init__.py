@@ -130,6 +130,7 @@ from planner.result import RobotInfo as RobotInfo
 from planner.result import SampledTrajectory as SampledTrajectory
 from planner.result import SequencerInfo as SequencerInfo
 from planner.result import StartInfo as StartInfo
+from planner.sequencing.constraints import OrderConstraints as OrderConstraints
 from planner.sequencing.exact import held_karp as held_karp
 from planner.sequencing.sequencer import GAParams as GAParams
 from planner.sequencing.sequencer import SequencerCallbacks as SequencerCallbacks
@@ -196,6 +197,7 @@ __all__ = [
     "NoImprovement",
     "Nodes",
     "OrderBaseline",
+    "OrderConstraints",
     "OutputOptions",
     "PairFailure",
     "PairOutcome",

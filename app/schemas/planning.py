@@ -26,6 +26,7 @@ __all__ = [
     "EXAMPLE_AXIS_TASK",
     "EXAMPLE_TASK",
     "EXAMPLE_URDF",
+    "GroupIn",
     "JointLimitsIn",
     "OptionsIn",
     "PlanResultDoc",
@@ -238,6 +239,17 @@ class TaskPointIn(BaseModel):
         description="The cell object the point lies on (default: the nearest); the tool may "
         "touch it near the point.",
     )
+    dwell_s: float | None = Field(
+        None,
+        ge=0.0,
+        le=3600.0,
+        description="Process time at this point, s (default: the task's dwell_s).",
+    )
+    after: list[Name] | None = Field(
+        None,
+        max_length=10_000,
+        description="Ids of the points visited before this one (not necessarily right before).",
+    )
 
     @model_validator(mode="after")
     def _one_of(self) -> TaskPointIn:
@@ -438,6 +450,21 @@ EXAMPLE_AXIS_TASK: dict[str, Any] = {
 sampled every 90 degrees."""
 
 
+class GroupIn(BaseModel):
+    """A group of points: visited without leaving it (contiguous), or only a named set."""
+
+    model_config = STRICT
+
+    id: Name
+    points: list[Name] = Field(min_length=1, description="The ids of the group's points.")
+    contiguous: bool = Field(
+        True,
+        description="True: the order visits every point of the group before leaving it (a point "
+        "is in at most one contiguous group); false: the group only names the set, for "
+        "group_order.",
+    )
+
+
 class TaskIn(BaseModel):
     """A task document (see the planner): robot, points, start, tour kind, dwell, options."""
 
@@ -455,7 +482,21 @@ class TaskIn(BaseModel):
     )
     start: StartIn | None = Field(None, description="Start pose (default: the first point).")
     return_to_start: bool = Field(False, description="Closed tour (true) or open path.")
-    dwell_s: float = Field(0.0, ge=0.0, le=3600.0, description="Process time per point, s.")
+    dwell_s: float = Field(
+        0.0,
+        ge=0.0,
+        le=3600.0,
+        description="Process time per point, s (points[k].dwell_s overrides it).",
+    )
+    groups: list[GroupIn] | None = Field(
+        None, max_length=10_000, description="Groups of points (order constraints)."
+    )
+    group_order: list[Annotated[list[Name], Field(min_length=2, max_length=2)]] | None = Field(
+        None,
+        max_length=10_000,
+        description="Pairs [g, h] of group ids: every point of group g is visited before every "
+        "point of group h.",
+    )
     options: OptionsIn | None = Field(None, description="Planner options.")
     cell: list[dict[str, Any]] | None = Field(
         None,
