@@ -30,6 +30,13 @@ exactly as before. With one:
 
 The guarantee is :meth:`~planner.cell.clearance.CollisionWorld.check_path`'s: a leg reported
 clear keeps the margin everywhere between its samples too.
+
+* **The transfers** (:meth:`TaskCollision.matrix_collision`): every pair of the matrix is
+  searched with collision as a constraint (:func:`planner.timing.transfer.optimize_transfer`
+  with a :class:`~planner.cell.pairs.PairCollision`), under the same contact rule; the world
+  goes to the worker processes as a picklable :class:`~planner.cell.pairs.CollisionSpec`. Each
+  node's end carries the joint direction that lifts the tool away from its point along the
+  approach axis (the search's lifted starts).
 """
 
 from __future__ import annotations
@@ -43,10 +50,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from planner.cell.clearance import Allowance, CollisionWorld
-from planner.cell.robot_geometry import TOOL_BODY, RobotGeometry, robot_geometry
+from planner.cell.pairs import (
+    CollisionSpec,
+    EndContact,
+    MatrixCollision,
+    lift_direction,
+    tool_bodies,
+)
+from planner.cell.robot_geometry import RobotGeometry, robot_geometry
 from planner.exceptions import TaskError
-from planner.kinematics.robot import frame_id
-from planner.kinematics.tool import forward_position
+from planner.kinematics.tool import forward_position, tool_pose
 from planner.types import BoolArray, FloatArray, IntArray
 
 if TYPE_CHECKING:
@@ -103,14 +116,49 @@ class TaskCollision:
         self.world = CollisionWorld(
             geometry, task.cell, margin=opts.margin_m, self_collision=opts.self_collision
         )
-        joint = int(robot.model.frames[frame_id(robot.model, robot.tool_frame)].parentJoint)
-        objs = geometry.model.geometryObjects
-        flange = {
-            b for b, g in zip(geometry.bodies, objs, strict=True) if int(g.parentJoint) == joint
-        }
-        self.tool_bodies: tuple[str, ...] = tuple(sorted({TOOL_BODY} | flange))
+        self.tool_bodies: tuple[str, ...] = tool_bodies(robot, geometry)
         self.on: tuple[str, ...] = tuple(self._on(k) for k in range(task.n_points))
         self.verify_s = 0.0  # wall time spent in verify_leg, s
+        self._spec: CollisionSpec | None = None
+
+    # ---- the transfers' constraint --------------------------------------------------------
+
+    @property
+    def spec(self) -> CollisionSpec:
+        """The picklable description of this world (built once; seeds this process's cache)."""
+        if self._spec is None:
+            task = self.task
+            self._spec = CollisionSpec.from_world(
+                self.world,
+                tool_geometry=task.tool_geometry,
+                package_dirs=task.package_dirs,
+                srdf=task.srdf if task.srdf is not None else builtin_srdf(task),
+                self_collision=task.options.collision.self_collision,
+                contact_radius=self.contact_radius,
+            )
+        return self._spec
+
+    def matrix_collision(
+        self, q: FloatArray, points: Sequence[int | None], axes: FloatArray | None = None
+    ) -> MatrixCollision:
+        """The constraints of a matrix over the (n, n_dof) configurations ``q``: ``points[v]``
+        is the task point of configuration ``v`` (``None`` for a start configuration),
+        ``axes`` (n, 3) the tool's approach axis at each (default: the tool's approach axis by
+        forward kinematics). The lift of a node moves the tool tip against its approach axis."""
+        qs = np.asarray(q, dtype=float)
+        if axes is None:
+            axes = tool_pose(
+                self.robot, qs, approach_axis=self.task.options.tool.approach_axis
+            ).approach
+        ends: list[EndContact | None] = []
+        for v, k in enumerate(points):
+            if k is None:
+                ends.append(None)
+                continue
+            pos = self.point_position(k)
+            lift = lift_direction(self.robot, qs[v], -np.asarray(axes[v], dtype=float))
+            ends.append(EndContact(self.on[k], (float(pos[0]), float(pos[1]), float(pos[2])), lift))
+        return MatrixCollision(self.spec, tuple(ends))
 
     # ---- the points' objects --------------------------------------------------------------
 

@@ -16,9 +16,12 @@ what the later ones need:
   with a ``cell``, its clearance too: :mod:`planner.collision`).
 
 A task with a ``cell`` builds its collision world in the ``ik`` stage; colliding start and point
-configurations are refused or dropped there (:mod:`planner.collision`). The transfers themselves
-are not collision-aware yet: a plan whose legs collide is returned with ``verified`` false and
-``collision.legs_in_collision`` naming them.
+configurations are refused or dropped there (:mod:`planner.collision`). Every exact pair of the
+matrix (and the polish) is then searched with collision as a constraint
+(:meth:`planner.collision.TaskCollision.matrix_collision`): a pair with no clear path found is
+a failure (``matrix.failures``, reason ``collision``) the sequencer goes around. The legs are
+verified independently; one that still collides is returned with ``verified`` false and
+``collision.legs_in_collision`` naming it.
 
 :func:`planner.check.check_task` runs the same prelude (:func:`planner.check.prelude`: task,
 robot, given configurations, IK options) and a budgeted reachability check, so a service can
@@ -73,6 +76,7 @@ from planner.task import Task
 from planner.types import FloatArray, IntArray
 
 if TYPE_CHECKING:
+    from planner.cell.pairs import MatrixCollision
     from planner.collision import TaskCollision
     from planner.kinematics.robot import Robot
     from planner.matrix.fill import PairOutcome, PairStore, TransferMatrix
@@ -179,14 +183,25 @@ def _needed(task: Task, nodes: Nodes) -> np.ndarray[Any, np.dtype[np.bool_]]:
     return needed
 
 
-def _matrix_source(task: Task, robot: Robot, nodes: Nodes) -> MatrixSource:
-    """The full matrix, or the lazy one (``options.matrix``)."""
+def _matrix_source(
+    task: Task, robot: Robot, nodes: Nodes, collision: MatrixCollision | None = None
+) -> MatrixSource:
+    """The full matrix, or the lazy one (``options.matrix``); ``collision`` (a task with a
+    cell) makes its exact pairs collision-free."""
     needed = _needed(task, nodes)
     n = nodes.n
     opts = task.options
     if opts.matrix.lazy_for(n):
-        return LazyMatrix(robot, nodes.q, opts.transfer, opts.matrix, needed, nodes.gtsp)
-    return FullMatrix(robot, nodes.q, opts.transfer, needed)
+        return LazyMatrix(
+            robot, nodes.q, opts.transfer, opts.matrix, needed, nodes.gtsp, collision=collision
+        )
+    return FullMatrix(robot, nodes.q, opts.transfer, needed, collision=collision)
+
+
+def _point_of(task: Task, nodes: Nodes, v: int) -> int | None:
+    """The task point of node ``v`` (``None`` for a start configuration)."""
+    k = nodes.cluster_of(v) - (1 if task.start_kind == "q" else 0)
+    return k if k >= 0 else None
 
 
 class _Cumulative:
@@ -503,7 +518,14 @@ def plan(
     opts, closed = task.options, task.return_to_start
     # T_ij and the order, in rounds: every pair then one sequence (full), or sequence on
     # estimates and confirm the pairs the order needs until it needs no new one (lazy).
-    source = _matrix_source(task, robot, nodes)
+    pairs_collision = (
+        None
+        if collision is None
+        else collision.matrix_collision(
+            nodes.q, [_point_of(task, nodes, v) for v in range(nodes.n)], nodes.axes
+        )
+    )
+    source = _matrix_source(task, robot, nodes, pairs_collision)
     lazy = isinstance(source, LazyMatrix)
     model = ProgressModel(
         StageCosts(
@@ -578,7 +600,9 @@ def plan(
     legs_matrix = matrix
     if opts.transfer.polish_budget(robot.dof) > 0:
         with stage("polish"):
-            legs_matrix = _polish(run, robot, nodes, opts.transfer, matrix, legs_ij)
+            legs_matrix = _polish(
+                run, robot, nodes, opts.transfer, matrix, legs_ij, pairs_collision
+            )
 
     with stage("legs"):
         moving = float(sum(legs_matrix.duration_s[i, j] for i, j in legs_ij))
@@ -636,6 +660,7 @@ def _polish(
     transfer: TransferParams,
     matrix: TransferMatrix,
     legs_ij: Sequence[tuple[int, int]],
+    collision: MatrixCollision | None = None,
 ) -> TransferMatrix:
     """The ``polish`` stage: the search of every leg of the order continued from its solution
     (:func:`planner.matrix.fill.polish_pair`, ``options.transfer.polish_evaluations``), through the
@@ -656,6 +681,7 @@ def _polish(
         cancel=run.cb.should_cancel,
         store=run.store,
         polish_from=base,
+        collision=collision,
     )
     if polished.cancelled:
         raise cf.CancelledError("the plan was cancelled while polishing its legs")

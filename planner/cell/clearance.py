@@ -209,6 +209,9 @@ class CollisionWorld:
             [lever[i] + lever[j] for i, j in pairs], dtype=float
         ).reshape(len(pairs), self.robot.dof)
         self.static_contacts: tuple[tuple[str, str], ...] = self._static_contacts(static)
+        # The pair columns of every allowance seen (bodies, object) -> columns: the path check
+        # asks for the same few on every interval.
+        self._allow_cols: dict[tuple[tuple[str, ...], str], IntArray] = {}
 
     # ---- point checks --------------------------------------------------------------------
 
@@ -442,17 +445,25 @@ class CollisionWorld:
         """(m, n_pairs) mask of the pairs allowed to touch at each parameter."""
         out = np.zeros((len(s), len(self.pairs)), dtype=bool)
         for a in allow:
-            if a.object not in {o.name for o in self.cell}:
-                raise TaskError(
-                    f"allowance: {a.object!r} is not a cell object", field="allow", value=a.object
+            cols = self._allow_cols.get((a.bodies, a.object))
+            if cols is None:
+                if a.object not in {o.name for o in self.cell}:
+                    raise TaskError(
+                        f"allowance: {a.object!r} is not a cell object",
+                        field="allow",
+                        value=a.object,
+                    )
+                cols = np.asarray(
+                    [
+                        p
+                        for p, (x, y) in enumerate(self.pairs)
+                        if (x in a.bodies and y == a.object) or (y in a.bodies and x == a.object)
+                    ],
+                    dtype=np.int64,
                 )
-            cols = [
-                p
-                for p, (x, y) in enumerate(self.pairs)
-                if (x in a.bodies and y == a.object) or (y in a.bodies and x == a.object)
-            ]
+                self._allow_cols[(a.bodies, a.object)] = cols
             rows = (s >= a.s_min) & (s <= a.s_max)
-            out[np.ix_(rows, np.asarray(cols, dtype=np.int64))] = True
+            out[np.ix_(rows, cols)] = True
         return out
 
     def _summary(self, d: FloatArray) -> Clearance:

@@ -48,6 +48,7 @@ from planner.timing.transfer import TransferParams, TransferResult, optimize_tra
 from planner.types import FloatArray, IntArray
 
 if TYPE_CHECKING:
+    from planner.cell.pairs import MatrixCollision, PairCollision
     from planner.kinematics.robot import Robot
 
 __all__ = [
@@ -70,6 +71,9 @@ WARM_REVERSE_BUDGET_DIVISOR = 2
 module docstring)."""
 PAIR_RULE = "warm-reverse/2"
 """Part of every :func:`pair_key`: outcomes computed under another rule are not reused."""
+CELL_RULE = "proxy13/exact4"
+"""Part of a cell task's :func:`pair_key`: the collision search's rule
+(:func:`planner.timing.transfer.optimize_transfer` with ``collision``)."""
 ProgressCallback = Callable[[int, int], None]
 """``progress(pairs_done, pairs_total)``; called from the thread running the fill."""
 
@@ -210,6 +214,7 @@ def compute_pair(
     params: TransferParams,
     *,
     reverse: PairOutcome | None = None,
+    collision: PairCollision | None = None,
 ) -> PairOutcome:
     """Optimize one transfer; never raises for a planning failure (the outcome says why).
 
@@ -220,24 +225,36 @@ def compute_pair(
     starts from the reverse transfer's solution played backwards with half the budget:
     ``reverse`` is that transfer's outcome (``q_end`` -> ``q_start``), computed here when not
     given. The outcome is the same either way.
+
+    ``collision`` (a task with a cell): the transfer's collision constraint (picklable: the
+    worker builds the world once, :class:`~planner.cell.pairs.CollisionSpec`); a pair with no
+    clear path found is FAILED with a message starting ``"collision:"``.
     """
+    back = None if collision is None else collision.reversed()
     if robot.is_time_reversible or searched_cold(q_start, q_end):
-        return _search(robot, q_start, q_end, params, None)
+        return _search(robot, q_start, q_end, params, None, collision)
     if reverse is None:
-        reverse = _search(robot, q_end, q_start, params, None)
-    return _search(robot, q_start, q_end, params, reverse)
+        reverse = _search(robot, q_end, q_start, params, None, back)
+    return _search(robot, q_start, q_end, params, reverse, collision)
 
 
 def compute_pair_and_reverse(
-    robot: Robot, q_start: FloatArray, q_end: FloatArray, params: TransferParams
+    robot: Robot,
+    q_start: FloatArray,
+    q_end: FloatArray,
+    params: TransferParams,
+    *,
+    collision: PairCollision | None = None,
 ) -> tuple[PairOutcome, PairOutcome]:
     """Both directions of a pair: ``(q_start -> q_end, q_end -> q_start)``, each as
-    :func:`compute_pair` computes it (the cold one first, the other warm from it)."""
+    :func:`compute_pair` computes it (the cold one first, the other warm from it; ``collision``
+    is the constraint of ``q_start -> q_end``)."""
+    rev = None if collision is None else collision.reversed()
     if searched_cold(q_start, q_end):
-        first = _search(robot, q_start, q_end, params, None)
-        return first, compute_pair(robot, q_end, q_start, params, reverse=first)
-    back = _search(robot, q_end, q_start, params, None)
-    return compute_pair(robot, q_start, q_end, params, reverse=back), back
+        first = _search(robot, q_start, q_end, params, None, collision)
+        return first, compute_pair(robot, q_end, q_start, params, reverse=first, collision=rev)
+    back = _search(robot, q_end, q_start, params, None, rev)
+    return compute_pair(robot, q_start, q_end, params, reverse=back, collision=collision), back
 
 
 def polish_pair(
@@ -246,12 +263,15 @@ def polish_pair(
     q_end: FloatArray,
     params: TransferParams,
     base: PairOutcome,
+    *,
+    collision: PairCollision | None = None,
 ) -> PairOutcome:
     """Continue the search of a computed pair from its solution ``base`` for a budget of
     :meth:`TransferParams.polish_budget` evaluations (the plan's final legs; on top of it the
     coarse phase of ``coarse-nelder-mead`` where that is the method); returns the
     faster of the two (``base`` itself when nothing faster is found or there is no budget).
-    Deterministic in (``base``, the inputs), so its outcome is stored by content too."""
+    Deterministic in (``base``, the inputs), so its outcome is stored by content too. With
+    ``collision`` the polished path is proved clear like the search's (or ``base`` stays)."""
     budget = params.polish_budget(robot.dof)
     if budget < 1 or not base.ok or not base.params:
         return base
@@ -263,6 +283,7 @@ def polish_pair(
             q_end,
             replace(params, max_evaluations=budget),
             initial=np.asarray(base.params, dtype=float),
+            collision=collision,
         )
     except PlannerError:
         return base
@@ -285,6 +306,7 @@ def _search(
     q_end: FloatArray,
     params: TransferParams,
     reverse: PairOutcome | None,
+    collision: PairCollision | None = None,
 ) -> PairOutcome:
     """One search: cold, or warm from ``reverse`` (q_end -> q_start) when it has a path."""
     t0 = time.perf_counter()
@@ -296,7 +318,7 @@ def _search(
             params, max_evaluations=max(1, params.max_evaluations // WARM_REVERSE_BUDGET_DIVISOR)
         )
     try:
-        res = optimize_transfer(robot, q_start, q_end, params, initial=initial)
+        res = optimize_transfer(robot, q_start, q_end, params, initial=initial, collision=collision)
     except PlannerError as exc:
         return PairOutcome(
             PairStatus.FAILED,
@@ -318,8 +340,13 @@ def pair_key(
     params: TransferParams,
     *,
     rule: str = PAIR_RULE,
+    collision: PairCollision | None = None,
 ) -> str:
-    """Content key of one transfer computation: robot model and limits, endpoints, options.
+    """Content key of one transfer computation: robot model and limits, endpoints, options,
+    and with ``collision`` (a task with a cell) the collision world's content and the pair's
+    ends (:meth:`~planner.cell.pairs.PairCollision.key`: cell and tool geometry, robot
+    collision geometry, margin, contact rule, the end points' objects, positions and lift
+    directions). Without it the key is what it was before cells existed.
 
     Equal keys give equal outcomes (the computation is deterministic), so an outcome stored under
     its key can be reused across jobs. ``polish_evaluations`` is not part of it (it changes no
@@ -332,16 +359,16 @@ def pair_key(
         options.pop("polish_evaluations", None)
     else:
         options["polish_evaluations"] = params.polish_budget(robot.dof)
-    blob = json.dumps(
-        {
-            "robot": robot.fingerprint,
-            "from": [float(x).hex() for x in np.asarray(q_start, dtype=float)],
-            "to": [float(x).hex() for x in np.asarray(q_end, dtype=float)],
-            "params": options,
-            "rule": rule if rule != "polish" else f"polish/{PAIR_RULE}",
-        },
-        sort_keys=True,
-    )
+    content: dict[str, Any] = {
+        "robot": robot.fingerprint,
+        "from": [float(x).hex() for x in np.asarray(q_start, dtype=float)],
+        "to": [float(x).hex() for x in np.asarray(q_end, dtype=float)],
+        "params": options,
+        "rule": rule if rule != "polish" else f"polish/{PAIR_RULE}",
+    }
+    if collision is not None:
+        content["collision"] = {"rule": CELL_RULE, **collision.key()}
+    blob = json.dumps(content, sort_keys=True)
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()
 
 
@@ -436,6 +463,7 @@ def fill_transfer_matrix(
     reversible: bool | None = None,
     max_in_flight: int | None = None,
     polish_from: Mapping[Pair, PairOutcome] | None = None,
+    collision: MatrixCollision | None = None,
 ) -> TransferMatrix:
     """Compute T_ij for the needed ordered pairs of ``configurations``.
 
@@ -476,6 +504,10 @@ def fill_transfer_matrix(
     polish_from
         Polish instead of compute: every pair (in the computed direction) continues from the
         outcome given here (:func:`polish_pair`), stored by content under the polish rule.
+    collision
+        A task with a cell: every configuration's end contact and the world's description
+        (:class:`~planner.cell.pairs.MatrixCollision`); each pair is searched with its
+        constraint and keyed by it. ``None``: exactly as without a cell.
 
     Returns
     -------
@@ -518,8 +550,11 @@ def fill_transfer_matrix(
         partners = {(i, j): (j, i) for i, j in jobs if rank[i] > rank[j]}
     rule = "polish" if polish_from is not None else PAIR_RULE
 
+    def col(p: Pair) -> PairCollision | None:
+        return None if collision is None else collision.pair(p[0], p[1])
+
     def key_of(p: Pair) -> str:
-        return pair_key(robot, q[p[0]], q[p[1]], params, rule=rule)
+        return pair_key(robot, q[p[0]], q[p[1]], params, rule=rule, collision=col(p))
 
     keys: dict[Pair, str] = {}
     if store is not None:
@@ -560,14 +595,21 @@ def fill_transfer_matrix(
     def submit(task: tuple[Pair, ...]) -> cf.Future[Any]:
         if polish_from is not None:
             ((i, j),) = task
-            return ex.submit(polish_pair, robot, q[i], q[j], params, polish_from[(i, j)])
+            return ex.submit(
+                polish_pair, robot, q[i], q[j], params, polish_from[(i, j)],
+                **_col_kw(col((i, j))),
+            )  # fmt: skip
         if len(task) == 2:
             (i, j), _ = task
-            return ex.submit(compute_pair_and_reverse, robot, q[i], q[j], params)
+            return ex.submit(
+                compute_pair_and_reverse, robot, q[i], q[j], params, **_col_kw(col((i, j)))
+            )
         ((i, j),) = task
         c = partners.get((i, j))
         reverse = None if c is None else known[c]
-        return ex.submit(compute_pair, robot, q[i], q[j], params, reverse=reverse)
+        return ex.submit(
+            compute_pair, robot, q[i], q[j], params, reverse=reverse, **_col_kw(col((i, j)))
+        )
 
     def record(fut: cf.Future[Any], task: tuple[Pair, ...]) -> None:
         nonlocal done
@@ -666,6 +708,12 @@ def fill_transfer_matrix(
         wall_time_s=wall,
         cancelled=cancelled,
     )
+
+
+def _col_kw(collision: PairCollision | None) -> dict[str, Any]:
+    """The ``collision`` keyword of a submitted pair (none at all without a cell, so that a
+    cell-less fill submits exactly the calls it always did)."""
+    return {} if collision is None else {"collision": collision}
 
 
 def _needed_pairs(n: int, pairs: Iterable[Pair] | None) -> list[Pair]:

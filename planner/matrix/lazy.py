@@ -30,6 +30,11 @@ candidate-set TSP solvers with lazy edges:
    exact legs and no candidate is left to confirm, or after ``max_rounds``.
 
 The reported cycle time is always a sum of exact, verified legs.
+
+A task with a cell (``collision``, :class:`~planner.cell.pairs.MatrixCollision`): the estimates
+ignore the cell (optimistic: a detour around the part is never faster than the unconstrained
+transfer the estimate predicts), the exact pairs include it (the fill searches each with its
+collision constraint); a pair with no clear path found is exact and ``inf``.
 """
 
 from __future__ import annotations
@@ -52,6 +57,7 @@ from planner.timing.transfer import TransferParams
 from planner.types import FloatArray, IntArray
 
 if TYPE_CHECKING:
+    from planner.cell.pairs import MatrixCollision
     from planner.kinematics.robot import Robot
 
 __all__ = [
@@ -235,6 +241,7 @@ class FullMatrix:
     transfer: TransferParams
     needed: np.ndarray[Any, np.dtype[np.bool_]]
     rounds: int = 0
+    collision: MatrixCollision | None = None
     _matrix: TransferMatrix | None = field(default=None, init=False, repr=False)
 
     def estimate(self) -> None:
@@ -255,7 +262,9 @@ class FullMatrix:
 
     def compute(self, pairs: Sequence[Pair], **fill: Any) -> bool:
         """The T_ij fill over ``pairs``."""
-        self._matrix = fill_transfer_matrix(self.robot, self.q, self.transfer, pairs=pairs, **fill)
+        self._matrix = fill_transfer_matrix(
+            self.robot, self.q, self.transfer, pairs=pairs, collision=self.collision, **fill
+        )
         return not self._matrix.cancelled
 
     def cost_matrix(self, *, exact_only: bool = False) -> FloatArray:
@@ -287,6 +296,8 @@ class LazyMatrix:
         (n, n) bool: the ordered pairs the plan may use (an open path never enters its start).
     clustered
         The nodes are clusters of candidate configurations (a ``gtsp`` plan).
+    collision
+        A task with a cell: the exact pairs' collision constraints (the estimates ignore it).
     """
 
     robot: Robot
@@ -295,6 +306,7 @@ class LazyMatrix:
     params: MatrixParams
     needed: np.ndarray[Any, np.dtype[np.bool_]]
     clustered: bool = False
+    collision: MatrixCollision | None = None
     outcomes: dict[Pair, PairOutcome] = field(default_factory=dict)
     rounds: int = 0
     pairs_estimated: int = 0
@@ -498,7 +510,13 @@ class LazyMatrix:
         # Earlier rounds' pairs serve as the cold partners of warm-started ones.
         known = {**(fill.pop("known", None) or {}), **self.outcomes}
         m = fill_transfer_matrix(
-            self.robot, self.q, self.transfer, pairs=pairs, known=known, **fill
+            self.robot,
+            self.q,
+            self.transfer,
+            pairs=pairs,
+            known=known,
+            collision=self.collision,
+            **fill,
         )
         self.outcomes.update(m.outcomes)
         self.pairs_computed += m.pairs_computed

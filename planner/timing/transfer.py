@@ -54,6 +54,7 @@ from planner.timing.timer import (
 from planner.types import FloatArray
 
 if TYPE_CHECKING:
+    from planner.cell.pairs import PairCollision
     from planner.kinematics.robot import Robot
 
 __all__ = ["TransferParams", "TransferResult", "TransferStatus", "optimize_transfer"]
@@ -302,6 +303,7 @@ def optimize_transfer(
     params: TransferParams | None = None,
     *,
     initial: FloatArray | None = None,
+    collision: PairCollision | None = None,
 ) -> TransferResult:
     """Find the fastest rest-to-rest Hermite transfer from ``q_start`` to ``q_end``.
 
@@ -326,11 +328,18 @@ def optimize_transfer(
         results by the pair's content must make ``initial`` a function of that content (or
         part of the key), as :func:`planner.matrix.fill.compute_pair` does with the reverse
         transfer.
+    collision
+        A task with a cell: the transfer's collision constraint
+        (:class:`~planner.cell.pairs.PairCollision`). The search then penalizes candidates
+        that a cheap proxy finds within the margin, starts from lifted candidates too, and
+        returns only a path that :meth:`~planner.cell.pairs.PairCollision.check` proves clear
+        (see :func:`_clear_transfer`); ``None`` (the default) searches exactly as without a cell.
 
     Returns
     -------
     TransferResult
-        ``status`` FAILED (not raised) when even the straight line cannot be timed.
+        ``status`` FAILED (not raised) when even the straight line cannot be timed, or (with
+        ``collision``) when no clear path was found (``message`` starting ``"collision:"``).
 
     Raises
     ------
@@ -373,6 +382,10 @@ def optimize_transfer(
             time.perf_counter() - t0,
             line_timing,
             message=f"the straight line cannot be timed: {line_timing.message}",
+        )
+    if collision is not None:
+        return _clear_transfer(
+            robot, line, line_fast, line_timing, final_timer, params, initial, collision, t0
         )
     if line_timing is not None and method == "none":
         return TransferResult(
@@ -567,3 +580,256 @@ def _coarse_phase(
 
     _nelder_mead(objective, x0, steps, COARSE_BUDGET_FACTOR * params.max_evaluations - 1)
     return best[1], evals + 1
+
+
+# ---- collision as a constraint (a task with a cell) -----------------------------------------
+
+PROXY_S = (0.0, 0.01, 0.025, 0.05, 0.09, 0.15, 0.25, 0.375, 0.5, 0.625, 0.75, 0.85, 0.91, 0.95,
+           0.975, 0.99, 1.0)  # fmt: skip
+"""The path parameters (ends included) at which the search's proxy measures the clearance:
+denser near the ends, where the tool leaves and approaches the part."""
+PROXY_DEPTH_SCALE_M = 0.02
+"""The proxy's penalty grows by the line's time for every this many metres within the margin."""
+LIFT_HEIGHTS_M = (0.05, 0.12, 0.25)
+"""Lifted start candidates: the via points moved this far (m) along the ends' lift directions."""
+EXACT_TRIES = 3
+"""Most proxy-clear candidates (best first) proved by the exact check before the pair fails."""
+CHECK_INTERVALS = 16
+"""Samples per path segment of the exact check (it subdivides where it must)."""
+
+
+def _lift_candidates(
+    collision: PairCollision, chord: FloatArray, k: int, n: int, free_t: bool
+) -> list[FloatArray]:
+    """Search starts that lift the tool away from the part: the via points offset along the
+    ends' lift directions (blended by their knot parameter), with and without end tangents
+    that leave and arrive along them."""
+    la = (
+        np.zeros(n)
+        if collision.start is None or collision.start.lift is None
+        else np.asarray(collision.start.lift, dtype=float)
+    )
+    lb = (
+        np.zeros(n)
+        if collision.end is None or collision.end.lift is None
+        else np.asarray(collision.end.lift, dtype=float)
+    )
+    if k == 0 or not (la.any() or lb.any()):
+        return []
+    s_k = np.arange(1, k + 1, dtype=float) / (k + 1)
+    out: list[FloatArray] = []
+    for h in LIFT_HEIGHTS_M:
+        off = h * ((1.0 - s_k)[:, None] * la[None, :] + s_k[:, None] * lb[None, :])
+        tan = np.zeros((k + 2, n))
+        out.append(np.concatenate([off.ravel(), tan.ravel()]) if free_t else off.ravel())
+        if free_t:
+            # Leave and arrive along the lift: the end tangents point along it alone.
+            if la.any():
+                tan[0] = -chord + 2.0 * (k + 1) * h * la
+            if lb.any():
+                tan[-1] = -chord - 2.0 * (k + 1) * h * lb
+            out.append(np.concatenate([off.ravel(), tan.ravel()]))
+    return out
+
+
+def _exact_check(collision: PairCollision, path: HermitePath) -> tuple[bool, str]:
+    """Prove ``path`` clear (:meth:`PairCollision.check` on the curve, ``|dq/ds|`` bounded from
+    the cubic segments): (clear, why not)."""
+    q, dq, ddq = path.sample_segments(CHECK_INTERVALS)
+    nseg = path.n_segments
+    s = (np.arange(nseg)[:, None] + np.linspace(0.0, 1.0, CHECK_INTERVALS + 1)[None, :]) / nseg
+    # On each interval |q'| <= max(|q'| at its ends) + max|q''| * ds / 2 (q'' is linear in a
+    # segment, so its largest value is at a segment's end).
+    rate = np.abs(dq).max(axis=(0, 1)) + np.abs(ddq).max(axis=(0, 1)) * 0.5 / (
+        nseg * CHECK_INTERVALS
+    )
+    keep = np.ones(s.shape, dtype=bool)
+    keep[1:, 0] = False  # interior knots appear twice
+    res = collision.check(
+        s[keep], q[keep], lambda x: np.asarray(path(x), dtype=float), rate + 1e-12
+    )
+    if res.clear:
+        return True, ""
+    a, b = res.bodies or res.closest_pair or ("?", "?")
+    return False, f"{a}/{b} ({res.reason} at s = {res.s_collision:.3f})"
+
+
+def _clear_transfer(
+    robot: Robot,
+    line: HermitePath,
+    line_fast: float,
+    line_timing: TimingResult | None,
+    final_timer: PathTimer,
+    params: TransferParams,
+    initial: FloatArray | None,
+    collision: PairCollision,
+    t0: float,
+) -> TransferResult:
+    """The search of :func:`optimize_transfer` with collision as a constraint.
+
+    * **Proxy** (inside the search): a candidate whose search-grid time would beat the best clear
+      one so far has its clearance measured at :data:`PROXY_S` samples
+      (:meth:`PairCollision.proxy`, the contact rule applied); within the margin, its value is
+      its time plus a penalty (the line's time, growing with the depth). Candidates that would not
+      improve are not checked (they decide nothing). Cheap, not a proof.
+    * **Starts**: the straight line (or ``initial``), and lifted candidates
+      (:func:`_lift_candidates`); the search proper starts from the best of them by the
+      penalized value. ``coarse-nelder-mead`` runs its coarse phase with the same proxy.
+    * **Exact check** (on the answer): the proxy-clear candidates, best first (at most
+      :data:`EXACT_TRIES`, the line among them when it is proxy-clear), are proved clear by
+      :func:`_exact_check` and timed on the final grid; the first clear one that times is the
+      answer. None: ``FAILED`` with a message ``"collision: ..."`` naming the body pair.
+    """
+    qa, qb = line.q_start, line.q_end
+    method = params.method(robot.dof)
+    n, k = robot.dof, params.n_via
+    free_t = params.free_tangents
+    n_off = k * n
+    dim = n_off + ((k + 2) * n if free_t else 0) if method != "none" else 0
+    chord = qb - qa
+    s_proxy = np.asarray(PROXY_S)
+    search_timer = PathTimer(robot, k, TimingParams(n_intervals=params.search_intervals))
+    t_line_search = search_timer.time_knots(line.points, line.tangents)
+    pen = t_line_search if math.isfinite(t_line_search) else 1.0
+    clear: list[tuple[float, FloatArray]] = []  # proxy-clear candidates on the search grid
+    worst: list[tuple[float, tuple[str, str] | None]] = [(math.inf, None)]
+    evals = 0
+
+    def path_of(x: FloatArray) -> HermitePath:
+        if not x.any():
+            return line
+        return HermitePath.from_vector(qa, qb, x, k, free_tangents=free_t)
+
+    def depth(x: FloatArray) -> float:
+        d, pair = collision.proxy(s_proxy, path_of(x)(s_proxy))
+        if d < worst[0][0]:
+            worst[0] = (d, pair)
+        return d
+
+    def guarded(timer: PathTimer, best: list[float], record: bool) -> Callable[[FloatArray], float]:
+        base = line.points
+        points = base.copy()
+        tangents = line.tangents.copy()
+
+        def objective(x: FloatArray) -> float:
+            nonlocal evals
+            evals += 1
+            points[1:-1] = base[1:-1] + x[:n_off].reshape(k, n)
+            if free_t:
+                tangents[:] = chord + x[n_off:].reshape(k + 2, n)
+            val = timer.time_knots(points, tangents)
+            if not math.isfinite(val):
+                return 10.0 * pen
+            if val >= best[0]:
+                return val
+            d = depth(x)
+            if d >= 0.0:
+                best[0] = val
+                if record:
+                    clear.append((val, x.copy()))
+                return val
+            return val + pen * (1.0 + -d / PROXY_DEPTH_SCALE_M)
+
+        return objective
+
+    best = [math.inf]
+    objective = guarded(search_timer, best, True)
+    x0 = np.zeros(dim)
+    starts = [x0]
+    if dim:
+        if initial is not None:
+            starts.append(_initial_vector(initial, k, n, free_t))
+        else:
+            starts += _lift_candidates(collision, chord, k, n, free_t)
+    vals = [objective(x) for x in starts]
+    x0 = starts[int(np.argmin(vals))].copy()
+    steps = np.concatenate(
+        [np.full(n_off, params.offset_step_rad), np.full(dim - n_off, params.tangent_step)]
+    )
+    budget = params.max_evaluations - len(starts)
+    if dim and method == "coarse-nelder-mead" and budget > 1:
+        n_coarse = max(8, params.search_intervals // COARSE_INTERVAL_DIVISOR)
+        coarse_timer = PathTimer(robot, k, TimingParams(n_intervals=n_coarse))
+        coarse_best = [math.inf]
+        coarse = guarded(coarse_timer, coarse_best, False)
+        seen: list[tuple[float, FloatArray]] = []
+
+        def coarse_objective(x: FloatArray) -> float:
+            before = coarse_best[0]
+            val = coarse(x)
+            if coarse_best[0] < before:
+                seen.append((val, x.copy()))
+            return val
+
+        coarse_objective(x0)
+        _nelder_mead(coarse_objective, x0, steps, COARSE_BUDGET_FACTOR * params.max_evaluations)
+        if seen and seen[-1][1].any() and not np.array_equal(seen[-1][1], x0):
+            x_c = seen[-1][1]
+            before = best[0]
+            objective(x_c)
+            budget -= 1
+            if best[0] < before:
+                x0, steps = x_c.copy(), steps * REFINE_STEP_SCALE
+    if dim and budget > 0:
+        _nelder_mead(objective, x0, steps, budget)
+
+    # The exact check on the best proxy-clear candidates (best first).
+    tried: list[FloatArray] = []
+    why = ""
+    chosen: tuple[HermitePath, TimingResult] | None = None
+    line_ok: bool | None = None
+    for _, x in sorted(clear, key=lambda c: c[0]):
+        if len(tried) >= EXACT_TRIES:
+            break
+        if any(np.array_equal(x, y) for y in tried):
+            continue
+        tried.append(x)
+        cand = path_of(x)
+        ok, why_not = _exact_check(collision, cand)
+        if not cand.to_vector().any():
+            line_ok = ok
+        if not ok:
+            why = why or why_not
+            continue
+        timing = (
+            line_timing or time_path(robot, line, params.timing, timer=final_timer)
+            if cand is line
+            else time_path(robot, cand, params.timing, timer=final_timer)
+        )
+        if cand is line:
+            line_timing = timing
+        if timing.ok:
+            chosen = (cand, timing)
+            break
+    if chosen is not None and chosen[0] is not line and line_fast < chosen[1].duration_s:
+        # Never slower than the line when the line is clear.
+        if line_ok is None:
+            line_ok, _ = _exact_check(collision, line)
+        if line_ok:
+            line_timing = line_timing or time_path(robot, line, params.timing, timer=final_timer)
+            if line_timing.ok and line_timing.duration_s < chosen[1].duration_s:
+                chosen = (line, line_timing)
+    line_s = line_timing.duration_s if line_timing is not None else line_fast
+    wall = time.perf_counter() - t0
+    if chosen is None:
+        if not why:
+            d, pair = worst[0]
+            where = f"{pair[0]}/{pair[1]}" if pair is not None else "the cell"
+            why = f"{where} ({-d * 1e3:.1f} mm within the margin at the proxy's samples)"
+        return TransferResult(
+            qa,
+            qb,
+            TransferStatus.FAILED,
+            math.inf,
+            line_s,
+            line,
+            k,
+            evals,
+            wall,
+            line_timing or TimingResult(TimingStatus.FAILED, math.inf, "not timed: collision"),
+            message=f"collision: no collision-free transfer found; {why}",
+        )
+    path, timing = chosen
+    return TransferResult(
+        qa, qb, TransferStatus.OK, timing.duration_s, line_s, path, k, evals, wall, timing
+    )
