@@ -57,6 +57,14 @@ __all__ = [
     "tool_bodies",
 ]
 
+END_BAND_S = np.array([0.001, 0.002, 0.0035, 0.005, 0.0075, 0.01, 0.014, 0.02, 0.028, 0.04,
+                       0.055, 0.075, 0.1])  # fmt: skip
+"""Path parameters near an end that :meth:`PairCollision.proxy` may sample (from each end)."""
+WINDOW_S = np.linspace(0.0, 0.12, 241)
+"""The fine grid near each end on which :meth:`PairCollision.check` finds the contact windows."""
+END_BAND_RADII = 6.0
+"""... those whose tool tip is within this many contact radii of the end point."""
+
 _WORLD_CACHE: dict[str, tuple[CollisionWorld, tuple[str, ...]]] = {}
 _WORLD_CACHE_SIZE = 4
 
@@ -280,10 +288,26 @@ class PairCollision:
                 out.append(Allowance(tool, end.object, -math.inf, hi))
         return out
 
-    def proxy(self, s: FloatArray, q: FloatArray) -> tuple[float, tuple[str, str] | None]:
-        """The smallest clearance minus the margin over the samples (the contact rule applied),
-        m, and its body pair: negative means a sample within the margin. Not a proof."""
+    def proxy(
+        self, path: Callable[[FloatArray], FloatArray], interior: FloatArray
+    ) -> tuple[float, tuple[str, str] | None]:
+        """The smallest clearance minus the margin over samples of the curve ``path`` (q at an
+        array of s in [0, 1]), m, and its body pair: negative means a sample within the margin.
+        Not a proof. The samples: ``interior``, and near each end those of
+        :data:`END_BAND_S` whose tool tip lies within :data:`END_BAND_RADII` contact radii of
+        the end point (where the tool leaves and approaches the part)."""
         world, _ = self.spec.world()
+        ends = [(self.start, END_BAND_S), (self.end, 1.0 - END_BAND_S)]
+        parts = [np.asarray(interior, dtype=float)]
+        limit = END_BAND_RADII * max(self.spec.contact_radius, self.spec.margin)
+        for end, band in ends:
+            if end is None:
+                continue
+            tcp = self._tcp(path(band))
+            r = np.linalg.norm(tcp - np.asarray(end.point), axis=1)
+            parts.append(band[r <= limit])
+        s = np.unique(np.concatenate(parts))
+        q = path(s)
         c = world.clearance(q, s=s, allow=self.allowances(s, q))
         k = int(np.argmin(c.distance))
         return float(c.distance[k]) - self.margin, c.closest(k)
@@ -301,9 +325,12 @@ class PairCollision:
         dq_ds`` per joint, clear (the contact rule applied): the guarantee of
         :meth:`~planner.cell.clearance.CollisionWorld.check_path`."""
         world, _ = self.spec.world()
-        return world.check_path(
-            q, s=s, path=path, dq_ds=dq_ds, allow=self.allowances(s, q), max_checks=max_checks
-        )
+        # The contact windows on a fine grid near the ends (the check's own samples are too
+        # coarse to find where the tool tip leaves the contact radius).
+        fine = np.concatenate([WINDOW_S, 1.0 - WINDOW_S[::-1]])
+        fine_q = np.array([path(float(x)) for x in fine])
+        allow = self.allowances(fine, fine_q)
+        return world.check_path(q, s=s, path=path, dq_ds=dq_ds, allow=allow, max_checks=max_checks)
 
 
 @dataclass(frozen=True, eq=False)

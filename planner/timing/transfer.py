@@ -584,10 +584,9 @@ def _coarse_phase(
 
 # ---- collision as a constraint (a task with a cell) -----------------------------------------
 
-PROXY_S = (0.0, 0.01, 0.025, 0.05, 0.09, 0.15, 0.25, 0.375, 0.5, 0.625, 0.75, 0.85, 0.91, 0.95,
-           0.975, 0.99, 1.0)  # fmt: skip
-"""The path parameters (ends included) at which the search's proxy measures the clearance:
-denser near the ends, where the tool leaves and approaches the part."""
+PROXY_S = (0.0, 0.04, 0.1, 0.2, 0.35, 0.5, 0.65, 0.8, 0.9, 0.96, 1.0)
+"""The path parameters at which the search's proxy measures the clearance, besides those near
+the ends that :meth:`~planner.cell.pairs.PairCollision.proxy` adds."""
 PROXY_DEPTH_SCALE_M = 0.02
 """The proxy's penalty grows by the line's time for every this many metres within the margin."""
 LIFT_HEIGHTS_M = (0.05, 0.12, 0.25)
@@ -667,6 +666,10 @@ def _clear_transfer(
 ) -> TransferResult:
     """The search of :func:`optimize_transfer` with collision as a constraint.
 
+    * **First** the search without the cell (exactly :func:`optimize_transfer`'s); when its
+      answer is proved clear (:func:`_exact_check`) it is the answer: a pair the cell does not
+      touch costs one exact check more. Otherwise the constrained search below (Nelder-Mead,
+      ``max_evaluations``, no coarse phase) runs.
     * **Proxy** (inside the search): a candidate whose search-grid time would beat the best clear
       one so far has its clearance measured at :data:`PROXY_S` samples
       (:meth:`PairCollision.proxy`, the contact rule applied); within the margin, its value is
@@ -674,13 +677,17 @@ def _clear_transfer(
       improve are not checked (they decide nothing). Cheap, not a proof.
     * **Starts**: the straight line (or ``initial``), and lifted candidates
       (:func:`_lift_candidates`); the search proper starts from the best of them by the
-      penalized value. ``coarse-nelder-mead`` runs its coarse phase with the same proxy.
+      penalized value, among them the unconstrained answer.
     * **Exact check** (on the answer): the proxy-clear candidates, best first (at most
       :data:`EXACT_TRIES`, the line among them when it is proxy-clear), are proved clear by
       :func:`_exact_check` and timed on the final grid; the first clear one that times is the
       answer. None: ``FAILED`` with a message ``"collision: ..."`` naming the body pair.
     """
     qa, qb = line.q_start, line.q_end
+    # Phase 1: the search without the cell; its answer, proved clear, is the answer.
+    free = optimize_transfer(robot, qa, qb, params, initial=initial)
+    if free.ok and _exact_check(collision, free.path)[0]:
+        return replace(free, wall_time_s=time.perf_counter() - t0)
     method = params.method(robot.dof)
     n, k = robot.dof, params.n_via
     free_t = params.free_tangents
@@ -693,7 +700,7 @@ def _clear_transfer(
     pen = t_line_search if math.isfinite(t_line_search) else 1.0
     clear: list[tuple[float, FloatArray]] = []  # proxy-clear candidates on the search grid
     worst: list[tuple[float, tuple[str, str] | None]] = [(math.inf, None)]
-    evals = 0
+    evals = free.evaluations
 
     def path_of(x: FloatArray) -> HermitePath:
         if not x.any():
@@ -701,7 +708,7 @@ def _clear_transfer(
         return HermitePath.from_vector(qa, qb, x, k, free_tangents=free_t)
 
     def depth(x: FloatArray) -> float:
-        d, pair = collision.proxy(s_proxy, path_of(x)(s_proxy))
+        d, pair = collision.proxy(path_of(x), s_proxy)
         if d < worst[0][0]:
             worst[0] = (d, pair)
         return d
@@ -741,35 +748,14 @@ def _clear_transfer(
             starts.append(_initial_vector(initial, k, n, free_t))
         else:
             starts += _lift_candidates(collision, chord, k, n, free_t)
+        if free.ok and not free.path.is_straight():
+            starts.append(_initial_vector(free.params, k, n, free_t))
     vals = [objective(x) for x in starts]
     x0 = starts[int(np.argmin(vals))].copy()
     steps = np.concatenate(
         [np.full(n_off, params.offset_step_rad), np.full(dim - n_off, params.tangent_step)]
     )
     budget = params.max_evaluations - len(starts)
-    if dim and method == "coarse-nelder-mead" and budget > 1:
-        n_coarse = max(8, params.search_intervals // COARSE_INTERVAL_DIVISOR)
-        coarse_timer = PathTimer(robot, k, TimingParams(n_intervals=n_coarse))
-        coarse_best = [math.inf]
-        coarse = guarded(coarse_timer, coarse_best, False)
-        seen: list[tuple[float, FloatArray]] = []
-
-        def coarse_objective(x: FloatArray) -> float:
-            before = coarse_best[0]
-            val = coarse(x)
-            if coarse_best[0] < before:
-                seen.append((val, x.copy()))
-            return val
-
-        coarse_objective(x0)
-        _nelder_mead(coarse_objective, x0, steps, COARSE_BUDGET_FACTOR * params.max_evaluations)
-        if seen and seen[-1][1].any() and not np.array_equal(seen[-1][1], x0):
-            x_c = seen[-1][1]
-            before = best[0]
-            objective(x_c)
-            budget -= 1
-            if best[0] < before:
-                x0, steps = x_c.copy(), steps * REFINE_STEP_SCALE
     if dim and budget > 0:
         _nelder_mead(objective, x0, steps, budget)
 
