@@ -592,7 +592,12 @@ PROXY_DEPTH_SCALE_M = 0.02
 LIFT_HEIGHTS_M = (0.05, 0.12, 0.25)
 """Lifted start candidates: the via points moved this far (m) along the ends' lift directions."""
 EXACT_TRIES = 3
-"""Most proxy-clear candidates (best first) proved by the exact check before the pair fails."""
+"""Most proxy-clear candidates of the search (best first) proved by the exact check; then the
+proxy-clear starts (best first, :data:`EXACT_START_TRIES` of them) before the pair fails."""
+EXACT_START_TRIES = 3
+PROXY_SLACK_M = 0.003
+"""A candidate counts as proxy-clear only with this much clearance beyond the margin, m (the
+proxy's samples are sparse: a candidate at the margin there is often within it between)."""
 CHECK_INTERVALS = 16
 """Samples per path segment of the exact check (it subdivides where it must)."""
 
@@ -679,7 +684,7 @@ def _clear_transfer(
       (:func:`_lift_candidates`); the search proper starts from the best of them by the
       penalized value, among them the unconstrained answer.
     * **Exact check** (on the answer): the proxy-clear candidates, best first (at most
-      :data:`EXACT_TRIES`, the line among them when it is proxy-clear), are proved clear by
+      :data:`EXACT_TRIES`, then the proxy-clear starts), are proved clear by
       :func:`_exact_check` and timed on the final grid; the first clear one that times is the
       answer. None: ``FAILED`` with a message ``"collision: ..."`` naming the body pair.
     """
@@ -729,7 +734,7 @@ def _clear_transfer(
                 return 10.0 * pen
             if val >= best[0]:
                 return val
-            d = depth(x)
+            d = depth(x) - PROXY_SLACK_M
             if d >= 0.0:
                 best[0] = val
                 if record:
@@ -750,7 +755,14 @@ def _clear_transfer(
             starts += _lift_candidates(collision, chord, k, n, free_t)
         if free.ok and not free.path.is_straight():
             starts.append(_initial_vector(free.params, k, n, free_t))
-    vals = [objective(x) for x in starts]
+    vals: list[float] = []
+    clear_starts: list[tuple[float, FloatArray]] = []
+    for x in starts:  # every start is measured (not only those that improve)
+        saved, best[0] = best[0], math.inf
+        vals.append(objective(x))
+        if best[0] < math.inf or (math.isfinite(vals[-1]) and depth(x) >= 0.0):
+            clear_starts.append((vals[-1], x.copy()))  # (no slack: they are proved anyway)
+        best[0] = min(saved, best[0])
     x0 = starts[int(np.argmin(vals))].copy()
     steps = np.concatenate(
         [np.full(n_off, params.offset_step_rad), np.full(dim - n_off, params.tangent_step)]
@@ -764,9 +776,8 @@ def _clear_transfer(
     why = ""
     chosen: tuple[HermitePath, TimingResult] | None = None
     line_ok: bool | None = None
-    for _, x in sorted(clear, key=lambda c: c[0]):
-        if len(tried) >= EXACT_TRIES:
-            break
+    found = sorted(clear, key=lambda c: c[0])[:EXACT_TRIES]
+    for _, x in found + sorted(clear_starts, key=lambda c: c[0])[:EXACT_START_TRIES]:
         if any(np.array_equal(x, y) for y in tried):
             continue
         tried.append(x)
