@@ -172,6 +172,7 @@ class CollisionWorld:
         for g in range(n_robot):
             for c in range(n_robot, n_robot + len(self.cell)):
                 (static if int(objs[g].parentJoint) == 0 else pairs).append((g, c))
+        self.self_pairs_checked = bool(self_collision and geometry.self_pairs)
         if self_collision:
             pairs.extend(geometry.self_pairs)
         for i, j in pairs:

@@ -62,10 +62,14 @@ END_BAND_S = np.array([0.001, 0.002, 0.0035, 0.005, 0.0075, 0.01, 0.014, 0.02, 0
 """Path parameters near an end that :meth:`PairCollision.proxy` may sample (from each end)."""
 WINDOW_S = np.linspace(0.0, 0.12, 241)
 """The fine grid near each end on which :meth:`PairCollision.check` finds the contact windows."""
+WINDOW_SHRINK = 0.95
+"""The transfer's contact windows use this share of the contact radius: narrower than the
+rule, so that the verification's own windows (found on its 1 ms samples) contain them."""
 END_BAND_RADII = 6.0
 """... those whose tool tip is within this many contact radii of the end point."""
 
 _WORLD_CACHE: dict[str, tuple[CollisionWorld, tuple[str, ...]]] = {}
+_PROXY_CACHE: dict[str, CollisionWorld] = {}
 _WORLD_CACHE_SIZE = 4
 
 
@@ -160,6 +164,22 @@ class CollisionSpec:
         )
         _remember(spec.fingerprint, (world, tool_bodies(world.robot, world.geometry)))
         return spec
+
+    def proxy_world(self) -> CollisionWorld:
+        """The world of the search's proxy: the robot and the tool against the cell only (no
+        self pairs: a transfer rarely changes them, and the exact check covers them)."""
+        hit = _PROXY_CACHE.get(self.fingerprint)
+        if hit is None:
+            world, _ = self.world()
+            if not world.self_pairs_checked:
+                hit = world
+            else:
+                hit = CollisionWorld(world.geometry, self.cell, margin=self.margin,
+                                     self_collision=False)  # fmt: skip
+            if len(_PROXY_CACHE) >= _WORLD_CACHE_SIZE:
+                _PROXY_CACHE.pop(next(iter(_PROXY_CACHE)))
+            _PROXY_CACHE[self.fingerprint] = hit
+        return hit
 
     def world(self) -> tuple[CollisionWorld, tuple[str, ...]]:
         """This process's world of the spec and its tool bodies (built on first use)."""
@@ -264,13 +284,13 @@ class PairCollision:
     def allowances(self, s: FloatArray, q: FloatArray) -> list[Allowance]:
         """The contact rule on samples ``q`` (m, n_dof) at increasing parameters ``s``: the tool
         may touch an end point's object over the leading (trailing) run of samples whose tool
-        tip lies within the contact radius of that point."""
+        tip lies within the contact radius of that point (times :data:`WINDOW_SHRINK`)."""
         _, tool = self.spec.world()
         out: list[Allowance] = []
         if len(s) < 2 or (self.start is None and self.end is None):
             return out
         tcp = self._tcp(q)
-        r = self.spec.contact_radius
+        r = self.spec.contact_radius * WINDOW_SHRINK
         for end, at_end in ((self.start, False), (self.end, True)):
             if end is None:
                 continue
@@ -296,7 +316,7 @@ class PairCollision:
         Not a proof. The samples: ``interior``, and near each end those of
         :data:`END_BAND_S` whose tool tip lies within :data:`END_BAND_RADII` contact radii of
         the end point (where the tool leaves and approaches the part)."""
-        world, _ = self.spec.world()
+        world = self.spec.proxy_world()
         ends = [(self.start, END_BAND_S), (self.end, 1.0 - END_BAND_S)]
         parts = [np.asarray(interior, dtype=float)]
         limit = END_BAND_RADII * max(self.spec.contact_radius, self.spec.margin)

@@ -591,6 +591,8 @@ PROXY_DEPTH_SCALE_M = 0.02
 """The proxy's penalty grows by the line's time for every this many metres within the margin."""
 LIFT_HEIGHTS_M = (0.05, 0.12, 0.25)
 """Lifted start candidates: the via points moved this far (m) along the ends' lift directions."""
+LIFT_TANGENT_SCALES = (2.0, 5.0)
+"""Lifted starts with end tangents along the lifts: their length, in lift heights per segment."""
 EXACT_TRIES = 3
 """Most proxy-clear candidates of the search (best first) proved by the exact check; then the
 proxy-clear starts (best first, :data:`EXACT_START_TRIES` of them) before the pair fails."""
@@ -626,12 +628,12 @@ def _lift_candidates(
         off = h * ((1.0 - s_k)[:, None] * la[None, :] + s_k[:, None] * lb[None, :])
         tan = np.zeros((k + 2, n))
         out.append(np.concatenate([off.ravel(), tan.ravel()]) if free_t else off.ravel())
-        if free_t:
+        for c in LIFT_TANGENT_SCALES if free_t else ():
             # Leave and arrive along the lift: the end tangents point along it alone.
             if la.any():
-                tan[0] = -chord + 2.0 * (k + 1) * h * la
+                tan[0] = -chord + c * (k + 1) * h * la
             if lb.any():
-                tan[-1] = -chord - 2.0 * (k + 1) * h * lb
+                tan[-1] = -chord - c * (k + 1) * h * lb
             out.append(np.concatenate([off.ravel(), tan.ravel()]))
     return out
 
