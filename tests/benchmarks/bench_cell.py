@@ -7,15 +7,15 @@ Prints two tables:
 1. **Pairs**: CPU per exact pair with and without the cell (``optimize_transfer`` with and
    without its :class:`~planner.cell.pairs.PairCollision`) on seeded pairs of the example's
    nodes, and how many the cell makes fail (reason ``collision``).
-2. **Plan**: the example planned with the cell-aware transfers (``planner.plan``): legs in
-   collision (verified independently at 1 ms), cycle, wall time, the matrix's failures. The
-   figures before (transfers ignoring the cell) are from ``main`` at ec2537d: 7 of 16 legs in
-   collision.
+2. **Plan**: the example planned (``planner.plan``, serial) with transfers ignoring the cell
+   (before) and with the cell-aware ones (after): legs in collision (verified independently at
+   1 ms), cycle, wall and CPU time, exact pairs, the matrix's failures.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
 
 import numpy as np
@@ -61,21 +61,31 @@ def _pairs(n_points: int, n_pairs: int) -> None:
           f"{fails} of {len(rows)} pairs FAILED (collision)")  # fmt: skip
 
 
-def _plan(n_points: int) -> None:
-    t0 = time.perf_counter()
-    res = plan(cell_panel_task(n_points))
-    wall = time.perf_counter() - t0
+def _plan(n_points: int, cell_transfers: bool) -> None:
+    """Plan the example; without ``cell_transfers`` the transfers ignore the cell (as before
+    issue 22's phase 3a: the constraint is switched off, the legs are still verified)."""
+    from unittest import mock
+
+    from planner.collision import TaskCollision
+
+    off = mock.patch.object(TaskCollision, "matrix_collision", lambda *a, **k: None)
+    with off if not cell_transfers else contextlib.nullcontext():
+        t0, c0 = time.perf_counter(), time.process_time()
+        res = plan(cell_panel_task(n_points))
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     c = res.collision
     assert c is not None
     hits = len(c.legs_in_collision)
-    print(f"ur5-cell-{n_points}: cycle {res.cycle_time_s:.4f} s, verified {res.verified}, "
-          f"legs in collision {hits} of {len(res.legs)}, wall {wall:.1f} s")  # fmt: skip
+    m = res.matrix
+    what = "cell-aware transfers" if cell_transfers else "transfers ignoring the cell"
+    print(f"ur5-cell-{n_points}, {what}: cycle {res.cycle_time_s:.4f} s, verified "
+          f"{res.verified}, legs in collision {hits} of {len(res.legs)}, wall {wall:.1f} s, "
+          f"CPU {cpu:.1f} s, exact pairs {m.pairs_computed} in {m.rounds} rounds, "
+          f"{len(m.failures)} failed")  # fmt: skip
     for leg in c.legs_in_collision:
         print("  in collision:", leg)
-    d = res.as_dict()
-    failures = d.get("matrix", {}).get("failures", [])
-    n_col = sum(1 for f in failures if "collision" in str(f))
-    print(f"  matrix failures: {len(failures)} ({n_col} collision); e.g. {failures[:2]}")
+    for f in m.failures[:6]:
+        print(f"  failed: {f.from_id} -> {f.to_id}: {f.reason[:90]}")
 
 
 def main() -> None:
@@ -86,7 +96,8 @@ def main() -> None:
     args = ap.parse_args()
     _pairs(args.points, args.pairs)
     if not args.skip_plan:
-        _plan(args.points)
+        _plan(args.points, False)
+        _plan(args.points, True)
 
 
 if __name__ == "__main__":
