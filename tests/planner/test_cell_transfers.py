@@ -123,3 +123,40 @@ def test_a_clear_pair_keeps_its_unconstrained_transfer() -> None:
     assert res.ok
     assert res.duration_s == pytest.approx(free.duration_s, abs=1e-12)
     np.testing.assert_array_equal(res.params, free.params)
+
+
+def test_fill_lists_a_collision_failure_and_a_rebuilt_world_agrees() -> None:
+    """Through the matrix fill (the plan's path), the enclosed target's pairs are in
+    ``matrix.failures`` with reason ``collision`` in both directions while the pair clear of
+    the cage is finite; a spec that went through pickle, with this process's world cache
+    emptied (as in a fresh worker), rebuilds a world with the same pairs and distances
+    (to 1e-5 m: coal's GJK tolerance, its warm start differs between worlds)."""
+    from planner.cell import pairs as pairs_mod
+    from planner.cell.pairs import MatrixCollision
+    from planner.kinematics.tool import forward_position
+    from planner.matrix.fill import fill_transfer_matrix
+
+    robot = load_builtin_robot("arm3")
+    tip = tuple(float(v) for v in forward_position(robot, QB))
+    spec = _spec((CellObject("cage", Box((0.3, 0.3, 0.3)), tip),))
+    qc = np.array([-0.6, 0.5, -1.0])
+    q = np.vstack([QA, QB, qc])
+    m = fill_transfer_matrix(robot, q, PARAMS, collision=MatrixCollision(spec, (None, None, None)))
+    failed = {(i, j): why for i, j, why in m.failures}
+    assert set(failed) == {(0, 1), (1, 0), (1, 2), (2, 1)}
+    assert all(why.startswith("collision") and "cage" in why for why in failed.values())
+    assert math.isfinite(m.duration_s[0, 2]) and math.isfinite(m.duration_s[2, 0])
+
+    world, tool = spec.world()
+    blob = pickle.dumps(PairCollision(spec))
+    saved = dict(pairs_mod._WORLD_CACHE)
+    pairs_mod._WORLD_CACHE.clear()
+    try:
+        again = pickle.loads(blob)
+        rebuilt, tool2 = again.spec.world()
+        assert rebuilt is not world
+        assert rebuilt.pairs == world.pairs and tool2 == tool
+        np.testing.assert_allclose(rebuilt.distances(q), world.distances(q), atol=1e-5)
+    finally:
+        pairs_mod._WORLD_CACHE.clear()
+        pairs_mod._WORLD_CACHE.update(saved)
