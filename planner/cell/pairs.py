@@ -332,6 +332,13 @@ class PairCollision:
         k = int(np.argmin(c.distance))
         return float(c.distance[k]) - self.margin, c.closest(k)
 
+    def windows(self, path: Callable[[float], FloatArray]) -> list[Allowance]:
+        """The contact windows of the curve ``path`` (q at s), found on the fine grid
+        :data:`WINDOW_S` near each end (a check's own samples are too coarse to find where the
+        tool tip leaves the contact radius)."""
+        fine = np.concatenate([WINDOW_S, 1.0 - WINDOW_S[::-1]])
+        return self.allowances(fine, np.array([path(float(x)) for x in fine]))
+
     def check(
         self,
         s: FloatArray,
@@ -339,17 +346,15 @@ class PairCollision:
         path: Callable[[float], FloatArray],
         dq_ds: FloatArray,
         *,
+        allow: Sequence[Allowance] | None = None,
         max_checks: int = 20_000,
     ) -> PathClearance:
         """Prove the curve ``path`` (q at s), sampled as ``q`` at ``s``, with ``|dq/ds| <=
-        dq_ds`` per joint, clear (the contact rule applied): the guarantee of
+        dq_ds`` per joint over the samples' span, clear (the contact rule applied: ``allow``,
+        default :meth:`windows`): the guarantee of
         :meth:`~planner.cell.clearance.CollisionWorld.check_path`."""
         world, _ = self.spec.world()
-        # The contact windows on a fine grid near the ends (the check's own samples are too
-        # coarse to find where the tool tip leaves the contact radius).
-        fine = np.concatenate([WINDOW_S, 1.0 - WINDOW_S[::-1]])
-        fine_q = np.array([path(float(x)) for x in fine])
-        allow = self.allowances(fine, fine_q)
+        allow = self.windows(path) if allow is None else allow
         return world.check_path(q, s=s, path=path, dq_ds=dq_ds, allow=allow, max_checks=max_checks)
 
 

@@ -602,6 +602,8 @@ PROXY_SLACK_M = 0.003
 proxy's samples are sparse: a candidate at the margin there is often within it between)."""
 CHECK_INTERVALS = 16
 """Samples per path segment of the exact check (it subdivides where it must)."""
+CHECK_PIECES = 8
+"""Pieces per path segment of the exact check, each with its own bound of |dq/ds|."""
 
 
 def _lift_candidates(
@@ -639,25 +641,30 @@ def _lift_candidates(
 
 
 def _exact_check(collision: PairCollision, path: HermitePath) -> tuple[bool, str]:
-    """Prove ``path`` clear (:meth:`PairCollision.check` on the curve, ``|dq/ds|`` bounded from
-    the cubic segments): (clear, why not)."""
+    """Prove ``path`` clear: :meth:`PairCollision.check` on the curve, piece by piece
+    (:data:`CHECK_PIECES` per segment, each with its own bound of ``|dq/ds|`` from the cubic:
+    on an interval ``|q'| <= max(|q'| at its ends) + max|q''| * ds / 2``, ``q''`` linear in a
+    segment, so its largest value on a piece is at the piece's ends). Returns (clear, why not).
+    """
     q, dq, ddq = path.sample_segments(CHECK_INTERVALS)
     nseg = path.n_segments
-    s = (np.arange(nseg)[:, None] + np.linspace(0.0, 1.0, CHECK_INTERVALS + 1)[None, :]) / nseg
-    # On each interval |q'| <= max(|q'| at its ends) + max|q''| * ds / 2 (q'' is linear in a
-    # segment, so its largest value is at a segment's end).
-    rate = np.abs(dq).max(axis=(0, 1)) + np.abs(ddq).max(axis=(0, 1)) * 0.5 / (
-        nseg * CHECK_INTERVALS
-    )
-    keep = np.ones(s.shape, dtype=bool)
-    keep[1:, 0] = False  # interior knots appear twice
-    res = collision.check(
-        s[keep], q[keep], lambda x: np.asarray(path(x), dtype=float), rate + 1e-12
-    )
-    if res.clear:
-        return True, ""
-    a, b = res.bodies or res.closest_pair or ("?", "?")
-    return False, f"{a}/{b} ({res.reason} at s = {res.s_collision:.3f})"
+    ds = 1.0 / (nseg * CHECK_INTERVALS)
+    t = np.linspace(0.0, 1.0, CHECK_INTERVALS + 1)
+
+    def at(x: float) -> FloatArray:
+        return np.asarray(path(x), dtype=float)
+
+    allow = collision.windows(at)
+    step = CHECK_INTERVALS // CHECK_PIECES
+    for g in range(nseg):
+        for a in range(0, CHECK_INTERVALS, step):
+            sl = slice(a, a + step + 1)
+            rate = np.abs(dq[g, sl]).max(axis=0) + np.abs(ddq[g, sl]).max(axis=0) * 0.5 * ds
+            res = collision.check((g + t[sl]) / nseg, q[g, sl], at, rate + 1e-12, allow=allow)
+            if not res.clear:
+                a_, b_ = res.bodies or res.closest_pair or ("?", "?")
+                return False, f"{a_}/{b_} ({res.reason} at s = {res.s_collision:.3f})"
+    return True, ""
 
 
 def _clear_transfer(
