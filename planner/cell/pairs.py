@@ -332,12 +332,12 @@ class PairCollision:
         k = int(np.argmin(c.distance))
         return float(c.distance[k]) - self.margin, c.closest(k)
 
-    def windows(self, path: Callable[[float], FloatArray]) -> list[Allowance]:
-        """The contact windows of the curve ``path`` (q at s), found on the fine grid
-        :data:`WINDOW_S` near each end (a check's own samples are too coarse to find where the
-        tool tip leaves the contact radius)."""
+    def windows(self, path: Callable[[FloatArray], FloatArray]) -> list[Allowance]:
+        """The contact windows of the curve ``path`` (q at an array of s), found on the fine
+        grid :data:`WINDOW_S` near each end (a check's own samples are too coarse to find where
+        the tool tip leaves the contact radius)."""
         fine = np.concatenate([WINDOW_S, 1.0 - WINDOW_S[::-1]])
-        return self.allowances(fine, np.array([path(float(x)) for x in fine]))
+        return self.allowances(fine, np.asarray(path(fine), dtype=float))
 
     def check(
         self,
@@ -354,7 +354,8 @@ class PairCollision:
         default :meth:`windows`): the guarantee of
         :meth:`~planner.cell.clearance.CollisionWorld.check_path`."""
         world, _ = self.spec.world()
-        allow = self.windows(path) if allow is None else allow
+        if allow is None:
+            allow = self.windows(lambda x: np.array([path(float(v)) for v in x]))
         return world.check_path(q, s=s, path=path, dq_ds=dq_ds, allow=allow, max_checks=max_checks)
 
 

@@ -654,7 +654,7 @@ def _exact_check(collision: PairCollision, path: HermitePath) -> tuple[bool, str
     def at(x: float) -> FloatArray:
         return np.asarray(path(x), dtype=float)
 
-    allow = collision.windows(at)
+    allow = collision.windows(path)
     step = CHECK_INTERVALS // CHECK_PIECES
     for g in range(nseg):
         for a in range(0, CHECK_INTERVALS, step):
