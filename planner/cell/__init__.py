@@ -11,9 +11,14 @@
   rigid, SRDF and reference-contact pairs excluded) and the motion bounds (levers) per geometry;
 * :mod:`~planner.cell.clearance` joins them in a
   :class:`~planner.cell.clearance.CollisionWorld`: signed distances for batches of
-  configurations, and a continuous check along a joint path that misses nothing between samples.
+  configurations, and a continuous check along a joint path that misses nothing between samples;
+* :mod:`~planner.cell.pairs` is collision as a constraint of one transfer: a picklable
+  :class:`~planner.cell.pairs.CollisionSpec` of a task's world (rebuilt once per worker process,
+  keyed by its content), each pair's :class:`~planner.cell.pairs.PairCollision` (the ends'
+  objects, positions and lift directions, the contact rule), the search's proxy and the exact
+  check of a candidate path.
 
-Not wired into the plan yet. Units are SI (m, rad).
+The plan uses them through :mod:`planner.collision`. Units are SI (m, rad).
 
 May import: the foundation modules (``planner.exceptions``, ``planner.params``,
 ``planner.types``, ``planner.document``) and :mod:`planner.kinematics`. Nothing above it.
