@@ -26,6 +26,15 @@ an explicit input, so a result stays a function of its inputs. The planner's mat
 only from a pair's own reverse transfer (robots that are not time-reversible; see
 :mod:`planner.matrix.fill`): a neighbour would be whichever pair happened to be computed first,
 which content-keyed caching and resume cannot allow (see ``bench_transfer6.py``).
+
+A task with a cell (``collision``, a :class:`~planner.cell.pairs.PairCollision`): the search
+above runs first and its answer is kept when the exact check proves it clear; otherwise a
+second search treats collision as a constraint (a proxy penalty, starts that lift the tool
+away from the part) and only a path proved clear is returned, else the pair is FAILED with
+reason ``collision`` (:func:`_clear_transfer`). Measured (``tests/benchmarks/bench_cell.py``,
+``ur5-cell``, 12 seeded pairs, 8 of whose unconstrained optimum collides): 0.87 s of CPU per
+pair against 0.29 s without the cell (3.0x; ~1.5-1.8x on a pair the cell leaves clear, 3-6x on
+one it blocks), no pair failed.
 """
 
 from __future__ import annotations
