@@ -26,6 +26,15 @@ an explicit input, so a result stays a function of its inputs. The planner's mat
 only from a pair's own reverse transfer (robots that are not time-reversible; see
 :mod:`planner.matrix.fill`): a neighbour would be whichever pair happened to be computed first,
 which content-keyed caching and resume cannot allow (see ``bench_transfer6.py``).
+
+A task with a cell (``collision``, a :class:`~planner.cell.pairs.PairCollision`): the search
+above runs first and its answer is kept when the exact check proves it clear; otherwise a
+second search treats collision as a constraint (a proxy penalty, starts that lift the tool
+away from the part) and only a path proved clear is returned, else the pair is FAILED with
+reason ``collision`` (:func:`_clear_transfer`). Measured (``tests/benchmarks/bench_cell.py``,
+``ur5-cell``, 12 seeded pairs, 8 of whose unconstrained optimum collides): 0.87 s of CPU per
+pair against 0.29 s without the cell (3.0x; ~1.5-1.8x on a pair the cell leaves clear, 3-6x on
+one it blocks), no pair failed.
 """
 
 from __future__ import annotations
@@ -54,6 +63,7 @@ from planner.timing.timer import (
 from planner.types import FloatArray
 
 if TYPE_CHECKING:
+    from planner.cell.pairs import PairCollision
     from planner.kinematics.robot import Robot
 
 __all__ = ["TransferParams", "TransferResult", "TransferStatus", "optimize_transfer"]
@@ -302,6 +312,7 @@ def optimize_transfer(
     params: TransferParams | None = None,
     *,
     initial: FloatArray | None = None,
+    collision: PairCollision | None = None,
 ) -> TransferResult:
     """Find the fastest rest-to-rest Hermite transfer from ``q_start`` to ``q_end``.
 
@@ -326,11 +337,18 @@ def optimize_transfer(
         results by the pair's content must make ``initial`` a function of that content (or
         part of the key), as :func:`planner.matrix.fill.compute_pair` does with the reverse
         transfer.
+    collision
+        A task with a cell: the transfer's collision constraint
+        (:class:`~planner.cell.pairs.PairCollision`). The search then penalizes candidates
+        that a cheap proxy finds within the margin, starts from lifted candidates too, and
+        returns only a path that :meth:`~planner.cell.pairs.PairCollision.check` proves clear
+        (see :func:`_clear_transfer`); ``None`` (the default) searches exactly as without a cell.
 
     Returns
     -------
     TransferResult
-        ``status`` FAILED (not raised) when even the straight line cannot be timed.
+        ``status`` FAILED (not raised) when even the straight line cannot be timed, or (with
+        ``collision``) when no clear path was found (``message`` starting ``"collision:"``).
 
     Raises
     ------
@@ -373,6 +391,10 @@ def optimize_transfer(
             time.perf_counter() - t0,
             line_timing,
             message=f"the straight line cannot be timed: {line_timing.message}",
+        )
+    if collision is not None:
+        return _clear_transfer(
+            robot, line, line_fast, line_timing, final_timer, params, initial, collision, t0
         )
     if line_timing is not None and method == "none":
         return TransferResult(
@@ -567,3 +589,262 @@ def _coarse_phase(
 
     _nelder_mead(objective, x0, steps, COARSE_BUDGET_FACTOR * params.max_evaluations - 1)
     return best[1], evals + 1
+
+
+# ---- collision as a constraint (a task with a cell) -----------------------------------------
+
+PROXY_S = (0.0, 0.04, 0.1, 0.2, 0.35, 0.5, 0.65, 0.8, 0.9, 0.96, 1.0)
+"""The path parameters at which the search's proxy measures the clearance, besides those near
+the ends that :meth:`~planner.cell.pairs.PairCollision.proxy` adds."""
+PROXY_DEPTH_SCALE_M = 0.02
+"""The proxy's penalty grows by the line's time for every this many metres within the margin."""
+LIFT_HEIGHTS_M = (0.05, 0.12, 0.25)
+"""Lifted start candidates: the via points moved this far (m) along the ends' lift directions."""
+LIFT_TANGENT_SCALES = (2.0, 5.0)
+"""Lifted starts with end tangents along the lifts: their length, in lift heights per segment."""
+EXACT_TRIES = 3
+"""Most proxy-clear candidates of the search (best first) proved by the exact check; then the
+proxy-clear starts (best first, :data:`EXACT_START_TRIES` of them) before the pair fails."""
+EXACT_START_TRIES = 3
+PROXY_SLACK_M = 0.003
+"""A candidate counts as proxy-clear only with this much clearance beyond the margin, m (the
+proxy's samples are sparse: a candidate at the margin there is often within it between)."""
+CHECK_INTERVALS = 16
+"""Samples per path segment of the exact check (it subdivides where it must)."""
+CHECK_PIECES = 8
+"""Pieces per path segment of the exact check, each with its own bound of |dq/ds|."""
+
+
+def _lift_candidates(
+    collision: PairCollision, chord: FloatArray, k: int, n: int, free_t: bool
+) -> list[FloatArray]:
+    """Search starts that lift the tool away from the part: the via points offset along the
+    ends' lift directions (blended by their knot parameter), with and without end tangents
+    that leave and arrive along them."""
+    la = (
+        np.zeros(n)
+        if collision.start is None or collision.start.lift is None
+        else np.asarray(collision.start.lift, dtype=float)
+    )
+    lb = (
+        np.zeros(n)
+        if collision.end is None or collision.end.lift is None
+        else np.asarray(collision.end.lift, dtype=float)
+    )
+    if k == 0 or not (la.any() or lb.any()):
+        return []
+    s_k = np.arange(1, k + 1, dtype=float) / (k + 1)
+    out: list[FloatArray] = []
+    for h in LIFT_HEIGHTS_M:
+        off = h * ((1.0 - s_k)[:, None] * la[None, :] + s_k[:, None] * lb[None, :])
+        tan = np.zeros((k + 2, n))
+        out.append(np.concatenate([off.ravel(), tan.ravel()]) if free_t else off.ravel())
+        for c in LIFT_TANGENT_SCALES if free_t else ():
+            # Leave and arrive along the lift: the end tangents point along it alone.
+            if la.any():
+                tan[0] = -chord + c * (k + 1) * h * la
+            if lb.any():
+                tan[-1] = -chord - c * (k + 1) * h * lb
+            out.append(np.concatenate([off.ravel(), tan.ravel()]))
+    return out
+
+
+def _exact_check(collision: PairCollision, path: HermitePath) -> tuple[bool, str]:
+    """Prove ``path`` clear: :meth:`PairCollision.check` on the curve, piece by piece
+    (:data:`CHECK_PIECES` per segment, each with its own bound of ``|dq/ds|`` from the cubic:
+    on an interval ``|q'| <= max(|q'| at its ends) + max|q''| * ds / 2``, ``q''`` linear in a
+    segment, so its largest value on a piece is at the piece's ends). Returns (clear, why not).
+    """
+    q, dq, ddq = path.sample_segments(CHECK_INTERVALS)
+    nseg = path.n_segments
+    ds = 1.0 / (nseg * CHECK_INTERVALS)
+    t = np.linspace(0.0, 1.0, CHECK_INTERVALS + 1)
+
+    def at(x: float) -> FloatArray:
+        return np.asarray(path(x), dtype=float)
+
+    allow = collision.windows(path)
+    step = CHECK_INTERVALS // CHECK_PIECES
+    for g in range(nseg):
+        for a in range(0, CHECK_INTERVALS, step):
+            sl = slice(a, a + step + 1)
+            rate = np.abs(dq[g, sl]).max(axis=0) + np.abs(ddq[g, sl]).max(axis=0) * 0.5 * ds
+            res = collision.check((g + t[sl]) / nseg, q[g, sl], at, rate + 1e-12, allow=allow)
+            if not res.clear:
+                a_, b_ = res.bodies or res.closest_pair or ("?", "?")
+                return False, f"{a_}/{b_} ({res.reason} at s = {res.s_collision:.3f})"
+    return True, ""
+
+
+def _clear_transfer(
+    robot: Robot,
+    line: HermitePath,
+    line_fast: float,
+    line_timing: TimingResult | None,
+    final_timer: PathTimer,
+    params: TransferParams,
+    initial: FloatArray | None,
+    collision: PairCollision,
+    t0: float,
+) -> TransferResult:
+    """The search of :func:`optimize_transfer` with collision as a constraint.
+
+    * **First** the search without the cell (exactly :func:`optimize_transfer`'s); when its
+      answer is proved clear (:func:`_exact_check`) it is the answer: a pair the cell does not
+      touch costs one exact check more. Otherwise the constrained search below (Nelder-Mead,
+      ``max_evaluations``, no coarse phase) runs.
+    * **Proxy** (inside the search): a candidate whose search-grid time would beat the best clear
+      one so far has its clearance measured at :data:`PROXY_S` samples
+      (:meth:`PairCollision.proxy`, the contact rule applied); within the margin, its value is
+      its time plus a penalty (the line's time, growing with the depth). Candidates that would not
+      improve are not checked (they decide nothing). Cheap, not a proof.
+    * **Starts**: the straight line (or ``initial``), and lifted candidates
+      (:func:`_lift_candidates`); the search proper starts from the best of them by the
+      penalized value, among them the unconstrained answer.
+    * **Exact check** (on the answer): the proxy-clear candidates, best first (at most
+      :data:`EXACT_TRIES`, then the proxy-clear starts), are proved clear by
+      :func:`_exact_check` and timed on the final grid; the first clear one that times is the
+      answer. None: ``FAILED`` with a message ``"collision: ..."`` naming the body pair.
+    """
+    qa, qb = line.q_start, line.q_end
+    # Phase 1: the search without the cell; its answer, proved clear, is the answer.
+    free = optimize_transfer(robot, qa, qb, params, initial=initial)
+    if free.ok and _exact_check(collision, free.path)[0]:
+        return replace(free, wall_time_s=time.perf_counter() - t0)
+    method = params.method(robot.dof)
+    n, k = robot.dof, params.n_via
+    free_t = params.free_tangents
+    n_off = k * n
+    dim = n_off + ((k + 2) * n if free_t else 0) if method != "none" else 0
+    chord = qb - qa
+    s_proxy = np.asarray(PROXY_S)
+    search_timer = PathTimer(robot, k, TimingParams(n_intervals=params.search_intervals))
+    t_line_search = search_timer.time_knots(line.points, line.tangents)
+    pen = t_line_search if math.isfinite(t_line_search) else 1.0
+    clear: list[tuple[float, FloatArray]] = []  # proxy-clear candidates on the search grid
+    worst: list[tuple[float, tuple[str, str] | None]] = [(math.inf, None)]
+    evals = free.evaluations
+
+    def path_of(x: FloatArray) -> HermitePath:
+        if not x.any():
+            return line
+        return HermitePath.from_vector(qa, qb, x, k, free_tangents=free_t)
+
+    def depth(x: FloatArray) -> float:
+        d, pair = collision.proxy(path_of(x), s_proxy)
+        if d < worst[0][0]:
+            worst[0] = (d, pair)
+        return d
+
+    def guarded(timer: PathTimer, best: list[float], record: bool) -> Callable[[FloatArray], float]:
+        base = line.points
+        points = base.copy()
+        tangents = line.tangents.copy()
+
+        def objective(x: FloatArray) -> float:
+            nonlocal evals
+            evals += 1
+            points[1:-1] = base[1:-1] + x[:n_off].reshape(k, n)
+            if free_t:
+                tangents[:] = chord + x[n_off:].reshape(k + 2, n)
+            val = timer.time_knots(points, tangents)
+            if not math.isfinite(val):
+                return 10.0 * pen
+            if val >= best[0]:
+                return val
+            d = depth(x) - PROXY_SLACK_M
+            if d >= 0.0:
+                best[0] = val
+                if record:
+                    clear.append((val, x.copy()))
+                return val
+            return val + pen * (1.0 + -d / PROXY_DEPTH_SCALE_M)
+
+        return objective
+
+    best = [math.inf]
+    objective = guarded(search_timer, best, True)
+    x0 = np.zeros(dim)
+    starts = [x0]
+    if dim:
+        if initial is not None:
+            starts.append(_initial_vector(initial, k, n, free_t))
+        else:
+            starts += _lift_candidates(collision, chord, k, n, free_t)
+        if free.ok and not free.path.is_straight():
+            starts.append(_initial_vector(free.params, k, n, free_t))
+    vals: list[float] = []
+    clear_starts: list[tuple[float, FloatArray]] = []
+    for x in starts:  # every start is measured (not only those that improve)
+        saved, best[0] = best[0], math.inf
+        vals.append(objective(x))
+        if best[0] < math.inf or (math.isfinite(vals[-1]) and depth(x) >= 0.0):
+            clear_starts.append((vals[-1], x.copy()))  # (no slack: they are proved anyway)
+        best[0] = min(saved, best[0])
+    x0 = starts[int(np.argmin(vals))].copy()
+    steps = np.concatenate(
+        [np.full(n_off, params.offset_step_rad), np.full(dim - n_off, params.tangent_step)]
+    )
+    budget = params.max_evaluations - len(starts)
+    if dim and budget > 0:
+        _nelder_mead(objective, x0, steps, budget)
+
+    # The exact check on the best proxy-clear candidates (best first).
+    tried: list[FloatArray] = []
+    why = ""
+    chosen: tuple[HermitePath, TimingResult] | None = None
+    line_ok: bool | None = None
+    found = sorted(clear, key=lambda c: c[0])[:EXACT_TRIES]
+    for _, x in found + sorted(clear_starts, key=lambda c: c[0])[:EXACT_START_TRIES]:
+        if any(np.array_equal(x, y) for y in tried):
+            continue
+        tried.append(x)
+        cand = path_of(x)
+        ok, why_not = _exact_check(collision, cand)
+        if not cand.to_vector().any():
+            line_ok = ok
+        if not ok:
+            why = why or why_not
+            continue
+        timing = (
+            line_timing or time_path(robot, line, params.timing, timer=final_timer)
+            if cand is line
+            else time_path(robot, cand, params.timing, timer=final_timer)
+        )
+        if cand is line:
+            line_timing = timing
+        if timing.ok:
+            chosen = (cand, timing)
+            break
+    if chosen is not None and chosen[0] is not line and line_fast < chosen[1].duration_s:
+        # Never slower than the line when the line is clear.
+        if line_ok is None:
+            line_ok, _ = _exact_check(collision, line)
+        if line_ok:
+            line_timing = line_timing or time_path(robot, line, params.timing, timer=final_timer)
+            if line_timing.ok and line_timing.duration_s < chosen[1].duration_s:
+                chosen = (line, line_timing)
+    line_s = line_timing.duration_s if line_timing is not None else line_fast
+    wall = time.perf_counter() - t0
+    if chosen is None:
+        if not why:
+            d, pair = worst[0]
+            where = f"{pair[0]}/{pair[1]}" if pair is not None else "the cell"
+            why = f"{where} ({-d * 1e3:.1f} mm within the margin at the proxy's samples)"
+        return TransferResult(
+            qa,
+            qb,
+            TransferStatus.FAILED,
+            math.inf,
+            line_s,
+            line,
+            k,
+            evals,
+            wall,
+            line_timing or TimingResult(TimingStatus.FAILED, math.inf, "not timed: collision"),
+            message=f"collision: no collision-free transfer found; {why}",
+        )
+    path, timing = chosen
+    return TransferResult(
+        qa, qb, TransferStatus.OK, timing.duration_s, line_s, path, k, evals, wall, timing
+    )
