@@ -42,8 +42,6 @@ from planner.outputs.view import _decimate, _resolve
 from tests.helpers import vendor_urdf
 
 CHEAP = {"transfer": {"max_evaluations": 30}, "sequencer": {"seed": 1}}
-UR5_ARM = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"]
-UR5_WRIST = {"wrist_1_joint": -1.2, "wrist_2_joint": 0.7, "wrist_3_joint": 0.3}
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 needs_chromium = pytest.mark.skipif(
     CHROMIUM is None,
@@ -64,38 +62,6 @@ def arm3_plan() -> PlanResult:
             ],
             "return_to_start": True,
             "dwell_s": 0.3,
-            "options": CHEAP,
-        }
-    )
-
-
-@pytest.fixture(scope="module")
-def ur5_spec() -> dict[str, Any]:
-    """example-robot-data's UR5 (visual DAE meshes), planned on its arm joints."""
-    return {
-        "urdf": vendor_urdf("ur_description/urdf/ur5_robot.urdf").read_text(),
-        "active_joints": UR5_ARM,
-        "locked_joints": UR5_WRIST,
-    }
-
-
-@pytest.fixture(scope="module")
-def ur5(ur5_spec: dict[str, Any]) -> Robot:
-    return planner.robot_from_spec(ur5_spec)
-
-
-@pytest.fixture(scope="module")
-def ur5_plan(ur5_spec: dict[str, Any]) -> PlanResult:
-    return planner.plan(
-        {
-            "name": "ur5 view",
-            "robot": ur5_spec,
-            "points": [
-                {"id": f"p{k}", "q": [-1.2 + 0.4 * k, -1.6 + 0.3 * k, 1.0 - 0.2 * k]}
-                for k in range(3)
-            ],
-            "return_to_start": True,
-            "dwell_s": 0.25,
             "options": CHEAP,
         }
     )
