@@ -96,7 +96,8 @@ class Server:
         t0 = time.monotonic()
         while True:  # up, then past the planning processes' warm-up (/readyz 'warming up')
             try:
-                r = httpx.get(f"{self.url}/readyz", timeout=2)
+                # longer than the executor probe (a Dask connect timeout, 2 s by default)
+                r = httpx.get(f"{self.url}/readyz", timeout=15)
                 if r.status_code == 200 or r.json().get("status") != "warming up":
                     return self
             except (httpx.HTTPError, ValueError):
