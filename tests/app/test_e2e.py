@@ -366,6 +366,7 @@ def _lazy_task() -> dict[str, Any]:
     return doc
 
 
+@pytest.mark.slow  # a heavy service test: .ci/run runs it in its slow step
 def test_lazy_job_resumes_after_kill9_reusing_its_pairs(tmp_path: Path) -> None:
     """A lazy-matrix job killed with the server in a later round resumes: every pair stored
     before the kill is reused, and the plan equals an uninterrupted run's."""

@@ -79,6 +79,7 @@ def server(tmp_path: Path) -> Iterator[Server]:
     s.stop()
 
 
+@pytest.mark.slow  # a heavy service test: .ci/run runs it in its slow step
 def test_kill9_at_every_stage_loses_nothing(
     server: Server, reference: dict[str, dict[str, Any]], capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -79,6 +79,7 @@ def _strategy(op: Any, mode: GenerationMode, ids: dict[str, list[Any]]) -> Any:
     return st.one_of(base, *real)
 
 
+@pytest.mark.slow  # a heavy service test: .ci/run runs it in its slow step
 def test_fuzz_every_operation(
     fuzzed: tuple[Server, dict[str, list[Any]]], capsys: pytest.CaptureFixture[str]
 ) -> None:

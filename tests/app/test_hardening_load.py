@@ -162,6 +162,7 @@ def server(tmp_path: Path) -> Any:
     s.stop()
 
 
+@pytest.mark.slow  # a heavy service test: .ci/run runs it in its slow step
 def test_200_clients_polling_while_a_job_runs(
     server: Server, capsys: pytest.CaptureFixture[str]
 ) -> None:

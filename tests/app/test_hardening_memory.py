@@ -170,6 +170,7 @@ def server(tmp_path: Path) -> Any:
     s.stop()
 
 
+@pytest.mark.slow  # a heavy service test: .ci/run runs it in its slow step
 def test_memory_500_point_submission(server: Server, capsys: pytest.CaptureFixture[str]) -> None:
     """Submitting and following a 500-point task keeps the server under its bound."""
     pid = server.proc.pid  # type: ignore[union-attr]
@@ -189,6 +190,7 @@ def test_memory_500_point_submission(server: Server, capsys: pytest.CaptureFixtu
     assert server_mb < SERVER_MB
 
 
+@pytest.mark.slow  # a heavy service test: .ci/run runs it in its slow step
 def test_memory_100_points(server: Server, capsys: pytest.CaptureFixture[str]) -> None:
     """100 points: the server, the job process and each pair worker stay under their bounds."""
     _run(server, 100, capsys)

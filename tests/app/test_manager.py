@@ -11,6 +11,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import pytest
 from fastapi.testclient import TestClient
 
 import planner
@@ -137,6 +138,7 @@ def test_time_limit(make_client: MakeClient) -> None:
         time.sleep(0.02)
 
 
+@pytest.mark.slow  # a heavy service test: .ci/run runs it in its slow step
 def test_crashed_job_process_is_retried_then_failed(make_client: MakeClient) -> None:
     """A killed job process is requeued while runs are left, then the job fails naming it."""
     client = make_client(job_max_attempts=2)
@@ -162,6 +164,7 @@ def _wait_pid(manager: Any, jid: str) -> int:
     return int(pid)
 
 
+@pytest.mark.slow  # a heavy service test: .ci/run runs it in its slow step
 def test_shutdown_requeues_and_restart_resumes(tmp_path: Path) -> None:
     """Stopping the server mid-fill requeues the job; the next start resumes from the store."""
     settings = make_settings(tmp_path / "data")

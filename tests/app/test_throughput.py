@@ -94,6 +94,7 @@ def test_the_bound_holds_in_the_insert(tmp_path: Any) -> None:
         store.close()
 
 
+@pytest.mark.slow  # a heavy service test: .ci/run runs it in its slow step
 def test_a_small_job_does_not_wait_behind_a_large_one(
     make_client: MakeClient, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -125,6 +126,7 @@ def test_a_small_job_does_not_wait_behind_a_large_one(
     print(f"small job behind a held large one: {elapsed:.2f} s")
 
 
+@pytest.mark.slow  # a heavy service test: .ci/run runs it in its slow step
 def test_runners_are_recycled_after_n_jobs_and_above_the_memory_bound(
     make_client: MakeClient,
 ) -> None:
