@@ -9,7 +9,8 @@
       "output":    {...},   # OutputOptions
       "matrix":    {...},   # MatrixParams     (planner.matrix.lazy)
       "tool":      {...},   # ToolOptions
-      "collision": {...}    # CollisionOptions (used by a task with a ``cell``)
+      "collision": {...},   # CollisionOptions (used by a task with a ``cell``)
+      "process":   {...}    # ProcessOptions: approach / retract along the tool axis
     }
 
 :meth:`PlanOptions.from_dict` is :func:`planner.params.params_from_dict` and nothing else: an
@@ -44,6 +45,7 @@ __all__ = [
     "IKOptions",
     "OutputOptions",
     "PlanOptions",
+    "ProcessOptions",
     "SequencerOptions",
     "ToolOptions",
     "read_number",
@@ -297,6 +299,72 @@ class CollisionOptions:
         return 2.0 * self.margin_m if self.contact_radius_m is None else self.contact_radius_m
 
 
+DEFAULT_CELL_STANDOFF_M = 0.02
+"""``options.process.standoff_m`` of a task with a ``cell`` when not given, m."""
+
+
+@dataclass(frozen=True, slots=True)
+class ProcessOptions:
+    """The process moves of axis points (``options.process``): a visit is the approach along the
+    point's axis from its standoff to the point (a straight tool line), the dwell, and the
+    retract back to the standoff; the transfers run between standoffs
+    (:mod:`planner.process`).
+
+    Attributes
+    ----------
+    standoff_m
+        Distance from the point back along its axis where the straight moves begin and end, m
+        (0 to 0.5; default ``None``: 0.02 m for a task with a ``cell``, 0 without one). 0 keeps
+        the plan without process moves (transfers from point to point).
+    stop_at_standoff
+        Stop at the standoffs (rest-to-rest retract, transfer and approach, as offline
+        programming tools do); default false: the three are joined into one motion where that
+        is faster and verified.
+    approach_speed_m_s, retract_speed_m_s
+        Largest tool speed along the straight moves, m/s (> 0; default ``None``: as fast as the
+        torque and velocity limits allow).
+    """
+
+    standoff_m: float | None = None
+    stop_at_standoff: bool = False
+    approach_speed_m_s: float | None = None
+    retract_speed_m_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.stop_at_standoff, bool):
+            raise TaskError(
+                f"stop_at_standoff must be true or false, got {self.stop_at_standoff!r}",
+                field="stop_at_standoff",
+                value=repr(self.stop_at_standoff),
+            )
+        if self.standoff_m is not None:
+            d = read_number(self.standoff_m, "standoff_m")
+            if not 0.0 <= d <= 0.5:
+                raise TaskError(
+                    f"standoff_m must be in [0, 0.5] m, got {d!r}", field="standoff_m", value=d
+                )
+            object.__setattr__(self, "standoff_m", d)
+        for name in ("approach_speed_m_s", "retract_speed_m_s"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            v = read_number(value, name)
+            if not 0.0 < v <= 100.0:
+                raise TaskError(
+                    f"{name} must be in (0, 100] m/s (or null: as fast as the limits allow), "
+                    f"got {v!r}",
+                    field=name,
+                    value=v,
+                )
+            object.__setattr__(self, name, v)
+
+    def standoff(self, has_cell: bool) -> float:
+        """``standoff_m``, or its default for a task with (``has_cell``) or without a cell, m."""
+        if self.standoff_m is not None:
+            return self.standoff_m
+        return DEFAULT_CELL_STANDOFF_M if has_cell else 0.0
+
+
 @dataclass(frozen=True, slots=True)
 class PlanOptions:
     """Planner options, in sections; every field is optional (the defaults are shown).
@@ -318,6 +386,8 @@ class PlanOptions:
         The approach axis and the orientation defaults (:class:`ToolOptions`).
     collision
         The clearance checks of a task with a ``cell`` (:class:`CollisionOptions`).
+    process
+        Approach and retract along the tool axis (:class:`ProcessOptions`).
     """
 
     transfer: TransferParams = field(default_factory=TransferParams)
@@ -327,6 +397,7 @@ class PlanOptions:
     matrix: MatrixParams = field(default_factory=MatrixParams)
     tool: ToolOptions = field(default_factory=ToolOptions)
     collision: CollisionOptions = field(default_factory=CollisionOptions)
+    process: ProcessOptions = field(default_factory=ProcessOptions)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any] | None) -> PlanOptions:
