@@ -25,8 +25,10 @@ exactly as before. With one:
   point while the tool tip stays within ``options.collision.contact_radius`` (default twice the
   margin) of that point from the leg's start, and likewise the ``on`` object of its last point
   over the final stretch within that radius of it; every other pair, and the tool against every
-  other object, keeps the margin over the whole leg. (With standoffs, a later phase, the radius
-  becomes the standoff.)
+  other object, keeps the margin over the whole leg. With process moves
+  (``options.process.standoff_m`` > 0, :mod:`planner.process`) the radius of a straight move
+  (approach, retract) is its standoff, and a transfer between standoffs keeps the margin
+  against everything over its whole length.
 
 The guarantee is :meth:`~planner.cell.clearance.CollisionWorld.check_path`'s: a leg reported
 clear keeps the margin everywhere between its samples too.
@@ -68,7 +70,7 @@ if TYPE_CHECKING:
     from planner.task import Task
     from planner.timing.timer import Trajectory
 
-__all__ = ["LegClearance", "TaskCollision", "builtin_srdf", "task_collision"]
+__all__ = ["LegClearance", "TaskCollision", "builtin_srdf", "subset_candidates", "task_collision"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -139,12 +141,19 @@ class TaskCollision:
         return self._spec
 
     def matrix_collision(
-        self, q: FloatArray, points: Sequence[int | None], axes: FloatArray | None = None
+        self,
+        q: FloatArray,
+        points: Sequence[int | None],
+        axes: FloatArray | None = None,
+        standoffs: Sequence[bool] | None = None,
     ) -> MatrixCollision:
         """The constraints of a matrix over the (n, n_dof) configurations ``q``: ``points[v]``
         is the task point of configuration ``v`` (``None`` for a start configuration),
         ``axes`` (n, 3) the tool's approach axis at each (default: the tool's approach axis by
-        forward kinematics). The lift of a node moves the tool tip against its approach axis."""
+        forward kinematics). The lift of a node moves the tool tip against its approach axis.
+        ``standoffs[v]`` marks a configuration at its point's standoff (process moves): a
+        transfer there keeps the margin against everything (its end has no contact point,
+        only its lift)."""
         qs = np.asarray(q, dtype=float)
         if axes is None:
             axes = tool_pose(
@@ -157,6 +166,9 @@ class TaskCollision:
                 continue
             pos = self.point_position(k)
             lift = lift_direction(self.robot, qs[v], -np.asarray(axes[v], dtype=float))
+            if standoffs is not None and standoffs[v]:  # no contact: a point out of reach
+                ends.append(EndContact(self.on[k], (math.inf, math.inf, math.inf), lift))
+                continue
             ends.append(EndContact(self.on[k], (float(pos[0]), float(pos[1]), float(pos[2])), lift))
         return MatrixCollision(self.spec, tuple(ends))
 
@@ -273,7 +285,7 @@ class TaskCollision:
                 bad.append((k, f"collides in all {c.n} configuration(s): {_pairs(first)}"))
                 out.append(c)
                 continue
-            out.append(_subset(c, keep))
+            out.append(subset_candidates(c, keep))
         if bad:
             bad.sort()
             task = self.task
@@ -292,19 +304,32 @@ class TaskCollision:
     # ---- verification of a leg ------------------------------------------------------------
 
     def verify_leg(
-        self, traj: Trajectory, k_from: int | None, k_to: int | None, dt_s: float
+        self,
+        traj: Trajectory,
+        k_from: int | None,
+        k_to: int | None,
+        dt_s: float,
+        contact_radius: float | None = None,
     ) -> LegClearance:
         """Prove the clearance of one leg's trajectory (see the module docstring); ``k_from``,
-        ``k_to`` are its end points' task indices (``None`` for a start configuration)."""
+        ``k_to`` are its end points' task indices (``None`` for a start configuration or a
+        standoff); ``contact_radius`` replaces ``options.collision.contact_radius`` (a straight
+        move: its standoff)."""
         t0 = time.perf_counter()
         try:
-            return self._verify_leg(traj, k_from, k_to, dt_s)
+            return self._verify_leg(traj, k_from, k_to, dt_s, contact_radius)
         finally:
             self.verify_s += time.perf_counter() - t0
 
     def _verify_leg(
-        self, traj: Trajectory, k_from: int | None, k_to: int | None, dt_s: float
+        self,
+        traj: Trajectory,
+        k_from: int | None,
+        k_to: int | None,
+        dt_s: float,
+        contact_radius: float | None = None,
     ) -> LegClearance:
+        radius = self.contact_radius if contact_radius is None else contact_radius
         smp = traj.sample(dt_s)
         t, q = smp.t, smp.q
         allow: list[Allowance] = []
@@ -313,7 +338,7 @@ class TaskCollision:
             for k, at_end in ((k_from, False), (k_to, True)):
                 if k is None:
                     continue
-                near = np.linalg.norm(tcp - self.point_position(k), axis=1) <= self.contact_radius
+                near = np.linalg.norm(tcp - self.point_position(k), axis=1) <= radius
                 if at_end:
                     near = near[::-1]
                 run = int(np.argmin(near)) if not near.all() else len(near)  # leading run
@@ -393,7 +418,7 @@ def _pairs(bad: Sequence[tuple[str, str, float]]) -> str:
     return shown + (f" and {len(bad) - 5} more" if len(bad) > 5 else "")
 
 
-def _subset(c: PointCandidates, keep: IntArray) -> PointCandidates:
+def subset_candidates(c: PointCandidates, keep: IntArray) -> PointCandidates:
     """The candidates ``keep`` of ``c``; the fixed choice moves to the nearest kept one (then a
     fallback) when it was dropped."""
     where = {int(i): n for n, i in enumerate(keep.tolist())}

@@ -18,6 +18,7 @@ import numpy as np
 
 from planner.exceptions import PlannerError, TransferError
 from planner.result import Leg, LegUsage, PlanResult, SampledTrajectory
+from planner.timing.straight import LINE_TOLERANCE_M, time_straight
 from planner.timing.timer import (
     TimingParams,
     Trajectory,
@@ -34,8 +35,9 @@ if TYPE_CHECKING:
     from planner.kinematics.robot import Robot
     from planner.matrix.fill import TransferMatrix
     from planner.options import PlanOptions
+    from planner.timing.path import HermitePath
 
-__all__ = ["build_leg", "leg_trajectory", "retime_leg", "saving_pct"]
+__all__ = ["build_leg", "build_straight_leg", "leg_trajectory", "retime_leg", "saving_pct"]
 
 logger = logging.getLogger(__name__)
 
@@ -134,6 +136,80 @@ def build_leg(
     )
 
 
+def build_straight_leg(
+    robot: Robot,
+    path: HermitePath,
+    kind: str,
+    ids: tuple[str, str],
+    opts: PlanOptions,
+    collision: TaskCollision | None = None,
+    ends: tuple[int | None, int | None] = (None, None),
+    standoff_m: float = 0.0,
+) -> Leg:
+    """A straight move (``kind`` ``"approach"`` or ``"retract"``) along ``path`` (in its own
+    direction: standoff to point for an approach, point to standoff for a retract), timed
+    rest to rest with toppra (the tool speed limit of ``options.process`` for its kind),
+    verified, described like :func:`build_leg`'s transfers. ``ends`` are the task indices at
+    its two ends (the point's, ``None`` at the standoff): with ``collision`` the tool may touch
+    the point's object within ``standoff_m`` of the point.
+
+    Raises
+    ------
+    TransferError
+        The path cannot be timed (it was timed when its node was made: a bug if it happens).
+    """
+    proc = opts.process
+    speed = proc.approach_speed_m_s if kind == "approach" else proc.retract_speed_m_s
+    timing = opts.transfer.timing
+    res = time_straight(robot, path, timing, speed)
+    if not res.ok or res.trajectory is None:
+        raise TransferError(
+            f"{kind} {ids[0]} -> {ids[1]} could not be timed: {res.message}", field="legs"
+        )
+    traj = res.trajectory
+    dt = max(traj.duration_s / (opts.usage_samples - 1), 1e-4)
+    smp = sample_with_torques(robot, traj, dt)
+    assert smp.tau is not None
+    usage = LegUsage(
+        t_s=_vec(smp.t),
+        torque_ratio=_rows(_usage(smp.tau, robot.tau_lower, robot.tau_upper)),
+        velocity_ratio=_rows(_usage(smp.qd, robot.v_lower, robot.v_upper)),
+    )
+    trajectory = None
+    if opts.trajectories:
+        trajectory = SampledTrajectory.from_samples(
+            sample_with_torques(robot, traj, opts.trajectory_dt_s)
+        )
+    extra = {}
+    if collision is not None:
+        radius = standoff_m + LINE_TOLERANCE_M
+        lc = collision.verify_leg(traj, ends[0], ends[1], timing.verify_dt_s, radius)
+        extra = {
+            "min_clearance_m": lc.min_clearance_m if math.isfinite(lc.min_clearance_m) else None,
+            "closest_pair": lc.closest_pair,
+            "collisions": lc.collisions,
+        }
+    return Leg(
+        from_id=ids[0],
+        to_id=ids[1],
+        q_from=_vec(path.q_start),
+        q_to=_vec(path.q_end),
+        duration_s=traj.duration_s,
+        line_duration_s=traj.duration_s,
+        saving_pct=None,
+        n_via=path.n_via,
+        params=_vec(path.to_vector()),
+        evaluations=0,
+        reversed_from=None,
+        verification=res.verification,
+        usage=usage,
+        trajectory=trajectory,
+        kind=kind,
+        tool_speed_m_s=speed,
+        **extra,  # type: ignore[arg-type]
+    )
+
+
 def retime_leg(robot: Robot, leg: Leg, timing: TimingParams) -> Trajectory | None:
     """The trajectory of ``leg`` re-timed from its Hermite parameters (``None`` if zero-length).
 
@@ -145,6 +221,11 @@ def retime_leg(robot: Robot, leg: Leg, timing: TimingParams) -> Trajectory | Non
     path = leg.path()
     if path is None:
         return None
+    if leg.straight:
+        res = time_straight(robot, path, timing, leg.tool_speed_m_s, verify=False)
+        if res.trajectory is None:
+            raise PlannerError(f"cannot be re-timed: {res.message}", field="k")
+        return res.trajectory
     rev = leg.reversed_from is not None
     res = time_path(robot, path.reversed() if rev else path, timing, verify=False)
     if res.trajectory is None:

@@ -18,6 +18,7 @@ from planner.candidates import PointCandidates, point_candidates
 from planner.check import position_policy, task_ik_error, unreachable_error, uses_gtsp
 from planner.exceptions import IKError, SequencingError, TaskError
 from planner.kinematics.tool import forward_position, tool_pose
+from planner.process import CandidateLines, ProcessMoves, process_candidates
 from planner.result import PointIK
 from planner.task import START_ID, Task
 from planner.types import FloatArray, IntArray
@@ -26,6 +27,7 @@ if TYPE_CHECKING:
     from planner.collision import TaskCollision
     from planner.kinematics.robot import Robot
     from planner.sequencing.constraints import OrderConstraints
+    from planner.timing.path import HermitePath
 
 __all__ = ["MAX_CANDIDATE_NODES", "Nodes", "n_solved", "point_ik", "resolve_nodes"]
 
@@ -70,6 +72,11 @@ class Nodes:
         The task's order constraints over the clusters (the start's, then the points'; without
         clusters the nodes themselves): the form every sequencing call of the plan takes
         (``None``: the task constrains nothing).
+    process
+        The straight moves (``options.process.standoff_m`` > 0 and axis points,
+        :mod:`planner.process`): then ``q`` holds the standoff configurations of the nodes
+        that have them (the transfers run between those) and ``positions`` the tool positions
+        at the points; ``None`` without.
     """
 
     ids: tuple[str, ...]
@@ -83,6 +90,12 @@ class Nodes:
     candidates: tuple[PointCandidates, ...] = ()
     axes: FloatArray | None = None
     constraints: OrderConstraints | None = None
+    process: ProcessMoves | None = None
+
+    @property
+    def q_point(self) -> FloatArray:
+        """(n, n_dof) every node's configuration at its point (``q`` without process moves)."""
+        return self.q if self.process is None else self.process.q_point
 
     @property
     def n(self) -> int:
@@ -170,6 +183,10 @@ def resolve_nodes(
         raise task_ik_error(exc) from None
     if collision is not None:
         cands = collision.filter_candidates(cands)
+    standoff = task.options.process.standoff(task.has_cell)
+    lines: list[CandidateLines] | None = None
+    if standoff > 0.0 and any(p.axis is not None for p in task.points):
+        cands, lines = process_candidates(task, robot, cands, collision, standoff)
     total = sum(c.n for c in cands)
     if gtsp and total > MAX_CANDIDATE_NODES:
         raise TaskError(
@@ -193,14 +210,21 @@ def resolve_nodes(
     clusters: list[int] = []
     ids: list[str] = []
     fixed: list[int] = []
+    paths: list[HermitePath | None] = []
+    t_app: list[float] = []
+    t_ret: list[float] = []
     if shift:
         assert start_q is not None
         q_rows.append(start_q[None, :])
         clusters.append(0)
         ids.append(START_ID)
         fixed.append(0)
+        paths.append(None)
+        t_app.append(0.0)
+        t_ret.append(0.0)
     for k, c in enumerate(cands):
         base = len(ids)
+        take = list(range(c.n)) if gtsp else [c.fixed]
         if gtsp:
             q_rows.append(c.q)
             clusters += [k + shift] * c.n
@@ -211,7 +235,20 @@ def resolve_nodes(
             clusters.append(k + shift)
             ids.append(pids[k])
             fixed.append(base)
-    q_nodes = np.vstack(q_rows)
+        if lines is not None:
+            paths += [lines[k].paths[i] for i in take]
+            t_app += [float(lines[k].approach_s[i]) for i in take]
+            t_ret += [float(lines[k].retract_s[i]) for i in take]
+    q_points = np.vstack(q_rows)
+    process = None
+    q_nodes = q_points
+    if lines is not None:
+        q_nodes = np.array(
+            [q if p is None else p.q_start for q, p in zip(q_points, paths, strict=True)]
+        ).reshape(q_points.shape)
+        process = ProcessMoves(
+            standoff, q_points, tuple(paths), np.asarray(t_app), np.asarray(t_ret)
+        )
     axes = (
         tool_pose(robot, q_nodes, approach_axis=task.options.tool.approach_axis).approach
         if has_axes
@@ -225,7 +262,7 @@ def resolve_nodes(
     return Nodes(
         tuple(ids),
         q_nodes,
-        forward_position(robot, q_nodes),
+        forward_position(robot, q_points),
         start,
         ik,
         clusters=np.array(clusters, dtype=np.int64) if gtsp else None,
@@ -234,6 +271,7 @@ def resolve_nodes(
         candidates=tuple(cands),
         axes=axes,
         constraints=task.order_constraints(shift),
+        process=process,
     )
 
 

@@ -49,10 +49,11 @@ from planner.check import (
     prelude,
 )
 from planner.exceptions import TransferError
-from planner.legs import build_leg, saving_pct
+from planner.legs import build_leg, build_straight_leg, saving_pct
 from planner.matrix.fill import fill_transfer_matrix, lexicographic_ranks
 from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
 from planner.nodes import Nodes, point_ik, resolve_nodes
+from planner.process import standoff_of
 from planner.progress import STAGES, PlanProgress, ProgressModel, StageCosts
 from planner.result import (
     BaselineLeg,
@@ -66,6 +67,7 @@ from planner.result import (
     PairFailure,
     PlanResult,
     PointResult,
+    ProcessInfo,
     RobotInfo,
     SequencerInfo,
     StartInfo,
@@ -310,18 +312,20 @@ def _baselines(
 ) -> Baselines:
     """The baselines (computed in the ``legs`` stage, from the matrix the sequencer saw, never
     polished): the shortest tool path's order, line moves and optimized; and for a ``gtsp``
-    plan the one-configuration-per-point plan. ``minimum_s`` is the plan's own cycle."""
+    plan the one-configuration-per-point plan. ``minimum_s`` is the plan's own cycle. With
+    process moves every baseline makes the same straight moves at its nodes (rest to rest)."""
     closed = task.return_to_start
     legs = leg_pairs(euclid.order, closed)
-    dwell = task.dwell_total_s
+    dwell = task.dwell_total_s + _process_s(nodes, legs)
     line = float(sum(matrix.line_duration_s[i, j] for i, j in legs)) + dwell
     optimized = float(sum(matrix.duration_s[i, j] for i, j in legs)) + dwell
     ids = [nodes.point_id(v) for v in range(nodes.n)]
     conv_order = tuple(ids[i] for i in euclid.order)
     fixed = fixed_pct = None
     if fixed_seq is not None:
-        fixed_s = float(sum(matrix.duration_s[i, j] for i, j in leg_pairs(fixed_seq.order, closed)))
-        fixed_s += dwell
+        fixed_legs = leg_pairs(fixed_seq.order, closed)
+        fixed_s = float(sum(matrix.duration_s[i, j] for i, j in fixed_legs))
+        fixed_s += task.dwell_total_s + _process_s(nodes, fixed_legs)
         fixed = OrderBaseline(tuple(ids[i] for i in fixed_seq.order), _finite_or_none(fixed_s))
         fixed_pct = saving_pct(fixed_s, minimum_s)
     return Baselines(
@@ -416,10 +420,37 @@ def _rounds(
     return seq
 
 
-def _moving(matrix: TransferMatrix, seq: SequenceResult, closed: bool) -> float:
-    """The exact moving time of an order, s (``inf`` if a leg is not exact or failed)."""
-    t = sum(float(matrix.duration_s[i, j]) for i, j in leg_pairs(seq.order, closed))
+def _moving(
+    matrix: TransferMatrix, seq: SequenceResult, closed: bool, nodes: Nodes | None = None
+) -> float:
+    """The exact moving time of an order, s (``inf`` if a leg is not exact or failed), its
+    straight moves included (``nodes`` with process moves)."""
+    legs = leg_pairs(seq.order, closed)
+    t = sum(float(matrix.duration_s[i, j]) for i, j in legs)
+    if nodes is not None:
+        t += _process_s(nodes, legs)
     return t if math.isfinite(t) else math.inf
+
+
+def _process_s(nodes: Nodes, legs: Sequence[tuple[int, int]]) -> float:
+    """The straight moves' time of the transfers ``legs`` (the retract before each, the
+    approach after), s; 0 without process moves."""
+    return 0.0 if nodes.process is None else nodes.process.legs_cost(legs)
+
+
+def _with_process(
+    nodes: Nodes, sequence: Callable[[FloatArray, SequenceResult | None], SequenceResult]
+) -> Callable[[FloatArray, SequenceResult | None], SequenceResult]:
+    """``sequence`` on T_ij plus the straight moves' node costs (retract_i + approach_j):
+    the sequencer and the configuration choice see them beside the transfers."""
+    if nodes.process is None:
+        return sequence
+    extra = nodes.process.pair_cost()
+
+    def with_cost(cost: FloatArray, warm: SequenceResult | None) -> SequenceResult:
+        return sequence(cost + extra, warm)
+
+    return with_cost
 
 
 def _node_mask(n: int, nodes: IntArray | None) -> np.ndarray[Any, np.dtype[np.bool_]]:
@@ -527,7 +558,10 @@ def plan(
         None
         if collision is None
         else collision.matrix_collision(
-            nodes.q, [_point_of(task, nodes, v) for v in range(nodes.n)], nodes.axes
+            nodes.q,
+            [_point_of(task, nodes, v) for v in range(nodes.n)],
+            nodes.axes,
+            None if nodes.process is None else [nodes.process.has_line(v) for v in range(nodes.n)],
         )
     )
     source = _matrix_source(task, robot, nodes, pairs_collision)
@@ -554,13 +588,14 @@ def plan(
         # The failed pairs only for the error: the exact matrix is dense over the nodes.
         return _sequence(task, nodes, cost, lambda: source.matrix().failures, warm)
 
-    seq = _rounds(run, task, sequence, rounds=True)
+    seq = _rounds(run, task, _with_process(nodes, sequence), rounds=True)
 
     # The baselines compare against the plan's own legs' sum: the matrix times of its order.
     with stage("baselines"):
         fixed_seq = None
         if nodes.gtsp:  # the one-configuration-per-point plan, sequenced the same way
-            fixed_seq = _rounds(run, task, _fixed_sequencer(task, nodes, source), rounds=False,
+            fixed = _with_process(nodes, _fixed_sequencer(task, nodes, source))
+            fixed_seq = _rounds(run, task, fixed, rounds=False,
                                 allowed=_node_mask(nodes.n, nodes.fixed))  # fmt: skip
         base = nodes.fixed if nodes.gtsp else None
         # The shortest tool path's order, around the transfers that failed: a leg that cannot
@@ -593,8 +628,8 @@ def plan(
                 len(failed),
                 ", ".join(f"{ids[i]} -> {ids[j]}" for i, j in sorted(failed)),
             )
-        if fixed_seq is not None and _moving(matrix, fixed_seq, closed) < _moving(
-            matrix, seq, closed
+        if fixed_seq is not None and _moving(matrix, fixed_seq, closed, nodes) < _moving(
+            matrix, seq, closed, nodes
         ):  # the search missed the one-per-point plan: never return worse than it
             seq = dataclasses.replace(fixed_seq, method=seq.method, optimal=False)
         legs_ij = leg_pairs(seq.order, closed)
@@ -614,7 +649,7 @@ def plan(
 
     with stage("legs"):
         moving = float(sum(legs_matrix.duration_s[i, j] for i, j in legs_ij))
-        minimum = moving + task.dwell_total_s
+        minimum = moving + _process_s(nodes, legs_ij) + task.dwell_total_s
         baselines = _baselines(task, nodes, matrix, minimum, seq.order, euclid, fixed_seq)
         point_ids = tuple(nodes.point_id(v) for v in range(nodes.n))
         shift = 1 if task.start_kind == "q" else 0
@@ -623,17 +658,86 @@ def plan(
             k = nodes.cluster_of(v) - shift
             return k if k >= 0 else None
 
-        legs = tuple(
-            build_leg(robot, legs_matrix, point_ids, i, j, opts, collision,
-                      (point_of(i), point_of(j)))
-            for i, j in legs_ij
-        )  # fmt: skip
+        legs = _legs(task, robot, nodes, legs_matrix, legs_ij, point_ids, point_of, collision)
     timings["total"] = time.perf_counter() - t_total
 
     info = None if collision is None else _collision_info(collision, legs)
     result = _result(task, robot, nodes, source, matrix, seq, baselines, legs, timings, info)
     model.finish()
     return result
+
+
+def _legs(
+    task: Task,
+    robot: Robot,
+    nodes: Nodes,
+    matrix: TransferMatrix,
+    legs_ij: Sequence[tuple[int, int]],
+    point_ids: Sequence[str],
+    point_of: Callable[[int], int | None],
+    collision: TaskCollision | None,
+) -> tuple[Leg, ...]:
+    """Every motion of the order in time order, re-timed and verified: each transfer, and
+    with process moves the retract before it and the approach after it
+    (:mod:`planner.process`). A transfer between standoffs keeps the margin everywhere; a
+    straight move may touch its point's object with the tool within the standoff."""
+    opts, proc = task.options, nodes.process
+    if proc is None:
+        return tuple(
+            build_leg(robot, matrix, point_ids, i, j, opts, collision, (point_of(i), point_of(j)))
+            for i, j in legs_ij
+        )
+    ids = [standoff_of(point_ids[v]) if proc.has_line(v) else point_ids[v] for v in range(nodes.n)]
+    out: list[Leg] = []
+    for i, j in legs_ij:
+        pi, pj = proc.paths[i], proc.paths[j]
+        if pi is not None:
+            out.append(
+                build_straight_leg(
+                    robot,
+                    pi.reversed(),
+                    "retract",
+                    (point_ids[i], ids[i]),
+                    opts,
+                    collision,
+                    (point_of(i), None),
+                    proc.standoff_m,
+                )
+            )
+        ends = (None if pi is not None else point_of(i), None if pj is not None else point_of(j))
+        out.append(build_leg(robot, matrix, ids, i, j, opts, collision, ends))
+        if pj is not None:
+            out.append(
+                build_straight_leg(
+                    robot,
+                    pj,
+                    "approach",
+                    (ids[j], point_ids[j]),
+                    opts,
+                    collision,
+                    (None, point_of(j)),
+                    proc.standoff_m,
+                )
+            )
+    return tuple(out)  # fmt: skip
+
+
+def _process_info(task: Task, nodes: Nodes, legs: Sequence[Leg]) -> ProcessInfo | None:
+    """The result's ``process`` section (``None`` without process moves)."""
+    if nodes.process is None:
+        return None
+    app = float(sum(leg.duration_s for leg in legs if leg.kind == "approach"))
+    ret = float(sum(leg.duration_s for leg in legs if leg.kind == "retract"))
+    stops = float(sum(leg.duration_s for leg in legs)) + task.dwell_total_s
+    return ProcessInfo(
+        standoff_m=nodes.process.standoff_m,
+        stop_at_standoff=task.options.process.stop_at_standoff,
+        cycle_with_stops_s=stops,
+        cycle_joined_s=None,
+        approach_total_s=app,
+        retract_total_s=ret,
+        n_straight=sum(1 for leg in legs if leg.straight),
+    )
 
 
 def _collision_info(collision: TaskCollision, legs: Sequence[Leg]) -> CollisionInfo:
@@ -718,7 +822,7 @@ def _result(
     collision: CollisionInfo | None = None,
 ) -> PlanResult:
     """Assemble the result of the stages."""
-    ids, q, pos = nodes.ids, nodes.q, nodes.positions
+    ids, q, pos = nodes.ids, nodes.q_point, nodes.positions
     lazy = isinstance(source, LazyMatrix)
     dense = not lazy or task.options.dense_matrix
     shift = 1 if task.start_kind == "q" else 0
@@ -800,6 +904,7 @@ def _result(
         timings_s=timings,
         options=task.options,
         collision=collision,
+        process=_process_info(task, nodes, legs),
     )
 
 

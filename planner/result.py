@@ -32,6 +32,7 @@ __all__ = [
     "PlanResult",
     "PointIK",
     "PointResult",
+    "ProcessInfo",
     "RobotInfo",
     "SampledTrajectory",
     "SequencerInfo",
@@ -158,14 +159,20 @@ class SampledTrajectory(Document):
         return cls.from_dict(smp.as_dict())
 
 
+LEG_KINDS = ("retract", "transfer", "approach")
+"""``Leg.kind``: a straight move from a point back to its standoff, a transfer (between
+standoffs, or between points without process moves), a straight move from a standoff to its
+point."""
+
+
 @dataclass(frozen=True, slots=True)
 class Leg(Document):
-    """One leg of the plan: a verified, re-timed transfer between two nodes.
+    """One leg of the plan: a verified, re-timed motion between two nodes.
 
     Attributes
     ----------
     from_id, to_id
-        Node ids (keys ``from`` and ``to``).
+        Node ids (keys ``from`` and ``to``); a standoff is ``"<point id>@standoff"``.
     q_from, q_to
         (n_dof,) end configurations, rad.
     duration_s
@@ -195,6 +202,13 @@ class Leg(Document):
         Its two bodies (link names, ``"tool"``, cell object names).
     collisions
         The body pairs that break the margin on this leg (empty when it keeps it).
+    kind
+        ``"transfer"``, or a straight move along a point's axis: ``"retract"`` (point to
+        standoff), ``"approach"`` (standoff to point); its path (``params``, ``n_via``) is the
+        cubic spline through its IK waypoints (the knots), see
+        :mod:`planner.timing.straight`.
+    tool_speed_m_s
+        A straight move timed under a tool speed limit (``options.process``), m/s.
     """
 
     from_id: str = field(metadata=json_key("from"))
@@ -214,6 +228,17 @@ class Leg(Document):
     min_clearance_m: float | None = field(default=None, metadata=OMIT_NONE)
     closest_pair: tuple[str, ...] | None = field(default=None, metadata=OMIT_NONE)
     collisions: tuple[tuple[str, ...], ...] | None = field(default=None, metadata=OMIT_NONE)
+    kind: str = "transfer"
+    tool_speed_m_s: float | None = field(default=None, metadata=OMIT_NONE)
+
+    def __post_init__(self) -> None:
+        if self.kind not in LEG_KINDS:
+            raise _bad("legs[].kind", f"must be one of {', '.join(LEG_KINDS)}", self.kind)
+
+    @property
+    def straight(self) -> bool:
+        """Whether the leg is a straight move (approach or retract)."""
+        return self.kind != "transfer"
 
     def path(self) -> HermitePath | None:
         """The leg's joint path from its Hermite parameters, in the computed direction
@@ -282,6 +307,36 @@ class CollisionInfo(Document):
     min_clearance_m: float | None
     closest_pair: tuple[str, ...] | None
     verification_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class ProcessInfo(Document):
+    """The process moves of a plan (``options.process``, :mod:`planner.process`).
+
+    Attributes
+    ----------
+    standoff_m
+        The standoff the straight moves start and end at, m.
+    stop_at_standoff
+        The option: rest at the standoffs (true) or join retract, transfer and approach.
+    cycle_with_stops_s
+        The cycle with a stop at every standoff (rest-to-rest straight moves and transfers), s.
+    cycle_joined_s
+        The cycle with the moves joined at the standoffs, s (``None`` when not computed:
+        ``stop_at_standoff``, or no join was faster and verified).
+    approach_total_s, retract_total_s
+        The straight moves' share of the plan's cycle, s.
+    n_straight
+        Straight moves in ``legs``.
+    """
+
+    standoff_m: float
+    stop_at_standoff: bool
+    cycle_with_stops_s: float
+    cycle_joined_s: float | None
+    approach_total_s: float
+    retract_total_s: float
+    n_straight: int
 
 
 @dataclass(frozen=True, slots=True)
@@ -483,7 +538,8 @@ class PlanResult(Document):
         True when every leg's trajectory passed the verification against the limits and, for a
         task with a ``cell``, keeps the clearance margin (``collision``).
     legs
-        The legs, in order.
+        Every motion in time order: the transfers of the order and, with process moves, each
+        point's ``approach`` before and ``retract`` after its dwell (``Leg.kind``).
     nodes
         Node ids: the points in input order, preceded by ``"start"`` when the start is a
         separate configuration. ``matrix_s`` rows and columns follow them.
@@ -513,6 +569,8 @@ class PlanResult(Document):
         A task with a ``cell``: the clearance checks and the legs in collision.
     dwell_total_s
         The process time of the cycle: the sum of the points' dwells, s.
+    process
+        The process moves (approach and retract along the axes; absent without them).
     """
 
     name: str
@@ -539,6 +597,7 @@ class PlanResult(Document):
     options: PlanOptions
     collision: CollisionInfo | None = field(default=None, metadata=OMIT_NONE)
     dwell_total_s: float | None = field(default=None, metadata=OMIT_NONE)
+    process: ProcessInfo | None = field(default=None, metadata=OMIT_NONE)
 
     def dwell_of(self, point_id: str) -> float:
         """The process time at a task point, s (``points[k].dwell_s``, else ``dwell_s``);
@@ -575,8 +634,9 @@ class PlanResult(Document):
             if pid not in known:
                 raise _bad(f"order[{i}]", "is neither a node nor the start", pid)
         n_legs = len(self.order) - 1 + (1 if self.return_to_start and len(self.order) > 1 else 0)
-        if len(self.legs) != n_legs:
-            raise _bad("legs", f"must have {n_legs} legs for this order", len(self.legs))
+        n_transfers = sum(1 for leg in self.legs if leg.kind == "transfer")
+        if n_transfers != n_legs:
+            raise _bad("legs", f"must have {n_legs} transfers for this order", n_transfers)
 
     def summary(self) -> str:
         """A few lines for a terminal: cycle times, savings, stage timings."""
@@ -608,6 +668,15 @@ class PlanResult(Document):
             + ", ".join(f"{k} {v:.2f} s" for k, v in self.timings_s.items() if k != "total")
             + f" (total {self.timings_s.get('total', 0.0):.2f} s)",
         ]
+        pr = self.process
+        if pr is not None:
+            joined = "n/a" if pr.cycle_joined_s is None else f"{pr.cycle_joined_s:.3f} s"
+            lines.append(
+                f"  process moves: {pr.standoff_m * 1e3:g} mm standoff, {pr.n_straight} straight "
+                f"moves (approach {pr.approach_total_s:.3f} s, retract "
+                f"{pr.retract_total_s:.3f} s); cycle with stops {pr.cycle_with_stops_s:.3f} s, "
+                f"joined {joined}"
+            )
         if self.matrix.failures:
             lines.append(f"  {len(self.matrix.failures)} pair(s) failed (see matrix.failures)")
         c = self.collision

@@ -60,6 +60,7 @@ LAYERS: dict[str, int] = {
     "result": 5,
     "legs": 5,
     "collision": 5,
+    "process": 5,
     "examples": 5,
     "outputs": 6,
 }
@@ -79,6 +80,7 @@ GROUPS = {
             "result",
             "legs",
             "collision",
+            "process",
             "examples",
         ),
         "pipeline",

@@ -1,0 +1,191 @@
+"""Process moves of axis points: the approach from the standoff, the dwell, the retract.
+
+With ``options.process.standoff_m`` > 0 (default 0.02 m for a task with a ``cell``, 0 without
+one) a visit to a point with an ``axis`` is: the approach along the axis from its standoff
+``p - d a`` to the point (a straight tool line, :func:`planner.timing.straight.follow_line`),
+the dwell, then the retract back to the standoff (the same line in the other direction, timed
+on its own: under gravity it is not the approach's time). The transfers run between standoffs.
+Position-only points (3-axis arms) and a separate start configuration get no straight moves.
+
+:func:`process_candidates` (in the ``ik`` stage) follows the line of every candidate
+configuration of every axis point and drops those that cannot follow it (singular, joint
+limits, off the line) or that collide on it (with a cell: the standoff configuration keeps the
+margin against everything, the line's waypoints too except the tool against the point's own
+``on`` object); a point with no candidate left is refused (:class:`~planner.exceptions.IKError`
+naming it). :class:`ProcessMoves` holds every node's point configuration, approach path and
+times; :meth:`ProcessMoves.pair_cost` is the node cost the sequencer sees beside the transfers
+(``retract_i + approach_j`` on every pair i -> j): a candidate whose straight moves are slow
+loses.
+
+The node times are the compiled TOPP-RA pass's (:func:`~planner.timing.straight.
+straight_duration`); the legs re-time the chosen ones with toppra and verify them
+(:mod:`planner.legs`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from planner.exceptions import IKError
+from planner.timing.straight import follow_line, straight_duration
+from planner.types import FloatArray
+
+if TYPE_CHECKING:
+    from planner.candidates import PointCandidates
+    from planner.collision import TaskCollision
+    from planner.kinematics.robot import Robot
+    from planner.options import ProcessOptions
+    from planner.task import Task
+    from planner.timing.path import HermitePath
+
+__all__ = ["STANDOFF_SUFFIX", "CandidateLines", "ProcessMoves", "process_candidates",
+           "standoff_of"]  # fmt: skip
+
+STANDOFF_SUFFIX = "@standoff"
+"""A standoff's id in the legs: the point's id and this suffix."""
+
+
+def standoff_of(point_id: str) -> str:
+    """The id of a point's standoff in the legs (``"h0@standoff"``)."""
+    return point_id + STANDOFF_SUFFIX
+
+
+@dataclass(frozen=True, eq=False)
+class CandidateLines:
+    """The straight moves of one point's candidates (:func:`process_candidates`).
+
+    Attributes
+    ----------
+    paths
+        (c,) each candidate's approach path, standoff (s = 0) to point (s = 1); ``None`` for a
+        point without straight moves.
+    approach_s, retract_s
+        (c,) their rest-to-rest times, s.
+    """
+
+    paths: tuple[HermitePath | None, ...]
+    approach_s: FloatArray
+    retract_s: FloatArray
+
+
+@dataclass(frozen=True, eq=False)
+class ProcessMoves:
+    """The straight moves of every node of a plan.
+
+    Attributes
+    ----------
+    standoff_m
+        The standoff, m.
+    q_point
+        (n, n_dof) every node's configuration at its point (the node's own ``q`` is its
+        standoff's where it has straight moves), rad.
+    paths
+        (n,) every node's approach path (``None``: no straight moves, e.g. a start
+        configuration or a position-only point).
+    approach_s, retract_s
+        (n,) their times, s (0 without straight moves).
+    """
+
+    standoff_m: float
+    q_point: FloatArray
+    paths: tuple[HermitePath | None, ...]
+    approach_s: FloatArray
+    retract_s: FloatArray
+
+    def has_line(self, v: int) -> bool:
+        """Whether node ``v`` has straight moves."""
+        return self.paths[v] is not None
+
+    def pair_cost(self) -> FloatArray:
+        """(n, n) the process time of a transfer i -> j: the retract at i and the approach at
+        j, s (added to T_ij for the sequencer)."""
+        return np.asarray(self.retract_s[:, None] + self.approach_s[None, :], dtype=float)
+
+    def legs_cost(self, legs: Sequence[tuple[int, int]]) -> float:
+        """The process time of the transfers ``legs``, s."""
+        return float(sum(self.retract_s[i] + self.approach_s[j] for i, j in legs))
+
+
+def process_candidates(
+    task: Task,
+    robot: Robot,
+    cands: Sequence[PointCandidates],
+    collision: TaskCollision | None,
+    standoff_m: float,
+) -> tuple[list[PointCandidates], list[CandidateLines]]:
+    """Follow every axis point candidate's tool line (see the module docstring); the
+    candidates that can, and their lines.
+
+    Raises
+    ------
+    IKError
+        Points none of whose candidates can follow the line or keep the margin along it: all
+        of them in one error (``field`` the first one's ``points[k].position``, ``value``
+        their ids).
+    """
+    from planner.collision import subset_candidates
+
+    opts: ProcessOptions = task.options.process
+    timing = task.options.transfer.timing
+    axis_tool = task.options.tool.approach_axis
+    out_c: list[PointCandidates] = []
+    out_l: list[CandidateLines] = []
+    bad: list[tuple[int, str]] = []
+    for k, c in enumerate(cands):
+        point = task.points[k]
+        if point.axis is None:
+            out_c.append(c)
+            out_l.append(CandidateLines((None,) * c.n, np.zeros(c.n), np.zeros(c.n)))
+            continue
+        paths: list[HermitePath] = []
+        ta: list[float] = []
+        tr: list[float] = []
+        keep: list[int] = []
+        why = "the straight line cannot be followed (singular, joint limits or off the line)"
+        for i in range(c.n):
+            line = follow_line(robot, c.q[i], standoff_m, axis_tool)
+            if line is None:
+                continue
+            if collision is not None:
+                (at_standoff,) = collision.collisions(line.q_standoff, None)
+                on_line = collision.collisions(line.waypoints, k)
+                if at_standoff or any(on_line):
+                    hit = at_standoff or next(b for b in on_line if b)
+                    why = "collides on its straight line: " + ", ".join(
+                        f"{a}/{b} at {d * 1e3:.1f} mm" for a, b, d in hit[:3]
+                    )
+                    continue
+            a = straight_duration(robot, line.path, timing, opts.approach_speed_m_s)
+            r = straight_duration(robot, line.path.reversed(), timing, opts.retract_speed_m_s)
+            if not (math.isfinite(a) and math.isfinite(r)):
+                why = "its straight moves cannot be timed within the limits"
+                continue
+            keep.append(i)
+            paths.append(line.path)
+            ta.append(a)
+            tr.append(r)
+        if not keep:
+            bad.append((k, f"in all {c.n} configuration(s): {why}"))
+            out_c.append(c)
+            out_l.append(CandidateLines((None,) * c.n, np.zeros(c.n), np.zeros(c.n)))
+            continue
+        idx = np.asarray(keep, dtype=np.int64)
+        out_c.append(c if len(keep) == c.n else subset_candidates(c, idx))
+        out_l.append(CandidateLines(tuple(paths), np.asarray(ta), np.asarray(tr)))
+    if bad:
+        listing = "; ".join(f"{task.points[k].id!r} (index {k}) {why}" for k, why in bad)
+        k0 = bad[0][0]
+        raise IKError(
+            f"{len(bad)} of {task.n_points} task points cannot be approached along their axis "
+            f"from a {standoff_m * 1e3:g} mm standoff (options.process.standoff_m): "
+            f"{listing}"[:2000],
+            field=f"points[{k0}].position",
+            index=k0,
+            value=[task.points[k].id for k, _ in bad],
+        )
+    return out_c, out_l
