@@ -113,7 +113,7 @@ class StraightLine:
     @property
     def q_standoff(self) -> FloatArray:
         """(n_dof,) the configuration at the standoff, rad."""
-        return self.waypoints[0]
+        return np.asarray(self.waypoints[0], dtype=float)
 
 
 def _rotation_error(r_target: FloatArray, r: FloatArray) -> FloatArray:

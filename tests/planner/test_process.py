@@ -1,0 +1,266 @@
+"""Process moves: the straight tool lines (:mod:`planner.timing.straight`), the standoff nodes
+(:mod:`planner.process`) and their legs in the plan (kinds, timing, verification, result)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from planner import plan
+from planner.examples import cell_panel_task, example_task
+from planner.exceptions import IKError, TaskError
+from planner.kinematics.chain import Kinematics
+from planner.kinematics.robot import load_builtin_robot
+from planner.legs import leg_trajectory
+from planner.options import PlanOptions, ProcessOptions
+from planner.result import PlanResult
+from planner.timing.path import HermitePath
+from planner.timing.straight import (
+    follow_line,
+    line_deviation,
+    straight_duration,
+    time_straight,
+)
+from planner.timing.timer import time_path
+
+Q_UR5 = np.array([0.3, -1.2, 1.5, -1.9, -1.57, 0.4])
+
+
+def _small_cell(n: int = 4, **process: Any) -> dict[str, Any]:
+    """The ur5-cell example with n holes, a coarse spin and a short GA (a quick plan)."""
+    doc = cell_panel_task(n)
+    doc["options"] = {
+        "sequencer": {"seed": 0, "generations": 30, "no_improvement_generations": 10},
+        "ik": {"spin_step_deg": 120.0},
+        "transfer": {"polish_evaluations": 0},
+    }
+    if process:
+        doc["options"]["process"] = process
+    return doc
+
+
+@pytest.fixture(scope="module")
+def ur5():  # type: ignore[no-untyped-def]
+    return load_builtin_robot("ur5")
+
+
+@pytest.fixture(scope="module")
+def cell_plan() -> tuple[dict[str, Any], PlanResult]:
+    doc = _small_cell()
+    return doc, plan(doc)
+
+
+# ---- options ---------------------------------------------------------------------------------
+
+
+def test_process_options_defaults_and_validation() -> None:
+    """standoff_m defaults to 0.02 m with a cell, 0 without; bad values name their field."""
+    p = PlanOptions.from_dict(None).process
+    assert p == ProcessOptions() and p.standoff(True) == 0.02 and p.standoff(False) == 0.0
+    assert PlanOptions.from_dict({"process": {"standoff_m": 0}}).process.standoff(True) == 0.0
+    for bad, where in (
+        ({"standoff_m": -0.01}, "options.process.standoff_m"),
+        ({"standoff_m": float("nan")}, "options.process.standoff_m"),
+        ({"approach_speed_m_s": 0.0}, "options.process.approach_speed_m_s"),
+        ({"retract_speed_m_s": "fast"}, "options.process.retract_speed_m_s"),
+        ({"stop_at_standoff": 1}, "options.process.stop_at_standoff"),
+    ):
+        with pytest.raises(TaskError) as e:
+            PlanOptions.from_dict({"process": bad})
+        assert e.value.field == where, bad
+    with pytest.raises(TaskError, match="did you mean 'standoff_m'"):
+        PlanOptions.from_dict({"process": {"standof_m": 0.02}})
+
+
+def test_rest_option_model_has_process() -> None:
+    """The REST option models are generated from the dataclasses: process is one of them."""
+    from app.schemas.planning import OptionsIn
+
+    m = OptionsIn.model_validate({"process": {"standoff_m": 0.03, "stop_at_standoff": True}})
+    assert m.process.standoff_m == 0.03  # type: ignore[attr-defined]
+    with pytest.raises(Exception, match="standof_m"):
+        OptionsIn.model_validate({"process": {"standof_m": 0.03}})
+
+
+# ---- the straight line -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("standoff", [0.02, 0.1])
+def test_followed_line_stays_on_the_axis(ur5, standoff: float) -> None:  # type: ignore[no-untyped-def]
+    """The path starts at the standoff p - d a (1e-9 m, orientation 1e-9 rad) and ends at the
+    point's own configuration exactly; densely resampled (2000 points) its tool stays within
+    0.1 mm of the axis line and 0.01 deg of the orientation; the joint-space line between
+    the same ends does not (more than 0.1 mm off), so the check has teeth."""
+    kin = Kinematics(ur5)
+    r0, p0 = kin.frame(Q_UR5)
+    axis = r0[:, 2]
+    line = follow_line(ur5, Q_UR5, standoff)
+    assert line is not None
+    assert np.array_equal(line.path(1.0), Q_UR5) or np.allclose(line.path(1.0), Q_UR5, atol=1e-15)
+    rs, ps = kin.frame(line.path(0.0))
+    assert np.linalg.norm(ps - (p0 - standoff * axis)) < 1e-9
+    assert np.allclose(rs, r0, atol=1e-9)
+    dev, ang = line_deviation(ur5, line.path, p0, axis, r0, samples=2000)
+    assert dev <= 1e-4 and ang <= 0.01
+    joint_line = HermitePath(line.q_standoff, Q_UR5)
+    dev_j, _ = line_deviation(ur5, joint_line, p0, axis, r0, samples=2000)
+    assert dev_j > 1e-4
+    # the sampled positions run monotonically from the standoff to the point
+    s = np.linspace(0, 1, 200)
+    along = np.array([(kin.position(q) - p0) @ axis for q in line.path(s)])
+    assert along[0] == pytest.approx(-standoff, abs=1e-9) and along[-1] == pytest.approx(0.0)
+    assert np.all(np.diff(along) > 0)
+
+
+def test_line_beyond_reach_is_not_followed(ur5) -> None:  # type: ignore[no-untyped-def]
+    """A line that would leave the workspace (0.5 m back from a stretched arm) is None."""
+    q = np.array([0.0, -0.05, 0.05, 0.0, 0.0, 0.0])  # nearly straight: singular
+    assert follow_line(ur5, q, 0.5, (1.0, 0.0, 0.0)) is None
+
+
+def test_retract_is_timed_on_the_reversed_path(ur5) -> None:  # type: ignore[no-untyped-def]
+    """The retract runs from the point to the standoff and is timed on its own path (the same
+    time as time_path of the reversed path, 1e-9 s); the compiled node time agrees with
+    toppra's to 1e-6 relative; both are verified."""
+    line = follow_line(ur5, Q_UR5, 0.05)
+    assert line is not None
+    app = time_straight(ur5, line.path)
+    ret = time_straight(ur5, line.path.reversed())
+    assert app.ok and ret.ok and app.verification.ok and ret.verification.ok  # type: ignore[union-attr]
+    tr = ret.trajectory
+    assert tr is not None
+    smp = tr.sample(1e-3)
+    assert np.allclose(smp.q[0], Q_UR5, atol=1e-12)
+    assert np.allclose(smp.q[-1], line.q_standoff, atol=1e-12)
+    assert ret.duration_s == pytest.approx(
+        time_path(ur5, line.path.reversed()).duration_s, abs=1e-9
+    )
+    for path, res in ((line.path, app), (line.path.reversed(), ret)):
+        assert straight_duration(ur5, path) == pytest.approx(res.duration_s, rel=1e-6)
+
+
+def test_tool_speed_limit(ur5) -> None:  # type: ignore[no-untyped-def]
+    """With a 0.05 m/s limit the sampled tool speed stays within 0.05 m/s (+0.5 %) and the 2 cm
+    approach takes at least 0.4 s; without it the tool is faster than 0.05 m/s."""
+    line = follow_line(ur5, Q_UR5, 0.02)
+    assert line is not None
+    kin = Kinematics(ur5)
+    for limit in (0.05, None):
+        res = time_straight(ur5, line.path, speed_m_s=limit)
+        assert res.trajectory is not None
+        smp = res.trajectory.sample(1e-3)
+        speed = []
+        for q, qd in zip(smp.q, smp.qd, strict=True):
+            _, j6 = kin.jacobian(q)
+            speed.append(float(np.linalg.norm(np.asarray(j6)[:3] @ qd)))
+        if limit is not None:
+            assert max(speed) <= limit * 1.005
+            assert res.duration_s >= 0.02 / limit
+        else:
+            assert max(speed) > 0.05
+
+
+# ---- the plan --------------------------------------------------------------------------------
+
+
+def test_cell_plan_visits_every_hole_along_its_axis(cell_plan) -> None:  # type: ignore[no-untyped-def]
+    """Legs in time order retract / transfer / approach; every approach ends at its hole (FK
+    1e-6 m) and every straight leg, re-timed from the result and sampled at 1 ms, keeps its
+    tool within 0.1 mm of the hole's axis line; the cycle is the sum of the legs plus the
+    dwells (1e-9 s); every leg is verified (limits and clearance)."""
+    doc, result = cell_plan
+    ur5 = load_builtin_robot("ur5", tool_offset=doc["robot"]["tool_offset"])
+    kin = Kinematics(ur5)
+    kinds = [leg.kind for leg in result.legs]
+    n = len(result.order)
+    # the start is a point: the cycle begins with its retract, and returns (closed tour)
+    assert kinds == ["retract", "transfer", "approach"] * n
+    assert result.process is not None and result.process.n_straight == 2 * n
+    points = {p["id"]: p for p in doc["points"]}
+    for k, leg in enumerate(result.legs):
+        assert leg.verification is not None and leg.verification.ok
+        assert not leg.collisions and leg.min_clearance_m is not None
+        if leg.kind == "transfer":
+            assert leg.from_id.endswith("@standoff") and leg.to_id.endswith("@standoff")
+            continue
+        pid = leg.to_id if leg.kind == "approach" else leg.from_id
+        hole = np.asarray(points[pid]["position"], dtype=float)
+        q_hole = leg.q_to if leg.kind == "approach" else leg.q_from
+        r, p = kin.frame(np.asarray(q_hole))
+        assert np.linalg.norm(p - hole) < 1e-6
+        axis = r[:, 2]
+        traj = leg_trajectory(ur5, result, k)
+        assert traj is not None and traj.duration_s == pytest.approx(leg.duration_s, abs=1e-12)
+        for q in traj.sample(1e-3).q:
+            d = kin.position(q) - hole
+            assert np.linalg.norm(d - axis * (axis @ d)) <= 1e-4
+            assert -0.02 - 1e-4 <= axis @ d <= 1e-6
+    moving = sum(leg.duration_s for leg in result.legs)
+    assert result.cycle_time_s == pytest.approx(moving + result.total_dwell_s, abs=1e-9)
+    straight = sum(leg.duration_s for leg in result.legs if leg.kind != "transfer")
+    assert straight == pytest.approx(
+        result.process.approach_total_s + result.process.retract_total_s, abs=1e-12
+    )
+    assert straight > 0.02 * n  # a cycle missing the straight moves would fail
+    assert result.verified
+    assert result.baselines.minimum_time.cycle_time_s == pytest.approx(
+        result.cycle_time_s, rel=1e-5
+    )
+
+
+def test_cell_plan_result_round_trips(cell_plan) -> None:  # type: ignore[no-untyped-def]
+    """The result document keeps kinds, speeds and the process section."""
+    _, result = cell_plan
+    again = PlanResult.from_dict(result.as_dict())
+    assert again == result or again.as_dict() == result.as_dict()
+    assert [leg["kind"] for leg in result.as_dict()["legs"]][:3] == [
+        "retract",
+        "transfer",
+        "approach",
+    ]
+    assert "process moves" in result.summary()
+
+
+def test_cell_plan_is_deterministic(cell_plan) -> None:  # type: ignore[no-untyped-def]
+    """The same task plans the same: order, legs' ends and cycle (1e-12 s)."""
+    doc, result = cell_plan
+    again = plan(doc)
+    assert again.order == result.order
+    assert [(leg.kind, leg.q_from, leg.q_to) for leg in again.legs] == [
+        (leg.kind, leg.q_from, leg.q_to) for leg in result.legs
+    ]
+    assert again.cycle_time_s == pytest.approx(result.cycle_time_s, abs=1e-12)
+
+
+def test_standoff_zero_has_no_process_moves() -> None:
+    """standoff_m 0 on a cell task: transfers only, point to point, no process section."""
+    result = plan(_small_cell(standoff_m=0.0))
+    assert result.process is None and "process" not in result.as_dict()
+    assert all(leg.kind == "transfer" and "@" not in leg.from_id for leg in result.legs)
+
+
+def test_position_only_points_get_no_straight_moves() -> None:
+    """A 3-axis arm's position points get no straight moves, even with a standoff asked for:
+    the plan is the plan without the option (the same cycle, 1e-12 s)."""
+    doc = example_task("plate")
+    doc["points"] = doc["points"][:4]
+    base = plan(doc)
+    doc["options"] = {**doc.get("options", {}), "process": {"standoff_m": 0.02}}
+    with_opt = plan(doc)
+    assert with_opt.process is None
+    assert with_opt.cycle_time_s == pytest.approx(base.cycle_time_s, abs=1e-12)
+    assert with_opt.order == base.order
+
+
+def test_unfollowable_lines_refuse_the_point() -> None:
+    """A standoff no candidate can back out to (0.5 m: beyond the arm's reach for the holes)
+    is refused with an IKError naming the points."""
+    doc = _small_cell(2, standoff_m=0.5)
+    with pytest.raises((IKError, TaskError)) as e:
+        plan(doc)
+    assert "options.process.standoff_m" in e.value.message or "standoff" in e.value.message
+    assert e.value.field is not None and e.value.field.startswith("points[")
+    assert math.isfinite(len(e.value.message))
