@@ -147,7 +147,8 @@ def test_start_in_collision_is_refused() -> None:
 
 def test_cell_plan_reports_clearance_that_agrees_with_a_dense_check(cell_plan) -> None:  # type: ignore[no-untyped-def]
     """Every leg's min_clearance_m agrees within 1 mm with an independent dense check
-    (clearance at 1e-4 s steps, with the same contact rule), and verified means limits and
+    (clearance at 1e-4 s steps, with the same contact rule: a standoff has no contact, a
+    straight move's contact radius is the standoff), and verified means limits and
     clearance."""
     task, result = cell_plan
     tc = task_collision(task, load_builtin_robot("ur5", **_load(task)))
@@ -163,9 +164,15 @@ def test_cell_plan_reports_clearance_that_agrees_with_a_dense_check(cell_plan) -
         allow = []
         from planner.cell.clearance import Allowance
 
+        radius = tc.contact_radius
+        if leg.kind != "transfer":
+            assert result.process is not None
+            radius = result.process.standoff_m + 1e-4
         for pid, at_end in ((leg.from_id, False), (leg.to_id, True)):
+            if pid not in ids:  # a standoff: no contact
+                continue
             kk = ids.index(pid)
-            near = np.linalg.norm(tcp - tc.point_position(kk), axis=1) <= tc.contact_radius
+            near = np.linalg.norm(tcp - tc.point_position(kk), axis=1) <= radius
             seq = near[::-1] if at_end else near
             run = int(np.argmin(seq)) if not seq.all() else len(seq)
             if run:
