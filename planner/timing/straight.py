@@ -274,18 +274,30 @@ def tool_speed_cap(robot: Robot, path: HermitePath, s: FloatArray, v_max: float)
 
 class ToolSpeedTimer(PathTimer):
     """A :class:`~planner.timing.timer.PathTimer` whose stage rows also bound the tool speed:
-    ``x <= (v_max / |dp/ds|)^2`` at every gridpoint, beside the joint velocity bounds (the
-    rows of :func:`~planner.timing.timer.time_path`'s toppra problem come from
-    :meth:`discretize`)."""
+    ``x <= (v_max / |dp/ds|)^2`` at every gridpoint of the parameter ranges ``limits``
+    (``(s_lo, s_hi, v_max)``, m/s), beside the joint velocity bounds (the rows of
+    :func:`~planner.timing.timer.time_path`'s toppra problem come from :meth:`discretize`)."""
 
-    def __init__(self, robot: Robot, n_via: int, params: TimingParams | None, v_max: float) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        n_via: int,
+        params: TimingParams | None,
+        limits: Sequence[tuple[float, float, float]],
+    ) -> None:
         super().__init__(robot, n_via, params)
-        self.v_max = float(v_max)
+        self.limits = tuple((float(a), float(b), float(v)) for a, b, v in limits)
 
     def discretize(self, path: HermitePath, *, one_sided: bool = False) -> _Discretized:
         disc = super().discretize(path, one_sided=one_sided)
-        cap = tool_speed_cap(self.robot, path, self.gridpoints, self.v_max)
-        return dataclasses.replace(disc, x_max=np.minimum(disc.x_max, cap))
+        x_max = disc.x_max.copy()
+        g = self.gridpoints
+        for lo, hi, v in self.limits:
+            idx = np.flatnonzero((g >= lo - 1e-12) & (g <= hi + 1e-12))
+            if idx.size:
+                cap = tool_speed_cap(self.robot, path, g[idx], v)
+                x_max[idx] = np.minimum(x_max[idx], cap)
+        return dataclasses.replace(disc, x_max=x_max)
 
     def time(self, path: HermitePath) -> float:
         return self.solve(path)[0]
@@ -302,7 +314,11 @@ def time_straight(
     """Time a straight move's ``path`` rest to rest (:func:`~planner.timing.timer.time_path`),
     the tool speed within ``speed_m_s`` when given (m/s)."""
     params = params or TimingParams()
-    timer = None if speed_m_s is None else ToolSpeedTimer(robot, path.n_via, params, speed_m_s)
+    timer = (
+        None
+        if speed_m_s is None
+        else ToolSpeedTimer(robot, path.n_via, params, [(0.0, 1.0, speed_m_s)])
+    )
     return time_path(robot, path, params, timer=timer, verify=verify)
 
 
@@ -319,7 +335,7 @@ def straight_duration(
     timer = (
         PathTimer(robot, path.n_via, params)
         if speed_m_s is None
-        else ToolSpeedTimer(robot, path.n_via, params, speed_m_s)
+        else ToolSpeedTimer(robot, path.n_via, params, [(0.0, 1.0, speed_m_s)])
     )
     if timer.check_positions(path) > 0.0:
         return math.inf
