@@ -12,12 +12,14 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from planner.exceptions import PlannerError, TransferError
 from planner.result import Leg, LegUsage, PlanResult, SampledTrajectory
+from planner.timing.joined import join_paths, joined_duration, split_trajectory, time_joined
+from planner.timing.path import HermitePath
 from planner.timing.straight import LINE_TOLERANCE_M, time_straight
 from planner.timing.timer import (
     TimingParams,
@@ -35,9 +37,20 @@ if TYPE_CHECKING:
     from planner.kinematics.robot import Robot
     from planner.matrix.fill import TransferMatrix
     from planner.options import PlanOptions
-    from planner.timing.path import HermitePath
 
-__all__ = ["build_leg", "build_straight_leg", "leg_trajectory", "retime_leg", "saving_pct"]
+__all__ = [
+    "build_leg",
+    "build_straight_leg",
+    "join_legs",
+    "leg_trajectory",
+    "retime_leg",
+    "saving_pct",
+]
+
+JOIN_STRETCHES = (0.125, 0.25, 0.5, 1.0)
+"""The lengths (times the transfer's own) tried for a joined transfer's end tangents turned
+along the straight moves (:func:`planner.timing.joined.join_paths`); the fastest by the
+compiled pass is timed with toppra."""
 
 logger = logging.getLogger(__name__)
 
@@ -210,6 +223,96 @@ def build_straight_leg(
     )
 
 
+def _joined_path(legs: Sequence[Leg], stretch: float = 1.0) -> Any:
+    paths: list[HermitePath] = []
+    for leg in legs:
+        p = leg.path()
+        assert p is not None
+        paths.append(p)
+    return join_paths(paths, [leg.straight for leg in legs], stretch)
+
+
+def _speeds(legs: Sequence[Leg]) -> list[float | None]:
+    return [leg.tool_speed_m_s if leg.straight else None for leg in legs]
+
+
+def join_legs(
+    robot: Robot,
+    legs: Sequence[Leg],
+    opts: PlanOptions,
+    collision: TaskCollision | None,
+    ends: Sequence[tuple[int | None, int | None, float | None]],
+    first: int,
+) -> tuple[Leg, ...] | None:
+    """The rest-to-rest ``legs`` of one motion (a retract, a transfer, an approach: at least
+    one straight) joined into one (:mod:`planner.timing.joined`), or ``None`` when that is not
+    faster, fails the limits or, with ``collision``, a part does not keep the margin.
+    ``ends[k]`` are leg k's end points' task indices and contact radius (see
+    :meth:`planner.collision.TaskCollision.verify_leg`); ``first`` is the index of the
+    motion's first leg in the plan's legs (``Leg.joined``)."""
+    timing = opts.transfer.timing
+    stops = float(sum(leg.duration_s for leg in legs))
+    speeds = _speeds(legs)
+    best, best_t = None, stops
+    for stretch in JOIN_STRETCHES:
+        jp = _joined_path(legs, stretch)
+        t = joined_duration(robot, jp, timing, speeds)
+        if t < best_t:
+            best, best_t = jp, t
+    if best is None:
+        return None
+    # The parts as stored (their params) rebuild the very path timed here (leg_trajectory).
+    parts = [
+        dataclasses.replace(leg, params=_vec(piece.to_vector()), joined=first, reversed_from=None)
+        for leg, piece in zip(legs, best.pieces, strict=True)
+    ]
+    jp = _joined_path(parts)
+    res = time_joined(robot, jp, timing, speeds)
+    if not res.ok or res.trajectory is None or res.verification is None:
+        return None
+    if not res.verification.ok or not res.duration_s < stops:
+        return None
+    out: list[Leg] = []
+    for leg, piece, (k_from, k_to, radius) in zip(
+        parts, split_trajectory(jp, res.trajectory), ends, strict=True
+    ):
+        extra = {}
+        if collision is not None:
+            lc = collision.verify_leg(piece, k_from, k_to, timing.verify_dt_s, radius)
+            if not lc.clear:
+                return None
+            extra = {
+                "min_clearance_m": lc.min_clearance_m
+                if math.isfinite(lc.min_clearance_m)
+                else None,
+                "closest_pair": lc.closest_pair,
+                "collisions": lc.collisions,
+            }
+        dt = max(piece.duration_s / (opts.usage_samples - 1), 1e-4)
+        smp = sample_with_torques(robot, piece, dt)
+        assert smp.tau is not None
+        trajectory = None
+        if opts.trajectories:
+            trajectory = SampledTrajectory.from_samples(
+                sample_with_torques(robot, piece, opts.trajectory_dt_s)
+            )
+        out.append(
+            dataclasses.replace(
+                leg,
+                duration_s=piece.duration_s,
+                verification=res.verification,
+                usage=LegUsage(
+                    t_s=_vec(smp.t),
+                    torque_ratio=_rows(_usage(smp.tau, robot.tau_lower, robot.tau_upper)),
+                    velocity_ratio=_rows(_usage(smp.qd, robot.v_lower, robot.v_upper)),
+                ),
+                trajectory=trajectory,
+                **extra,  # type: ignore[arg-type]
+            )
+        )
+    return tuple(out)
+
+
 def retime_leg(robot: Robot, leg: Leg, timing: TimingParams) -> Trajectory | None:
     """The trajectory of ``leg`` re-timed from its Hermite parameters (``None`` if zero-length).
 
@@ -253,6 +356,16 @@ def leg_trajectory(robot: Robot, result: PlanResult, k: int) -> Trajectory | Non
             value=k,
         )
     try:
+        g = legs[k].joined
+        if g is not None:  # a part of a joined motion: the whole re-timed, its piece
+            group = [m for m in range(g, len(legs)) if legs[m].joined == g]
+            parts = [legs[m] for m in group]
+            jp = _joined_path(parts)
+            res = time_joined(robot, jp, result.options.transfer.timing, _speeds(parts),
+                              verify=False)  # fmt: skip
+            if res.trajectory is None:
+                raise PlannerError(f"cannot be re-timed: {res.message}", field="k")
+            return split_trajectory(jp, res.trajectory)[group.index(k)]
         return retime_leg(robot, legs[k], result.options.transfer.timing)
     except PlannerError as exc:
         raise PlannerError(f"leg {k} {exc.message}", field="k", index=k) from exc

@@ -49,7 +49,7 @@ from planner.check import (
     prelude,
 )
 from planner.exceptions import TransferError
-from planner.legs import build_leg, build_straight_leg, saving_pct
+from planner.legs import build_leg, build_straight_leg, join_legs, saving_pct
 from planner.matrix.fill import fill_transfer_matrix, lexicographic_ranks
 from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
 from planner.nodes import Nodes, point_ik, resolve_nodes
@@ -75,6 +75,7 @@ from planner.result import (
 from planner.sequencing.gtsp import solve_gtsp
 from planner.sequencing.sequencer import GAParams, SequenceResult, solve_sequence
 from planner.task import Task
+from planner.timing.straight import LINE_TOLERANCE_M
 from planner.types import FloatArray, IntArray
 
 if TYPE_CHECKING:
@@ -658,11 +659,15 @@ def plan(
             k = nodes.cluster_of(v) - shift
             return k if k >= 0 else None
 
-        legs = _legs(task, robot, nodes, legs_matrix, legs_ij, point_ids, point_of, collision)
+        stops: list[float] = []
+        legs = _legs(
+            task, robot, nodes, legs_matrix, legs_ij, point_ids, point_of, collision, stops
+        )
     timings["total"] = time.perf_counter() - t_total
 
     info = None if collision is None else _collision_info(collision, legs)
-    result = _result(task, robot, nodes, source, matrix, seq, baselines, legs, timings, info)
+    result = _result(task, robot, nodes, source, matrix, seq, baselines, legs, timings, info,
+                     _process_info(task, nodes, legs, stops))  # fmt: skip
     model.finish()
     return result
 
@@ -676,11 +681,15 @@ def _legs(
     point_ids: Sequence[str],
     point_of: Callable[[int], int | None],
     collision: TaskCollision | None,
+    stops: list[float],
 ) -> tuple[Leg, ...]:
     """Every motion of the order in time order, re-timed and verified: each transfer, and
     with process moves the retract before it and the approach after it
     (:mod:`planner.process`). A transfer between standoffs keeps the margin everywhere; a
-    straight move may touch its point's object with the tool within the standoff."""
+    straight move may touch its point's object with the tool within the standoff. Unless
+    ``options.process.stop_at_standoff``, each retract-transfer-approach is joined into one
+    motion where that is faster and verified (:func:`planner.legs.join_legs`); ``stops``
+    receives every motion's rest-to-rest time."""
     opts, proc = task.options, nodes.process
     if proc is None:
         return tuple(
@@ -688,11 +697,14 @@ def _legs(
             for i, j in legs_ij
         )
     ids = [standoff_of(point_ids[v]) if proc.has_line(v) else point_ids[v] for v in range(nodes.n)]
+    radius = proc.standoff_m + LINE_TOLERANCE_M
     out: list[Leg] = []
     for i, j in legs_ij:
         pi, pj = proc.paths[i], proc.paths[j]
+        group: list[Leg] = []
+        ends: list[tuple[int | None, int | None, float | None]] = []
         if pi is not None:
-            out.append(
+            group.append(
                 build_straight_leg(
                     robot,
                     pi.reversed(),
@@ -704,10 +716,12 @@ def _legs(
                     proc.standoff_m,
                 )
             )
-        ends = (None if pi is not None else point_of(i), None if pj is not None else point_of(j))
-        out.append(build_leg(robot, matrix, ids, i, j, opts, collision, ends))
+            ends.append((point_of(i), None, radius))
+        ends_t = (None if pi is not None else point_of(i), None if pj is not None else point_of(j))
+        group.append(build_leg(robot, matrix, ids, i, j, opts, collision, ends_t))
+        ends.append((*ends_t, None))
         if pj is not None:
-            out.append(
+            group.append(
                 build_straight_leg(
                     robot,
                     pj,
@@ -719,21 +733,31 @@ def _legs(
                     proc.standoff_m,
                 )
             )
+            ends.append((None, point_of(j), radius))
+        stops.append(sum(leg.duration_s for leg in group))
+        if len(group) > 1 and not opts.process.stop_at_standoff:
+            joined = join_legs(robot, group, opts, collision, ends, len(out))
+            if joined is not None:
+                group = list(joined)
+        out += group
     return tuple(out)  # fmt: skip
 
 
-def _process_info(task: Task, nodes: Nodes, legs: Sequence[Leg]) -> ProcessInfo | None:
+def _process_info(
+    task: Task, nodes: Nodes, legs: Sequence[Leg], stops: Sequence[float]
+) -> ProcessInfo | None:
     """The result's ``process`` section (``None`` without process moves)."""
     if nodes.process is None:
         return None
     app = float(sum(leg.duration_s for leg in legs if leg.kind == "approach"))
     ret = float(sum(leg.duration_s for leg in legs if leg.kind == "retract"))
-    stops = float(sum(leg.duration_s for leg in legs)) + task.dwell_total_s
+    with_stops = float(sum(stops)) + task.dwell_total_s
+    cycle = float(sum(leg.duration_s for leg in legs)) + task.dwell_total_s
     return ProcessInfo(
         standoff_m=nodes.process.standoff_m,
         stop_at_standoff=task.options.process.stop_at_standoff,
-        cycle_with_stops_s=stops,
-        cycle_joined_s=None,
+        cycle_with_stops_s=with_stops,
+        cycle_joined_s=None if task.options.process.stop_at_standoff else cycle,
         approach_total_s=app,
         retract_total_s=ret,
         n_straight=sum(1 for leg in legs if leg.straight),
@@ -820,6 +844,7 @@ def _result(
     legs: tuple[Leg, ...],
     timings: dict[str, float],
     collision: CollisionInfo | None = None,
+    process: ProcessInfo | None = None,
 ) -> PlanResult:
     """Assemble the result of the stages."""
     ids, q, pos = nodes.ids, nodes.q_point, nodes.positions
@@ -904,7 +929,7 @@ def _result(
         timings_s=timings,
         options=task.options,
         collision=collision,
-        process=_process_info(task, nodes, legs),
+        process=process,
     )
 
 

@@ -209,6 +209,11 @@ class Leg(Document):
         :mod:`planner.timing.straight`.
     tool_speed_m_s
         A straight move timed under a tool speed limit (``options.process``), m/s.
+    joined
+        Part of a joined motion (retract, transfer and approach timed as one,
+        ``options.process.stop_at_standoff`` false): the index in ``legs`` of the motion's first
+        leg; the parts are consecutive, each with its piece of the trajectory (see
+        :mod:`planner.timing.joined`); ``None``: a rest-to-rest leg.
     """
 
     from_id: str = field(metadata=json_key("from"))
@@ -230,6 +235,7 @@ class Leg(Document):
     collisions: tuple[tuple[str, ...], ...] | None = field(default=None, metadata=OMIT_NONE)
     kind: str = "transfer"
     tool_speed_m_s: float | None = field(default=None, metadata=OMIT_NONE)
+    joined: int | None = field(default=None, metadata=OMIT_NONE)
 
     def __post_init__(self) -> None:
         if self.kind not in LEG_KINDS:
