@@ -649,9 +649,6 @@ def plan(
             )
 
     with stage("legs"):
-        moving = float(sum(legs_matrix.duration_s[i, j] for i, j in legs_ij))
-        minimum = moving + _process_s(nodes, legs_ij) + task.dwell_total_s
-        baselines = _baselines(task, nodes, matrix, minimum, seq.order, euclid, fixed_seq)
         point_ids = tuple(nodes.point_id(v) for v in range(nodes.n))
         shift = 1 if task.start_kind == "q" else 0
 
@@ -663,6 +660,11 @@ def plan(
         legs = _legs(
             task, robot, nodes, legs_matrix, legs_ij, point_ids, point_of, collision, stops
         )
+        moving = float(sum(legs_matrix.duration_s[i, j] for i, j in legs_ij))
+        minimum = moving + task.dwell_total_s
+        if nodes.process is not None:  # the straight moves, joined where faster: its legs
+            minimum = float(sum(leg.duration_s for leg in legs)) + task.dwell_total_s
+        baselines = _baselines(task, nodes, matrix, minimum, seq.order, euclid, fixed_seq)
     timings["total"] = time.perf_counter() - t_total
 
     info = None if collision is None else _collision_info(collision, legs)

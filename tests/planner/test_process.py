@@ -264,3 +264,81 @@ def test_unfollowable_lines_refuse_the_point() -> None:
     assert "options.process.standoff_m" in e.value.message or "standoff" in e.value.message
     assert e.value.field is not None and e.value.field.startswith("points[")
     assert math.isfinite(len(e.value.message))
+
+
+# ---- joined motions --------------------------------------------------------------------------
+
+
+def test_join_paths_is_c1_and_keeps_the_straight_pieces(ur5) -> None:  # type: ignore[no-untyped-def]
+    """A retract, a joint-line transfer and an approach joined: q and dq/ds continuous at the
+    breaks (1e-6 relative to the tangent's size, from either side 1e-9 apart), the straight
+    pieces unchanged (the joined path on a piece's range equals the piece, 1e-12 rad)."""
+    from planner.timing.joined import join_paths
+
+    q2 = Q_UR5 + np.array([0.4, 0.2, -0.3, 0.1, 0.2, -0.5])
+    a = follow_line(ur5, Q_UR5, 0.02)
+    b = follow_line(ur5, q2, 0.02)
+    assert a is not None and b is not None
+    transfer = HermitePath(a.q_standoff, b.q_standoff, n_via=2)
+    jp = join_paths([a.path.reversed(), transfer, b.path], [True, False, True], 0.5)
+    p = jp.path
+    for s in jp.breaks[1:-1]:
+        left, right = p(s - 1e-9, 1), p(s + 1e-9, 1)
+        assert np.abs(left - right).max() <= 1e-6 * np.abs(left).max()
+        assert np.abs(p(s - 1e-9) - p(s + 1e-9)).max() <= 1e-6
+    u = np.linspace(0.0, 1.0, 50)
+    b0, b1 = jp.breaks[0], jp.breaks[1]
+    assert np.abs(p(b0 + u * (b1 - b0)) - a.path.reversed()(u)).max() <= 1e-12
+    b2, b3 = jp.breaks[2], jp.breaks[3]
+    assert np.abs(p(b2 + u * (b3 - b2)) - b.path(u)).max() <= 1e-12
+
+
+def test_joined_plan_passes_the_standoffs_at_speed(cell_plan) -> None:  # type: ignore[no-untyped-def]
+    """By default (stop_at_standoff false) some motions are joined: their parts share one
+    motion (Leg.joined), pass the standoffs with a joint speed above 0.1 rad/s, and every
+    part re-timed from the result has the leg's duration (1e-12 s); the joined cycle is below
+    the cycle with stops and is the plan's."""
+    doc, result = cell_plan
+    ur5 = load_builtin_robot("ur5", tool_offset=doc["robot"]["tool_offset"])
+    pr = result.process
+    assert pr is not None and not pr.stop_at_standoff and pr.cycle_joined_s is not None
+    assert pr.cycle_joined_s < pr.cycle_with_stops_s
+    assert result.cycle_time_s == pytest.approx(pr.cycle_joined_s, abs=1e-12)
+    joined = [k for k, leg in enumerate(result.legs) if leg.joined is not None]
+    assert joined
+    for k in joined:
+        leg = result.legs[k]
+        traj = leg_trajectory(ur5, result, k)
+        assert traj is not None and traj.duration_s == pytest.approx(leg.duration_s, abs=1e-12)
+        ends = traj.at(np.array([0.0, traj.duration_s]))
+        if leg.kind == "retract":
+            assert np.linalg.norm(ends.qd[1]) > 0.1 and np.linalg.norm(ends.qd[0]) == 0.0
+        elif leg.kind == "approach":
+            assert np.linalg.norm(ends.qd[0]) > 0.1 and np.linalg.norm(ends.qd[1]) == 0.0
+        else:
+            assert np.linalg.norm(ends.qd).min() > 0.1
+
+
+def test_stops_are_never_faster_than_the_joined_plan() -> None:
+    """stop_at_standoff true: no part is joined, the cycle is the cycle with stops, and it is
+    not below the default's (joined where faster) on the same task."""
+    doc = _small_cell(stop_at_standoff=True)
+    stops = plan(doc)
+    assert stops.process is not None and stops.process.cycle_joined_s is None
+    assert all(leg.joined is None for leg in stops.legs)
+    assert stops.cycle_time_s == pytest.approx(stops.process.cycle_with_stops_s, abs=1e-12)
+    joined = plan(_small_cell())
+    assert joined.order == stops.order
+    assert joined.cycle_time_s <= stops.cycle_time_s + 1e-12
+
+
+def test_export_covers_every_leg_kind(cell_plan) -> None:  # type: ignore[no-untyped-def]
+    """The set-point export replays the whole cycle (straight moves and joined parts):
+    its length is the plan's cycle (1e-6 s) and it ends at the last leg's configuration."""
+    from planner.outputs.export import ExportParams, cycle_setpoints
+
+    doc, result = cell_plan
+    ur5 = load_builtin_robot("ur5", tool_offset=doc["robot"]["tool_offset"])
+    sp = cycle_setpoints(ur5, result, ExportParams(period_s=0.008))
+    assert sp.cycle_time_s == pytest.approx(result.cycle_time_s, abs=1e-6)
+    assert np.allclose(np.asarray(sp.q)[-1], result.legs[-1].q_to, atol=1e-6)
