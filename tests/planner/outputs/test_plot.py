@@ -61,6 +61,7 @@ def _leg(a: Doc, b: Doc, duration: float, usage: Doc) -> Doc:
             "ok": True,
         },
         "usage": usage,
+        "kind": "transfer",
     }
 
 
