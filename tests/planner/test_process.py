@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -142,6 +141,29 @@ def test_retract_is_timed_on_the_reversed_path(ur5) -> None:  # type: ignore[no-
         assert straight_duration(ur5, path) == pytest.approx(res.duration_s, rel=1e-6)
 
 
+def test_retract_with_friction_is_not_the_approach_reversed() -> None:
+    """With Coulomb friction (10 % of the torque limits, half the torque limits) the reversal
+    of the approach's trajectory is not feasible for the retract: its own time differs
+    (0.122 s approach against 0.150 s retract over 10 cm, measured); timing the retract as
+    the approach's time would be off by more than 10 %."""
+    r0 = load_builtin_robot("ur5")
+    lim = {
+        j: {"velocity": 50.0, "effort": 0.5 * float(r0.tau_upper[k]),
+            "friction": 0.1 * float(r0.tau_upper[k])}
+        for k, j in enumerate(r0.joint_names)
+    }  # fmt: skip
+    robot = load_builtin_robot("ur5", limits=lim)
+    assert not robot.is_time_reversible
+    line = follow_line(robot, Q_UR5, 0.1)
+    assert line is not None
+    app = time_straight(robot, line.path)
+    ret = time_straight(robot, line.path.reversed())
+    assert app.verification is not None and app.verification.ok
+    assert ret.verification is not None and ret.verification.ok
+    assert abs(ret.duration_s - app.duration_s) > 0.1 * app.duration_s
+    assert straight_duration(robot, line.path.reversed()) == pytest.approx(ret.duration_s, rel=1e-6)
+
+
 def test_tool_speed_limit(ur5) -> None:  # type: ignore[no-untyped-def]
     """With a 0.05 m/s limit the sampled tool speed stays within 0.05 m/s (+0.5 %) and the 2 cm
     approach takes at least 0.4 s; without it the tool is faster than 0.05 m/s."""
@@ -257,13 +279,15 @@ def test_position_only_points_get_no_straight_moves() -> None:
 
 def test_unfollowable_lines_refuse_the_point() -> None:
     """A standoff no candidate can back out to (0.5 m: beyond the arm's reach for the holes)
-    is refused with an IKError naming the points."""
+    is refused with one IKError naming every point, the first one's field and the option."""
     doc = _small_cell(2, standoff_m=0.5)
-    with pytest.raises((IKError, TaskError)) as e:
+    with pytest.raises(IKError) as e:
         plan(doc)
-    assert "options.process.standoff_m" in e.value.message or "standoff" in e.value.message
-    assert e.value.field is not None and e.value.field.startswith("points[")
-    assert math.isfinite(len(e.value.message))
+    ids = [p["id"] for p in doc["points"]]
+    assert e.value.field == "points[0].position" and e.value.index == 0
+    assert sorted(e.value.value) == sorted(ids)
+    assert "options.process.standoff_m" in e.value.message
+    assert all(repr(i) in e.value.message for i in ids)
 
 
 # ---- joined motions --------------------------------------------------------------------------
