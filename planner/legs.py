@@ -5,6 +5,13 @@ with toppra from the stored Hermite parameters, verified against the limits at a
 limit usage sampled; for a task with a cell, its clearance proven at the same step by
 :meth:`planner.collision.TaskCollision.verify_leg`); :func:`leg_trajectory` rebuilds that
 trajectory from a result, exactly as the plan timed it (the same duration, the same samples).
+
+Process moves (:mod:`planner.process`): :func:`build_straight_leg` makes an approach or a
+retract leg (its path the spline through its IK waypoints, timed with its tool speed limit);
+:func:`join_legs` joins a retract, a transfer and an approach into one motion
+(:mod:`planner.timing.joined`) when that is faster and verified, each part keeping its leg
+(``Leg.joined``); :func:`leg_trajectory` re-times a joined motion whole and returns the part's
+piece.
 """
 
 from __future__ import annotations

@@ -15,6 +15,12 @@ what the later ones need:
 - ``legs``: every leg of the order re-timed with toppra, verified at a fine step (for a task
   with a ``cell``, its clearance too: :mod:`planner.collision`).
 
+With process moves (``options.process.standoff_m`` > 0 and axis points, :mod:`planner.process`)
+the ``ik`` stage also follows every candidate's straight tool line; the nodes are then the
+standoff configurations, the sequencer sees T_ij plus the straight moves' times, and the
+``legs`` stage lists each transfer between its retract and its approach, joined into one
+motion where that is faster and verified (:func:`planner.legs.join_legs`).
+
 A task with a ``cell`` builds its collision world in the ``ik`` stage; colliding start and point
 configurations are refused or dropped there (:mod:`planner.collision`). Every exact pair of the
 matrix (and the polish) is then searched with collision as a constraint

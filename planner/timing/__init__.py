@@ -6,7 +6,11 @@
 * :mod:`~planner.timing.kernels` holds the compiled (numba) kernels of the fused TOPP-RA pass
   and the batched inverse dynamics it calls;
 * :mod:`~planner.timing.transfer` optimizes one rest-to-rest transfer (the via points of its
-  path), each candidate timed exactly.
+  path), each candidate timed exactly;
+* :mod:`~planner.timing.straight` follows a straight tool line (approach, retract) by IK and
+  times it, optionally under a tool speed limit;
+* :mod:`~planner.timing.joined` joins a retract, a transfer and an approach into one C1 path
+  timed as one TOPP-RA problem, and splits its trajectory into the parts.
 
 May import: :mod:`planner.kinematics` and the foundation modules. Nothing above it.
 """
