@@ -258,6 +258,8 @@ def join_legs(
     :meth:`planner.collision.TaskCollision.verify_leg`); ``first`` is the index of the
     motion's first leg in the plan's legs (``Leg.joined``)."""
     timing = opts.transfer.timing
+    if any(leg.duration_s == 0.0 for leg in legs):  # a zero-length part: nothing to join
+        return None
     stops = float(sum(leg.duration_s for leg in legs))
     speeds = _speeds(legs)
     best, best_t = None, stops
