@@ -76,3 +76,30 @@ def test_every_part_has_its_trajectory(served) -> None:  # type: ignore[no-untyp
             assert np.linalg.norm(qd[0]) < 1e-9
             if leg.get("joined") is not None:
                 assert np.linalg.norm(qd[-1]) > 0.1
+
+
+@pytest.mark.parametrize(
+    ("process", "field", "meant"),
+    [
+        ({"standof_m": 0.02}, "options.process.standof_m", "standoff_m"),
+        ({"standoff_m": -1.0}, "options.process.standoff_m", None),
+        ({"approach_speed_m_s": 0.0}, "options.process.approach_speed_m_s", None),
+    ],
+)
+def test_bad_process_options_are_422_with_the_planners_words(
+    served, process: dict[str, Any], field: str, meant: str | None
+) -> None:  # type: ignore[no-untyped-def]
+    """A bad options.process is a 422 with the planner's own error (field, message, and the
+    closest name for an unknown key)."""
+    client, _, _ = served
+    task = cell_panel_task(3)
+    task["options"] = {"process": process}
+    r = client.post("/v1/jobs", json=task)
+    assert r.status_code == 422, r.text
+    detail = r.json()["detail"]
+    with pytest.raises(planner.TaskError) as err:
+        planner.PlanOptions.from_dict({"process": process})
+    assert detail["field"] == field == err.value.field
+    assert detail["message"] == err.value.message
+    if meant is not None:
+        assert f"did you mean {meant!r}?" in detail["message"]
