@@ -20,7 +20,7 @@ if TYPE_CHECKING:
 
     from planner.outputs.plot import _Plan
 
-__all__ = ["draw_binding", "draw_strip", "draw_usage"]
+__all__ = ["binding_joint", "draw_binding", "draw_strip", "draw_usage"]
 
 _STRIP_FONT_PT = 7.0
 
@@ -115,36 +115,48 @@ def draw_binding(ax: Axes, plan: _Plan, ylabel: str) -> None:
             color="0.35",
         )
         return
-    labelled: set[int] = set()
     span = max(plan.total_s, 1e-9)
+    by_joint: dict[int, list[tuple[float, float, float]]] = {}  # joint -> (start, duration, peak)
     for leg in bars:
         assert leg.torque is not None
-        peaks = np.abs(leg.torque).max(axis=0)
-        j = int(np.argmax(peaks))
+        j, peak = binding_joint(leg.torque)
+        by_joint.setdefault(j, []).append((leg.start_s, leg.duration_s, peak))
+    # One bar collection per joint, in the joints' order: the legend lists them that way.
+    for j in sorted(by_joint):
         name = plan.joint_names[j] if j < len(plan.joint_names) else f"joint {j}"
-        ax.broken_barh(
-            [(leg.start_s, leg.duration_s)],
-            (0.0, float(min(peaks[j], 1.05))),
-            facecolors=f"C{j % 10}",
-            edgecolors="white",
-            linewidths=0.4,
-            zorder=3,
-            label=name if j not in labelled else None,
-        )
-        labelled.add(j)
-        if leg.duration_s / span > 0.012 * max(len(name), 3) / 4:
-            ax.text(
-                leg.start_s + leg.duration_s / 2.0,
-                min(peaks[j], 1.0) / 2.0,
-                name,
-                rotation=90,
-                ha="center",
-                va="center",
-                fontsize=6,
-                color="white",
-                clip_on=True,
-                zorder=4,
+        for k, (start_s, duration_s, peak) in enumerate(by_joint[j]):
+            ax.broken_barh(
+                [(start_s, duration_s)],
+                (0.0, float(min(peak, 1.05))),
+                facecolors=f"C{j % 10}",
+                edgecolors="white",
+                linewidths=0.4,
+                zorder=3,
+                label=name if k == 0 else None,
+                gid=f"binding {name}",
             )
+            text = name if peak >= 0.995 else f"{name} {peak:.2f}"
+            if duration_s / span > 0.012 * max(len(text), 3) / 4:
+                ax.text(
+                    start_s + duration_s / 2.0,
+                    min(peak, 1.0) / 2.0,
+                    text,
+                    rotation=90,
+                    ha="center",
+                    va="center",
+                    fontsize=6,
+                    color="white",
+                    clip_on=True,
+                    zorder=4,
+                )
+
+
+def binding_joint(torque: FloatArray) -> tuple[int, float]:
+    """The joint whose torque share peaks highest over a leg's (m, n_dof) samples, and that
+    peak (``|tau| / limit``)."""
+    peaks = np.abs(torque).max(axis=0)
+    j = int(np.argmax(peaks))
+    return j, float(peaks[j])
 
 
 def draw_usage(ax: Axes, plan: _Plan, kind: str, ylabel: str) -> None:

@@ -82,6 +82,12 @@ class _Leg:
     t_s: FloatArray | None  # (m,), relative to the leg start
     torque: FloatArray | None  # (m, n_dof)
     velocity: FloatArray | None  # (m, n_dof)
+    kind: str = "transfer"  # "transfer", or a straight "approach" / "retract" move
+
+    @property
+    def label(self) -> str:
+        """The leg's label in the 3-D view: its number and time, e.g. ``"7 · 0.31 s"``."""
+        return f"{self.number} · {self.duration_s:.2f} s"
 
 
 @dataclass(frozen=True, slots=True)
@@ -305,7 +311,10 @@ def _timeline(
     for k, leg in enumerate(result.legs):
         dwell_at(leg.from_id)
         t_s, torque, velocity = _usage_arrays(leg, k)
-        legs.append(_Leg(k + 1, leg.from_id, leg.to_id, t, leg.duration_s, t_s, torque, velocity))
+        kind = str(getattr(leg, "kind", "transfer"))  # legs may carry a kind (straight moves)
+        legs.append(
+            _Leg(k + 1, leg.from_id, leg.to_id, t, leg.duration_s, t_s, torque, velocity, kind)
+        )
         t += leg.duration_s
     dwell_at(legs[-1].dst if legs else result.order[0])
     return legs, dwells, t
@@ -355,7 +364,7 @@ def _build_figure(
     result: PlanResult, *, robot: Robot | None, dpi: int, figsize: tuple[float, float] | None
 ) -> Figure:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.colors import ListedColormap, Normalize
+    from matplotlib.colors import ListedColormap
     from matplotlib.figure import Figure
     from matplotlib.layout_engine import ConstrainedLayoutEngine
     from matplotlib.patches import Patch
@@ -378,10 +387,10 @@ def _build_figure(
     layout = ConstrainedLayoutEngine(h_pad=0.04, w_pad=0.04, hspace=0.02, wspace=0.02)
     fig = Figure(figsize=(float(size[0]), float(size[1])), dpi=dpi, layout=layout)
     FigureCanvasAgg(fig)
-    swept = [p for p in plan.swept if p is not None] + list(plan.conv_swept.values())
-    limits = _cube_limits(np.vstack([np.array(list(plan.positions.values())), *swept]))
+    limits, frame_m = _scene_limits(plan)
     extent = limits[:, 1] - limits[:, 0]
-    # A flat workpiece (a plate) projects to a short box: give the 3-D row less height then.
+    # A flat scene (a plate beside the base) projects to a short box: give the 3-D row less
+    # height then.
     flatness = float(min(1.0, extent[2] / max(extent[0], extent[1])))
     grid = fig.add_gridspec(4, 2, height_ratios=[3.6 + 2.2 * flatness, 0.42, 2.0, 2.0])
     ax_min = fig.add_subplot(grid[0, 0], projection="3d")
@@ -390,38 +399,37 @@ def _build_figure(
     ax_tau = fig.add_subplot(grid[2, :], sharex=ax_strip)
     ax_vel = fig.add_subplot(grid[3, :], sharex=ax_strip)
 
-    durations = {(leg.src, leg.dst): leg.duration_s for leg in plan.legs}
     conv_durations = _conventional_durations(plan.baselines)
     base = _colormap("viridis")
     cmap = ListedColormap(base(np.linspace(0.0, 1.0, 256)), name="legs")
     # One colour scale for both panels, so that the two orders' legs compare directly.
     values = [leg.duration_s for leg in plan.legs] + list(conv_durations.values())
-    lo, hi = (min(values), max(values)) if values else (0.0, 1.0)
-    if hi - lo < 1e-9:
-        lo, hi = 0.0, max(hi, 1e-3)
-    norm = Normalize(vmin=lo, vmax=hi)
+    norm = _leg_time_norm(values)
 
-    tour = plan.tour
     labels_min = _draw_tour(
         ax_min,
         plan,
-        tour,
+        _minimum_time_moves(plan),
         limits,
+        frame_m,
         cmap=cmap,
         norm=norm,
-        durations=durations,
-        paths=plan.swept if len(plan.swept) == len(tour) - 1 else None,
+        end_id=plan.legs[-1].dst if plan.legs else plan.order[-1],
+        legend=True,
     )
     ax_min.set_title(_title_min(plan), fontsize=9)
     if values:
         cbar = fig.colorbar(
             _mappable(cmap, norm), ax=ax_min, shrink=0.55, pad=0.06, location="left"
         )
-        label = "leg time (s)" + (", both panels" if conv_durations else "")
-        cbar.set_label(label, fontsize=8)
+        ticks = _norm_ticks(values)
+        cbar.set_ticks(ticks, labels=[f"{v:.2f}" for v in ticks])
+        cbar.set_label(
+            "leg time (s), both panels" if conv_durations else "leg time (s)", fontsize=8
+        )
         cbar.ax.tick_params(labelsize=7)
     labels_conv = _draw_conventional(
-        ax_conv, plan, limits, cmap=cmap, norm=norm, durations=conv_durations
+        ax_conv, plan, limits, frame_m, cmap=cmap, norm=norm, durations=conv_durations
     )
 
     draw_strip(ax_strip, plan, cmap, norm, fig_width_in=float(size[0]), dpi=float(dpi))
@@ -442,14 +450,17 @@ def _build_figure(
         ):
             handles.append(Patch(facecolor="none", edgecolor="0.75", hatch="///", linewidth=0))
             labels.append("no samples")
-        ax_tau.legend(
+        legend = ax_tau.legend(
             handles,
             labels,
             loc="upper left",
             bbox_to_anchor=(1.005, 1.0),
             fontsize=8,
             frameon=False,
+            title="binding joint",
+            title_fontsize=8,
         )
+        legend._legend_box.align = "left"  # type: ignore[attr-defined]
     fig.suptitle(_suptitle(plan), fontsize=11)
     # Labels go where they are free in the final projection: lay the figure out first.
     fig.draw_without_rendering()
@@ -493,6 +504,67 @@ def _mappable(cmap: Colormap, norm: Normalize) -> Any:
     return ScalarMappable(norm=norm, cmap=cmap)
 
 
+def _leg_time_knots(values: Sequence[float]) -> FloatArray:
+    """The leg times at every tenth of their ranks (0, 10, ..., 100 %), without repeats."""
+    knots = np.unique(np.quantile(np.asarray(values, dtype=np.float64), np.linspace(0, 1, 11)))
+    # Times equal to print precision are one step: the colour scale needs increasing knots.
+    keep = np.concatenate([[True], np.diff(knots) > 1e-9 * max(1.0, float(knots[-1]))])
+    return np.asarray(knots[keep], dtype=np.float64)
+
+
+def _leg_time_norm(values: Sequence[float]) -> Normalize:
+    """The leg colour scale: leg time to colour by rank, linear between the deciles.
+
+    A linear scale from the shortest to the longest leg gives a plan whose legs are all short
+    but one (the first leg from a far start) one colour; spreading the colours by rank gives
+    legs of close times distinct colours, and the colour bar's ticks (the deciles' times) say
+    which time a colour is.
+    """
+    from matplotlib.colors import FuncNorm, Normalize
+
+    if not values:
+        return Normalize(vmin=0.0, vmax=1.0)
+    knots = _leg_time_knots(values)
+    if len(knots) < 2:  # every leg takes the same time
+        hi = float(knots[0])
+        return Normalize(vmin=hi - max(1e-3, 0.05 * abs(hi)), vmax=hi + max(1e-3, 0.05 * abs(hi)))
+    steps = np.linspace(0.0, 1.0, len(knots))
+
+    def forward(x: Any) -> Any:
+        return np.interp(x, knots, steps)
+
+    def inverse(y: Any) -> Any:
+        return np.interp(y, steps, knots)
+
+    return FuncNorm((forward, inverse), vmin=float(knots[0]), vmax=float(knots[-1]))
+
+
+def _norm_ticks(values: Sequence[float]) -> list[float]:
+    """Colour bar ticks: the shortest, the quartiles' and the longest leg time (distinct)."""
+    arr = np.asarray(values, dtype=np.float64)
+    ticks = np.quantile(arr, [0.0, 0.25, 0.5, 0.75, 1.0])
+    out: list[float] = []
+    for v in ticks:
+        if not out or f"{v:.2f}" != f"{out[-1]:.2f}":
+            out.append(float(v))
+    return out
+
+
+#: The base frame's axes: x, y, z drawn red, green, blue (as robot software draws frames).
+_FRAME_COLORS = ("tab:red", "tab:green", "tab:blue")
+_APPROACH_COLOR = "tab:orange"
+
+
+def _scene_limits(plan: _Plan) -> tuple[FloatArray, float]:
+    """(3, 2) axis limits that take in the points, the drawn paths, the robot base (the base
+    frame's origin) and its frame axes, with the frame axes' length, m."""
+    swept = [p for p in plan.swept if p is not None] + list(plan.conv_swept.values())
+    xyz = np.vstack([np.array(list(plan.positions.values())), *swept, np.zeros((1, 3))])
+    span = float(np.max(xyz.max(axis=0) - xyz.min(axis=0)))
+    frame_m = 0.15 * (span if span > 1e-9 else 0.4)
+    return _cube_limits(np.vstack([xyz, frame_m * np.eye(3)])), frame_m
+
+
 def _cube_limits(xyz: FloatArray) -> FloatArray:
     """(3, 2) axis limits around the points, same scale on all axes, flat extents padded."""
     lo, hi = xyz.min(axis=0), xyz.max(axis=0)
@@ -507,6 +579,9 @@ def _setup_3d(ax: Any, limits: FloatArray) -> None:
     ax.set_xlim(*limits[0])
     ax.set_ylim(*limits[1])
     ax.set_zlim(*limits[2])
+    # Equal scale on x, y and z: a metre is as long on every axis (the box takes the limits'
+    # proportions).
+    ax.set_aspect("equal")
     ax.set_box_aspect(tuple(limits[:, 1] - limits[:, 0]), zoom=1.1)
     # Draw in the zorder given (points over legs, labels over everything), not by depth.
     ax.computed_zorder = False
@@ -518,28 +593,62 @@ def _setup_3d(ax: Any, limits: FloatArray) -> None:
     ax.view_init(elev=32, azim=-58)
 
 
+@dataclass(frozen=True, slots=True)
+class _Move:
+    """One drawn leg of a 3-D panel: its tool path, its time (colour) and its label."""
+
+    curve: FloatArray  # (m, 3), m >= 2
+    duration_s: float | None
+    label: str | None
+    kind: str = "transfer"
+
+
+#: Leg labels: number and time up to this many legs, the number alone above.
+LEG_TIMES_MAX = 30
+
+
+def _minimum_time_moves(plan: _Plan) -> list[_Move]:
+    """The plan's legs as drawn: the swept tool path where known, else the chord between the
+    two ends (a leg whose ends are not known points, if any, is not drawn)."""
+    detailed = len(plan.legs) <= LEG_TIMES_MAX
+    moves = []
+    for leg, path in zip(plan.legs, plan.swept, strict=True):
+        if path is None:
+            if leg.src not in plan.positions or leg.dst not in plan.positions:
+                continue
+            path = np.array([plan.positions[leg.src], plan.positions[leg.dst]])
+        text = leg.label if detailed else str(leg.number)
+        moves.append(_Move(path, leg.duration_s, text, leg.kind))
+    return moves
+
+
 def _draw_tour(
     ax: Any,
     plan: _Plan,
-    tour: list[str],
+    moves: Sequence[_Move],
     limits: FloatArray,
+    frame_m: float,
     *,
-    cmap: Colormap | None,
-    norm: Normalize | None,
-    durations: Mapping[tuple[str, str], float],
-    paths: Sequence[FloatArray | None] | None = None,
+    cmap: Colormap,
+    norm: Normalize,
+    end_id: str | None,
+    legend: bool,
     color: str = "0.55",
-    numbers: bool = True,
 ) -> _Labels:
-    """Points, the legs of ``tour`` (swept ``paths[k]`` where given, else chords), chevrons,
-    start and end markers. Returns the labels to place once the figure is laid out."""
+    """Points with their approach axes, the legs (``moves``) with chevrons, the robot base
+    with its frame, start and end markers. Returns the labels to place once the figure is
+    laid out."""
+    from matplotlib.legend_handler import HandlerTuple
+    from matplotlib.lines import Line2D
     from mpl_toolkits.mplot3d.art3d import Line3DCollection  # type: ignore[import-untyped]
 
     _setup_3d(ax, limits)
     task = np.array([plan.positions[i] for i in plan.task_ids])
     n = len(task)
     size = 28.0 if n <= 50 else 14.0 if n <= 200 else 7.0
-    ax.scatter(*task.T, s=size, c="0.3", depthshade=False, zorder=3, linewidths=0)
+    ax.scatter(
+        *task.T, s=size, c="0.3", depthshade=False, zorder=3, linewidths=0, label="task point"
+    )
     if plan.axes:  # the tool axis at each point: a stub from where the tool comes in
         length = 0.1 * float(np.max(limits[:, 1] - limits[:, 0]))
         ends = np.array([plan.positions[i] for i in plan.axes])
@@ -547,32 +656,30 @@ def _draw_tour(
         stubs = np.stack([ends - length * dirs, ends], axis=1)
         ax.add_collection3d(
             Line3DCollection(
-                stubs, colors="tab:red", linewidths=1.6, zorder=2, label="approach axis"
+                stubs, colors=_APPROACH_COLOR, linewidths=1.6, zorder=2, label="approach axis"
             )
         )
-    labels = _Labels(marker_px=max(3.0, 0.5 * float(np.sqrt(size))))
+    n_legs = len(moves)
+    labels = _Labels(marker_px=max(3.0, 0.5 * float(np.sqrt(size))), n_legs=n_legs)
     labels.markers += [p for p in task]
     if n <= _POINT_LABELS_MAX:
         labels.points += list(zip(plan.task_ids, task, strict=True))
 
-    curves: list[FloatArray] = []
-    for k, (a, b) in enumerate(itertools.pairwise(tour)):
-        path = paths[k] if paths is not None and k < len(paths) else None
-        curves.append(
-            path if path is not None else np.array([plan.positions[a], plan.positions[b]])
-        )
-    n_legs = len(curves)
+    curves = [m.curve for m in moves]
     labels.curves += curves
     if n_legs:
-        colors: list[Any] = []
-        for a, b in itertools.pairwise(tour):
-            d = durations.get((a, b))
-            colors.append(cmap(norm(d)) if cmap and norm and d is not None else color)
+        colors: list[Any] = [
+            cmap(norm(m.duration_s)) if m.duration_s is not None else color for m in moves
+        ]
         width = 2.2 if n_legs <= 60 else 1.4 if n_legs <= 200 else 0.9
         segments = [np.stack([c[:-1], c[1:]], axis=1) for c in curves]
         seg_colors = [col for c, col in zip(segments, colors, strict=True) for _ in range(len(c))]
+        straight = [m.kind != "transfer" for m in moves for _ in range(len(m.curve) - 1)]
+        styles = ["dashed" if s else "solid" for s in straight]
         ax.add_collection3d(
-            Line3DCollection(np.concatenate(segments), colors=seg_colors, linewidths=width)
+            Line3DCollection(
+                np.concatenate(segments), colors=seg_colors, linewidths=width, linestyles=styles
+            )
         )
         scene = float(np.max(limits[:, 1] - limits[:, 0]))
         mids = np.array([_along(c, 0.5)[0] for c in curves])
@@ -591,26 +698,27 @@ def _draw_tour(
                     colors=[c for c, k in zip(colors, keep, strict=True) if k],
                     linewidths=width,
                 )
-        if numbers and n_legs <= _LEG_NUMBERS_MAX:
-            labels.legs += [
-                (str(k + 1), c, colors[k]) for k, c in enumerate(curves) if _arc_length(c) > 0.0
-            ]
+        labels.legs += [
+            (m.label, m.curve, col) for m, col in zip(moves, colors, strict=True) if m.label
+        ]
 
-    # The robot's base (the base frame's origin), when it is inside the panel: taking it in
-    # would shrink a workpiece that lies far from the robot.
-    if bool(np.all((limits[:, 0] <= 0.0) & (limits[:, 1] >= 0.0))):
-        ax.scatter(
-            [0.0],
-            [0.0],
-            [0.0],
-            s=120,
-            marker="^",
-            c="0.2",
-            depthshade=False,
-            label="robot base",
-            zorder=6,
-        )
-        labels.markers.append(np.zeros(3))
+    # The robot's base (the base frame's origin) with its x, y, z axes: always in the view.
+    ax.scatter(
+        [0.0],
+        [0.0],
+        [0.0],
+        s=150,
+        marker="s",
+        c="0.25",
+        edgecolors="black",
+        depthshade=False,
+        label="robot base",
+        zorder=6,
+    )
+    frame = np.stack([np.zeros((3, 3)), frame_m * np.eye(3)], axis=1)
+    ax.add_collection3d(Line3DCollection(frame, colors=_FRAME_COLORS, linewidths=2.0, zorder=5))
+    labels.markers += [np.zeros(3), *(frame_m * np.eye(3))]
+    labels.curves += list(frame)
     start = plan.positions[plan.start_id]
     labels.markers.append(start)
     ax.scatter(
@@ -624,20 +732,39 @@ def _draw_tour(
         label="start",
         zorder=6,
     )
-    if not plan.closed and len(tour) > 1 and tour[-1] != plan.start_id:
-        end = plan.positions[tour[-1]]
-        ax.scatter(
-            *end[:, None],
-            s=60,
-            marker="s",
-            c="tab:red",
-            edgecolors="black",
-            linewidths=0.6,
-            depthshade=False,
-            label="end",
-            zorder=6,
+    if not plan.closed and end_id is not None and end_id != plan.start_id:
+        end = plan.positions.get(end_id)
+        if end is not None:
+            labels.markers.append(end)
+            ax.scatter(
+                *end[:, None],
+                s=60,
+                marker="D",
+                c="tab:red",
+                edgecolors="black",
+                linewidths=0.6,
+                depthshade=False,
+                label="end",
+                zorder=6,
+            )
+    if legend:
+        handles, texts = ax.get_legend_handles_labels()
+        frame_handle = tuple(Line2D([], [], color=c, linewidth=2.0) for c in _FRAME_COLORS)
+        at = texts.index("robot base") + 1
+        handles.insert(at, frame_handle)
+        texts.insert(at, "base frame x, y, z")
+        if any(m.kind != "transfer" for m in moves):
+            handles.append(Line2D([], [], color="0.3", linestyle="dashed"))
+            texts.append("approach / retract")
+        ax.legend(
+            handles,
+            texts,
+            loc="upper left",
+            fontsize=7,
+            frameon=False,
+            borderaxespad=0.0,
+            handler_map={tuple: HandlerTuple(ndivide=None, pad=0.0)},
         )
-    ax.legend(loc="upper left", fontsize=7, frameon=False, borderaxespad=0.0)
     return labels
 
 
@@ -657,27 +784,66 @@ def _along(curve: FloatArray, frac: float) -> tuple[FloatArray, FloatArray]:
     return curve[i] + w * seg[i], seg[i]
 
 
-class _Labels:
-    """Point ids and leg numbers of one 3-D panel, placed where they hide nothing.
+Box = tuple[float, float, float, float]
 
-    Placement works in display pixels of the laid-out figure: every point marker is an obstacle;
-    each point id tries eight places around its point, each leg number a few places along its
-    path (the middle first); a label goes to the first place that overlaps no marker and no
-    label placed before, inside the panel, and is left out if there is none.
+
+class _Taken:
+    """Boxes already taken on a panel, in display pixels (x0, y0, x1, y1), checked at once."""
+
+    def __init__(self) -> None:
+        self._boxes = np.empty((64, 4))
+        self._n = 0
+
+    def add(self, box: Box) -> None:
+        if self._n == len(self._boxes):
+            self._boxes = np.vstack([self._boxes, np.empty_like(self._boxes)])
+        self._boxes[self._n] = box
+        self._n += 1
+
+    def overlap(self, box: Box) -> float:
+        """The area of ``box`` that taken boxes cover (summed over them), px²."""
+        b = self._boxes[: self._n]
+        w = np.minimum(box[2], b[:, 2]) - np.maximum(box[0], b[:, 0])
+        h = np.minimum(box[3], b[:, 3]) - np.maximum(box[1], b[:, 1])
+        return float(np.sum(np.clip(w, 0.0, None) * np.clip(h, 0.0, None)))
+
+    def clear(self, box: Box) -> bool:
+        b = self._boxes[: self._n]
+        hit = (box[2] > b[:, 0]) & (box[0] < b[:, 2]) & (box[3] > b[:, 1]) & (box[1] < b[:, 3])
+        return not bool(hit.any())
+
+
+class _Labels:
+    """Point ids and leg labels of one 3-D panel, placed where they hide nothing.
+
+    Placement works in display pixels of the laid-out figure; every point marker, the base and
+    its frame and the legend are obstacles.
+
+    - Point ids first: eight places around the point, the one that overlaps no marker and no
+      label and crosses the fewest drawn paths; an id that finds no free place is left out.
+    - Then every leg gets one label, the rule: its number and time (``"7 · 0.31 s"``) up to
+      :data:`LEG_TIMES_MAX` legs, the number alone above; 6.5 pt up to 30 legs, 5.5 pt up to
+      150, 4.5 pt above. The label tries places on its own path (the middle first) and beside
+      the middle; when all are taken, places on rings further out from the middle, drawn with a
+      thin leader line to it; when even those are taken (a crowded panel), the place that hides
+      least. So no leg is left unlabelled and labels pile up only where nothing else fits.
     """
 
-    _FONT_PT = 6.5
     _POINT_OFFSETS = ((0, 1), (1, 0), (-1, 0), (0, -1), (1, 1), (-1, 1), (1, -1), (-1, -1))
     _LEG_FRACTIONS = (0.5, 0.38, 0.62, 0.26, 0.74, 0.14, 0.86)
+    _RINGS = (1.6, 2.4, 3.4, 4.6, 6.0)  # leader ring radii, label heights
+    _RING_ANGLES = np.deg2rad(np.arange(0.0, 360.0, 22.5) + 90.0)
 
-    def __init__(self, marker_px: float) -> None:
+    def __init__(self, marker_px: float, n_legs: int = 0) -> None:
         self.marker_px = marker_px
+        self.font_pt = 6.5 if n_legs <= LEG_TIMES_MAX else 5.5 if n_legs <= 150 else 4.5
         self.markers: list[FloatArray] = []
         self.points: list[tuple[str, FloatArray]] = []
         self.legs: list[tuple[str, FloatArray, Any]] = []
-        self.curves: list[FloatArray] = []  # drawn paths: a label avoids them where it can
+        self.curves: list[FloatArray] = []  # drawn paths: a point id avoids them where it can
         self.placed_points = 0
         self.placed_legs = 0
+        self.leaders = 0
 
     def place(self, ax: Any, renderer: RendererBase) -> None:
         from mpl_toolkits.mplot3d import proj3d  # type: ignore[import-untyped]
@@ -694,55 +860,58 @@ class _Labels:
             return np.asarray(ax.transData.inverted().transform(px), dtype=float)
 
         frame = ax.bbox
-        taken: list[tuple[float, float, float, float]] = []
+        taken = _Taken()
         r = self.marker_px * dpi / 72.0
         for m in to_px(np.array(self.markers)) if self.markers else []:
-            taken.append((m[0] - r, m[1] - r, m[0] + r, m[1] + r))
-        # The drawn paths, densely sampled in pixels: a label crosses one only if it must.
+            taken.add((m[0] - r, m[1] - r, m[0] + r, m[1] + r))
+        legend = ax.get_legend()
+        if legend is not None:
+            e = legend.get_window_extent(renderer)
+            taken.add((e.x0, e.y0, e.x1, e.y1))
+        # The drawn paths, densely sampled in pixels: a point id crosses one only if it must.
         lines = [to_px(_resample(c, 6)) for c in self.curves]
         line_px = np.vstack(lines) if lines else np.empty((0, 2))
-        char_w = 0.62 * self._FONT_PT * dpi / 72.0
-        height = 1.25 * self._FONT_PT * dpi / 72.0
+        char_w = 0.62 * self.font_pt * dpi / 72.0
+        height = 1.25 * self.font_pt * dpi / 72.0
         gap = r + 1.5
 
-        def inside(box: tuple[float, float, float, float]) -> bool:
+        def inside(box: Box) -> bool:
             x0, y0, x1, y1 = box
             return bool(frame.x0 <= x0 and x1 <= frame.x1 and frame.y0 <= y0 and y1 <= frame.y1)
 
-        def clear(box: tuple[float, float, float, float]) -> bool:
-            x0, y0, x1, y1 = box
-            return all(x1 <= a0 or x0 >= a1 or y1 <= b0 or y0 >= b1 for a0, b0, a1, b1 in taken)
-
-        def on_lines(box: tuple[float, float, float, float]) -> int:
+        def on_lines(box: Box) -> int:
             x0, y0, x1, y1 = box
             px, py = line_px[:, 0], line_px[:, 1]
             return int(np.count_nonzero((px > x0) & (px < x1) & (py > y0) & (py < y1)))
 
-        def best(boxes: list[tuple[float, float, float, float]]) -> int | None:
-            """The first box clear of markers and labels that crosses the fewest path pixels."""
-            ok = [(on_lines(b), i) for i, b in enumerate(boxes) if inside(b) and clear(b)]
-            return min(ok)[1] if ok else None
+        def into_frame(box: Box) -> Box:
+            x0, y0, x1, y1 = box
+            dx = max(frame.x0 - x0, 0.0) - max(x1 - frame.x1, 0.0)
+            dy = max(frame.y0 - y0, 0.0) - max(y1 - frame.y1, 0.0)
+            return (x0 + dx, y0 + dy, x1 + dx, y1 + dy)
+
+        def centred(c: FloatArray, w: float, h: float) -> Box:
+            return (c[0] - w / 2.0, c[1] - h / 2.0, c[0] + w / 2.0, c[1] + h / 2.0)
 
         pixels = to_px(np.array([p for _, p in self.points])) if self.points else np.empty((0, 2))
         for (text, _), c in zip(self.points, pixels, strict=True):
             w = char_w * len(text)
-            boxes = []
-            for dx, dy in self._POINT_OFFSETS:
-                cx = c[0] + dx * (gap + w / 2.0)
-                cy = c[1] + dy * (gap + height / 2.0)
-                boxes.append((cx - w / 2.0, cy - height / 2.0, cx + w / 2.0, cy + height / 2.0))
-            i = best(boxes)
-            if i is None:
+            boxes = [
+                centred(c + np.array([dx * (gap + w / 2.0), dy * (gap + height / 2.0)]), w, height)
+                for dx, dy in self._POINT_OFFSETS
+            ]
+            ok = [(on_lines(b), i) for i, b in enumerate(boxes) if inside(b) and taken.clear(b)]
+            if not ok:
                 continue
-            box = boxes[i]
-            taken.append(box)
+            box = boxes[min(ok)[1]]
+            taken.add(box)
             x, y = to_data(np.array([(box[0] + box[2]) / 2.0, (box[1] + box[3]) / 2.0]))
             ax.text2D(
                 x,
                 y,
                 text,
                 transform=ax.transData,
-                fontsize=self._FONT_PT,
+                fontsize=self.font_pt,
                 color="0.15",
                 ha="center",
                 va="center",
@@ -751,34 +920,63 @@ class _Labels:
                 bbox={"boxstyle": "square,pad=0.05", "fc": "white", "ec": "none", "alpha": 0.75},
             )
             self.placed_points += 1
+
         pad = 2.0
+        rings = [
+            np.column_stack([np.cos(self._RING_ANGLES), np.sin(self._RING_ANGLES)]) * k
+            for k in self._RINGS
+        ]
         for text, curve, color in self.legs:
             w = char_w * len(text) + 2 * pad
             h = height + 2 * pad
             centres = [to_px(_along(curve, f)[0])[0] for f in self._LEG_FRACTIONS]
-            # Then beside the middle of the path, when the path itself is crowded.
             mid = centres[0]
-            centres += [mid + np.array(d) for d in ((0, h), (0, -h), (w, 0), (-w, 0))]
-            boxes = [(c[0] - w / 2, c[1] - h / 2, c[0] + w / 2, c[1] + h / 2) for c in centres]
-            # On its own path by construction: prefer the middle, avoid only labels and markers.
-            i = next((i for i, b in enumerate(boxes) if inside(b) and clear(b)), None)
-            if i is None:
-                continue
-            taken.append(boxes[i])
-            x, y = to_data(centres[i])
-            ax.text2D(
-                x,
-                y,
+            # Beside the middle of the path, when the path itself is crowded.
+            near = centres + [mid + np.array(d) for d in ((0, h), (0, -h), (w, 0), (-w, 0))]
+            boxes = [into_frame(centred(c, w, h)) for c in near]
+            i = next((i for i, b in enumerate(boxes) if taken.clear(b)), None)
+            leader = False
+            if i is None:  # further out, with a leader line to the middle
+                far = [
+                    into_frame(centred(mid + d * np.array([0.5 * w + h, h]), w, h))
+                    for ring in rings
+                    for d in ring
+                ]
+                j = next((j for j, b in enumerate(far) if taken.clear(b)), None)
+                if j is None:  # nothing free: the place that hides least, on the path
+                    i = min(range(len(boxes)), key=lambda k: (taken.overlap(boxes[k]), k))
+                else:
+                    boxes.append(far[j])
+                    i, leader = len(boxes) - 1, True
+            box = boxes[i]
+            taken.add(box)
+            centre = np.array([(box[0] + box[2]) / 2.0, (box[1] + box[3]) / 2.0])
+            style: dict[str, Any] = {
+                "fontsize": self.font_pt,
+                "color": "black",
+                "ha": "center",
+                "va": "center",
+                "zorder": 100,
+                "annotation_clip": False,
+                "bbox": {"boxstyle": "round,pad=0.12", "fc": "white", "ec": color, "lw": 0.6},
+            }
+            if leader:
+                style["arrowprops"] = {
+                    "arrowstyle": "-",
+                    "color": color,
+                    "lw": 0.6,
+                    "shrinkA": 0.0,
+                    "shrinkB": 0.0,
+                }
+                self.leaders += 1
+            ax.annotate(
                 text,
-                transform=ax.transData,
-                fontsize=self._FONT_PT,
-                color="black",
-                ha="center",
-                va="center",
-                zorder=100,
-                in_layout=False,
-                bbox={"boxstyle": "round,pad=0.12", "fc": "white", "ec": color, "lw": 0.6},
-            )
+                xy=tuple(to_data(mid)),
+                xytext=tuple(to_data(centre)),
+                xycoords="data",
+                textcoords="data",
+                **style,
+            ).set_in_layout(False)
             self.placed_legs += 1
 
 
@@ -804,6 +1002,7 @@ def _draw_conventional(
     ax: Any,
     plan: _Plan,
     limits: FloatArray,
+    frame_m: float,
     *,
     cmap: Colormap,
     norm: Normalize,
@@ -824,23 +1023,27 @@ def _draw_conventional(
         ax.set_title(title, fontsize=9)
         return None
     tour = _close(ids, plan.closed)
-    paths = [plan.conv_swept.get((a, b)) for a, b in itertools.pairwise(tour)]
+    moves = []
+    for a, b in itertools.pairwise(tour):
+        path = plan.conv_swept.get((a, b))
+        curve = path if path is not None else np.array([plan.positions[a], plan.positions[b]])
+        moves.append(_Move(curve, durations.get((a, b)), None))
     labels = _draw_tour(
         ax,
         plan,
-        tour,
+        moves,
         limits,
+        frame_m,
         cmap=cmap,
         norm=norm,
-        durations=durations,
-        paths=paths,
-        numbers=False,
+        end_id=tour[-1],
+        legend=False,
     )
-    moves = ", line moves" if durations or conv.cycle_time_s is not None else ""
+    moves_s = ", line moves" if durations or conv.cycle_time_s is not None else ""
     swept = [
         plan.conv_swept[(a, b)] for a, b in itertools.pairwise(tour) if (a, b) in plan.conv_swept
     ]
-    ax.set_title(f"{title}{moves}\n{_lengths(conv.tool_path_length_m, swept)}", fontsize=9)
+    ax.set_title(f"{title}{moves_s}\n{_lengths(conv.tool_path_length_m, swept)}", fontsize=9)
     return labels
 
 
@@ -857,7 +1060,9 @@ def _lengths(chords_m: float, swept: Sequence[FloatArray]) -> str:
 
 def _title_min(plan: _Plan) -> str:
     swept = [p for p in plan.swept if p is not None]
-    return f"Minimum-time order\n{_lengths(_path_length_m(plan.tour, plan.positions), swept)}"
+    legs = "legs: number · time" if len(plan.legs) <= LEG_TIMES_MAX else "legs: number"
+    length = _lengths(_path_length_m(plan.tour, plan.positions), swept)
+    return f"Minimum-time order ({legs})\n{length}"
 
 
 def _suptitle(plan: _Plan) -> str:
