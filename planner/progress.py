@@ -3,18 +3,26 @@
 A plan's stages (:data:`planner.plan.STAGES`) cost very different times, and a lazy matrix adds
 rounds whose pairs are not known in advance, so a bar of pairs done over pairs planned restarts
 at every round and says nothing during the sequencing, the baselines or the polish.
-:class:`ProgressModel` instead weighs the work of every stage in seconds:
+:class:`ProgressModel` instead weighs the work of every stage in seconds, all of it tied to
+two measured rates, the wall seconds per pair and per sequencing round:
 
-* each stage has a cost estimate from the task's size before it runs (``ik``: points;
-  ``estimates``: nodes; ``matrix``: its pairs at the measured seconds per pair; ``sequencing``:
-  its first round's measured time, repeated per round; ``baselines``: the tool-path order's legs
-  as pairs; ``polish``: the legs at the polish's share of a pair; ``legs``: the legs);
-* estimates are replaced by measured times as stages end (the seconds per pair as soon as the
-  first pairs of a fill come back), and a lazy plan expects a shrinking share of its first
-  round's pairs per later round until it knows better;
+* the seconds per pair are measured from the pairs' completion reports, from a fill's first
+  report to its last (the wait for a fill's first results, a process pool starting, is not a
+  pair's cost), over every fill so far and only once a fill spans two bursts of results (one
+  result per worker at a time); before any, a prior: :data:`_PAIR_OVER_IK` times the measured
+  IK's seconds per point (the IK tells how fast the machine and the robot's dynamics are);
+* ``matrix``: the fill's pairs left at that rate (before it reports them: every pair of a full
+  matrix, the order's legs for a lazy one's first round, then :data:`_ROUND_SHARE` of the last
+  fill per later round, each with a warm-started ``sequencing``); ``sequencing``: the first
+  round measured, a later round :data:`_LATER_SEQ_SHARE` of it until one is measured;
+  ``baselines``: the pairs the conventional (and fixed-spin) orders make exact; ``polish``: its
+  own measured rate, else the legs at the polish's share of a pair; ``legs``: a share of a
+  pair's CPU time per leg (:data:`_LEG_SHARE`); ``ik`` and ``estimates``: from the sizes;
 * the fraction is ``done / (done + remaining)`` in those seconds, clamped so that it never
-  decreases; the time left is the remaining estimate scaled by how the estimates compared with
-  the measured times so far.
+  decreases; the time left is the remaining estimate.
+
+Measured with ``tests/benchmarks/bench_progress.py`` (docs/benchmarks.md): after 20 % of a lazy
+job the time left stays within about a factor of 2 of the time that was left.
 
 The model is fed by :func:`planner.plan.plan` (stage changes, pair counts, rounds) and reports a
 :class:`PlanProgress` to :meth:`planner.plan.PlanCallbacks.on_plan_progress`. It uses only the
@@ -88,7 +96,7 @@ class StageCosts:
     n_points, n_nodes
         Task points and candidate nodes.
     pair_s
-        Prior CPU time of one pair (its transfer search), s, before any is measured.
+        Prior CPU time of one pair (its transfer search), s, before the IK is measured.
     workers
         Processes computing pairs at once.
     lazy
@@ -99,17 +107,72 @@ class StageCosts:
 
     n_points: int
     n_nodes: int
-    pair_s: float = 0.07
+    pair_s: float = 0.2
     workers: int = 1
     lazy: bool = False
     polish_share: float = 0.0
 
 
-#: Prior seconds per point (IK), per node² (estimates), per leg (re-timed, verified), and
-#: of a sequencing round per node (before one is measured).
-_IK_S, _ESTIMATE_S, _LEG_S, _SEQ_S = 0.02, 2e-7, 0.05, 0.05
+#: Prior seconds per point (IK), and of the estimates: once and per node².
+_IK_S, _ESTIMATE_ONCE_S, _ESTIMATE_S = 0.02, 1.5, 1e-6
+#: A pair's CPU time over the IK's time per point, before a pair is measured: the IK says how
+#: fast this machine is and how costly the robot's dynamics are (measured 14 to 49 on the
+#: 3-joint arm's panels and the UR5's oriented panel, loaded and quiet machines).
+_PAIR_OVER_IK = 25.0
+#: Prior seconds of a first sequencing round per point and per node (before one is measured).
+_SEQ_POINT_S, _SEQ_NODE_S = 0.075, 0.0075
+#: A later (warm-started) sequencing round's time over the first round's, until one is measured.
+_LATER_SEQ_SHARE = 0.15
 #: Share of the previous round's pairs a later lazy round is expected to need.
 _ROUND_SHARE = 0.3
+#: A leg's CPU time (re-timed, verified, its line baseline timed) over a pair's.
+_LEG_SHARE = 0.18
+#: A polished leg's time over ``polish_share`` pairs' (the polish starts from a good path).
+_POLISH_EFFORT = 0.5
+#: Pairs the baselines make exact per leg: a lazy matrix's conventional order (the share of
+#: its legs not yet exact) and, with several candidates per point, the fixed-spin plan's rounds.
+_BASELINE_PAIRS, _FIXED_SPIN_PAIRS = 0.5, 2.0
+
+
+@dataclass
+class _Rate:
+    """Seconds per pair from completion reports: from a window's first report to its last, so
+    that the wait for the first results of a fill (a pool starting, the first pairs in flight)
+    is not taken for the pairs' cost."""
+
+    seconds: float = 0.0  # of the closed windows
+    pairs: int = 0
+    first: tuple[float, int] | None = None  # (time, pairs done) of the open window's first report
+    last: tuple[float, int] | None = None
+
+    def report(self, now: float, done: int) -> None:
+        if self.first is None:
+            self.first = (now, done)
+        self.last = (now, done)
+
+    def close(self, least: int) -> None:
+        if (
+            self.first is not None
+            and self.last is not None
+            and self.last[1] - self.first[1] >= least
+        ):
+            self.seconds += self.last[0] - self.first[0]
+            self.pairs += self.last[1] - self.first[1]
+        self.first = self.last = None
+
+    def per_pair(self, least: int) -> float | None:
+        """Seconds per pair over the closed windows and the open one, each counted once it
+        spans ``least`` pairs (pairs come back in bursts, one per worker: a shorter window
+        says how close a burst was, not what a pair costs); ``None`` before that."""
+        seconds, pairs = self.seconds, self.pairs
+        if (
+            self.first is not None
+            and self.last is not None
+            and self.last[1] - self.first[1] >= least
+        ):
+            seconds += self.last[0] - self.first[0]
+            pairs += self.last[1] - self.first[1]
+        return seconds / pairs if pairs > 0 and seconds > 0.0 else None
 
 
 @dataclass
@@ -135,23 +198,21 @@ class ProgressModel:
     _t0: float = field(init=False)
     _stage: str = field(init=False, default="ik")
     _stage_t0: float = field(init=False)
-    _done_s: float = field(init=False, default=0.0)  # measured seconds of the ended stages
-    _predicted_done_s: float = field(init=False, default=0.0)  # their estimates
-    _measured: dict[str, float] = field(init=False, default_factory=dict)
-    _pair_s: float | None = field(init=False, default=None)  # measured wall s per pair
+    _pair_rate: _Rate = field(init=False, default_factory=_Rate)  # matrix and baselines pairs
+    _polish_rate: _Rate = field(init=False, default_factory=_Rate)
     _pairs_done: int = field(init=False, default=0)
     _pairs_total: int = field(init=False, default=0)
-    _round_pairs: int = field(init=False, default=0)  # pairs planned in the current fill
-    _round_done: int = field(init=False, default=0)
-    _fill_t0: float = field(init=False, default=0.0)
+    _stage_pairs: int = field(init=False, default=0)  # pairs planned in the current stage
+    _stage_done: int = field(init=False, default=0)
+    _fills: int = field(init=False, default=0)  # matrix stages begun
+    _last_fill: int = field(init=False, default=0)  # pairs of the last matrix stage
     _rounds: int = field(init=False, default=0)
-    _seq_rounds: int = field(init=False, default=0)
+    _seq_s: list[float] = field(init=False, default_factory=list)  # measured sequencing rounds
+    _ik_s: float | None = field(init=False, default=None)  # the measured IK stage
     _fraction: float = field(init=False, default=0.0)
-    _stage_estimate: float = field(init=False, default=0.0)
 
     def __post_init__(self) -> None:
         self._t0 = self._stage_t0 = self.clock() if self.started_at is None else self.started_at
-        self._stage_estimate = self._estimate("ik")
 
     # ---- what the plan tells ---------------------------------------------------------------
 
@@ -160,10 +221,9 @@ class ProgressModel:
         now = self.clock()
         self._end_stage(now)
         self._stage, self._stage_t0 = name, now
-        self._stage_estimate = self._estimate(name)
+        self._stage_pairs = self._stage_done = 0
         if name == "matrix":
-            self._fill_t0 = now
-            self._round_pairs = self._round_done = 0
+            self._fills += 1
         self._emit(now)
 
     def round(self, number: int) -> None:
@@ -173,15 +233,13 @@ class ProgressModel:
     def pairs(self, done: int, total: int) -> None:
         """Pairs of the current fill: ``done`` of ``total`` (cumulative over the plan)."""
         now = self.clock()
-        new_total = total - self._pairs_total
-        if new_total > 0:
-            self._round_pairs += new_total
-        self._round_done += max(done - self._pairs_done, 0)
+        self._stage_pairs += max(total - self._pairs_total, 0)
+        new = max(done - self._pairs_done, 0)
+        self._stage_done += new
         self._pairs_done, self._pairs_total = done, total
-        if self._round_done >= 2 and now > self._fill_t0:
-            self._pair_s = (now - self._fill_t0) / self._round_done
-        if self._stage == "matrix":
-            self._stage_estimate = self._matrix_estimate()
+        if new:
+            rate = self._polish_rate if self._stage == "polish" else self._pair_rate
+            rate.report(now, self._pairs_done)
         self._emit(now)
 
     def finish(self) -> PlanProgress:
@@ -196,71 +254,142 @@ class ProgressModel:
 
     # ---- the estimates ---------------------------------------------------------------------
 
-    def _per_pair(self) -> float:
-        if self._pair_s is not None:
-            return self._pair_s
-        return self.sizes.pair_s / max(self.sizes.workers, 1)
+    def _burst(self) -> int:
+        """Pairs a rate window must span: two bursts of results."""
+        return 2 * max(self.sizes.workers, 1)
 
-    def _matrix_estimate(self) -> float:
-        return max(
-            self._round_pairs, self._pairs_total - self._pairs_done + self._round_done, 1
-        ) * (self._per_pair())
+    def _per_pair(self) -> float:
+        """Wall seconds per pair: measured over every fill so far, else the prior (scaled by
+        the measured IK, see :data:`_PAIR_OVER_IK`)."""
+        measured = self._pair_rate.per_pair(self._burst())
+        if measured is not None:
+            return measured
+        prior = self.sizes.pair_s
+        if self._ik_s is not None:
+            scaled = _PAIR_OVER_IK * self._ik_s / max(self.sizes.n_points, 1)
+            prior = min(max(scaled, 0.25 * prior), 50.0 * prior)
+        return prior / max(self.sizes.workers, 1)
+
+    def _legs(self) -> int:
+        return max(self.sizes.n_points - 1, 1)
+
+    def _sequencing(self, later: bool = False) -> float:
+        """One sequencing round to come: the last measured, the first round's share for a
+        warm-started round after it (``later``), else the prior."""
+        s = self.sizes
+        if len(self._seq_s) >= 2:
+            return self._seq_s[-1]
+        first = (
+            self._seq_s[0] if self._seq_s else _SEQ_POINT_S * s.n_points + _SEQ_NODE_S * s.n_nodes
+        )
+        return first * (_LATER_SEQ_SHARE if later and s.lazy else 1.0)
+
+    def _expected_fill(self) -> int:
+        """Pairs of the next fill before it reports them: the first fill's, else a share of
+        the last fill's."""
+        if not self._last_fill:
+            return self._first_fill_pairs()
+        return max(int(self._last_fill * _ROUND_SHARE), 1)
+
+    def _rounds_after(self, pairs: int) -> float:
+        """Seconds of the lazy rounds after a fill of ``pairs``: each a shrinking share of the
+        one before, and a (warm-started) sequencing each."""
+        out = 0.0
+        while pairs * _ROUND_SHARE >= 1.0:
+            pairs = int(pairs * _ROUND_SHARE)
+            out += pairs * self._per_pair() + self._sequencing(later=True)
+        return out
+
+    def _lazy_left(self) -> float:
+        """Seconds of a lazy matrix's rounds after the running stage (fills and sequencing)."""
+        stage, per_pair = self._stage, self._per_pair()
+        first = self._first_fill_pairs()
+        if stage in ("ik", "estimates"):  # every round to come
+            return (
+                self._sequencing() + first * per_pair + self._sequencing(later=True)
+                + self._rounds_after(first)
+            )  # fmt: skip
+        if stage == "sequencing" and not self._fills:  # the first sequencing, on estimates
+            return first * per_pair + self._sequencing(later=True) + self._rounds_after(first)
+        if stage == "matrix":  # this fill is the running stage's
+            return self._sequencing(later=True) + self._rounds_after(
+                self._stage_pairs or self._expected_fill()
+            )
+        if stage == "sequencing":
+            return self._rounds_after(self._last_fill)
+        return 0.0
+
+    def _first_fill_pairs(self) -> int:
+        """Pairs of a plan's first fill, before it reports them: every pair (full), the order's
+        legs (lazy)."""
+        s = self.sizes
+        return self._legs() + 1 if s.lazy else max(s.n_nodes * (s.n_nodes - 1) // 2, 1)
 
     def _estimate(self, name: str) -> float:
+        """Seconds of a whole stage not yet begun."""
         s = self.sizes
-        legs = max(s.n_points - 1, 1)
+        legs = self._legs()
+        per_pair = self._per_pair()
         if name == "ik":
             return _IK_S * s.n_points
         if name == "estimates":
-            return _ESTIMATE_S * s.n_nodes**2 + 0.05
+            return _ESTIMATE_ONCE_S + _ESTIMATE_S * s.n_nodes**2
         if name == "matrix":
-            return self._matrix_estimate()
+            return self._expected_fill() * per_pair
         if name == "sequencing":
-            return self._measured.get("sequencing", _SEQ_S * s.n_nodes)
+            return self._sequencing()
         if name == "baselines":
-            return legs * self._per_pair() * (0.5 if s.lazy else 0.05)
+            gtsp = s.n_nodes > s.n_points + 1
+            exact = legs * (_BASELINE_PAIRS + (_FIXED_SPIN_PAIRS if gtsp else 0.0))
+            return (exact if s.lazy else 0.05 * legs) * per_pair
         if name == "polish":
-            return legs * self._per_pair() * s.polish_share
+            polish = self._polish_rate.per_pair(self._burst())
+            if polish is not None:
+                return legs * polish
+            return legs * per_pair * s.polish_share * _POLISH_EFFORT
         if name == "legs":
-            return _LEG_S * legs
+            return _LEG_SHARE * legs * per_pair * max(s.workers, 1)
         return 0.0
+
+    def _current(self, now: float) -> float:
+        """Seconds of the running stage left."""
+        if self._stage in ("matrix", "polish") and self._stage_pairs:
+            left = max(self._stage_pairs - self._stage_done, 0)
+            polish = self._polish_rate.per_pair(self._burst())
+            if self._stage == "polish":
+                per = polish if polish is not None else self._estimate("polish") / self._legs()
+            else:
+                per = self._per_pair()
+            return left * per
+        estimate = self._estimate(self._stage)
+        return max(estimate - (now - self._stage_t0), 0.1 * estimate)
 
     def _remaining(self, now: float) -> float:
         """Estimated seconds of the current stage left and of the stages after it."""
-        in_stage = now - self._stage_t0
-        if self._stage == "matrix" and self._round_pairs:
-            left_pairs = max(self._round_pairs - self._round_done, 0)
-            current = left_pairs * self._per_pair()
-        else:
-            current = max(self._stage_estimate - in_stage, 0.1 * self._stage_estimate)
-        later = 0.0
+        lazy = self.sizes.lazy
+        later = self._lazy_left() if lazy else 0.0
         order = list(STAGES)
         after = order[order.index(self._stage) + 1 :] if self._stage in order else []
-        if self.sizes.lazy and self._stage in ("estimates", "matrix", "sequencing"):
-            # The rounds to come: a shrinking share of this round's pairs, and a sequencing each.
-            pairs = self._round_pairs or self.sizes.n_points
-            extra = 0.0
-            while pairs * _ROUND_SHARE >= 1.0:
-                pairs = int(pairs * _ROUND_SHARE)
-                extra += pairs * self._per_pair() + self._estimate("sequencing")
-            later += extra
         for name in after:
-            if name == "estimates" and not self.sizes.lazy:
+            if name == "estimates" and not lazy:
                 continue
+            if name in ("matrix", "sequencing") and (lazy or self._fills):
+                continue  # a lazy matrix's rounds are counted above; a full one has one fill
             if name == "polish" and self.sizes.polish_share <= 0.0:
                 continue
             later += self._estimate(name)
-        if self._stage == "matrix" and "sequencing" not in after:
-            later += self._estimate("sequencing")
-        return current + later
+        return self._current(now) + later
 
     def _end_stage(self, now: float) -> None:
         took = now - self._stage_t0
-        self._done_s += took
-        self._predicted_done_s += self._stage_estimate
         if self._stage == "sequencing":
-            self._seq_rounds += 1
-            self._measured["sequencing"] = took
+            self._seq_s.append(took)
+        if self._stage == "matrix":
+            self._last_fill = self._stage_pairs
+        if self._stage == "ik" and self.sizes.n_points:
+            self._ik_s = took
+        rate = self._polish_rate if self._stage == "polish" else self._pair_rate
+        rate.close(self._burst())
 
     def _emit(self, now: float) -> None:
         elapsed = now - self._t0
@@ -268,12 +397,9 @@ class ProgressModel:
         total = elapsed + remaining
         fraction = elapsed / total if total > 0 else 0.0
         self._fraction = min(max(self._fraction, fraction), 0.999)
-        # How the estimates of the ended stages compared with what they took.
-        ratio = 1.0
-        if self._predicted_done_s > 0 and self._done_s > 0:
-            ratio = min(max(self._done_s / self._predicted_done_s, 0.25), 4.0)
-        measured_any = self._done_s > 0 or self._pair_s is not None
-        eta = remaining * ratio if measured_any else None
+        # A time left once something has been measured: a stage ended or pairs came back.
+        measured_any = elapsed > 0.0 and (self._stage != "ik" or self._stage_done > 0)
+        eta = remaining if measured_any else None
         if eta is not None and not math.isfinite(eta):
             eta = None
         self.report(

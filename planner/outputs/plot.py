@@ -871,8 +871,16 @@ class _Labels:
         # The drawn paths, densely sampled in pixels: a point id crosses one only if it must.
         lines = [to_px(_resample(c, 6)) for c in self.curves]
         line_px = np.vstack(lines) if lines else np.empty((0, 2))
-        char_w = 0.62 * self.font_pt * dpi / 72.0
-        height = 1.25 * self.font_pt * dpi / 72.0
+        # Label sizes as the renderer lays the text out, with their boxes' padding.
+        from matplotlib.font_manager import FontProperties
+
+        font = FontProperties(size=self.font_pt)
+        pt_px = dpi / 72.0
+
+        def text_px(text: str) -> float:
+            return float(renderer.get_text_width_height_descent(text, font, ismath=False)[0])
+
+        height = float(renderer.get_text_width_height_descent("lp", font, ismath=False)[1])
         gap = r + 1.5
 
         def inside(box: Box) -> bool:
@@ -894,10 +902,12 @@ class _Labels:
             return (c[0] - w / 2.0, c[1] - h / 2.0, c[0] + w / 2.0, c[1] + h / 2.0)
 
         pixels = to_px(np.array([p for _, p in self.points])) if self.points else np.empty((0, 2))
+        point_pad = 2.0 * 0.05 * self.font_pt * pt_px + 1.0  # the id box's padding, both sides
         for (text, _), c in zip(self.points, pixels, strict=True):
-            w = char_w * len(text)
+            w = text_px(text) + point_pad
+            h = height + point_pad
             boxes = [
-                centred(c + np.array([dx * (gap + w / 2.0), dy * (gap + height / 2.0)]), w, height)
+                centred(c + np.array([dx * (gap + w / 2.0), dy * (gap + h / 2.0)]), w, h)
                 for dx, dy in self._POINT_OFFSETS
             ]
             ok = [(on_lines(b), i) for i, b in enumerate(boxes) if inside(b) and taken.clear(b)]
@@ -921,13 +931,13 @@ class _Labels:
             )
             self.placed_points += 1
 
-        pad = 2.0
+        pad = 0.12 * self.font_pt * pt_px + 1.0  # the box's padding and edge
         rings = [
             np.column_stack([np.cos(self._RING_ANGLES), np.sin(self._RING_ANGLES)]) * k
             for k in self._RINGS
         ]
         for text, curve, color in self.legs:
-            w = char_w * len(text) + 2 * pad
+            w = text_px(text) + 2 * pad
             h = height + 2 * pad
             centres = [to_px(_along(curve, f)[0])[0] for f in self._LEG_FRACTIONS]
             mid = centres[0]

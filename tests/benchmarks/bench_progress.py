@@ -108,8 +108,10 @@ def replay(log: dict[str, Any]) -> list[tuple[float, PlanProgress]]:
     """The reports of the current model fed the recorded calls on the recorded clock."""
     now = [0.0]
     rows: list[tuple[float, PlanProgress]] = []
+    # The plan never sets the prior pair_s: the current model's default is the one to replay.
+    sizes = {k: v for k, v in log["sizes"].items() if k != "pair_s"}
     model = ProgressModel(
-        StageCosts(**log["sizes"]),
+        StageCosts(**sizes),
         lambda p: rows.append((now[0], p)),
         clock=lambda: now[0],
         started_at=0.0,

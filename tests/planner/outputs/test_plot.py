@@ -598,8 +598,8 @@ def _boxes(ax: Any, renderer: Any) -> list[Any]:
 def test_labels_do_not_overlap_and_nothing_is_clipped(
     arm3: Robot, rng: np.random.Generator, n: int
 ) -> None:
-    """At 12 and 45 points: point ids and leg numbers overlap no other label, most points are
-    labelled, every text is inside the figure, and the 3-D panels' axis labels clear the strip
+    """At 12 and 45 points: point ids and leg labels overlap no other label, most points and
+    every leg are labelled, every text is inside the figure, and the 3-D panels' axis labels clear the strip
     below them (the x label used to hang into it)."""
     from matplotlib.text import Text
 
@@ -616,8 +616,8 @@ def test_labels_do_not_overlap_and_nothing_is_clipped(
         ids = [t.get_text() for t in ax.texts if t.get_text().startswith("h")]
         assert len(ids) >= 0.6 * n and len(set(ids)) == len(ids)
         assert ax.get_tightbbox(renderer).y0 >= ax_strip.bbox.y1
-    numbers = [t.get_text() for t in ax_min.texts if t.get_text().isdigit()]
-    assert len(numbers) >= 0.4 * n  # a random order crosses itself: some legs stay unnumbered
+    numbers = [t.get_text() for t in ax_min.texts if t.get_text().split(" ")[0].isdigit()]
+    assert len(numbers) == n - 1  # every leg, even where a random order crosses itself
     frame = fig.bbox
     texts: list[Text] = [fig._suptitle] if fig._suptitle else []  # type: ignore[attr-defined]
     for ax in fig.axes:
@@ -651,23 +651,210 @@ def test_one_title_carries_the_cycle_time(arm3: Robot, rng: np.random.Generator)
     assert "swept" not in " ".join(titles) and "chords" not in " ".join(titles)
 
 
-def test_base_axis_legend_and_binding_joints(arm3: Robot, rng: np.random.Generator) -> None:
-    """The 3-D panels draw the robot base (when inside them) and name the approach axis stubs in
-    their legend;
-    the torque panel has one bar per leg, coloured by the joint that binds there."""
+def _figure(result: PlanResult, robot: Robot | None = None, dpi: int = 40) -> Any:
     from planner.outputs.plot import _build_figure
 
-    doc = _planned_with(arm3, 6, rng).as_dict()
+    return _build_figure(result, robot=robot, dpi=dpi, figsize=None)
+
+
+def _labelled(result: PlanResult, **changes: Any) -> PlanResult:
+    """The result with every point given an approach axis (and other document changes)."""
+    doc = result.as_dict()
     for p in doc["points"]:
         p["axis"] = [1.0, 0.0, 0.0]
-    result = PlanResult.from_dict(doc)
-    fig = _build_figure(result, robot=arm3, dpi=40, figsize=None)
+    doc.update(changes)
+    return PlanResult.from_dict(doc)
+
+
+@pytest.mark.parametrize("robot", [False, True])
+def test_the_base_is_always_drawn_inside_the_view(
+    arm3: Robot, rng: np.random.Generator, robot: bool
+) -> None:
+    """Both 3-D panels draw the robot base at the base frame's origin and its x, y, z axes
+    (red, green, blue), inside the axes' limits, even when every point lies far from it (these
+    points are 0.6 m or more from it along y, 1 m or more along z with the robot)."""
+    from matplotlib.colors import to_rgba
+
+    result = _planned_with(arm3, 6, rng) if robot else _result(6, rng)
+    positions = np.array([p.position for p in result.points])
+    assert np.all(positions[:, 1] > 0.55) or np.all(positions[:, 2] > 0.9)
+    fig = _figure(result, arm3 if robot else None)
+    for ax in fig.axes[:2]:
+        (base,) = [c for c in ax.collections if c.get_label() == "robot base"]
+        assert_allclose(np.ravel(base._offsets3d), 0.0, atol=1e-12)
+        for lo, hi in (ax.get_xlim(), ax.get_ylim(), ax.get_zlim()):
+            assert lo < 0.0 < hi
+        frames = [
+            c
+            for c in ax.collections
+            if hasattr(c, "_segments3d")
+            and len(c._segments3d) == 3
+            and [tuple(col) for col in c.get_colors()]
+            == [to_rgba(x) for x in ("tab:red", "tab:green", "tab:blue")]
+        ]
+        assert len(frames) == 1
+        segments = np.asarray(frames[0]._segments3d)
+        assert_allclose(segments[:, 0], 0.0, atol=1e-12)  # from the origin
+        tips = segments[:, 1]
+        assert_allclose(tips / np.linalg.norm(tips, axis=1)[:, None], np.eye(3), atol=1e-12)
+        for axis, (lo, hi) in enumerate((ax.get_xlim(), ax.get_ylim(), ax.get_zlim())):
+            assert lo <= tips[axis, axis] <= hi
+
+
+def test_the_3d_panels_have_equal_scale(arm3: Robot, rng: np.random.Generator) -> None:
+    """Aspect equal on both 3-D panels: the box's sides are in the limits' proportions, so a
+    metre is as long along x as along y and z (the x axis was squashed)."""
+    fig = _figure(_planned_with(arm3, 8, rng), arm3)
+    for ax in fig.axes[:2]:
+        assert ax.get_aspect() == "equal"
+        extents = np.array([np.ptp(lim) for lim in (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())])
+        box = np.asarray(ax.get_box_aspect(), dtype=float)
+        assert_allclose(box / box[0], extents / extents[0], rtol=1e-9)
+
+
+@pytest.mark.parametrize(("n", "closed"), [(8, False), (12, True), (45, False)])
+def test_every_leg_has_one_label_with_its_number(
+    arm3: Robot, rng: np.random.Generator, n: int, closed: bool
+) -> None:
+    """The minimum-time panel labels every leg once: ``"k · t s"`` (its number and time) up to
+    LEG_TIMES_MAX legs, the number alone above, even where the legs are crowded; the labels
+    overlap no other text (a crowded label moves out on a leader line)."""
+    from planner.outputs.plot import LEG_TIMES_MAX
+
+    result = _planned_with(arm3, n, rng, closed=closed)
+    fig = _figure(result, arm3, dpi=80)
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    texts = [t.get_text() for t in ax.texts]
+    for k, leg in enumerate(result.legs, start=1):
+        want = f"{k} · {leg.duration_s:.2f} s" if len(result.legs) <= LEG_TIMES_MAX else str(k)
+        assert texts.count(want) == 1, (want, texts)
+    numbered = [t for t in texts if t.split(" ")[0].isdigit()]
+    assert len(numbered) == len(result.legs)
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    for a, b in itertools.combinations(_boxes(ax, renderer), 2):
+        assert not a.overlaps(b), (a, b)
+
+
+def test_legend_names_points_axes_base_and_ends(arm3: Robot, rng: np.random.Generator) -> None:
+    """The minimum-time panel's legend names every kind of mark: the task points, the approach
+    axis stubs, the robot base and its frame axes, the start and (open path) the end."""
+    fig = _figure(_labelled(_planned_with(arm3, 6, rng)), arm3)
     legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
-    assert "approach axis" in legend
+    for entry in ("task point", "approach axis", "robot base", "base frame x, y, z", "start"):
+        assert entry in legend
+    assert "end" in legend  # an open path
+
+
+def test_leg_colours_separate_close_leg_times(rng: np.random.Generator) -> None:
+    """Colours go by the legs' ranks: with one long leg (a far start) and the others close in
+    time, the short legs still spread over most of the colour scale, in the order of their
+    times; the colour bar is labelled in leg times."""
+    doc = _document(12, rng)
+    for k, leg in enumerate(doc["legs"]):
+        leg["duration_s"] = 1.5 if k == 0 else 0.20 + 0.001 * k
+    for k, leg in enumerate(doc["baselines"]["conventional"]["legs"]):
+        leg["duration_s"] = 0.2005 + 0.001 * k
+    result = PlanResult.from_dict(doc)
+    fig = _figure(result)
+    from planner.outputs.plot import _leg_time_norm
+
+    times = [leg.duration_s for leg in result.legs] + [
+        leg.duration_s for leg in result.baselines.conventional.legs if leg.duration_s
+    ]
+    norm = _leg_time_norm(times)
+    short = np.array([float(norm(leg.duration_s)) for leg in result.legs[1:]])
+    assert np.all(np.diff(short) > 0.0)  # distinct and in the order of the times
+    assert short.max() - short.min() >= 0.5
+    cbar_label = [ax.get_ylabel() for ax in fig.axes if "leg time" in ax.get_ylabel()]
+    assert cbar_label == ["leg time (s), both panels"]
+
+
+def test_torque_panel_shows_the_binding_joint_of_each_leg(
+    arm3: Robot, rng: np.random.Generator
+) -> None:
+    """The torque panel has one bar per leg, over the leg's time, as high as its peak torque
+    share and coloured and named by the joint whose share peaks there: the argmax of the leg's
+    torque usage in the result; the legend lists those joints (in joint order) under "binding
+    joint"."""
+    from matplotlib.colors import to_rgba
+
+    result = _planned_with(arm3, 7, rng)
+    fig = _figure(result, arm3)
     ax_tau = fig.axes[3]
-    names = {t.get_text() for t in ax_tau.get_legend().get_texts()}
-    binding = set()
-    for leg in result.legs:
-        peaks = np.abs(np.array(leg.usage.torque_ratio)).max(axis=0)
-        binding.add(result.robot.joint_names[int(np.argmax(peaks))])
-    assert binding <= names
+    bars = [
+        (c.get_gid().removeprefix("binding "), c)
+        for c in ax_tau.collections
+        if (c.get_gid() or "").startswith("binding ")
+    ]
+    assert len(bars) == len(result.legs)
+    view = _view(result, arm3)
+    names = result.robot.joint_names
+    want_joints = []
+    for leg, drawn in zip(result.legs, view.legs, strict=True):
+        torque = np.abs(np.array(leg.usage.torque_ratio))
+        j = int(np.argmax(torque.max(axis=0)))
+        want_joints.append(j)
+        mid = drawn.start_s + drawn.duration_s / 2.0
+        hits = []
+        for name, c in bars:
+            (path,) = c.get_paths()
+            x0 = path.vertices[:, 0].min()
+            x1, y1 = path.vertices.max(axis=0)
+            if x0 < mid < x1:
+                hits.append((name, c, y1))
+        ((name, c, top),) = hits
+        assert name == names[j]
+        assert tuple(c.get_facecolor()[0]) == to_rgba(f"C{j}")
+        assert top == pytest.approx(torque.max(), abs=1e-9)
+    legend = ax_tau.get_legend()
+    assert legend.get_title().get_text() == "binding joint"
+    entries = [t.get_text() for t in legend.get_texts()]
+    assert entries[: len(set(want_joints))] == [names[j] for j in sorted(set(want_joints))]
+
+
+def test_no_jargon_in_the_picture(arm3: Robot, rng: np.random.Generator) -> None:
+    """No text of the figure says "swept" or "chords": the panels speak of tool path length."""
+    fig = _figure(_labelled(_planned_with(arm3, 6, rng)), arm3)
+    texts = [fig.get_suptitle()]
+    for ax in fig.axes:
+        texts += [
+            ax.get_title(),
+            ax.get_xlabel(),
+            ax.get_ylabel(),
+            *(t.get_text() for t in ax.texts),
+        ]
+        if ax.get_legend() is not None:
+            texts += [t.get_text() for t in ax.get_legend().get_texts()]
+    words = " ".join(texts)
+    assert "swept" not in words and "chords" not in words
+    assert "tool path length" in fig.axes[0].get_title()
+
+
+class _KindLeg:
+    """A result leg that carries a ``kind`` (straight approach / retract moves)."""
+
+    def __init__(self, leg: Any, kind: str) -> None:
+        self._leg = leg
+        self.kind = kind
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._leg, name)
+
+
+def test_legs_with_a_kind_still_plot(arm3: Robot, rng: np.random.Generator) -> None:
+    """Legs that carry a kind ("retract", "transfer", "approach") plot: every leg on the
+    timeline and labelled, the straight moves dashed and named in the legend."""
+    import dataclasses
+
+    result = _planned_with(arm3, 5, rng)
+    kinds = ["retract", "transfer", "approach", "transfer"]
+    legs = tuple(_KindLeg(leg, k) for leg, k in zip(result.legs, kinds, strict=True))
+    with_kinds = dataclasses.replace(result, legs=legs)  # type: ignore[arg-type]
+    assert [leg.kind for leg in _view(with_kinds).legs] == kinds
+    fig = _figure(with_kinds, arm3)
+    texts = [t.get_text() for t in fig.axes[0].texts]
+    assert all(any(t.startswith(f"{k} ·") for t in texts) for k in range(1, 5))
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert "approach / retract" in legend
+    assert plot_plan(with_kinds, robot=arm3, dpi=20)[:8] == PNG_SIGNATURE
