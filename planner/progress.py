@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -134,45 +135,46 @@ _POLISH_EFFORT = 0.5
 _BASELINE_PAIRS, _FIXED_SPIN_PAIRS = 0.5, 2.0
 
 
+#: The latest pairs a rate is taken over: the machine's load can change several times over
+#: in one plan (a shared machine), and a rate over the whole plan lags behind it.
+_RATE_PAIRS = 150
+
+
 @dataclass
 class _Rate:
-    """Seconds per pair from completion reports: from a window's first report to its last, so
-    that the wait for the first results of a fill (a pool starting, the first pairs in flight)
-    is not taken for the pairs' cost."""
+    """Seconds per pair from completion reports, over the latest :data:`_RATE_PAIRS` pairs.
 
-    seconds: float = 0.0  # of the closed windows
-    pairs: int = 0
-    first: tuple[float, int] | None = None  # (time, pairs done) of the open window's first report
-    last: tuple[float, int] | None = None
+    Only the time inside windows counts: a window opens at a fill's first report and closes
+    with its stage, so the wait for a fill's first results (a pool starting, the first pairs in
+    flight) is not taken for the pairs' cost.
+    """
+
+    _active_s: float = 0.0  # seconds inside windows so far
+    _count: int = 0  # pairs counted inside windows so far
+    _last: tuple[float, int] | None = None  # (time, pairs done) of the open window's last report
+    _samples: deque[tuple[float, int]] = field(default_factory=deque)  # (_active_s, _count)
 
     def report(self, now: float, done: int) -> None:
-        if self.first is None:
-            self.first = (now, done)
-        self.last = (now, done)
+        if self._last is not None:
+            self._active_s += max(now - self._last[0], 0.0)
+            self._count += max(done - self._last[1], 0)
+        self._last = (now, done)
+        self._samples.append((self._active_s, self._count))
+        while len(self._samples) > 1 and self._samples[1][1] <= self._count - _RATE_PAIRS:
+            self._samples.popleft()
 
-    def close(self, least: int) -> None:
-        if (
-            self.first is not None
-            and self.last is not None
-            and self.last[1] - self.first[1] >= least
-        ):
-            self.seconds += self.last[0] - self.first[0]
-            self.pairs += self.last[1] - self.first[1]
-        self.first = self.last = None
+    def close(self) -> None:
+        self._last = None
 
     def per_pair(self, least: int) -> float | None:
-        """Seconds per pair over the closed windows and the open one, each counted once it
-        spans ``least`` pairs (pairs come back in bursts, one per worker: a shorter window
-        says how close a burst was, not what a pair costs); ``None`` before that."""
-        seconds, pairs = self.seconds, self.pairs
-        if (
-            self.first is not None
-            and self.last is not None
-            and self.last[1] - self.first[1] >= least
-        ):
-            seconds += self.last[0] - self.first[0]
-            pairs += self.last[1] - self.first[1]
-        return seconds / pairs if pairs > 0 and seconds > 0.0 else None
+        """Seconds per pair over the latest pairs, once they are ``least`` (pairs come back
+        in bursts, one per worker: fewer say how close a burst was, not what a pair costs);
+        ``None`` before that."""
+        if not self._samples:
+            return None
+        active_s, count = self._samples[0]
+        pairs, seconds = self._count - count, self._active_s - active_s
+        return seconds / pairs if pairs >= least and seconds > 0.0 else None
 
 
 @dataclass
@@ -389,7 +391,7 @@ class ProgressModel:
         if self._stage == "ik" and self.sizes.n_points:
             self._ik_s = took
         rate = self._polish_rate if self._stage == "polish" else self._pair_rate
-        rate.close(self._burst())
+        rate.close()
 
     def _emit(self, now: float) -> None:
         elapsed = now - self._t0

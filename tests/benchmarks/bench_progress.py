@@ -15,8 +15,8 @@ the plan's wall time, its lazy rounds, whether the fraction ever went back, and 
 report with fraction >= 10, 20, 50 and 80 %: the wall time then, the stage, the predicted time
 left (``eta_s``), the true time left and their ratio; then the range of that ratio over every
 report after 20 % of the fraction and after 20 % of the wall time (the target: within a factor
-of 2). Reports in the last second are left out of the ranges (a few tenths of a second either
-way are not a factor).
+of 2). Reports in the last second or the last 5 % of the wall time, whichever is longer, are
+left out of the ranges (a few seconds either way at the end are not a factor).
 
 ``--replay`` runs the kept events through the current :class:`~planner.progress.ProgressModel`
 on their recorded clock (no planning), so that a change of the model's weights can be measured
@@ -39,6 +39,9 @@ from planner.examples import oriented_panel_task, panel_task
 from planner.progress import PlanProgress, ProgressModel, StageCosts
 
 MARKS = (0.1, 0.2, 0.5, 0.8)
+#: The end of a plan left out of the ratio ranges: its last second or 5 % of its wall time,
+#: whichever is longer (a few seconds either way at the end are not a factor).
+END_SHARE = 0.05
 #: The module (``planner.plan`` the attribute is the function).
 plan_module = importlib.import_module("planner.plan")
 
@@ -127,7 +130,7 @@ def _ratios(rows: list[tuple[float, PlanProgress]], total: float, after: str) ->
         p.eta_s / (total - t)
         for t, p in rows
         if p.eta_s is not None
-        and total - t > 1.0
+        and total - t > max(1.0, END_SHARE * total)
         and (p.fraction >= 0.2 if after == "fraction" else t >= 0.2 * total)
     ]
     return f"{min(out):.2f} to {max(out):.2f}" if out else "-"

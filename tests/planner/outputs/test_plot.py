@@ -599,8 +599,8 @@ def test_labels_do_not_overlap_and_nothing_is_clipped(
     arm3: Robot, rng: np.random.Generator, n: int
 ) -> None:
     """At 12 and 45 points: point ids and leg labels overlap no other label, most points and
-    every leg are labelled, every text is inside the figure, and the 3-D panels' axis labels clear the strip
-    below them (the x label used to hang into it)."""
+    every leg are labelled, every text is inside the figure, and the 3-D panels' axis labels
+    clear the strip below them (the x label used to hang into it)."""
     from matplotlib.text import Text
 
     from planner.outputs.plot import _build_figure
@@ -731,7 +731,7 @@ def test_every_leg_has_one_label_with_its_number(
         assert texts.count(want) == 1, (want, texts)
     numbered = [t for t in texts if t.split(" ")[0].isdigit()]
     assert len(numbered) == len(result.legs)
-    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    renderer = fig.canvas.get_renderer()
     for a, b in itertools.combinations(_boxes(ax, renderer), 2):
         assert not a.overlaps(b), (a, b)
 
