@@ -127,12 +127,15 @@ _LATER_SEQ_SHARE = 0.15
 #: Share of the previous round's pairs a later lazy round is expected to need.
 _ROUND_SHARE = 0.3
 #: A leg's CPU time (re-timed, verified, its line baseline timed) over a pair's.
-_LEG_SHARE = 0.18
+_LEG_SHARE = 0.1
 #: A polished leg's time over ``polish_share`` pairs' (the polish starts from a good path).
 _POLISH_EFFORT = 0.5
 #: Pairs the baselines make exact per leg: a lazy matrix's conventional order (the share of
 #: its legs not yet exact) and, with several candidates per point, the fixed-spin plan's rounds.
-_BASELINE_PAIRS, _FIXED_SPIN_PAIRS = 0.5, 2.0
+_BASELINE_PAIRS, _FIXED_SPIN_PAIRS = 0.15, 2.0
+#: The shortest tool path's order (sequenced over the points) over the first sequencing round,
+#: per point over node.
+_TOOL_PATH_SEQ_SHARE = 0.7
 
 
 #: The latest pairs a rate is taken over: the machine's load can change several times over
@@ -208,6 +211,7 @@ class ProgressModel:
     _stage_done: int = field(init=False, default=0)
     _fills: int = field(init=False, default=0)  # matrix stages begun
     _last_fill: int = field(init=False, default=0)  # pairs of the last matrix stage
+    _fill_pairs: list[int] = field(init=False, default_factory=list)  # of every matrix stage
     _rounds: int = field(init=False, default=0)
     _seq_s: list[float] = field(init=False, default_factory=list)  # measured sequencing rounds
     _ik_s: float | None = field(init=False, default=None)  # the measured IK stage
@@ -291,7 +295,12 @@ class ProgressModel:
         the last fill's."""
         if not self._last_fill:
             return self._first_fill_pairs()
-        return max(int(self._last_fill * _ROUND_SHARE), 1)
+        return max(int(self._recent_fill() * _ROUND_SHARE), 1)
+
+    def _recent_fill(self) -> int:
+        """The larger of the last two fills: lazy rounds are uneven (150, 4, 105, 3 pairs on a
+        150-hole panel), so a small round does not mean the rounds are over."""
+        return max(self._fill_pairs[-2:], default=0)
 
     def _rounds_after(self, pairs: int) -> float:
         """Seconds of the lazy rounds after a fill of ``pairs``: each a shrinking share of the
@@ -313,12 +322,14 @@ class ProgressModel:
             )  # fmt: skip
         if stage == "sequencing" and not self._fills:  # the first sequencing, on estimates
             return first * per_pair + self._sequencing(later=True) + self._rounds_after(first)
-        if stage == "matrix":  # this fill is the running stage's
-            return self._sequencing(later=True) + self._rounds_after(
-                self._stage_pairs or self._expected_fill()
-            )
+        if stage == "matrix":  # this fill is the running stage's; the rounds after it
+            if self._last_fill:  # a later round: no smaller than a share of the recent ones
+                base = max(self._stage_pairs, self._expected_fill())
+            else:
+                base = self._stage_pairs or first
+            return self._sequencing(later=True) + self._rounds_after(base)
         if stage == "sequencing":
-            return self._rounds_after(self._last_fill)
+            return self._rounds_after(self._recent_fill())
         return 0.0
 
     def _first_fill_pairs(self) -> int:
@@ -343,7 +354,10 @@ class ProgressModel:
         if name == "baselines":
             gtsp = s.n_nodes > s.n_points + 1
             exact = legs * (_BASELINE_PAIRS + (_FIXED_SPIN_PAIRS if gtsp else 0.0))
-            return (exact if s.lazy else 0.05 * legs) * per_pair
+            # The shortest tool path's order: a sequencing over the points.
+            first = self._seq_s[0] if self._seq_s else self._sequencing()
+            tool_path = _TOOL_PATH_SEQ_SHARE * first * s.n_points / max(s.n_nodes, 1)
+            return (exact if s.lazy else 0.05 * legs) * per_pair + tool_path
         if name == "polish":
             polish = self._polish_rate.per_pair(self._burst())
             if polish is not None:
@@ -388,6 +402,7 @@ class ProgressModel:
             self._seq_s.append(took)
         if self._stage == "matrix":
             self._last_fill = self._stage_pairs
+            self._fill_pairs.append(self._stage_pairs)
         if self._stage == "ik" and self.sizes.n_points:
             self._ik_s = took
         rate = self._polish_rate if self._stage == "polish" else self._pair_rate
