@@ -6,23 +6,27 @@ at every round and says nothing during the sequencing, the baselines or the poli
 :class:`ProgressModel` instead weighs the work of every stage in seconds, all of it tied to
 two measured rates, the wall seconds per pair and per sequencing round:
 
-* the seconds per pair are measured from the pairs' completion reports, from a fill's first
-  report to its last (the wait for a fill's first results, a process pool starting, is not a
-  pair's cost), over every fill so far and only once a fill spans two bursts of results (one
-  result per worker at a time); before any, a prior: :data:`_PAIR_OVER_IK` times the measured
-  IK's seconds per point (the IK tells how fast the machine and the robot's dynamics are);
-* ``matrix``: the fill's pairs left at that rate (before it reports them: every pair of a full
-  matrix, the order's legs for a lazy one's first round, then :data:`_ROUND_SHARE` of the last
-  fill per later round, each with a warm-started ``sequencing``); ``sequencing``: the first
-  round measured, a later round :data:`_LATER_SEQ_SHARE` of it until one is measured;
-  ``baselines``: the pairs the conventional (and fixed-spin) orders make exact; ``polish``: its
-  own measured rate, else the legs at the polish's share of a pair; ``legs``: a share of a
-  pair's CPU time per leg (:data:`_LEG_SHARE`); ``ik`` and ``estimates``: from the sizes;
+* the seconds per pair are measured from the pairs' completion reports over the latest
+  :data:`_RATE_PAIRS` pairs, counting only the time from a fill's first report to its last (the
+  wait for a fill's first results, a process pool starting, is not a pair's cost), once they
+  span two bursts of results (one result per worker at a time); before that, a prior:
+  :data:`_PAIR_OVER_IK` times the measured IK's seconds per point (the IK tells how fast the
+  machine and the robot's dynamics are);
+* ``matrix``: the fill's pairs left at that rate. Before a fill reports them: every pair of a
+  full matrix, the order's legs for a lazy one's first round, then :data:`_ROUND_SHARE` of the
+  larger of the last two fills per later round (lazy rounds are uneven), each with a
+  warm-started ``sequencing``; ``sequencing``: the first round measured, a later round
+  :data:`_LATER_SEQ_SHARE` of it until one is measured; ``baselines``: the pairs the
+  conventional (and fixed-spin) orders make exact and the shortest tool path's sequencing;
+  ``polish``: its own measured rate, else the legs at the polish's share of a pair; ``legs``: a
+  share of a pair's CPU time per leg (:data:`_LEG_SHARE`); ``ik`` and ``estimates``: from the
+  sizes;
 * the fraction is ``done / (done + remaining)`` in those seconds, clamped so that it never
   decreases; the time left is the remaining estimate.
 
 Measured with ``tests/benchmarks/bench_progress.py`` (docs/benchmarks.md): after 20 % of a lazy
-job the time left stays within about a factor of 2 of the time that was left.
+job the time left stays within about a factor of 2 of the time that was left while the machine's
+load holds; the model cannot foresee a load that changes several times over mid-plan.
 
 The model is fed by :func:`planner.plan.plan` (stage changes, pair counts, rounds) and reports a
 :class:`PlanProgress` to :meth:`planner.plan.PlanCallbacks.on_plan_progress`. It uses only the
