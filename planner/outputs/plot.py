@@ -3,27 +3,33 @@
 :func:`plot_plan` renders a :class:`~planner.result.PlanResult` (read a stored result document
 with :meth:`PlanResult.from_dict`) as one PNG:
 
-- top left, the minimum-time visiting order in 3-D: every leg drawn as the path the tool sweeps
-  (forward kinematics of the leg's joint path, the curve its trajectory follows) when the robot
-  is given, else as a chord from point to point, coloured by its transfer time, with a direction
-  chevron and its leg number; top right, the conventional (shortest tool path) order on the same
-  axes limits and colour scale, its straight joint-line moves swept the same way (timed, when
-  the baseline lists them). The one title carries the cycle times and the savings, the panels
-  their tool path lengths;
+- top left, the minimum-time visiting order in 3-D at equal scale on x, y and z: every leg
+  drawn as the path the tool sweeps (forward kinematics of the leg's joint path, the curve its
+  trajectory follows) when the robot is given, else as a chord from point to point, coloured by
+  its transfer time, with a direction chevron and one label (its number and time); the robot
+  base and its frame's x, y, z axes always in view (the limits take them in); a legend of every
+  mark (task point, approach axis, robot base, base frame, start, end, approach / retract).
+  Top right, the conventional (shortest tool path) order on the same axes limits and colour
+  scale, its straight joint-line moves swept the same way (timed, when the baseline lists
+  them). The one title carries the cycle times and the savings, the panels their tool path
+  lengths. Leg colours go by rank of leg time (:func:`_leg_time_norm`), one scale for both;
 - a strip of the legs over the cycle, coloured like the 3-D legs and labelled ``from→to`` (or by
   leg number) where the label fits, with the dwell at each task point as grey gaps;
-- per joint, the torque-limit share ``|tau| / limit`` and the velocity-limit share
-  ``|qd| / limit`` over the same time axis, with leg boundaries, dwell bands and a dashed line at
-  1.0 (the limit).
+- the binding joint of every leg: a bar as high as its peak torque share ``|tau| / limit``,
+  coloured by the joint that reaches it; the velocity-limit share ``|qd| / limit`` of every
+  joint over the same time axis, with leg boundaries, dwell bands and a dashed line at 1.0 (the
+  limit).
+
+Legs may carry a ``kind`` (``"transfer"``, or a straight ``"approach"`` / ``"retract"`` move,
+read with ``getattr``): such straight moves are drawn dashed and labelled like the others.
 
 Matplotlib is imported inside the functions and used through an explicit Agg canvas
 (``Figure`` + ``FigureCanvasAgg``), never through pyplot's global state, so rendering is safe
 from server threads and ``import planner`` stays light.
 
-Labels: point ids and leg numbers are placed in the projected picture where they overlap
-neither each other nor the points (a label that finds no free place is left out, never drawn on
-top of another); leg numbers sit on their leg's path, moved along it to stay clear of the point
-labels.
+Labels (:class:`_Labels`): point ids go where they overlap no marker and no other label, and
+are left out where there is no room; every leg then gets one label, on its path, beside it or
+out on a leader line, and only where nothing is free the place that hides least.
 
 Timeline convention: the cycle starts at the start, every task point dwells once (its
 ``dwell_s``, else the task's), when it is first reached (the start too, if it is a task point),
