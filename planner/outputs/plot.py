@@ -27,7 +27,7 @@ Matplotlib is imported inside the functions and used through an explicit Agg can
 (``Figure`` + ``FigureCanvasAgg``), never through pyplot's global state, so rendering is safe
 from server threads and ``import planner`` stays light.
 
-Labels (:class:`_Labels`): point ids go where they overlap no marker and no other label, and
+Labels (:class:`Labels`): point ids go where they overlap no marker and no other label, and
 are left out where there is no room; every leg then gets one label, on its path, beside it or
 out on a leader line, and only where nothing is free the place that hides least.
 
@@ -51,6 +51,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from planner.exceptions import PlannerError
+from planner.outputs.labels import LEG_TIMES_MAX, Labels, along, arc_length
 from planner.outputs.panels import draw_binding, draw_strip, draw_usage
 from planner.result import Baselines, Leg, PlanResult
 from planner.types import FloatArray
@@ -63,7 +64,7 @@ if TYPE_CHECKING:
 
     from planner.kinematics.robot import Robot
 
-__all__ = ["plot_plan", "save_plan_plot"]
+__all__ = ["LEG_TIMES_MAX", "plot_plan", "save_plan_plot"]
 
 logger = logging.getLogger(__name__)
 
@@ -71,7 +72,6 @@ logger = logging.getLogger(__name__)
 DEFAULT_FIGSIZE: tuple[float, float] = (13.0, 10.5)
 
 _POINT_LABELS_MAX = 400  # try to label point ids up to this many points
-_LEG_NUMBERS_MAX = 400  # try to number the 3-D legs up to this many legs
 _PATH_SAMPLES = 41  # forward-kinematics samples per swept leg
 _CHEVRONS_MAX = 120  # direction chevrons on the 3-D legs up to this many legs
 
@@ -472,7 +472,7 @@ def _build_figure(
     fig.draw_without_rendering()
     renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
     _unclip_3d(fig, (ax_min, ax_conv), ax_strip, renderer)
-    panels: tuple[tuple[Any, _Labels | None], ...] = ((ax_min, labels_min), (ax_conv, labels_conv))
+    panels: tuple[tuple[Any, Labels | None], ...] = ((ax_min, labels_min), (ax_conv, labels_conv))
     for ax, panel_labels in panels:
         if panel_labels is not None:
             panel_labels.place(ax, renderer)
@@ -609,10 +609,6 @@ class _Move:
     kind: str = "transfer"
 
 
-#: Leg labels: number and time up to this many legs, the number alone above.
-LEG_TIMES_MAX = 30
-
-
 def _minimum_time_moves(plan: _Plan) -> list[_Move]:
     """The plan's legs as drawn: the swept tool path where known, else the chord between the
     two ends (a leg whose ends are not known points, if any, is not drawn)."""
@@ -640,7 +636,7 @@ def _draw_tour(
     end_id: str | None,
     legend: bool,
     color: str = "0.55",
-) -> _Labels:
+) -> Labels:
     """Points with their approach axes, the legs (``moves``) with chevrons, the robot base
     with its frame, start and end markers. Returns the labels to place once the figure is
     laid out."""
@@ -666,7 +662,7 @@ def _draw_tour(
             )
         )
     n_legs = len(moves)
-    labels = _Labels(marker_px=max(3.0, 0.5 * float(np.sqrt(size))), n_legs=n_legs)
+    labels = Labels(marker_px=max(3.0, 0.5 * float(np.sqrt(size))), n_legs=n_legs)
     labels.markers += [p for p in task]
     if n <= _POINT_LABELS_MAX:
         labels.points += list(zip(plan.task_ids, task, strict=True))
@@ -688,9 +684,9 @@ def _draw_tour(
             )
         )
         scene = float(np.max(limits[:, 1] - limits[:, 0]))
-        mids = np.array([_along(c, 0.5)[0] for c in curves])
-        tangents = np.array([_along(c, 0.5)[1] for c in curves])
-        lengths = np.array([_arc_length(c) for c in curves])
+        mids = np.array([along(c, 0.5)[0] for c in curves])
+        tangents = np.array([along(c, 0.5)[1] for c in curves])
+        lengths = np.array([arc_length(c) for c in curves])
         if n_legs <= _CHEVRONS_MAX:
             keep = (lengths > 1e-9) & (np.linalg.norm(tangents, axis=1) > 1e-12)
             if keep.any():
@@ -774,237 +770,6 @@ def _draw_tour(
     return labels
 
 
-def _arc_length(curve: FloatArray) -> float:
-    return float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum())
-
-
-def _along(curve: FloatArray, frac: float) -> tuple[FloatArray, FloatArray]:
-    """The point at ``frac`` of a polyline's arc length and the direction of its segment there."""
-    seg = np.diff(curve, axis=0)
-    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(seg, axis=1))])
-    if cum[-1] <= 0.0:
-        return curve[0], np.zeros(3)
-    target = frac * cum[-1]
-    i = int(min(np.searchsorted(cum, target, side="right") - 1, len(seg) - 1))
-    w = (target - cum[i]) / max(cum[i + 1] - cum[i], 1e-15)
-    return curve[i] + w * seg[i], seg[i]
-
-
-Box = tuple[float, float, float, float]
-
-
-class _Taken:
-    """Boxes already taken on a panel, in display pixels (x0, y0, x1, y1), checked at once."""
-
-    def __init__(self) -> None:
-        self._boxes = np.empty((64, 4))
-        self._n = 0
-
-    def add(self, box: Box) -> None:
-        if self._n == len(self._boxes):
-            self._boxes = np.vstack([self._boxes, np.empty_like(self._boxes)])
-        self._boxes[self._n] = box
-        self._n += 1
-
-    def overlap(self, box: Box) -> float:
-        """The area of ``box`` that taken boxes cover (summed over them), px²."""
-        b = self._boxes[: self._n]
-        w = np.minimum(box[2], b[:, 2]) - np.maximum(box[0], b[:, 0])
-        h = np.minimum(box[3], b[:, 3]) - np.maximum(box[1], b[:, 1])
-        return float(np.sum(np.clip(w, 0.0, None) * np.clip(h, 0.0, None)))
-
-    def clear(self, box: Box) -> bool:
-        b = self._boxes[: self._n]
-        hit = (box[2] > b[:, 0]) & (box[0] < b[:, 2]) & (box[3] > b[:, 1]) & (box[1] < b[:, 3])
-        return not bool(hit.any())
-
-
-class _Labels:
-    """Point ids and leg labels of one 3-D panel, placed where they hide nothing.
-
-    Placement works in display pixels of the laid-out figure; every point marker, the base and
-    its frame and the legend are obstacles.
-
-    - Point ids first: eight places around the point, the one that overlaps no marker and no
-      label and crosses the fewest drawn paths; an id that finds no free place is left out.
-    - Then every leg gets one label, the rule: its number and time (``"7 · 0.31 s"``) up to
-      :data:`LEG_TIMES_MAX` legs, the number alone above; 6.5 pt up to 30 legs, 5.5 pt up to
-      150, 4.5 pt above. The label tries places on its own path (the middle first) and beside
-      the middle; when all are taken, places on rings further out from the middle, drawn with a
-      thin leader line to it; when even those are taken (a crowded panel), the place that hides
-      least. So no leg is left unlabelled and labels pile up only where nothing else fits.
-    """
-
-    _POINT_OFFSETS = ((0, 1), (1, 0), (-1, 0), (0, -1), (1, 1), (-1, 1), (1, -1), (-1, -1))
-    _LEG_FRACTIONS = (0.5, 0.38, 0.62, 0.26, 0.74, 0.14, 0.86)
-    _RINGS = (1.6, 2.4, 3.4, 4.6, 6.0)  # leader ring radii, label heights
-    _RING_ANGLES = np.deg2rad(np.arange(0.0, 360.0, 22.5) + 90.0)
-
-    def __init__(self, marker_px: float, n_legs: int = 0) -> None:
-        self.marker_px = marker_px
-        self.font_pt = 6.5 if n_legs <= LEG_TIMES_MAX else 5.5 if n_legs <= 150 else 4.5
-        self.markers: list[FloatArray] = []
-        self.points: list[tuple[str, FloatArray]] = []
-        self.legs: list[tuple[str, FloatArray, Any]] = []
-        self.curves: list[FloatArray] = []  # drawn paths: a point id avoids them where it can
-        self.placed_points = 0
-        self.placed_legs = 0
-        self.leaders = 0
-
-    def place(self, ax: Any, renderer: RendererBase) -> None:
-        from mpl_toolkits.mplot3d import proj3d  # type: ignore[import-untyped]
-
-        proj = ax.get_proj()
-        dpi = ax.figure.dpi
-
-        def to_px(xyz: FloatArray) -> FloatArray:
-            xyz = np.atleast_2d(xyz)
-            x2, y2, _ = proj3d.proj_transform(xyz[:, 0], xyz[:, 1], xyz[:, 2], proj)
-            return np.asarray(ax.transData.transform(np.column_stack([x2, y2])), dtype=float)
-
-        def to_data(px: FloatArray) -> FloatArray:
-            return np.asarray(ax.transData.inverted().transform(px), dtype=float)
-
-        frame = ax.bbox
-        taken = _Taken()
-        r = self.marker_px * dpi / 72.0
-        for m in to_px(np.array(self.markers)) if self.markers else []:
-            taken.add((m[0] - r, m[1] - r, m[0] + r, m[1] + r))
-        legend = ax.get_legend()
-        if legend is not None:
-            e = legend.get_window_extent(renderer)
-            taken.add((e.x0, e.y0, e.x1, e.y1))
-        # The drawn paths, densely sampled in pixels: a point id crosses one only if it must.
-        lines = [to_px(_resample(c, 6)) for c in self.curves]
-        line_px = np.vstack(lines) if lines else np.empty((0, 2))
-        # Label sizes as the renderer lays the text out, with their boxes' padding.
-        from matplotlib.font_manager import FontProperties
-
-        font = FontProperties(size=self.font_pt)
-        pt_px = dpi / 72.0
-
-        def text_px(text: str) -> float:
-            return float(renderer.get_text_width_height_descent(text, font, ismath=False)[0])
-
-        height = float(renderer.get_text_width_height_descent("lp", font, ismath=False)[1])
-        gap = r + 1.5
-
-        def inside(box: Box) -> bool:
-            x0, y0, x1, y1 = box
-            return bool(frame.x0 <= x0 and x1 <= frame.x1 and frame.y0 <= y0 and y1 <= frame.y1)
-
-        def on_lines(box: Box) -> int:
-            x0, y0, x1, y1 = box
-            px, py = line_px[:, 0], line_px[:, 1]
-            return int(np.count_nonzero((px > x0) & (px < x1) & (py > y0) & (py < y1)))
-
-        def into_frame(box: Box) -> Box:
-            x0, y0, x1, y1 = box
-            dx = max(frame.x0 - x0, 0.0) - max(x1 - frame.x1, 0.0)
-            dy = max(frame.y0 - y0, 0.0) - max(y1 - frame.y1, 0.0)
-            return (x0 + dx, y0 + dy, x1 + dx, y1 + dy)
-
-        def centred(c: FloatArray, w: float, h: float) -> Box:
-            return (c[0] - w / 2.0, c[1] - h / 2.0, c[0] + w / 2.0, c[1] + h / 2.0)
-
-        pixels = to_px(np.array([p for _, p in self.points])) if self.points else np.empty((0, 2))
-        point_pad = 2.0 * 0.05 * self.font_pt * pt_px + 1.0  # the id box's padding, both sides
-        for (text, _), c in zip(self.points, pixels, strict=True):
-            w = text_px(text) + point_pad
-            h = height + point_pad
-            boxes = [
-                centred(c + np.array([dx * (gap + w / 2.0), dy * (gap + h / 2.0)]), w, h)
-                for dx, dy in self._POINT_OFFSETS
-            ]
-            ok = [(on_lines(b), i) for i, b in enumerate(boxes) if inside(b) and taken.clear(b)]
-            if not ok:
-                continue
-            box = boxes[min(ok)[1]]
-            taken.add(box)
-            x, y = to_data(np.array([(box[0] + box[2]) / 2.0, (box[1] + box[3]) / 2.0]))
-            ax.text2D(
-                x,
-                y,
-                text,
-                transform=ax.transData,
-                fontsize=self.font_pt,
-                color="0.15",
-                ha="center",
-                va="center",
-                zorder=90,
-                in_layout=False,
-                bbox={"boxstyle": "square,pad=0.05", "fc": "white", "ec": "none", "alpha": 0.75},
-            )
-            self.placed_points += 1
-
-        pad = 0.12 * self.font_pt * pt_px + 1.0  # the box's padding and edge
-        rings = [
-            np.column_stack([np.cos(self._RING_ANGLES), np.sin(self._RING_ANGLES)]) * k
-            for k in self._RINGS
-        ]
-        for text, curve, color in self.legs:
-            w = text_px(text) + 2 * pad
-            h = height + 2 * pad
-            centres = [to_px(_along(curve, f)[0])[0] for f in self._LEG_FRACTIONS]
-            mid = centres[0]
-            # Beside the middle of the path, when the path itself is crowded.
-            near = centres + [mid + np.array(d) for d in ((0, h), (0, -h), (w, 0), (-w, 0))]
-            boxes = [into_frame(centred(c, w, h)) for c in near]
-            i = next((i for i, b in enumerate(boxes) if taken.clear(b)), None)
-            leader = False
-            if i is None:  # further out, with a leader line to the middle
-                far = [
-                    into_frame(centred(mid + d * np.array([0.5 * w + h, h]), w, h))
-                    for ring in rings
-                    for d in ring
-                ]
-                j = next((j for j, b in enumerate(far) if taken.clear(b)), None)
-                if j is None:  # nothing free: the place that hides least, on the path
-                    i = min(range(len(boxes)), key=lambda k: (taken.overlap(boxes[k]), k))
-                else:
-                    boxes.append(far[j])
-                    i, leader = len(boxes) - 1, True
-            box = boxes[i]
-            taken.add(box)
-            centre = np.array([(box[0] + box[2]) / 2.0, (box[1] + box[3]) / 2.0])
-            style: dict[str, Any] = {
-                "fontsize": self.font_pt,
-                "color": "black",
-                "ha": "center",
-                "va": "center",
-                "zorder": 100,
-                "annotation_clip": False,
-                "bbox": {"boxstyle": "round,pad=0.12", "fc": "white", "ec": color, "lw": 0.6},
-            }
-            if leader:
-                style["arrowprops"] = {
-                    "arrowstyle": "-",
-                    "color": color,
-                    "lw": 0.6,
-                    "shrinkA": 0.0,
-                    "shrinkB": 0.0,
-                }
-                self.leaders += 1
-            ax.annotate(
-                text,
-                xy=tuple(to_data(mid)),
-                xytext=tuple(to_data(centre)),
-                xycoords="data",
-                textcoords="data",
-                **style,
-            ).set_in_layout(False)
-            self.placed_legs += 1
-
-
-def _resample(curve: FloatArray, n_per_segment: int) -> FloatArray:
-    """A polyline with ``n_per_segment`` points per segment (for pixel tests along it)."""
-    if len(curve) < 2:
-        return curve
-    w = np.linspace(0.0, 1.0, n_per_segment, endpoint=False)[:, None]
-    pts = [a + w * (b - a) for a, b in itertools.pairwise(curve)]
-    return np.vstack([*pts, curve[-1:]])
-
-
 def _conventional_durations(baselines: Baselines) -> dict[tuple[str, str], float]:
     """Leg times of the conventional baseline (straight joint-line moves), where known."""
     return {
@@ -1023,7 +788,7 @@ def _draw_conventional(
     cmap: Colormap,
     norm: Normalize,
     durations: Mapping[tuple[str, str], float],
-) -> _Labels | None:
+) -> Labels | None:
     title = "Conventional order (shortest tool path)"
     conv = plan.baselines.conventional
     ids = list(conv.order)
@@ -1069,7 +834,7 @@ def _lengths(chords_m: float, swept: Sequence[FloatArray]) -> str:
     if not swept:
         return f"tool path length {chords_m:.2f} m point to point (no robot given)"
     return (
-        f"tool path length {sum(_arc_length(c) for c in swept):.2f} m "
+        f"tool path length {sum(arc_length(c) for c in swept):.2f} m "
         f"({chords_m:.2f} m in straight lines)"
     )
 
