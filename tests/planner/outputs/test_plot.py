@@ -832,30 +832,25 @@ def test_no_jargon_in_the_picture(arm3: Robot, rng: np.random.Generator) -> None
     assert "tool path length" in fig.axes[0].get_title()
 
 
-class _KindLeg:
-    """A result leg that carries a ``kind`` (straight approach / retract moves)."""
-
-    def __init__(self, leg: Any, kind: str) -> None:
-        self._leg = leg
-        self.kind = kind
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._leg, name)
-
-
 def test_legs_with_a_kind_still_plot(arm3: Robot, rng: np.random.Generator) -> None:
     """Legs that carry a kind ("retract", "transfer", "approach") plot: every leg on the
     timeline and labelled, the straight moves dashed and named in the legend."""
     import dataclasses
 
     result = _planned_with(arm3, 5, rng)
-    kinds = ["retract", "transfer", "approach", "transfer"]
-    legs = tuple(_KindLeg(leg, k) for leg, k in zip(result.legs, kinds, strict=True))
-    with_kinds = dataclasses.replace(result, legs=legs)  # type: ignore[arg-type]
+    first, *rest = result.legs
+    legs = (
+        dataclasses.replace(first, kind="retract"),
+        first,
+        dataclasses.replace(first, kind="approach"),
+        *rest,
+    )
+    kinds = ["retract", "transfer", "approach", "transfer", "transfer", "transfer"]
+    with_kinds = dataclasses.replace(result, legs=legs)
     assert [leg.kind for leg in _view(with_kinds).legs] == kinds
     fig = _figure(with_kinds, arm3)
     texts = [t.get_text() for t in fig.axes[0].texts]
-    assert all(any(t.startswith(f"{k} ·") for t in texts) for k in range(1, 5))
+    assert all(any(t.startswith(f"{k} ·") for t in texts) for k in range(1, 7))
     legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert "approach / retract" in legend
     assert plot_plan(with_kinds, robot=arm3, dpi=20)[:8] == PNG_SIGNATURE
