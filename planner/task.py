@@ -61,6 +61,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from planner.cell.meshes import Mesh
 from planner.cell.shapes import CellObject, cell_from_dict, tool_geometry_from_dict
 from planner.exceptions import PlannerError, SequencingError, TaskError
 from planner.kinematics.robot import Robot, load_builtin_robot, load_robot
@@ -231,7 +232,11 @@ class Task:
 
     @classmethod
     def from_dict(
-        cls, doc: Mapping[str, Any], *, base_dir: str | os.PathLike[str] | None = None
+        cls,
+        doc: Mapping[str, Any],
+        *,
+        base_dir: str | os.PathLike[str] | None = None,
+        meshes: Mapping[str, Mesh] | None = None,
     ) -> Task:
         """Parse and validate a task document.
 
@@ -243,6 +248,9 @@ class Task:
             The directory a relative ``robot.urdf_file`` is read from: the task file's
             (default: the current directory). The file's text replaces ``urdf_file`` by
             ``urdf`` in :attr:`robot`.
+        meshes
+            Stored meshes by id, for cell and tool objects given by ``mesh_id`` (the service's
+            store; :func:`~planner.cell.shapes.cell_from_dict`).
 
         Raises
         ------
@@ -270,7 +278,9 @@ class Task:
                 urdf_path = Path(base_dir) / urdf_path
             dirs.append(os.path.abspath(urdf_path.parent))
             robot = {**{k: v for k, v in robot.items() if k != "urdf_file"}, "urdf": text}
-        cell, tool_geometry, package_dirs, srdf, robot = _cell_parts(doc, robot, base_dir, dirs)
+        cell, tool_geometry, package_dirs, srdf, robot = _cell_parts(
+            doc, robot, base_dir, dirs, meshes
+        )
         if not cell:  # the folders only serve the clearance checks
             package_dirs = ()
         raw_points = doc.get("points")
@@ -621,6 +631,7 @@ def _cell_parts(
     robot: Mapping[str, Any],
     base_dir: str | os.PathLike[str] | None,
     dirs: list[str],
+    meshes: Mapping[str, Mesh] | None = None,
 ) -> tuple[
     tuple[CellObject, ...], tuple[CellObject, ...], tuple[str, ...], str | None, dict[str, Any]
 ]:
@@ -629,10 +640,10 @@ def _cell_parts(
     robot = dict(robot)
     cell: tuple[CellObject, ...] = ()
     if doc.get("cell") is not None:
-        cell = cell_from_dict(doc["cell"], base_dir=base_dir)
+        cell = cell_from_dict(doc["cell"], base_dir=base_dir, meshes=meshes)
     tool: tuple[CellObject, ...] = ()
     if robot.get("tool_geometry") is not None:
-        tool = tool_geometry_from_dict(robot["tool_geometry"], base_dir=base_dir)
+        tool = tool_geometry_from_dict(robot["tool_geometry"], base_dir=base_dir, meshes=meshes)
     raw_dirs = robot.get("package_dirs")
     if raw_dirs is not None:
         if not isinstance(raw_dirs, list | tuple) or len(raw_dirs) > 64:
