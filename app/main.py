@@ -58,6 +58,10 @@ Units are SI: rad, rad/s, rad/s², N·m, m, s. When the service has an API key, 
 TAGS = [
     {"name": "jobs", "description": "Plan tasks: submit, follow, fetch results, cancel."},
     {"name": "robots", "description": "Robots from URDF, stored for jobs to name by id."},
+    {
+        "name": "meshes",
+        "description": "STL and OBJ meshes, stored for cell objects to name by mesh_id.",
+    },
     {"name": "health", "description": "Liveness and readiness probes (never need a key)."},
 ]
 
@@ -134,6 +138,14 @@ def create_app(settings: Settings | None = None, *, fast_reads: bool = True) -> 
         max_separators=SEPARATORS_PER_POINT * settings.max_points + SEPARATORS_SLACK,
         separators_bound=f" ({SEPARATORS_PER_POINT} per point of CYCLETIME_MAX_POINTS, plus "
         f"{SEPARATORS_SLACK})",
+        # A mesh upload is a file, not JSON: its own size bound, no separator count.
+        raw_bodies={
+            ("POST", f"{API_PREFIX}/meshes"): (
+                settings.max_mesh_bytes,
+                "the mesh is larger than this service's bound of {bound} bytes "
+                "(CYCLETIME_MAX_MESH_BYTES)",
+            )
+        },
     )
     if fast_reads:
         app.add_middleware(FastReadsMiddleware, prefix=API_PREFIX)

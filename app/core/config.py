@@ -17,6 +17,7 @@ from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from planner import default_workers
+from planner.cell.meshes import MAX_MESH_BYTES, MAX_TRIANGLES
 
 __all__ = ["Settings", "get_settings"]
 
@@ -72,7 +73,20 @@ class Settings(BaseSettings):
     max_urdf_bytes: int = Field(default=2_000_000, ge=1_000, le=8 * 1024 * 1024)
     """Largest URDF text accepted, bytes."""
     max_body_bytes: int = Field(default=16 * 1024 * 1024, ge=1_024)
-    """Largest request body accepted, bytes."""
+    """Largest request body accepted, bytes (a JSON body; a robot's base64 mesh bundle
+    included). A mesh upload, ``POST /v1/meshes``, has its own bound, ``max_mesh_bytes``."""
+    max_mesh_bytes: int = Field(default=MAX_MESH_BYTES, ge=84, le=1024 * 1024 * 1024)
+    """Largest mesh accepted, bytes: the body of ``POST /v1/meshes`` and every file of a
+    robot's mesh bundle (default: the planner's bound, 50 MB)."""
+    max_mesh_triangles: int = Field(default=MAX_TRIANGLES, ge=1, le=100_000_000)
+    """Most triangles of one mesh (an upload, a file of a mesh bundle)."""
+    max_bundle_files: int = Field(default=1_000, ge=1, le=1_000_000)
+    """Most entries (files and folders) in a robot's mesh bundle archive."""
+    max_bundle_unpacked_bytes: int = Field(default=200 * 1024 * 1024, ge=1_024)
+    """Largest total size of a mesh bundle's extracted files, bytes."""
+    max_bundle_ratio: float = Field(default=200.0, ge=1.0, le=1_000_000.0)
+    """Largest ratio of a mesh bundle's extracted size to its archive's size (an archive
+    bomb expands far beyond it; STL meshes compress 2-10 times)."""
     job_time_limit_s: float = Field(default=3600.0, gt=0.0)
     """Wall-clock limit of one run of a job, s; a job over it is stopped and fails."""
     job_nice: int = Field(default=10, ge=0, le=19)
@@ -146,6 +160,12 @@ class Settings(BaseSettings):
     def db_path(self) -> Path:
         """The SQLite file of the job store."""
         return self.data_dir / "cycletime.sqlite3"
+
+    @property
+    def bundles_dir(self) -> Path:
+        """The folder of the robots' extracted mesh bundles, one content-addressed folder
+        each (``bundles/<sha256>/``)."""
+        return self.data_dir / "bundles"
 
     @property
     def log_level_number(self) -> int:

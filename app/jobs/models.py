@@ -22,6 +22,7 @@ __all__ = [
     "InvalidTransitionError",
     "JobRecord",
     "JobState",
+    "MeshRecord",
     "RobotRecord",
 ]
 
@@ -166,6 +167,10 @@ class RobotRecord:
         What loading it gave: joint names, types and limits, dof, tool frame, fingerprint.
     created_at
         Unix time, s.
+    bundle
+        The robot's mesh bundle, or ``None``: ``{"id": sha256 of its extracted files,
+        "files": [relative paths], "bytes": total size}``; its files are in
+        ``Settings.bundles_dir / id``.
     """
 
     id: str
@@ -173,4 +178,37 @@ class RobotRecord:
     urdf: str
     options: dict[str, Any]
     summary: dict[str, Any]
+    created_at: float
+    bundle: dict[str, Any] | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class MeshRecord:
+    """A stored mesh (its bytes are read apart: :meth:`app.jobs.store.JobStore.mesh_data`).
+
+    Attributes
+    ----------
+    id
+        SHA-256 hex digest of the file's bytes (content-addressed).
+    name
+        The upload's name (``?name=``), or ``""``.
+    format
+        ``"stl"`` or ``"obj"``.
+    bytes
+        Size of the file.
+    triangles, vertices
+        Counts, as the planner reads the mesh (zero-area triangles dropped).
+    bounds
+        ``[[x, y, z] lower, [x, y, z] upper]`` of the vertices used, in the file's units.
+    created_at
+        Unix time of the first upload, s.
+    """
+
+    id: str
+    name: str
+    format: str
+    bytes: int
+    triangles: int
+    vertices: int
+    bounds: list[list[float]]
     created_at: float

@@ -33,6 +33,7 @@ import time
 from collections.abc import Callable
 
 import planner
+from app.jobs.meshes import load_meshes, mesh_refs
 from app.jobs.models import JobState
 from app.jobs.procs import make_pair_executor
 from app.jobs.store import JobStore, SqlitePairStore, dumps_result
@@ -218,8 +219,10 @@ def run(
     try:
         if pool is None:
             pool = make_pair_executor(workers, executor)
+        refs = [m for _, m in mesh_refs(task)]
+        meshes = load_meshes(store.mesh_data, refs) if refs else None
         result = planner.plan(
-            task,
+            planner.Task.from_dict(task, meshes=meshes),
             executor=pool,
             callbacks=rep,
             store=pairs,

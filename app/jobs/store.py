@@ -6,9 +6,11 @@ job process writes. Every thread and every process opens its own connection (a
 the job is ``running`` with that run's attempt number, so a run that was given up on (time limit,
 cancel, restart) can never overwrite what came after it.
 
-Tables: ``robots``; ``jobs`` (state, stage, progress, attempt, task document, error);
-``results`` (result document and the cached plot); ``pairs`` (:func:`planner.pair_key` ->
-:meth:`planner.PairOutcome.as_dict` JSON, shared by all jobs: :class:`SqlitePairStore`).
+Tables: ``robots`` (with the description of a robot's mesh bundle, whose files are under the
+data directory); ``meshes`` (uploaded STL/OBJ files by SHA-256, their bytes as a blob); ``jobs``
+(state, stage, progress, attempt, task document, error); ``results`` (result document and the
+cached plot); ``pairs`` (:func:`planner.pair_key` -> :meth:`planner.PairOutcome.as_dict` JSON,
+shared by all jobs: :class:`SqlitePairStore`).
 """
 
 from __future__ import annotations
@@ -26,10 +28,18 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from app.jobs.models import ClaimedJob, JobRecord, JobState, RobotRecord
+from app.jobs.models import ClaimedJob, JobRecord, JobState, MeshRecord, RobotRecord
 from planner import PairOutcome, json_safe
 
-__all__ = ["JobStore", "QueueFullError", "SqlitePairStore", "dumps_result", "json_safe", "new_id"]
+__all__ = [
+    "JobStore",
+    "QueueFullError",
+    "SqlitePairStore",
+    "dumps_result",
+    "json_safe",
+    "new_id",
+    "read_mesh_data",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -74,6 +84,17 @@ CREATE TABLE IF NOT EXISTS results (
     doc TEXT NOT NULL,
     plot BLOB
 );
+CREATE TABLE IF NOT EXISTS meshes (
+    id TEXT PRIMARY KEY,
+    name TEXT NOT NULL,
+    format TEXT NOT NULL,
+    bytes INTEGER NOT NULL,
+    triangles INTEGER NOT NULL,
+    vertices INTEGER NOT NULL,
+    bounds TEXT NOT NULL,
+    data BLOB NOT NULL,
+    created_at REAL NOT NULL
+);
 CREATE TABLE IF NOT EXISTS pairs (
     key TEXT PRIMARY KEY,
     outcome TEXT NOT NULL,
@@ -87,6 +108,9 @@ _JOB_COLUMNS = (
 )
 _ADDED_COLUMNS = {"fraction": "REAL NOT NULL DEFAULT 0", "eta_s": "REAL", "waiting": "TEXT"}
 """Columns of ``jobs`` added after the first schema: a store made before them gets them."""
+_ADDED_ROBOT_COLUMNS = {"bundle": "TEXT"}
+"""Columns of ``robots`` added after the first schema."""
+_MESH_COLUMNS = "id, name, format, bytes, triangles, vertices, bounds, created_at"
 _IN_CHUNK = 500  # keys per SELECT ... IN (...): well below SQLite's variable limit
 
 
@@ -140,6 +164,10 @@ class JobStore:
             for name, decl in _ADDED_COLUMNS.items():
                 if name not in have:
                     con.execute(f"ALTER TABLE jobs ADD COLUMN {name} {decl}")
+            have = {row[1] for row in con.execute("PRAGMA table_info(robots)")}
+            for name, decl in _ADDED_ROBOT_COLUMNS.items():
+                if name not in have:
+                    con.execute(f"ALTER TABLE robots ADD COLUMN {name} {decl}")
 
     # ---------------------------------------------------------------------------- connections
 
@@ -222,17 +250,44 @@ class JobStore:
     # ---------------------------------------------------------------------------- robots
 
     def create_robot(
-        self, *, name: str, urdf: str, options: Mapping[str, Any], summary: Mapping[str, Any]
+        self,
+        *,
+        name: str,
+        urdf: str,
+        options: Mapping[str, Any],
+        summary: Mapping[str, Any],
+        bundle: Mapping[str, Any] | None = None,
     ) -> RobotRecord:
-        """Store a robot; returns it with its new id."""
+        """Store a robot (with the description of its mesh bundle); returns it with its new id."""
         rid, now = new_id(), time.time()
         with self._write() as con:
             con.execute(
-                "INSERT INTO robots (id, name, urdf, options, summary, created_at) "
-                "VALUES (?, ?, ?, ?, ?, ?)",
-                (rid, name, urdf, json.dumps(options), json.dumps(summary), now),
+                "INSERT INTO robots (id, name, urdf, options, summary, created_at, bundle) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?)",
+                (
+                    rid,
+                    name,
+                    urdf,
+                    json.dumps(options),
+                    json.dumps(summary),
+                    now,
+                    None if bundle is None else json.dumps(bundle),
+                ),
             )
-        return RobotRecord(rid, name, urdf, dict(options), dict(summary), now)
+        return RobotRecord(
+            rid,
+            name,
+            urdf,
+            dict(options),
+            dict(summary),
+            now,
+            None if bundle is None else dict(bundle),
+        )
+
+    def robot_bundles(self) -> set[str]:
+        """The ids of the mesh bundles stored robots use."""
+        rows = self._con.execute("SELECT bundle FROM robots WHERE bundle IS NOT NULL")
+        return {str(json.loads(r["bundle"])["id"]) for r in rows}
 
     def get_robot(self, robot_id: str) -> RobotRecord | None:
         """The stored robot, or ``None``."""
@@ -248,6 +303,86 @@ class JobStore:
         """Delete a stored robot; False when there is none with that id."""
         with self._write() as con:
             return con.execute("DELETE FROM robots WHERE id = ?", (robot_id,)).rowcount == 1
+
+    # ---------------------------------------------------------------------------- meshes
+
+    def put_mesh(self, rec: MeshRecord, data: bytes) -> tuple[MeshRecord, bool]:
+        """Store a mesh under its id unless it is there; returns the stored record and whether
+        this call stored it (False: the same bytes were stored before, that record is kept)."""
+        with self._write() as con:
+            cur = con.execute(
+                f"INSERT OR IGNORE INTO meshes ({_MESH_COLUMNS}, data) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (
+                    rec.id,
+                    rec.name,
+                    rec.format,
+                    rec.bytes,
+                    rec.triangles,
+                    rec.vertices,
+                    json.dumps(rec.bounds),
+                    rec.created_at,
+                    data,
+                ),
+            )
+            created = cur.rowcount == 1
+            row = con.execute(
+                f"SELECT {_MESH_COLUMNS} FROM meshes WHERE id = ?", (rec.id,)
+            ).fetchone()
+        return _mesh(row), created
+
+    def get_mesh(self, mesh_id: str) -> MeshRecord | None:
+        """A stored mesh's record, or ``None``."""
+        row = self._con.execute(
+            f"SELECT {_MESH_COLUMNS} FROM meshes WHERE id = ?", (mesh_id,)
+        ).fetchone()
+        return None if row is None else _mesh(row)
+
+    def get_meshes(self, ids: Sequence[str]) -> dict[str, MeshRecord]:
+        """The records of those of ``ids`` that are stored."""
+        out: dict[str, MeshRecord] = {}
+        unique = list(dict.fromkeys(ids))
+        for k in range(0, len(unique), _IN_CHUNK):
+            chunk = unique[k : k + _IN_CHUNK]
+            marks = ", ".join("?" * len(chunk))
+            for row in self._con.execute(
+                f"SELECT {_MESH_COLUMNS} FROM meshes WHERE id IN ({marks})", chunk
+            ):
+                out[row["id"]] = _mesh(row)
+        return out
+
+    def mesh_data(self, mesh_id: str) -> bytes | None:
+        """A stored mesh's file bytes, or ``None``."""
+        row = self._con.execute("SELECT data FROM meshes WHERE id = ?", (mesh_id,)).fetchone()
+        return None if row is None else bytes(row["data"])
+
+    def list_meshes(self, *, limit: int = 50, offset: int = 0) -> list[MeshRecord]:
+        """Stored meshes, the most recent first."""
+        rows = self._con.execute(
+            f"SELECT {_MESH_COLUMNS} FROM meshes ORDER BY created_at DESC, id LIMIT ? OFFSET ?",
+            (limit, offset),
+        ).fetchall()
+        return [_mesh(r) for r in rows]
+
+    def count_meshes(self) -> int:
+        """Number of stored meshes."""
+        return int(self._con.execute("SELECT COUNT(*) FROM meshes").fetchone()[0])
+
+    def jobs_using(self, text: str) -> list[str]:
+        """Ids of the queued and running jobs whose task document contains ``text`` (a mesh id
+        or a bundle id: 64 hex digits, which only a reference to it holds)."""
+        unfinished = _states((JobState.QUEUED, JobState.RUNNING))
+        rows = self._con.execute(
+            f"SELECT id FROM jobs WHERE state IN ({unfinished}) AND instr(task, ?) > 0 "
+            "ORDER BY seq",
+            (text,),
+        ).fetchall()
+        return [str(r["id"]) for r in rows]
+
+    def delete_mesh(self, mesh_id: str) -> bool:
+        """Delete a stored mesh; False when there is none with that id."""
+        with self._write() as con:
+            return con.execute("DELETE FROM meshes WHERE id = ?", (mesh_id,)).rowcount == 1
 
     # ---------------------------------------------------------------------------- jobs
 
@@ -654,6 +789,31 @@ def _robot(row: sqlite3.Row) -> RobotRecord:
         urdf=row["urdf"],
         options=dict(json.loads(row["options"])),
         summary=dict(json.loads(row["summary"])),
+        created_at=float(row["created_at"]),
+        bundle=None if row["bundle"] is None else dict(json.loads(row["bundle"])),
+    )
+
+
+def read_mesh_data(path: str | Path, mesh_id: str) -> bytes | None:
+    """A stored mesh's bytes read through a short read-only connection to the store's file
+    (for the helper processes, which hold no :class:`JobStore`), or ``None``."""
+    con = sqlite3.connect(f"{Path(path).resolve().as_uri()}?mode=ro", uri=True, timeout=5.0)
+    try:
+        row = con.execute("SELECT data FROM meshes WHERE id = ?", (mesh_id,)).fetchone()
+    finally:
+        con.close()
+    return None if row is None else bytes(row[0])
+
+
+def _mesh(row: sqlite3.Row) -> MeshRecord:
+    return MeshRecord(
+        id=row["id"],
+        name=row["name"],
+        format=row["format"],
+        bytes=int(row["bytes"]),
+        triangles=int(row["triangles"]),
+        vertices=int(row["vertices"]),
+        bounds=[list(map(float, c)) for c in json.loads(row["bounds"])],
         created_at=float(row["created_at"]),
     )
 

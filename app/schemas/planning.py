@@ -116,8 +116,8 @@ def _no_mesh_file(objects: list[dict[str, Any]] | None, where: str) -> None:
             raise PydanticCustomError(
                 "mesh_file",
                 "{where}[{i}].file: the service does not read files; a mesh needs 'mesh_id', "
-                "the id of a stored mesh (uploading meshes, POST /v1/meshes, is not available "
-                "yet: give the part as primitives)",
+                "the id of a stored mesh: upload the STL or OBJ file with POST /v1/meshes "
+                "(the answer has its mesh_id)",
                 {"where": where, "i": i},
             )
 
@@ -126,8 +126,22 @@ class RobotIn(RobotOptions):
     """A robot to store: URDF text, load options and an optional name."""
 
     name: Name | None = Field(None, description="A name for the robot (default: the URDF's).")
-    urdf: str = Field(min_length=1, description="The URDF XML text (meshes are never loaded).")
+    urdf: str = Field(
+        min_length=1,
+        description="The URDF XML text (its meshes are read only from mesh_bundle, and only "
+        "the <collision> ones).",
+    )
     urdf_file: SkipJsonSchema[Any] = _urdf_file_field()
+    mesh_bundle: str | None = Field(
+        None,
+        min_length=1,
+        description="The collision meshes of the URDF: a zip or tar.gz archive, in base64, of "
+        "the package folders its package:// paths name (package://pkg/meshes/a.stl is the "
+        "archive's pkg/meshes/a.stl). Only STL and OBJ files are extracted; every <collision> "
+        "mesh must be one of them. Bounded by CYCLETIME_MAX_BODY_BYTES (the archive), "
+        "CYCLETIME_MAX_BUNDLE_FILES, CYCLETIME_MAX_BUNDLE_UNPACKED_BYTES, "
+        "CYCLETIME_MAX_BUNDLE_RATIO and CYCLETIME_MAX_MESH_BYTES (each file).",
+    )
 
     _urdf = field_validator("urdf")(_check_urdf_text)
 
@@ -152,7 +166,8 @@ class RobotSpec(RobotOptions):
         max_length=64,
         description="Shapes fixed to the tool centre point (the drill, the gun), in its frame: "
         "box (size), sphere (radius), cylinder / capsule (radius, length along z), mesh "
-        "(mesh_id); each with xyz, rpy (URDF conventions). Checked against the cell.",
+        "(mesh_id: a mesh stored with POST /v1/meshes); each with xyz, rpy (URDF conventions). "
+        "Checked against the cell.",
     )
     srdf: str | None = Field(
         None,
@@ -176,8 +191,9 @@ class RobotSpec(RobotOptions):
     def _server_files(cls, v: Any) -> Any:
         raise PydanticCustomError(
             "server_file",
-            "the service does not read files: give the SRDF text as 'srdf'; collision meshes "
-            "of an uploaded robot (mesh bundles) are not available yet",
+            "the service does not read files: give the SRDF text as 'srdf'; the collision "
+            "meshes of a robot come with it, as the mesh_bundle of POST /v1/robots (then "
+            "name the robot by 'id')",
         )
 
     @field_validator("urdf_file", mode="before")
@@ -503,7 +519,8 @@ class TaskIn(BaseModel):
         max_length=256,
         description="The static solids around the robot, in its base frame (URDF conventions): "
         "each {name, type: box | sphere | cylinder | capsule | halfspace | mesh, its sizes, "
-        "xyz, rpy}; a mesh needs 'mesh_id'. A task with a cell is checked for clearance "
+        "xyz, rpy}; a mesh needs 'mesh_id', a mesh stored with POST /v1/meshes. A task with a "
+        "cell is checked for clearance "
         "(options.collision).",
     )
 

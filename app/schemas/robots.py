@@ -7,7 +7,27 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
-__all__ = ["RobotList", "RobotOut"]
+__all__ = ["BundleOut", "RobotList", "RobotOut"]
+
+
+class BundleOut(BaseModel):
+    """A stored robot's mesh bundle: the collision meshes its URDF's ``package://`` paths name."""
+
+    id: str = Field(description="SHA-256 of its files (content-addressed: shared by robots).")
+    files: list[str] = Field(description="The STL and OBJ files extracted, relative paths.")
+    bytes: int = Field(description="Their total size.")
+    skipped: list[str] | None = Field(
+        None,
+        description="Files of the archive that are not STL or OBJ, not extracted (at most "
+        "100; only in the answer of POST /v1/robots).",
+    )
+    collision_meshes: int | None = Field(
+        None, description="<collision> meshes of the URDF, all found in the bundle (POST only)."
+    )
+    unchecked_links: list[str] | None = Field(
+        None,
+        description="Links without collision geometry, not checked for clearance (POST only).",
+    )
 
 
 class RobotOut(BaseModel):
@@ -37,6 +57,9 @@ class RobotOut(BaseModel):
         None, description="When it was stored: ISO 8601, UTC (null for built-ins)."
     )
     urdf: str | None = Field(None, description="The URDF text (with ?include_urdf=true).")
+    mesh_bundle: BundleOut | None = Field(
+        None, description="Its mesh bundle (null: stored without one)."
+    )
 
 
 class RobotList(BaseModel):

@@ -12,11 +12,12 @@ from typing import Any
 from pydantic import ValidationError
 
 import planner
-from app.jobs.models import JobRecord, JobState
+from app.jobs.models import JobRecord, JobState, MeshRecord
 from app.schemas.errors import ErrorDetail
 from app.schemas.jobs import JobProgress, JobStatus
+from app.schemas.meshes import MeshOut
 from app.schemas.planning import RobotOptions, RobotSpec, TaskIn
-from app.schemas.robots import RobotOut
+from app.schemas.robots import BundleOut, RobotOut
 
 __all__ = [
     "BUILTIN_PREFIX",
@@ -25,6 +26,7 @@ __all__ = [
     "job_status_doc",
     "job_status_json",
     "jobs_list_json",
+    "mesh_out",
     "robot_object",
     "robot_options",
     "robot_out",
@@ -76,10 +78,13 @@ def robot_out(
     urdf: str,
     created_at: float | None,
     include_urdf: bool = False,
+    bundle: Mapping[str, Any] | None = None,
 ) -> RobotOut:
     """The API view of a robot from its summary and where it comes from (``created_at``: Unix
-    time, s, as stored; the view has it in ISO 8601 like every timestamp of the API)."""
+    time, s, as stored; the view has it in ISO 8601 like every timestamp of the API;
+    ``bundle``: its mesh bundle's description, :class:`~app.schemas.robots.BundleOut`'s keys)."""
     return RobotOut(
+        mesh_bundle=None if bundle is None else BundleOut(**bundle),
         id=robot_id,
         name=name,
         builtin=builtin,
@@ -88,6 +93,22 @@ def robot_out(
         created_at=_iso(created_at),
         urdf=urdf if include_urdf else None,
         **{k: v for k, v in summary.items() if k != "name"},
+    )
+
+
+def mesh_out(rec: MeshRecord) -> MeshOut:
+    """The API view of a stored mesh."""
+    created = _iso(rec.created_at)
+    assert created is not None
+    return MeshOut(
+        mesh_id=rec.id,
+        name=rec.name,
+        format=rec.format,
+        triangles=rec.triangles,
+        vertices=rec.vertices,
+        bounds_m=rec.bounds,
+        bytes=rec.bytes,
+        created_at=created,
     )
 
 

@@ -26,15 +26,24 @@ from collections.abc import Callable, Mapping
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
+import numpy as np
+
 import planner
 from app.core.logging import configure_logging
+from app.jobs.meshes import load_meshes, mesh_refs
 from app.jobs.procs import spawn_context, watch_parent
+from app.jobs.store import read_mesh_data
 from app.services.convert import robot_summary
+from planner.cell.meshes import mesh_from_bytes, sniff_format
+from planner.cell.robot_geometry import robot_geometry
+from planner.kinematics.urdf import parse_urdf_xml
 
 __all__ = [
     "HelperError",
     "HelperPool",
     "check_task",
+    "inspect_bundle",
+    "inspect_mesh",
     "inspect_robot",
     "leg_document",
     "program_document",
@@ -110,15 +119,20 @@ def inspect_robot(spec: Mapping[str, Any], with_urdf: bool = False) -> Outcome:
     return out
 
 
-def check_task(doc: Mapping[str, Any]) -> Outcome:
+def check_task(doc: Mapping[str, Any], db_path: str | None = None) -> Outcome:
     """Check a task document as its job would (:func:`planner.check_task`: parse, robot, joint
     configurations, IK options, reachability within :data:`planner.SUBMIT_IK_BUDGET_S`).
+    The meshes it names by ``mesh_id`` are read from the store at ``db_path``.
 
     Returns ``{"ok": robot summary}`` or ``{"error": detail}`` (naming the task's field, point
     index, joint and value, as the job would).
     """
     try:
-        task = planner.Task.from_dict(doc)
+        refs = [m for _, m in mesh_refs(doc)]
+        meshes = None
+        if refs and db_path is not None:
+            meshes = load_meshes(lambda m: read_mesh_data(db_path, m), refs)
+        task = planner.Task.from_dict(doc, meshes=meshes)
     except planner.PlannerError as exc:
         return {"error": exc.as_dict()}
     try:
@@ -134,6 +148,82 @@ def check_task(doc: Mapping[str, Any]) -> Outcome:
     except planner.PlannerError as exc:
         return {"error": exc.as_dict()}
     return {"ok": robot_summary(robot)}
+
+
+def inspect_mesh(
+    data: bytes, fmt: str | None, name: str, max_bytes: int, max_triangles: int
+) -> Outcome:
+    """Read an uploaded mesh with the planner's bounded reader
+    (:func:`planner.cell.meshes.mesh_from_bytes`): ``{"ok": {"format", "triangles",
+    "vertices", "bounds_m"}}`` or ``{"error": detail}`` (``field`` ``body``, the reason)."""
+    try:
+        found = fmt or sniff_format(data)
+        mesh = mesh_from_bytes(
+            data, name, fmt=fmt, max_bytes=max_bytes, max_triangles=max_triangles, field="body"
+        )
+    except planner.PlannerError as exc:
+        return {"error": exc.as_dict()}
+    lo, hi = mesh.bounds
+    return {
+        "ok": {
+            "format": found,
+            "triangles": mesh.n_triangles,
+            "vertices": int(np.unique(mesh.triangles).size),
+            "bounds_m": [lo.tolist(), hi.tolist()],
+        }
+    }
+
+
+def inspect_bundle(
+    spec: Mapping[str, Any], bundle_dir: str, max_bytes: int, max_triangles: int
+) -> Outcome:
+    """Check a robot's extracted mesh bundle against its URDF: every ``<collision>`` mesh is
+    an STL or OBJ file of the bundle that the planner reads, as a job's collision geometry
+    is built (:func:`planner.cell.robot_geometry.robot_geometry` with ``package_dirs``).
+
+    Returns ``{"ok": {"collision_meshes": n, "unchecked_links": [...]}}`` or
+    ``{"error": detail}``, ``field`` ``mesh_bundle``, naming the link and the file.
+    """
+    try:
+        robot = _robot(spec)
+    except Exception as exc:
+        return _load_error(exc)
+    meshes = 0
+    try:
+        root = parse_urdf_xml(robot.urdf)
+        for link in root.findall("link"):
+            for k, col in enumerate(link.findall("collision")):
+                mesh = col.find("geometry/mesh")
+                if mesh is None:
+                    continue
+                filename = mesh.attrib.get("filename", "")
+                suffix = os.path.splitext(filename)[1].lower()
+                if suffix not in (".stl", ".obj"):
+                    return _bundle_error(
+                        f"link {link.attrib.get('name', '')!r} <collision> {k}: mesh "
+                        f"{filename!r} is {suffix or 'of unknown format'}; the planner reads STL "
+                        "and OBJ collision meshes (convert it, or give the link primitives)",
+                        filename,
+                    )
+                meshes += 1
+        geometry = robot_geometry(
+            robot,
+            package_dirs=[bundle_dir],
+            max_mesh_bytes=max_bytes,
+            max_triangles=max_triangles,
+        )
+    except planner.PlannerError as exc:
+        message = exc.message.replace(str(bundle_dir), "<mesh_bundle>")
+        return _bundle_error(f"the mesh bundle does not fit the URDF: {message}", exc.value)
+    return {"ok": {"collision_meshes": meshes, "unchecked_links": list(geometry.unchecked_links)}}
+
+
+def _bundle_error(message: str, value: Any) -> Outcome:
+    error: dict[str, Any] = {"type": "BundleError", "message": message[:2000]}
+    error["field"] = "mesh_bundle"
+    if value is not None:
+        error["value"] = planner.json_safe(value)
+    return {"error": error}
 
 
 def leg_document(

@@ -3,7 +3,9 @@
 A task names its robot as ``{"builtin": ...}``, ``{"urdf": ..., options}`` or ``{"id": ...}``
 (a stored robot, or ``builtin:<name>``). At submission the robot is *snapshotted* into the job:
 a stored robot's URDF and options are copied into the job's task, so that deleting or replacing
-the robot later never changes a job.
+the robot later never changes a job. A stored robot's mesh bundle is referred to by its folder
+(``robot.package_dirs``: ``bundles/<sha256>/`` of the data directory, content-addressed, never
+changed and kept while a job or a robot uses it).
 """
 
 from __future__ import annotations
@@ -94,7 +96,12 @@ def resolve_robot(spec: RobotSpec, *, store: JobStore, settings: Settings) -> Re
                 value=spec.id,
                 status=422,
             )
-        obj = {"urdf": rec.urdf, **rec.options, "name": spec.name or rec.name}
+        obj: dict[str, Any] = {"urdf": rec.urdf, **rec.options, "name": spec.name or rec.name}
+        for key in ("tool_geometry", "srdf"):  # the cell parts a task adds to a stored robot
+            if getattr(spec, key) is not None:
+                obj[key] = getattr(spec, key)
+        if rec.bundle is not None:  # its collision meshes, where the planner reads them
+            obj["package_dirs"] = [str(settings.bundles_dir / rec.bundle["id"])]
         return ResolvedRobot(obj, rec.id, spec.name or rec.name)
     if spec.urdf is not None:
         check_urdf_size(spec.urdf, settings, "robot.urdf")

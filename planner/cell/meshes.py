@@ -45,6 +45,7 @@ __all__ = [
     "mesh_from_bytes",
     "mesh_geometry",
     "read_mesh",
+    "sniff_format",
 ]
 
 MAX_MESH_BYTES = 50 * 1024 * 1024
@@ -188,6 +189,12 @@ def mesh_from_bytes(
     vertices.setflags(write=False)
     triangles.setflags(write=False)
     return Mesh(name, vertices, triangles, hashlib.sha256(data).hexdigest())
+
+
+def sniff_format(data: bytes) -> str | None:
+    """The format (``"stl"`` or ``"obj"``) :func:`mesh_from_bytes` reads ``data`` as when it
+    is not told, or None when it recognizes neither."""
+    return _sniff(data)
 
 
 def mesh_geometry(

@@ -32,6 +32,7 @@ from app.schemas.planning import (
 )
 from app.services import convert
 from app.services.limits import check_document_limits, check_robot_limits, check_task_limits
+from app.services.meshes import check_mesh_refs, stand_in_meshes
 from app.services.offload import HelperPool, check_task, leg_document, render_plot
 from app.services.robots import resolve_robot
 
@@ -94,17 +95,20 @@ def submit_job(
 
     Everything about the task is checked here, before it is queued (a 422 names the field and
     the point index): the service's bounds, the planner's parse (ids, duplicates, vector
-    lengths, options), the robot, every joint configuration against the limits, and whether
+    lengths, options), the stored meshes its cell names by ``mesh_id``, the robot, every joint
+    configuration against the limits, and whether
     every position can be reached.
     """
     check_room(store, settings)  # a flood is refused before the costly checks
     raw = convert.task_document(body, {})
     check_document_limits(raw, settings)
     robot = resolve_robot(body.robot, store=store, settings=settings)
-    task = planner.Task.from_dict({**raw, "robot": robot.spec})
+    raw = {**raw, "robot": robot.spec}
+    meshes = check_mesh_refs(raw, store)  # a mesh_id that names no stored mesh: 422
+    task = planner.Task.from_dict(raw, meshes=stand_in_meshes(meshes))
     check_task_limits(task, settings)
     doc = task.as_dict()
-    checked = helpers.call(check_task, doc)
+    checked = helpers.call(check_task, doc, str(settings.db_path) if meshes else None)
     if "error" in checked:
         raise helper_error(checked)
     check_robot_limits(task, int(checked["ok"]["dof"]), settings)

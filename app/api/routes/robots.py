@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Depends, HTTPException, Query, Response, status
@@ -13,8 +14,9 @@ from app.schemas.errors import ErrorResponse
 from app.schemas.planning import EXAMPLE_URDF, RobotIn
 from app.schemas.robots import RobotList, RobotOut
 from app.services import convert
+from app.services.bundles import Bundle, decode_bundle, unpack_bundle
 from app.services.convert import BUILTIN_PREFIX
-from app.services.offload import inspect_robot
+from app.services.offload import inspect_bundle, inspect_robot
 from app.services.robots import check_urdf_size
 
 __all__ = ["router"]
@@ -43,7 +45,10 @@ ROBOT_EXAMPLES: dict[str, Any] = {
 }
 
 
-def _stored(rec: RobotRecord, include_urdf: bool = False) -> RobotOut:
+def _stored(
+    rec: RobotRecord, include_urdf: bool = False, bundle_extra: dict[str, Any] | None = None
+) -> RobotOut:
+    bundle = None if rec.bundle is None else {**rec.bundle, **(bundle_extra or {})}
     return convert.robot_out(
         rec.summary,
         robot_id=rec.id,
@@ -53,6 +58,7 @@ def _stored(rec: RobotRecord, include_urdf: bool = False) -> RobotOut:
         urdf=rec.urdf,
         created_at=rec.created_at,
         include_urdf=include_urdf,
+        bundle=bundle,
     )
 
 
@@ -78,7 +84,11 @@ def _no_robot(robot_id: str) -> HTTPException:
     status_code=status.HTTP_201_CREATED,
     response_model=RobotOut,
     responses={
-        413: {"model": ErrorResponse, "description": "The URDF is too large."},
+        413: {
+            "model": ErrorResponse,
+            "description": "The URDF, or the mesh bundle (its files, its size once extracted), "
+            "is too large.",
+        },
         **JSON_BODY_RESPONSES,
         **HELPER_RESPONSES,
     },
@@ -91,18 +101,49 @@ def create_robot(
     store: StoreDep,
     helpers: HelpersDep,
 ) -> RobotOut:
-    """Store a robot: load its URDF with the options and answer its joints and limits."""
+    """Store a robot: load its URDF with the options and answer its joints and limits.
+
+    With ``mesh_bundle`` (a zip or tar.gz, base64, of the package folders its ``package://``
+    paths name), its STL and OBJ files are checked and stored, and every ``<collision>`` mesh
+    of the URDF must be among them and read: jobs on the robot then check its links' clearance
+    with those meshes. Without one, a job with a cell finds no link meshes (those links are
+    unchecked, as the planner reports).
+    """
     check_urdf_size(body.urdf, settings, "urdf")
     options = convert.robot_options(body)
-    out = helpers.call(inspect_robot, {"urdf": body.urdf, **options})
+    spec = {"urdf": body.urdf, **options}
+    out = helpers.call(inspect_robot, spec)
     if "error" in out:
         raise helper_error(out)
     summary = out["ok"]
+    bundle: Bundle | None = None
+    checked: dict[str, Any] = {}
+    if body.mesh_bundle is not None:
+        bundle = unpack_bundle(decode_bundle(body.mesh_bundle), settings)
+        try:
+            found = helpers.call(
+                inspect_bundle,
+                spec,
+                str(bundle.path),
+                settings.max_mesh_bytes,
+                settings.max_mesh_triangles,
+            )
+            if "error" in found:
+                raise helper_error(found)
+        except BaseException:
+            if bundle.created and bundle.id not in store.robot_bundles():
+                shutil.rmtree(bundle.path, ignore_errors=True)
+            raise
+        checked = {"skipped": list(bundle.skipped), **found["ok"]}
     rec = store.create_robot(
-        name=body.name or summary["name"], urdf=body.urdf, options=options, summary=summary
+        name=body.name or summary["name"],
+        urdf=body.urdf,
+        options=options,
+        summary=summary,
+        bundle=None if bundle is None else bundle.describe(),
     )
     response.headers["Location"] = f"/v1/robots/{rec.id}"
-    return _stored(rec)
+    return _stored(rec, bundle_extra=checked)
 
 
 @router.get("", response_model=RobotList, responses=HELPER_RESPONSES)
@@ -141,8 +182,9 @@ def get_robot(
         409: {"model": ErrorResponse, "description": "Built-in robots cannot be deleted."},
     },
 )
-def delete_robot(robot_id: str, store: StoreDep) -> Response:
-    """Delete a stored robot (jobs that used it keep their own copy)."""
+def delete_robot(robot_id: str, store: StoreDep, settings: SettingsDep) -> Response:
+    """Delete a stored robot (jobs that used it keep their own copy). Its mesh bundle's files
+    go with it unless another robot or a queued or running job uses them."""
     if robot_id.startswith(BUILTIN_PREFIX):
         raise http_error(
             409,
@@ -150,6 +192,11 @@ def delete_robot(robot_id: str, store: StoreDep) -> Response:
             field="robot_id",
             value=robot_id,
         )
-    if not store.delete_robot(robot_id):
+    rec = store.get_robot(robot_id)
+    if rec is None or not store.delete_robot(robot_id):
         raise _no_robot(robot_id)
+    if rec.bundle is not None:
+        bid = str(rec.bundle["id"])
+        if bid not in store.robot_bundles() and not store.jobs_using(bid):
+            shutil.rmtree(settings.bundles_dir / bid, ignore_errors=True)
     return Response(status_code=status.HTTP_204_NO_CONTENT)
