@@ -306,9 +306,9 @@ def _extract_zip(data: bytes, dest: Path, limits: _Limits) -> tuple[list[str], l
     seen = _Seen()
     for info in infos:
         entry = _Entry(info.filename, _safe_path(info.filename), info.file_size, info.is_dir())
-        mode = info.external_attr >> 16
-        if mode and not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
-            kind = "a symbolic link" if stat.S_ISLNK(mode) else "not a regular file"
+        kind_bits = stat.S_IFMT(info.external_attr >> 16) if info.create_system == 3 else 0
+        if kind_bits not in (0, stat.S_IFREG, stat.S_IFDIR):  # Unix modes: links, devices
+            kind = "a symbolic link" if kind_bits == stat.S_IFLNK else "not a regular file"
             raise _fail(f"is {kind}: a bundle holds files and folders only", info.filename)
         if info.flag_bits & 0x1:
             raise _fail("is encrypted", info.filename)

@@ -22,7 +22,7 @@ import math
 import os
 import threading
 from collections import OrderedDict
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
@@ -146,8 +146,23 @@ def check_task(doc: Mapping[str, Any], db_path: str | None = None) -> Outcome:
     try:
         planner.check_task(task, robot=robot)
     except planner.PlannerError as exc:
-        return {"error": exc.as_dict()}
+        return {"error": _service_paths(exc.as_dict(), task.package_dirs)}
     return {"ok": robot_summary(robot)}
+
+
+def _service_paths(error: dict[str, Any], bundle_dirs: Sequence[str]) -> dict[str, Any]:
+    """A planner error in the service's words: a stored robot's mesh bundle folder is
+    ``<mesh_bundle>`` (no server path in an answer), and a collision mesh that no folder holds
+    asks for the robot's bundle."""
+    message = str(error.get("message", ""))
+    for d in bundle_dirs:
+        message = message.replace(str(d), "<mesh_bundle>")
+    message = message.replace(
+        "(no package_dirs given)",
+        "(the robot has no mesh bundle: store it with POST /v1/robots and its mesh_bundle, "
+        "then name it by id)",
+    )
+    return {**error, "message": message}
 
 
 def inspect_mesh(
