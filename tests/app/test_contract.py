@@ -3,8 +3,9 @@
 ``openapi-python-client`` generates a Python client from the live ``/openapi.json`` of a real
 server (``cycletime serve`` in a subprocess, with an API key), and the test drives every
 operation of that schema with the generated functions and models against the same server: a
-robot stored, listed, read and deleted; a task submitted, followed until it succeeds, its result,
-a leg's trajectory as JSON and as CSV, the PNG picture; a job cancelled; and the error answers
+robot stored, listed, read and deleted; a mesh uploaded (the file as the body), listed, read and
+deleted; a task submitted, followed until it succeeds, its result, a leg's trajectory as JSON and
+as CSV, the PNG picture; a job cancelled; and the error answers
 (401, 404, 409, 422) parsed into the generated error models. The generator must run without a
 warning: an operation or a response it could not type would be missing from the client.
 
@@ -37,6 +38,7 @@ import pytest
 
 from app.schemas.planning import EXAMPLE_URDF
 from tests.app._hardening import Server, task
+from tests.app._meshes import binary_stl
 
 KEY = "contract-secret-key"
 PACKAGE = "cycletime_contract_client"
@@ -58,6 +60,10 @@ NAMED = {
     ("post", "/v1/robots"): "create_robot",
     ("get", "/v1/robots/{robot_id}"): "get_robot",
     ("delete", "/v1/robots/{robot_id}"): "delete_robot",
+    ("post", "/v1/meshes"): "upload_mesh",
+    ("get", "/v1/meshes"): "list_meshes",
+    ("get", "/v1/meshes/{mesh_id}"): "get_mesh",
+    ("delete", "/v1/meshes/{mesh_id}"): "delete_mesh",
     ("post", "/v1/jobs"): "submit_job",
     ("get", "/v1/jobs"): "list_jobs",
     ("get", "/v1/jobs/{job_id}"): "get_job",
@@ -187,7 +193,7 @@ def test_operations_are_named_and_typed(spec: dict[str, Any]) -> None:
         for prop, schema in body.get("properties", {}).items()
         if prop.endswith("_at")
     }
-    assert {m for m, _ in stamps} >= {"JobStatus", "RobotOut"}
+    assert {m for m, _ in stamps} >= {"JobStatus", "RobotOut", "MeshOut"}
     for (model, prop), schema in stamps.items():
         formats = {
             s.get("format") for s in schema.get("anyOf", [schema]) if s.get("type") != "null"
@@ -260,6 +266,18 @@ def test_a_generated_client_drives_every_operation(
     assert listed.robots[0].created_at is None  # built-in
     again = d.op("get_robot").sync(robot.id, client=c, include_urdf=True)
     assert again.urdf == EXAMPLE_URDF and again.created_at == robot.created_at
+
+    # Meshes: upload (the body is the file), list, read, delete.
+    stl = binary_stl()
+    mesh = d.op("upload_mesh").sync(
+        client=c, body=client_pkg.types.File(payload=io.BytesIO(stl)), name="block"
+    )
+    assert isinstance(mesh, d.model("MeshOut")) and mesh.triangles == 12, mesh
+    assert _is_utc_datetime(mesh.created_at), mesh.created_at
+    assert mesh.mesh_id in [m.mesh_id for m in d.op("list_meshes").sync(client=c).meshes]
+    assert d.op("get_mesh").sync(mesh.mesh_id, client=c).bounds_m == mesh.bounds_m
+    assert d.op("delete_mesh").sync_detailed(mesh.mesh_id, client=c).status_code == 204
+    assert isinstance(d.op("get_mesh").sync(mesh.mesh_id, client=c), d.model("ErrorResponse"))
 
     # A job: submit, list, follow, and everything a succeeded job serves.
     doc = task(task()["points"][:3], name="contract")  # 3 holes, straight-line transfers

@@ -27,7 +27,7 @@ from app.schemas.errors import ErrorResponse
 from app.schemas.jobs import LIST_LIMIT_DEFAULT, LIST_LIMIT_MAX
 from app.schemas.meshes import MeshList, MeshOut
 from app.services import convert
-from app.services.meshes import CONTENT_TYPES, upload_format
+from app.services.meshes import upload_format
 from app.services.offload import HelperPool, inspect_mesh
 
 __all__ = ["router"]
@@ -43,12 +43,15 @@ UPLOAD_BODY: dict[str, Any] = {
     "requestBody": {
         "required": True,
         "description": "The STL (binary or ASCII) or OBJ file's bytes. Its format is "
-        "?format=stl|obj, else the Content-Type's (model/stl, application/sla: STL; model/obj: "
-        "OBJ; application/octet-stream: recognized from the bytes). At most "
-        "CYCLETIME_MAX_MESH_BYTES bytes and CYCLETIME_MAX_MESH_TRIANGLES triangles.",
-        "content": {kind: _BINARY for kind in CONTENT_TYPES},
+        "?format=stl|obj, else the Content-Type's: model/stl, application/sla: STL; model/obj: "
+        "OBJ; application/octet-stream (as documented here, for generated clients): "
+        "recognized from the bytes. At most CYCLETIME_MAX_MESH_BYTES bytes and "
+        "CYCLETIME_MAX_MESH_TRIANGLES triangles.",
+        "content": {"application/octet-stream": _BINARY},
     }
 }
+"""The documented body: one media type (generated clients know octet-stream), the others the
+route takes named in the description (:data:`app.services.meshes.CONTENT_TYPES`)."""
 
 
 def _no_mesh(mesh_id: str) -> HTTPException:
