@@ -17,7 +17,9 @@ class MeshOut(BaseModel):
     name: str = Field(description="The name given at upload (?name=), or ''.")
     format: str = Field(description="'stl' (binary or ASCII) or 'obj'.")
     triangles: int = Field(description="Triangles (zero-area ones dropped).")
-    vertices: int = Field(description="Distinct vertices the triangles use.")
+    vertices: int = Field(
+        description="Vertices the triangles use (a binary STL repeats shared corners)."
+    )
     bounds_m: list[list[float]] = Field(
         description="[[x, y, z] lower, [x, y, z] upper] corners of its axis-aligned box, in "
         "the file's units (m when scale is 1)."

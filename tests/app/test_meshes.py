@@ -225,6 +225,49 @@ def test_mesh_size_bound(small: TestClient) -> None:
     assert _upload(small, binary_stl()).status_code == 201
 
 
+def test_meshes_and_bundles_survive_a_restart(tmp_path: Path) -> None:
+    """A stored mesh and a robot's bundle are there after the service restarts on the same data
+    directory (the mesh in SQLite, the bundle's files under bundles/)."""
+    settings = make_settings(tmp_path, concurrent_jobs=0)
+    with TestClient(create_app(settings)) as client:
+        mesh = _upload(client, obj_text(), {"content-type": "model/obj"}).json()
+        robot = client.post("/v1/robots", json=_robot_body(ur5_zip())).json()
+    with TestClient(create_app(settings)) as client:
+        assert client.get(f"/v1/meshes/{mesh['mesh_id']}").json() == mesh
+        again = client.get(f"/v1/robots/{robot['id']}").json()
+        assert again["mesh_bundle"]["id"] == robot["mesh_bundle"]["id"]
+        assert (settings.bundles_dir / again["mesh_bundle"]["id"]).is_dir()
+        r = client.post("/v1/jobs", json={"robot": {"id": robot["id"]}, "points": UR5_Q,
+                                          "cell": [{"name": "m", "type": "mesh",
+                                                    "mesh_id": mesh["mesh_id"],
+                                                    "xyz": [0.45, 0, 0]}]})  # fmt: skip
+        assert r.status_code == 202, r.text
+        assert client.delete(f"/v1/robots/{robot['id']}").status_code == 204
+        # a queued job uses the bundle: its files stay until no job or robot needs them
+        assert (settings.bundles_dir / again["mesh_bundle"]["id"]).is_dir()
+
+
+def test_deleting_the_last_robot_of_a_bundle_deletes_its_files(api: Paused) -> None:
+    files = {"pkg/meshes/base.stl": binary_stl(box_triangles((0.2, 0.2, 0.2)))}
+    urdf = (
+        '<?xml version="1.0"?><robot name="one"><link name="base_link"><collision><geometry>'
+        '<mesh filename="package://pkg/meshes/base.stl"/></geometry></collision></link>'
+        '<joint name="j" type="revolute"><parent link="base_link"/><child link="arm"/>'
+        '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="10" velocity="1"/></joint>'
+        '<link name="arm"><inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" '
+        'iyy="0.01" iyz="0" izz="0.01"/></inertial></link></robot>'
+    )
+    body = {"urdf": urdf, "mesh_bundle": base64.b64encode(zip_of(files)).decode()}
+    first, second = (api.client.post("/v1/robots", json=body).json() for _ in range(2))
+    assert first["mesh_bundle"]["collision_meshes"] == 1
+    folder = api.settings.bundles_dir / first["mesh_bundle"]["id"]
+    assert second["mesh_bundle"]["id"] == first["mesh_bundle"]["id"]
+    assert api.client.delete(f"/v1/robots/{first['id']}").status_code == 204
+    assert folder.is_dir()  # the second robot still uses it
+    assert api.client.delete(f"/v1/robots/{second['id']}").status_code == 204
+    assert not folder.exists()
+
+
 # --------------------------------------------------------------------------- tasks by mesh_id
 
 
@@ -253,6 +296,25 @@ def test_unknown_mesh_id_names_the_field(api: Paused) -> None:
     r = api.client.post("/v1/jobs", json=_jig_task(known, tool_geometry=tool))
     assert r.status_code == 422
     assert _detail(r)["field"] == "robot.tool_geometry[0].mesh_id"
+
+
+def test_the_check_uses_the_real_mesh(api: Paused) -> None:
+    """The submission check reads the stored mesh itself: two blocks either side of the robot,
+    whose bounding box holds the robot's base, are clear of its configurations (202); one block
+    over the base collides (422 naming the points and the bodies)."""
+
+    def shifted(dx: float) -> list[Any]:
+        return [tuple((p[0] + dx, p[1], p[2]) for p in t) for t in box_triangles()]
+
+    two = _upload(api.client, binary_stl(shifted(0.6) + shifted(-0.6))).json()["mesh_id"]
+    doc = _jig_task(two)
+    doc["cell"][1]["xyz"] = [0.0, 0.0, 0.0]
+    assert api.client.post("/v1/jobs", json=doc).status_code == 202
+    one = _upload(api.client, binary_stl(shifted(0.0))).json()["mesh_id"]
+    doc["cell"][1]["mesh_id"] = one
+    r = api.client.post("/v1/jobs", json=doc)
+    assert r.status_code == 422
+    assert "collides" in _detail(r)["message"] and "jig" in _detail(r)["message"]
 
 
 @pytest.mark.parametrize("where", ["cell", "tool"])
