@@ -26,6 +26,13 @@ from __future__ import annotations
 
 import logging
 
+from planner.cell.meshes import MAX_MESH_BYTES as MAX_MESH_BYTES
+from planner.cell.meshes import MAX_TRIANGLES as MAX_MESH_TRIANGLES
+from planner.cell.meshes import MESH_FORMATS as MESH_FORMATS
+from planner.cell.meshes import Mesh as Mesh
+from planner.cell.meshes import mesh_from_bytes as mesh_from_bytes
+from planner.cell.meshes import sniff_mesh_format as sniff_mesh_format
+from planner.cell.robot_geometry import robot_geometry as robot_geometry
 from planner.check import SUBMIT_IK_BUDGET_S as SUBMIT_IK_BUDGET_S
 from planner.check import TaskCheck as TaskCheck
 from planner.check import check_task as check_task
@@ -168,6 +175,9 @@ __all__ = [
     "CB3_PERIOD_S",
     "EXAMPLES",
     "E_SERIES_PERIOD_S",
+    "MAX_MESH_BYTES",
+    "MAX_MESH_TRIANGLES",
+    "MESH_FORMATS",
     "STAGES",
     "START_ID",
     "SUBMIT_IK_BUDGET_S",
@@ -194,6 +204,7 @@ __all__ = [
     "MatrixStats",
     "MaxIterations",
     "MaxRuntime",
+    "Mesh",
     "NoImprovement",
     "Nodes",
     "OrderBaseline",
@@ -261,6 +272,7 @@ __all__ = [
     "load_builtin_robot",
     "load_robot",
     "make_executor",
+    "mesh_from_bytes",
     "optimize_transfer",
     "pair_key",
     "plan",
@@ -268,9 +280,11 @@ __all__ = [
     "process_pool",
     "retime_leg",
     "robot_from_spec",
+    "robot_geometry",
     "sample_with_torques",
     "samples_csv",
     "save_plan_plot",
+    "sniff_mesh_format",
     "solve_points",
     "solve_position_ik",
     "solve_sequence",

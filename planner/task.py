@@ -61,6 +61,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from planner.cell.files import read_text_file
 from planner.cell.meshes import Mesh
 from planner.cell.shapes import CellObject, cell_from_dict, tool_geometry_from_dict
 from planner.exceptions import PlannerError, SequencingError, TaskError
@@ -673,7 +674,7 @@ def _cell_parts(
         )
     srdf = robot.get("srdf")
     if "srdf_file" in robot:
-        srdf = _read_text_file(robot.pop("srdf_file"), base_dir, "robot.srdf_file", "SRDF")
+        srdf = read_text_file(robot.pop("srdf_file"), base_dir, "robot.srdf_file", "SRDF")
         robot["srdf"] = srdf
     if srdf is not None and (not isinstance(srdf, str) or "<" not in srdf):
         raise TaskError(
@@ -704,31 +705,6 @@ def _point_on(
             value=on if isinstance(on, str) else repr(on),
         )
     return on
-
-
-def _read_text_file(
-    path: Any, base_dir: str | os.PathLike[str] | None, where: str, what: str
-) -> str:
-    """The text of a small XML file named by the task (the SRDF), relative to ``base_dir``."""
-    if not isinstance(path, str) or not path.strip():
-        raise TaskError(
-            f"{where} must be the path of a file, got {path!r}"[:200],
-            field=where,
-            value=repr(path)[:80],
-        )
-    full = Path(path) if Path(path).is_absolute() or base_dir is None else Path(base_dir) / path
-    try:
-        if full.stat().st_size > 8 * 1024 * 1024:
-            raise TaskError(f"{where}: {what} file {str(full)!r} is larger than 8 MB", field=where,
-                            value=path)  # fmt: skip
-        return full.read_text("utf-8")
-    except (OSError, ValueError) as exc:
-        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
-        raise TaskError(
-            f"{where}: cannot read the {what} file {os.path.abspath(full)!r}: {reason}",
-            field=where,
-            value=path,
-        ) from None
 
 
 # --------------------------------------------------------------------------------------------

@@ -16,8 +16,7 @@ from typing import Literal
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from planner import default_workers
-from planner.cell.meshes import MAX_MESH_BYTES, MAX_TRIANGLES
+from planner import MAX_MESH_BYTES, MAX_MESH_TRIANGLES, default_workers
 
 __all__ = ["Settings", "get_settings"]
 
@@ -78,7 +77,7 @@ class Settings(BaseSettings):
     max_mesh_bytes: int = Field(default=MAX_MESH_BYTES, ge=84, le=1024 * 1024 * 1024)
     """Largest mesh accepted, bytes: the body of ``POST /v1/meshes`` and every file of a
     robot's mesh bundle (default: the planner's bound, 50 MB)."""
-    max_mesh_triangles: int = Field(default=MAX_TRIANGLES, ge=1, le=100_000_000)
+    max_mesh_triangles: int = Field(default=MAX_MESH_TRIANGLES, ge=1, le=100_000_000)
     """Most triangles of one mesh (an upload, a file of a mesh bundle)."""
     max_bundle_files: int = Field(default=1_000, ge=1, le=1_000_000)
     """Most entries (files and folders) in a robot's mesh bundle archive."""

@@ -9,7 +9,7 @@ from collections import OrderedDict
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from planner.cell.meshes import Mesh, mesh_from_bytes
+from planner import Mesh, mesh_from_bytes
 
 __all__ = ["load_meshes", "mesh_refs"]
 

@@ -21,8 +21,10 @@ class BundleOut(BaseModel):
         description="Files of the archive that are not STL or OBJ, not extracted (at most "
         "100; only in the answer of POST /v1/robots).",
     )
-    collision_meshes: int | None = Field(
-        None, description="<collision> meshes of the URDF, all found in the bundle (POST only)."
+    checked_links: list[str] | None = Field(
+        None,
+        description="Links with collision geometry, their <collision> meshes all found in the "
+        "bundle and read (POST only).",
     )
     unchecked_links: list[str] | None = Field(
         None,

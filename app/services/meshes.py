@@ -27,7 +27,7 @@ from app.core.errors import NotFoundError, ServiceError
 from app.jobs.meshes import mesh_refs
 from app.jobs.models import MeshRecord
 from app.jobs.store import JobStore
-from planner.cell.meshes import MESH_FORMATS, Mesh
+from planner import MESH_FORMATS, Mesh
 
 __all__ = [
     "CONTENT_TYPES",

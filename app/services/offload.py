@@ -34,9 +34,6 @@ from app.jobs.meshes import load_meshes, mesh_refs
 from app.jobs.procs import spawn_context, watch_parent
 from app.jobs.store import read_mesh_data
 from app.services.convert import robot_summary
-from planner.cell.meshes import mesh_from_bytes, sniff_format
-from planner.cell.robot_geometry import robot_geometry
-from planner.kinematics.urdf import parse_urdf_xml
 
 __all__ = [
     "HelperError",
@@ -172,8 +169,8 @@ def inspect_mesh(
     (:func:`planner.cell.meshes.mesh_from_bytes`): ``{"ok": {"format", "triangles",
     "vertices", "bounds_m"}}`` or ``{"error": detail}`` (``field`` ``body``, the reason)."""
     try:
-        found = fmt or sniff_format(data)
-        mesh = mesh_from_bytes(
+        found = fmt or planner.sniff_mesh_format(data)
+        mesh = planner.mesh_from_bytes(
             data, name, fmt=fmt, max_bytes=max_bytes, max_triangles=max_triangles, field="body"
         )
     except planner.PlannerError as exc:
@@ -194,43 +191,33 @@ def inspect_bundle(
 ) -> Outcome:
     """Check a robot's extracted mesh bundle against its URDF: every ``<collision>`` mesh is
     an STL or OBJ file of the bundle that the planner reads, as a job's collision geometry
-    is built (:func:`planner.cell.robot_geometry.robot_geometry` with ``package_dirs``).
+    is built (:func:`planner.robot_geometry` with ``package_dirs``).
 
-    Returns ``{"ok": {"collision_meshes": n, "unchecked_links": [...]}}`` or
-    ``{"error": detail}``, ``field`` ``mesh_bundle``, naming the link and the file.
+    Returns ``{"ok": {"checked_links": [...], "unchecked_links": [...]}}`` (the links with and
+    without collision geometry) or ``{"error": detail}``, ``field`` ``mesh_bundle``, naming the
+    link and the file.
     """
     try:
         robot = _robot(spec)
     except Exception as exc:
         return _load_error(exc)
-    meshes = 0
     try:
-        root = parse_urdf_xml(robot.urdf)
-        for link in root.findall("link"):
-            for k, col in enumerate(link.findall("collision")):
-                mesh = col.find("geometry/mesh")
-                if mesh is None:
-                    continue
-                filename = mesh.attrib.get("filename", "")
-                suffix = os.path.splitext(filename)[1].lower()
-                if suffix not in (".stl", ".obj"):
-                    return _bundle_error(
-                        f"link {link.attrib.get('name', '')!r} <collision> {k}: mesh "
-                        f"{filename!r} is {suffix or 'of unknown format'}; the planner reads STL "
-                        "and OBJ collision meshes (convert it, or give the link primitives)",
-                        filename,
-                    )
-                meshes += 1
-        geometry = robot_geometry(
-            robot,
-            package_dirs=[bundle_dir],
-            max_mesh_bytes=max_bytes,
-            max_triangles=max_triangles,
+        geometry = planner.robot_geometry(
+            robot, package_dirs=[bundle_dir], max_mesh_bytes=max_bytes, max_triangles=max_triangles
         )
     except planner.PlannerError as exc:
         message = exc.message.replace(str(bundle_dir), "<mesh_bundle>")
+        suffix = os.path.splitext(str(exc.value or ""))[1].lower()
+        if suffix not in ("", ".stl", ".obj") and " not found" in message:
+            # only STL and OBJ files are extracted: say why this one is not there
+            where = message.split(": mesh ", 1)[0]
+            message = (
+                f"{where}: mesh {exc.value!r} is {suffix}; the planner reads STL and OBJ "
+                "collision meshes (convert it, or give the link primitives)"
+            )
         return _bundle_error(f"the mesh bundle does not fit the URDF: {message}", exc.value)
-    return {"ok": {"collision_meshes": meshes, "unchecked_links": list(geometry.unchecked_links)}}
+    links = sorted(set(geometry.bodies))
+    return {"ok": {"checked_links": links, "unchecked_links": list(geometry.unchecked_links)}}
 
 
 def _bundle_error(message: str, value: Any) -> Outcome:

@@ -3,6 +3,7 @@
 * :mod:`~planner.cell.meshes` reads and hardens STL (binary, ASCII) and OBJ meshes (bounded size
   and triangle count, finite vertices, no degenerate whole mesh; content-addressed ids) and
   builds coal's geometry of them;
+* :mod:`~planner.cell.files` reads the small text files a task names for its cell (the SRDF);
 * :mod:`~planner.cell.shapes` reads the task document's ``cell`` objects and the robot's
   ``tool_geometry`` (box, sphere, cylinder, capsule, halfspace, mesh; URDF conventions) into
   frozen :class:`~planner.cell.shapes.CellObject` values;

@@ -45,7 +45,7 @@ __all__ = [
     "mesh_from_bytes",
     "mesh_geometry",
     "read_mesh",
-    "sniff_format",
+    "sniff_mesh_format",
 ]
 
 MAX_MESH_BYTES = 50 * 1024 * 1024
@@ -191,7 +191,7 @@ def mesh_from_bytes(
     return Mesh(name, vertices, triangles, hashlib.sha256(data).hexdigest())
 
 
-def sniff_format(data: bytes) -> str | None:
+def sniff_mesh_format(data: bytes) -> str | None:
     """The format (``"stl"`` or ``"obj"``) :func:`mesh_from_bytes` reads ``data`` as when it
     is not told, or None when it recognizes neither."""
     return _sniff(data)

@@ -35,6 +35,9 @@ UR5_Q = [
     {"id": "c", "q": [-0.8, -1.0, 1.3, -1.9, -1.57, 0.0]},
 ]
 """Three joint configurations of a UR5 around a block at x = 0.45 m (no IK: a quick plan)."""
+MESHED_LINKS = {"base_link", "shoulder_link", "upper_arm_link", "forearm_link",
+                "wrist_1_link", "wrist_2_link", "wrist_3_link"}  # fmt: skip
+"""The UR5's links whose <collision> is an STL mesh."""
 CHEAP_CELL: dict[str, Any] = {
     "sequencer": {"seed": 0, "generations": 10, "no_improvement_generations": 5},
     "transfer": {
@@ -259,7 +262,7 @@ def test_deleting_the_last_robot_of_a_bundle_deletes_its_files(api: Paused) -> N
     )
     body = {"urdf": urdf, "mesh_bundle": base64.b64encode(zip_of(files)).decode()}
     first, second = (api.client.post("/v1/robots", json=body).json() for _ in range(2))
-    assert first["mesh_bundle"]["collision_meshes"] == 1
+    assert first["mesh_bundle"]["checked_links"] == ["base_link"]
     folder = api.settings.bundles_dir / first["mesh_bundle"]["id"]
     assert second["mesh_bundle"]["id"] == first["mesh_bundle"]["id"]
     assert api.client.delete(f"/v1/robots/{first['id']}").status_code == 204
@@ -360,15 +363,15 @@ def _robot_body(bundle: bytes | None, **extra: Any) -> dict[str, Any]:
 @pytest.mark.parametrize("kind", ["zip", "tar.gz"])
 def test_robot_with_bundle(api: Paused, kind: str) -> None:
     """The vendor UR5 with its collision meshes as a zip or a tar.gz: stored, every
-    <collision> mesh found (7), other files skipped; its folder is content-addressed (the same
-    files in either archive give the same bundle id)."""
+    <collision> mesh found (the 7 meshed links checked), other files skipped; its folder is
+    content-addressed (the same files in either archive give the same bundle id)."""
     readme = {"example-robot-data/README.md": b"not a mesh"} if kind == "zip" else {}
     archive = ur5_zip(readme) if kind == "zip" else ur5_tar_gz()
     r = api.client.post("/v1/robots", json=_robot_body(archive))
     assert r.status_code == 201, r.text
     bundle = r.json()["mesh_bundle"]
     assert sorted(bundle["files"]) == sorted(ur5_bundle_files())
-    assert bundle["collision_meshes"] == 7
+    assert set(bundle["checked_links"]) >= MESHED_LINKS  # and ee_link, a box
     assert bundle["bytes"] == sum(len(b) for b in ur5_bundle_files().values())
     assert bundle["skipped"] == (["example-robot-data/README.md"] if readme else [])
     folder = api.settings.bundles_dir / bundle["id"]
@@ -481,9 +484,7 @@ def test_job_on_a_robot_with_its_bundle(running: TestClient, tmp_path: Path) -> 
     result = _planned(running, doc)
     c = result["collision"]
     assert c["clear"] and result["verified"]
-    meshed = {"base_link", "shoulder_link", "upper_arm_link", "forearm_link",
-              "wrist_1_link", "wrist_2_link", "wrist_3_link"}  # fmt: skip
-    assert not meshed & set(c["unchecked_links"])
+    assert not MESHED_LINKS & set(c["unchecked_links"])
     assert set(c["unchecked_links"]) <= {"base", "tool0", "world", "ee_link"}
 
     bare = running.post("/v1/robots", json=_robot_body(None)).json()["id"]
