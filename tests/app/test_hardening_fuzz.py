@@ -4,7 +4,8 @@ Every operation of the served schema is fuzzed with schema-valid (positive) and 
 (negative) requests, a bounded number of each (``MAX_EXAMPLES``, derandomized so that CI runs the
 same cases every time). Path parameters are random most of the time (404s), and otherwise real
 ids: a succeeded job (stored with a planned result, so that result, legs and plot are served),
-a queued one, the built-in robot and a stored one. The queue is paused: nothing is planned.
+a queued one, the built-in robot and a stored one, a stored mesh. The queue is paused: nothing
+is planned.
 
 Checks: no server error, status codes, content types, headers and bodies as documented, and
 schema-invalid requests refused with a 4xx. Not checked: that every schema-valid request is
@@ -33,6 +34,7 @@ from schemathesis.specs.openapi.checks import positive_data_acceptance
 
 from app.schemas.planning import EXAMPLE_TASK, EXAMPLE_URDF
 from tests.app._hardening import Server, inject_succeeded
+from tests.app._meshes import binary_stl
 
 KEY = "fuzz-secret-key"
 MAX_EXAMPLES = 60
@@ -58,7 +60,18 @@ def fuzzed(
         with httpx.Client(base_url=server.url, headers={"X-API-Key": KEY}, timeout=60) as c:
             queued = c.post("/v1/jobs", json=EXAMPLE_TASK).json()["id"]
             robot = c.post("/v1/robots", json={"urdf": EXAMPLE_URDF}).json()["id"]
-        yield server, {"job_id": [done, queued], "robot_id": ["builtin:arm3", robot], "k": [0, 1]}
+            mesh = c.post(
+                "/v1/meshes", content=binary_stl(), headers={"content-type": "model/stl"}
+            ).json()["mesh_id"]
+        yield (
+            server,
+            {
+                "job_id": [done, queued],
+                "robot_id": ["builtin:arm3", robot],
+                "mesh_id": [mesh, mesh],
+                "k": [0, 1],
+            },
+        )
     finally:
         server.stop()
 
@@ -93,7 +106,7 @@ def test_fuzz_every_operation(
     statuses: dict[int, int] = {}
     t_start = time.perf_counter()
     operations = [res.ok() for res in schema.get_all_operations()]
-    assert len(operations) == 17, [op.label for op in operations]
+    assert len(operations) == 21, [op.label for op in operations]
     for op in operations:
         for mode in (GenerationMode.POSITIVE, GenerationMode.NEGATIVE):
             n = 0
