@@ -45,7 +45,7 @@ def test_api_key_guards_every_v1_route(api: Paused, keyed: TestClient) -> None:
     status route asked about a job that exists)."""
     job_id = keyed.app.state.job_id  # type: ignore[attr-defined]
     routes = _v1_routes(api)
-    assert len(routes) == 15
+    assert len(routes) == 19
     for method, path in routes:
         path = path.replace("/jobs/0", f"/jobs/{job_id}")
         for headers in ({}, {"X-API-Key": "wrong-key-value"}):
@@ -158,7 +158,7 @@ def test_every_request_body_example_works(api: Paused) -> None:
         for method, op in ops.items()
         if "requestBody" in op
     ]
-    assert sorted(bodies) == [("/v1/jobs", "post"), ("/v1/robots", "post")]
+    assert sorted(bodies) == [("/v1/jobs", "post"), ("/v1/meshes", "post"), ("/v1/robots", "post")]
     robots = _examples(spec, "/v1/robots")
     jobs = _examples(spec, "/v1/jobs")
     assert len(robots) >= 2 and len(jobs) >= 3

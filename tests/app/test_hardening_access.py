@@ -22,8 +22,10 @@ import pytest
 
 from app.schemas.planning import EXAMPLE_TASK, EXAMPLE_URDF
 from tests.app._hardening import Server, inject_succeeded
+from tests.app._meshes import binary_stl
 
 KEY = "access-test-key-0123"
+STL = {"content-type": "model/stl"}
 UNAUTHORIZED = {
     "detail": {
         "type": "Unauthorized",
@@ -59,8 +61,9 @@ def env(
         with httpx.Client(base_url=server.url, headers={"X-API-Key": KEY}, timeout=30) as c:
             queued = c.post("/v1/jobs", json=EXAMPLE_TASK).json()["id"]
             robot = c.post("/v1/robots", json={"urdf": EXAMPLE_URDF}).json()["id"]
+            mesh = c.post("/v1/meshes", content=binary_stl(), headers=STL).json()["mesh_id"]
             spec = c.get("/openapi.json").json()
-        ids = {"job_id": done, "queued_id": queued, "robot_id": robot, "k": "0"}
+        ids = {"job_id": done, "queued_id": queued, "robot_id": robot, "mesh_id": mesh, "k": "0"}
         yield Env(server, ids, spec)
     finally:
         server.stop()
@@ -82,9 +85,12 @@ def _requests(env: Env) -> list[tuple[str, str]]:
 def _bodies(method: str, path: str) -> list[dict[str, Any]]:
     if method != "POST":
         return [{}]
-    good = EXAMPLE_TASK if path == "/v1/jobs" else {"urdf": EXAMPLE_URDF}
+    if path == "/v1/meshes":
+        first: dict[str, Any] = {"content": binary_stl(), "headers": STL}
+    else:
+        first = {"json": EXAMPLE_TASK if path == "/v1/jobs" else {"urdf": EXAMPLE_URDF}}
     return [
-        {"json": good},
+        first,
         {"content": b'{"robot": ', "headers": {"content-type": "application/json"}},
         {"content": b"[" * 100_000, "headers": {"content-type": "application/json"}},
         {"content": b"plain text", "headers": {"content-type": "text/plain"}},
@@ -102,7 +108,7 @@ def test_every_v1_route_needs_the_key(env: Env) -> None:
     """Every documented /v1 operation, with real ids and any body: 401 without the key, with a
     wrong one, a prefix of it, it with a space, it in the query or as a bearer token."""
     requests = _requests(env)
-    assert len({m + " " + re.sub(r"[0-9a-f]{32}", "ID", p) for m, p in requests}) == 15
+    assert len({m + " " + re.sub(r"[0-9a-f]{32,64}", "ID", p) for m, p in requests}) == 19
     wrong = [
         {},
         {"X-API-Key": "wrong-key-value"},
