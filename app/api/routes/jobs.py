@@ -96,8 +96,7 @@ def submit_job(
     Everything about the task is checked here, before it is queued (a 422 names the field and
     the point index): the service's bounds, the planner's parse (ids, duplicates, vector
     lengths, options), the stored meshes its cell names by ``mesh_id``, the robot, every joint
-    configuration against the limits, and whether
-    every position can be reached.
+    configuration against the limits, and whether every position can be reached.
     """
     check_room(store, settings)  # a flood is refused before the costly checks
     raw = convert.task_document(body, {})

@@ -106,8 +106,8 @@ def create_robot(
     With ``mesh_bundle`` (a zip or tar.gz, base64, of the package folders its ``package://``
     paths name), its STL and OBJ files are checked and stored, and every ``<collision>`` mesh
     of the URDF must be among them and read: jobs on the robot then check its links' clearance
-    with those meshes. Without one, a job with a cell finds no link meshes (those links are
-    unchecked, as the planner reports).
+    with those meshes. Without one, a cell job on a robot whose URDF has collision meshes is
+    refused, naming the first mesh it cannot find.
     """
     check_urdf_size(body.urdf, settings, "urdf")
     options = convert.robot_options(body)
