@@ -22,19 +22,25 @@ import math
 import os
 import threading
 from collections import OrderedDict
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
+import numpy as np
+
 import planner
 from app.core.logging import configure_logging
+from app.jobs.meshes import load_meshes, mesh_refs
 from app.jobs.procs import spawn_context, watch_parent
+from app.jobs.store import read_mesh_data
 from app.services.convert import robot_summary
 
 __all__ = [
     "HelperError",
     "HelperPool",
     "check_task",
+    "inspect_bundle",
+    "inspect_mesh",
     "inspect_robot",
     "leg_document",
     "program_document",
@@ -110,15 +116,20 @@ def inspect_robot(spec: Mapping[str, Any], with_urdf: bool = False) -> Outcome:
     return out
 
 
-def check_task(doc: Mapping[str, Any]) -> Outcome:
+def check_task(doc: Mapping[str, Any], db_path: str | None = None) -> Outcome:
     """Check a task document as its job would (:func:`planner.check_task`: parse, robot, joint
     configurations, IK options, reachability within :data:`planner.SUBMIT_IK_BUDGET_S`).
+    The meshes it names by ``mesh_id`` are read from the store at ``db_path``.
 
     Returns ``{"ok": robot summary}`` or ``{"error": detail}`` (naming the task's field, point
     index, joint and value, as the job would).
     """
     try:
-        task = planner.Task.from_dict(doc)
+        refs = [m for _, m in mesh_refs(doc)]
+        meshes = None
+        if refs and db_path is not None:
+            meshes = load_meshes(lambda m: read_mesh_data(db_path, m), refs)
+        task = planner.Task.from_dict(doc, meshes=meshes)
     except planner.PlannerError as exc:
         return {"error": exc.as_dict()}
     try:
@@ -132,8 +143,89 @@ def check_task(doc: Mapping[str, Any]) -> Outcome:
     try:
         planner.check_task(task, robot=robot)
     except planner.PlannerError as exc:
-        return {"error": exc.as_dict()}
+        return {"error": _service_paths(exc.as_dict(), task.package_dirs)}
     return {"ok": robot_summary(robot)}
+
+
+def _service_paths(error: dict[str, Any], bundle_dirs: Sequence[str]) -> dict[str, Any]:
+    """A planner error in the service's words: a stored robot's mesh bundle folder is
+    ``<mesh_bundle>`` (no server path in an answer), and a collision mesh that no folder holds
+    asks for the robot's bundle."""
+    message = str(error.get("message", ""))
+    for d in bundle_dirs:
+        message = message.replace(str(d), "<mesh_bundle>")
+    message = message.replace(
+        "(no package_dirs given)",
+        "(the robot has no mesh bundle: store it with POST /v1/robots and its mesh_bundle, "
+        "then name it by id)",
+    )
+    return {**error, "message": message}
+
+
+def inspect_mesh(
+    data: bytes, fmt: str | None, name: str, max_bytes: int, max_triangles: int
+) -> Outcome:
+    """Read an uploaded mesh with the planner's bounded reader
+    (:func:`planner.cell.meshes.mesh_from_bytes`): ``{"ok": {"format", "triangles",
+    "vertices", "bounds_m"}}`` or ``{"error": detail}`` (``field`` ``body``, the reason)."""
+    try:
+        found = fmt or planner.sniff_mesh_format(data)
+        mesh = planner.mesh_from_bytes(
+            data, name, fmt=fmt, max_bytes=max_bytes, max_triangles=max_triangles, field="body"
+        )
+    except planner.PlannerError as exc:
+        return {"error": exc.as_dict()}
+    lo, hi = mesh.bounds
+    return {
+        "ok": {
+            "format": found,
+            "triangles": mesh.n_triangles,
+            "vertices": int(np.unique(mesh.triangles).size),
+            "bounds_m": [lo.tolist(), hi.tolist()],
+        }
+    }
+
+
+def inspect_bundle(
+    spec: Mapping[str, Any], bundle_dir: str, max_bytes: int, max_triangles: int
+) -> Outcome:
+    """Check a robot's extracted mesh bundle against its URDF: every ``<collision>`` mesh is
+    an STL or OBJ file of the bundle that the planner reads, as a job's collision geometry
+    is built (:func:`planner.robot_geometry` with ``package_dirs``).
+
+    Returns ``{"ok": {"checked_links": [...], "unchecked_links": [...]}}`` (the links with and
+    without collision geometry) or ``{"error": detail}``, ``field`` ``mesh_bundle``, naming the
+    link and the file.
+    """
+    try:
+        robot = _robot(spec)
+    except Exception as exc:
+        return _load_error(exc)
+    try:
+        geometry = planner.robot_geometry(
+            robot, package_dirs=[bundle_dir], max_mesh_bytes=max_bytes, max_triangles=max_triangles
+        )
+    except planner.PlannerError as exc:
+        message = exc.message.replace(str(bundle_dir), "<mesh_bundle>")
+        suffix = os.path.splitext(str(exc.value or ""))[1].lower()
+        if suffix not in ("", ".stl", ".obj") and " not found" in message:
+            # only STL and OBJ files are extracted: say why this one is not there
+            where = message.split(": mesh ", 1)[0]
+            message = (
+                f"{where}: mesh {exc.value!r} is {suffix}; the planner reads STL and OBJ "
+                "collision meshes (convert it, or give the link primitives)"
+            )
+        return _bundle_error(f"the mesh bundle does not fit the URDF: {message}", exc.value)
+    links = sorted(set(geometry.bodies))
+    return {"ok": {"checked_links": links, "unchecked_links": list(geometry.unchecked_links)}}
+
+
+def _bundle_error(message: str, value: Any) -> Outcome:
+    error: dict[str, Any] = {"type": "BundleError", "message": message[:2000]}
+    error["field"] = "mesh_bundle"
+    if value is not None:
+        error["value"] = planner.json_safe(value)
+    return {"error": error}
 
 
 def leg_document(
