@@ -284,7 +284,7 @@ def exhaustive_gtsp(
     best_nodes, best = np.empty(0, dtype=np.int64), math.inf
     for order in orders:
         nodes, c = select_configurations(cost, groups, order, closed, start_nodes)
-        if c < best:
+        if c < best or not len(best_nodes):  # the first order stands when none is finite
             best, best_nodes = c, nodes
     return best_nodes, best
 
