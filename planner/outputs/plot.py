@@ -53,6 +53,7 @@ import numpy as np
 from planner.exceptions import PlannerError
 from planner.outputs.labels import LEG_TIMES_MAX, Labels, along, arc_length
 from planner.outputs.panels import draw_binding, draw_strip, draw_usage
+from planner.process import standoff_of
 from planner.result import Baselines, Leg, PlanResult
 from planner.types import FloatArray
 
@@ -221,6 +222,11 @@ def _view(result: PlanResult, robot: Robot | None = None) -> _Plan:
     positions = {p.id: np.asarray(p.position, dtype=np.float64) for p in result.points}
     task_ids = [p.id for p in result.points]
     positions.setdefault(result.start.id, np.asarray(result.start.position, dtype=np.float64))
+    standoff_m = result.process.standoff_m if result.process is not None else 0.0
+    for p in result.points:  # the standoffs of the process moves: back along the axis
+        if standoff_m > 0.0 and p.axis is not None:
+            axis = np.asarray(p.axis, dtype=np.float64)
+            positions[standoff_of(p.id)] = positions[p.id] - standoff_m * axis
     legs, dwells, total_s = _timeline(result, set(task_ids))
     joint_names = list(result.robot.joint_names)
     n_dof = max(

@@ -854,3 +854,25 @@ def test_legs_with_a_kind_still_plot(arm3: Robot, rng: np.random.Generator) -> N
     legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert "approach / retract" in legend
     assert plot_plan(with_kinds, robot=arm3, dpi=20)[:8] == PNG_SIGNATURE
+
+
+def test_process_moves_plot_without_a_robot() -> None:
+    """A plan with approach/retract moves, plotted without its robot: every leg (retract,
+    transfer between standoffs, approach) is drawn, from the standoffs back along the axes."""
+    import planner
+    from planner.examples import example_task
+    from planner.outputs.plot import _minimum_time_moves
+
+    doc = example_task("ur5-cell-3")
+    doc.setdefault("options", {}).setdefault("transfer", {})["optimizer"] = "none"
+    result = planner.plan(planner.Task.from_dict(doc))
+    assert result.process is not None and result.process.standoff_m > 0
+    assert {leg.kind for leg in result.legs} == {"retract", "transfer", "approach"}
+    view = _view(result)
+    moves = _minimum_time_moves(view)
+    assert len(moves) == len(result.legs)
+    for p in result.points:  # the standoff lies the standoff back along the reached axis
+        axis = np.asarray(p.axis, dtype=float)
+        standoff = view.positions[f"{p.id}@standoff"]
+        assert_allclose(standoff, np.asarray(p.position) - result.process.standoff_m * axis)
+    assert plot_plan(result, dpi=20)[:8] == PNG_SIGNATURE
