@@ -52,6 +52,13 @@ from planner.exceptions import TransferError
 from planner.legs import build_leg, saving_pct
 from planner.matrix.fill import fill_transfer_matrix, lexicographic_ranks
 from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
+from planner.matrix.sparse import (
+    DENSE_MAX_NODES,
+    ClusterMask,
+    PairTable,
+    SparseCost,
+    clustered_full_computations,
+)
 from planner.nodes import Nodes, point_ik, resolve_nodes
 from planner.progress import STAGES, PlanProgress, ProgressModel, StageCosts
 from planner.result import (
@@ -129,7 +136,7 @@ def _round_params(task: Task, warm: SequenceResult | None) -> GAParams:
 def _sequence(
     task: Task,
     nodes: Nodes,
-    cost: FloatArray,
+    cost: FloatArray | SparseCost,
     failures: Callable[[], Sequence[tuple[int, int, str]]],
     warm: SequenceResult | None,
 ) -> SequenceResult:
@@ -149,6 +156,7 @@ def _sequence(
             constraints=nodes.constraints,
         )
     else:
+        assert isinstance(cost, np.ndarray)  # sparse only over clusters
         seq = solve_sequence(
             cost,
             start=nodes.start,
@@ -190,9 +198,14 @@ def _matrix_source(
 ) -> MatrixSource:
     """The full matrix, or the lazy one (``options.matrix``); ``collision`` (a task with a
     cell) makes its exact pairs collision-free."""
-    needed = _needed(task, nodes)
     n = nodes.n
     opts = task.options
+    if nodes.clusters is not None and n > DENSE_MAX_NODES and opts.matrix.lazy_for(n):
+        barred = -1 if task.return_to_start else nodes.cluster_of(nodes.start)
+        return LazyMatrix(robot, nodes.q, opts.transfer, opts.matrix,
+                          ClusterMask(nodes.clusters, barred), True, collision=collision,
+                          sparse=True)  # fmt: skip
+    needed = _needed(task, nodes)
     if opts.matrix.lazy_for(n):
         return LazyMatrix(
             robot, nodes.q, opts.transfer, opts.matrix, needed, nodes.gtsp, collision=collision
@@ -369,7 +382,7 @@ class _Run:
 def _rounds(
     run: _Run,
     task: Task,
-    sequence: Callable[[FloatArray, SequenceResult | None], SequenceResult],
+    sequence: Callable[[FloatArray | SparseCost, SequenceResult | None], SequenceResult],
     *,
     rounds: bool,
     allowed: np.ndarray[Any, np.dtype[np.bool_]] | None = None,
@@ -431,7 +444,7 @@ def _node_mask(n: int, nodes: IntArray | None) -> np.ndarray[Any, np.dtype[np.bo
 
 def _fixed_sequencer(
     task: Task, nodes: Nodes, source: MatrixSource
-) -> Callable[[FloatArray, SequenceResult | None], SequenceResult]:
+) -> Callable[[FloatArray | SparseCost, SequenceResult | None], SequenceResult]:
     """The sequencer of the one-configuration-per-point baseline: the ATSP on the fixed
     nodes' sub-matrix, its order mapped back to node indices."""
     assert nodes.fixed is not None
@@ -440,8 +453,8 @@ def _fixed_sequencer(
     start = where[int(fixed[nodes.cluster_of(nodes.start)])]
     opts = task.options
 
-    def sequence(cost: FloatArray, warm: SequenceResult | None) -> SequenceResult:
-        sub = cost[np.ix_(fixed, fixed)]
+    def sequence(cost: FloatArray | SparseCost, warm: SequenceResult | None) -> SequenceResult:
+        sub = np.asarray(cost[np.ix_(fixed, fixed)], dtype=float)
         params = _round_params(task, warm)
         seq = solve_sequence(
             sub,
@@ -550,7 +563,7 @@ def plan(
     progress = _Cumulative(cb, model)
     run = _Run(source, stage, progress, cb, executor, known, store)
 
-    def sequence(cost: FloatArray, warm: SequenceResult | None) -> SequenceResult:
+    def sequence(cost: FloatArray | SparseCost, warm: SequenceResult | None) -> SequenceResult:
         # The failed pairs only for the error: the exact matrix is dense over the nodes.
         return _sequence(task, nodes, cost, lambda: source.matrix().failures, warm)
 
@@ -720,7 +733,8 @@ def _result(
     """Assemble the result of the stages."""
     ids, q, pos = nodes.ids, nodes.q, nodes.positions
     lazy = isinstance(source, LazyMatrix)
-    dense = not lazy or task.options.dense_matrix
+    sparse = isinstance(source, LazyMatrix) and source.sparse  # never an (n, n) document
+    dense = (not lazy or task.options.dense_matrix) and not sparse
     shift = 1 if task.start_kind == "q" else 0
     cycle = float(sum(leg.duration_s for leg in legs)) + task.dwell_total_s
     # The node of every point (and of the start): the order's where chosen with it.
@@ -772,8 +786,8 @@ def _result(
         and (collision is None or collision.clear),
         legs=legs,
         nodes=ids,
-        matrix_s=_json_matrix(matrix.duration_s) if dense else None,
-        line_matrix_s=_json_matrix(matrix.line_duration_s) if dense else None,
+        matrix_s=_json_matrix(_dense(matrix.duration_s)) if dense else None,
+        line_matrix_s=_json_matrix(_dense(matrix.line_duration_s)) if dense else None,
         matrix_pairs_s=None if not lazy else _json_pairs(matrix),
         matrix=MatrixStats(
             pairs_total=matrix.pairs_total,
@@ -816,6 +830,10 @@ def _full_computations(task: Task, nodes: Nodes, robot: Robot) -> int:
     enters the start; no pair within a point's candidates), one per unordered pair for a
     time-reversible robot, and the cold partners of warm-started pairs (see
     :mod:`planner.matrix.fill`) otherwise."""
+    if nodes.clusters is not None and nodes.n > DENSE_MAX_NODES:  # counted, not as an array
+        barred = -1 if task.return_to_start else nodes.cluster_of(nodes.start)
+        return clustered_full_computations(nodes.clusters, barred, robot.is_time_reversible,
+                                           lexicographic_ranks(nodes.q))  # fmt: skip
     needed = _needed(task, nodes)
     if robot.is_time_reversible:
         return int(np.triu(needed | needed.T, 1).sum())
@@ -834,12 +852,19 @@ def _candidate_index(nodes: Nodes, cluster: int, node: int) -> int:
 
 def _json_pairs(m: TransferMatrix) -> tuple[tuple[int, int, float | None, float | None], ...]:
     """The filled cells ``(i, j, T, line T)`` of a sparse matrix, row-major."""
+    if isinstance(m.duration_s, PairTable):  # a large candidate graph: its cells as stored
+        return tuple((i, j, _finite_or_none(t), _finite_or_none(m.line_duration_s[i, j]))
+                     for (i, j), t in m.duration_s.items())  # fmt: skip
     ii, jj = np.nonzero(~np.isnan(m.duration_s) & ~np.eye(m.n, dtype=bool))
     return tuple(
         (i, j, _finite_or_none(float(m.duration_s[i, j])),
          _finite_or_none(float(m.line_duration_s[i, j])))
         for i, j in zip(ii.tolist(), jj.tolist(), strict=True)
     )  # fmt: skip
+
+
+def _dense(m: FloatArray | PairTable) -> FloatArray:
+    return m.dense() if isinstance(m, PairTable) else m
 
 
 def _json_matrix(m: FloatArray) -> tuple[tuple[float | None, ...], ...]:

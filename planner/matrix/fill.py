@@ -43,6 +43,7 @@ import numpy as np
 
 from planner.exceptions import PlannerError
 from planner.matrix.executors import SerialExecutor, default_workers
+from planner.matrix.sparse import DENSE_MAX_NODES, PairTable
 from planner.timing.path import HermitePath
 from planner.timing.transfer import TransferParams, TransferResult, optimize_transfer
 from planner.types import FloatArray, IntArray
@@ -398,7 +399,10 @@ class TransferMatrix:
         (n, n_dof) joint configurations, rad.
     duration_s
         (n, n) transfer times, s: 0 on the diagonal, ``inf`` for a failed pair, ``nan`` for a
-        pair that was not needed (or not reached before a cancel).
+        pair that was not needed (or not reached before a cancel). Over more than
+        :data:`~planner.matrix.sparse.DENSE_MAX_NODES` configurations (and for a sparse lazy
+        matrix) a :class:`~planner.matrix.sparse.PairTable` of the cells computed, read and
+        written one cell at a time.
     line_duration_s
         (n, n) straight-line times, same conventions.
     outcomes
@@ -420,8 +424,8 @@ class TransferMatrix:
     """
 
     configurations: FloatArray
-    duration_s: FloatArray
-    line_duration_s: FloatArray
+    duration_s: FloatArray | PairTable
+    line_duration_s: FloatArray | PairTable
     outcomes: dict[Pair, PairOutcome]
     source: dict[Pair, tuple[Pair, bool]]
     failures: list[tuple[int, int, str]] = field(default_factory=list)
@@ -438,7 +442,8 @@ class TransferMatrix:
 
     def cost_matrix(self) -> FloatArray:
         """(n, n) copy of :attr:`duration_s` with unfilled cells as ``inf`` (for the sequencer)."""
-        out = self.duration_s.copy()
+        d = self.duration_s
+        out = d.dense() if isinstance(d, PairTable) else d.copy()
         out[np.isnan(out)] = math.inf
         return out
 
@@ -670,10 +675,15 @@ def fill_transfer_matrix(
                 continue
             record(fut, task)
 
-    dur = np.full((n, n), math.nan)
-    line = np.full((n, n), math.nan)
-    np.fill_diagonal(dur, 0.0)
-    np.fill_diagonal(line, 0.0)
+    dur: FloatArray | PairTable
+    line: FloatArray | PairTable
+    if n > DENSE_MAX_NODES:  # a large candidate graph: the cells computed only
+        dur, line = PairTable(n), PairTable(n)
+    else:
+        dur = np.full((n, n), math.nan)
+        line = np.full((n, n), math.nan)
+        np.fill_diagonal(dur, 0.0)
+        np.fill_diagonal(line, 0.0)
     source: dict[Pair, tuple[Pair, bool]] = {}
     failures: list[tuple[int, int, str]] = []
     for i, j in needed:

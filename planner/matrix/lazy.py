@@ -51,6 +51,7 @@ import numpy as np
 from planner.exceptions import TaskError
 from planner.matrix.executors import default_workers
 from planner.matrix.fill import PairOutcome, TransferMatrix, fill_transfer_matrix
+from planner.matrix.sparse import ClusterMask, PairTable, SparseCost
 from planner.params import params_from_dict
 from planner.timing.timer import PathTimer, TimingParams
 from planner.timing.transfer import TransferParams
@@ -222,9 +223,10 @@ class MatrixSource(Protocol):
         """Make ``pairs`` exact (``fill`` as :func:`fill_transfer_matrix`); False if cancelled."""
         ...
 
-    def cost_matrix(self, *, exact_only: bool = False) -> FloatArray:
+    def cost_matrix(self, *, exact_only: bool = False) -> FloatArray | SparseCost:
         """(n, n) times for the sequencer, s: exact where known, estimates elsewhere (``inf``
-        with ``exact_only``), ``inf`` where not needed."""
+        with ``exact_only``), ``inf`` where not needed (a large candidate graph: a
+        :class:`~planner.matrix.sparse.SparseCost`)."""
         ...
 
     def matrix(self) -> TransferMatrix:
@@ -298,15 +300,22 @@ class LazyMatrix:
         The nodes are clusters of candidate configurations (a ``gtsp`` plan).
     collision
         A task with a cell: the exact pairs' collision constraints (the estimates ignore it).
+    sparse
+        Keep no (n, n) array (:mod:`planner.matrix.sparse`; ``needed`` is then a
+        :class:`~planner.matrix.sparse.ClusterMask`): the estimates of the prefilter's pairs and
+        the exact times in CSR form, the far estimates computed when read, the cost a
+        :class:`~planner.matrix.sparse.SparseCost`, the exact matrix a
+        :class:`~planner.matrix.sparse.PairTable`.
     """
 
     robot: Robot
     q: FloatArray
     transfer: TransferParams
     params: MatrixParams
-    needed: np.ndarray[Any, np.dtype[np.bool_]]
+    needed: np.ndarray[Any, np.dtype[np.bool_]] | ClusterMask
     clustered: bool = False
     collision: MatrixCollision | None = None
+    sparse: bool = False
     outcomes: dict[Pair, PairOutcome] = field(default_factory=dict)
     rounds: int = 0
     pairs_estimated: int = 0
@@ -320,13 +329,25 @@ class LazyMatrix:
     _pre_line: FloatArray = field(init=False, repr=False)
     _pre_bound: FloatArray = field(init=False, repr=False)
     _reversible: bool = field(init=False, repr=False)
+    _far_ratio: float = field(default=1.0, init=False, repr=False)
+    _cmin: FloatArray | None = field(default=None, init=False, repr=False)
+    _line_keys: IntArray = field(init=False, repr=False)  # sparse: the timed lines, sorted keys
+    _line_vals: FloatArray = field(init=False, repr=False)
+    _cost: SparseCost | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = len(self.q)
-        self._est = np.full((n, n), math.inf)
+        if self.sparse != isinstance(self.needed, ClusterMask):
+            raise TypeError("needed: a ClusterMask for a sparse LazyMatrix, else an array")
         self._lines = {}
-        self._base = np.full((n, n), math.inf)
-        np.fill_diagonal(self._base, 0.0)
+        self._line_keys = np.zeros(0, dtype=np.int64)
+        self._line_vals = np.zeros(0)
+        if self.sparse:
+            self._est = self._base = np.zeros((0, 0))
+        else:
+            self._est = np.full((n, n), math.inf)
+            self._base = np.full((n, n), math.inf)
+            np.fill_diagonal(self._base, 0.0)
         self._pre_i = self._pre_j = np.zeros(0, dtype=np.int64)
         self._pre_line = self._pre_bound = np.zeros(0)
         self._reversible = self.robot.is_time_reversible
@@ -343,6 +364,10 @@ class LazyMatrix:
 
     def estimate(self) -> None:
         """Bound every pair, time the straight line of each node's nearest ones (both ways)."""
+        if self.sparse:
+            self._estimate_sparse()
+            return
+        assert not isinstance(self.needed, ClusterMask)
         n, p = self.n, self.params
         k = min(p.prefilter, n - 1)
         pre = np.zeros((n, n), dtype=bool)
@@ -409,10 +434,11 @@ class LazyMatrix:
         with under :data:`MODEL_MIN_PAIRS` pairs, or with a fit that is not increasing in the
         line time, ``b`` is 0 (the ratio alone); under 8 pairs, the benchmark's ratio.
         """
+        lines = self._lines_of(self.outcomes) if self.sparse else self._lines
         rows = [
-            (o.duration_s, self._lines[p], *p)
+            (o.duration_s, lines[p], *p)
             for p, o in self.outcomes.items()
-            if o.ok and o.duration_s > 0 and p in self._lines
+            if o.ok and o.duration_s > 0 and p in lines
         ]
         if len(rows) < 8:  # too few to measure: the benchmark's ratio
             return 1.0 / 1.027, 0.0
@@ -434,6 +460,9 @@ class LazyMatrix:
 
     def _refresh(self) -> None:
         """Estimates from the line times and the current model; exact times where known."""
+        if self.sparse:
+            self._refresh_sparse()
+            return
         a, b = self._model()
         est = self._base.copy()
         est[self._pre_i, self._pre_j] = np.maximum(
@@ -451,9 +480,11 @@ class LazyMatrix:
         """True when pair (i, j) has its exact time."""
         return self._key(i, j) in self.outcomes
 
-    def cost_matrix(self, *, exact_only: bool = False) -> FloatArray:
+    def cost_matrix(self, *, exact_only: bool = False) -> FloatArray | SparseCost:
         """(n, n) exact times where known, estimates elsewhere (``inf`` with ``exact_only``),
-        ``inf`` where not needed, s."""
+        ``inf`` where not needed, s (sparse: a :class:`~planner.matrix.sparse.SparseCost`)."""
+        if self.sparse:
+            return self._sparse_cost(exact_only=exact_only)
         if not exact_only:
             return self._est.copy()
         m = self.matrix().cost_matrix()
@@ -481,20 +512,41 @@ class LazyMatrix:
                 todo[self._key(i, j)] = None
         if todo:
             return list(todo)
-        est, k = self._est, self.params.candidates
-        if allowed is not None:
-            est = np.where(allowed[None, :] & allowed[:, None], est, math.inf)
-        out_leg = {i: est[i, j] for i, j in legs}
-        in_leg = {j: est[i, j] for i, j in legs}
+        k = self.params.candidates
+        if self.sparse:
+            cost = self._sparse_cost()
+            est_row, est_col = cost.row, cost.col
+            if allowed is not None:
+                est_row = _masked(cost.row, allowed)
+                est_col = _masked(cost.col, allowed)
+            ok = np.ones(self.n, dtype=bool) if allowed is None else allowed
+            leg_t = {(i, j): cost[i, j] if ok[i] and ok[j] else math.inf for i, j in legs}
+            out_leg = {i: leg_t[i, j] for i, j in legs}
+            in_leg = {j: leg_t[i, j] for i, j in legs}
+        else:
+            est = self._est
+            if allowed is not None:
+                est = np.where(allowed[None, :] & allowed[:, None], est, math.inf)
+            out_leg = {i: est[i, j] for i, j in legs}
+            in_leg = {j: est[i, j] for i, j in legs}
+
+            def est_row(i: int) -> FloatArray:
+                out: FloatArray = est[i].copy()
+                return out
+
+            def est_col(j: int) -> FloatArray:
+                out: FloatArray = est[:, j].copy()
+                return out
+
         for i in order:
             if i in out_leg:
-                row = est[i].copy()
+                row = est_row(i)
                 row[i] = math.inf
                 for j in np.argsort(row, kind="stable")[:k].tolist():
                     if row[j] < out_leg[i] and not self.exact(i, j):
                         todo[self._key(i, j)] = None
             if i in in_leg:
-                col = est[:, i].copy()
+                col = est_col(i)
                 col[i] = math.inf
                 for j in np.argsort(col, kind="stable")[:k].tolist():
                     if col[j] < in_leg[i] and not self.exact(j, i):
@@ -526,6 +578,8 @@ class LazyMatrix:
 
     def matrix(self) -> TransferMatrix:
         """The exact pairs as a :class:`TransferMatrix` (``nan`` where not computed)."""
+        if self.sparse:
+            return self._sparse_matrix()
         n = self.n
         dur = np.full((n, n), math.nan)
         line = np.full((n, n), math.nan)
@@ -554,6 +608,165 @@ class LazyMatrix:
             pairs_computed=self.pairs_computed,
             pairs_reused=self.pairs_reused,
         )
+
+    # ---- the sparse graph (planner.matrix.sparse) ------------------------------------------
+
+    def _estimate_sparse(self) -> None:
+        """:meth:`estimate` without (n, n) arrays: the nearest nodes from one compiled pass that
+        keeps only them (and the cluster-level least bounds), their lines timed as before."""
+        n, p = self.n, self.params
+        mask = self.needed
+        assert isinstance(mask, ClusterMask)
+        k = min(p.prefilter, n - 1)
+        from planner.matrix import sparse_kernels
+
+        q = np.ascontiguousarray(self.q, dtype=float)
+        m = int(mask.clusters.max()) + 1
+        out_i, in_i, self._cmin = sparse_kernels.nearest_clustered(
+            q, 1.0 / self.robot.v_upper, 1.0 / self.robot.v_lower, mask.clusters, mask.barred,
+            max(k, 1), m,
+        )  # fmt: skip
+        keys = np.zeros(0, dtype=np.int64)
+        if k > 0:
+            rows = np.repeat(np.arange(n, dtype=np.int64), k)
+            o, i_ = out_i[:, :k].ravel(), in_i[:, :k].ravel()
+            keys = np.concatenate([rows[o >= 0] * n + o[o >= 0], i_[i_ >= 0] * n + rows[i_ >= 0]])
+        ii, jj = keys // n, keys % n
+        if self._reversible:
+            lo, hi = np.minimum(ii, jj), np.maximum(ii, jj)
+            keys = np.unique(lo * n + hi)
+        else:
+            keys = np.unique(keys)
+        ii, jj = keys // n, keys % n
+        timer = PathTimer(self.robot, 0, TimingParams(n_intervals=p.line_intervals))
+        t = timer.line_times(q[ii], q[jj], threads=min(ESTIMATE_THREADS, default_workers()))
+        if self._reversible:
+            ii, jj, t = np.concatenate([ii, jj]), np.concatenate([jj, ii]), np.concatenate([t, t])
+            order = np.argsort(ii * n + jj, kind="stable")
+            ii, jj, t = ii[order], jj[order], t[order]
+        finite = np.isfinite(t)
+        self._line_keys = ii[finite] * n + jj[finite]
+        self._line_vals = t[finite]
+        self.pairs_estimated = int(ii.size)
+        timed = finite & np.asarray(mask[ii, jj], dtype=bool)
+        self._pre_i, self._pre_j, self._pre_line = ii[timed], jj[timed], t[timed]
+        self._pre_bound = _slowest_joint_s(
+            q[self._pre_j] - q[self._pre_i], self.robot.v_lower, self.robot.v_upper
+        )
+        ok = np.isfinite(self._pre_bound) & (self._pre_bound > 0)
+        self._far_ratio = (
+            float(np.median(self._pre_line[ok] / self._pre_bound[ok])) if ok.any() else 1.0
+        )
+        self._refresh()
+
+    def _lines_of(self, pairs: Mapping[Pair, Any]) -> dict[Pair, float]:
+        """The timed lines' times of those of ``pairs`` that have one (sparse), s."""
+        if not pairs or not self._line_keys.size:
+            return {}
+        n = self.n
+        ps = list(pairs)
+        keys = np.array([i * n + j for i, j in ps], dtype=np.int64)
+        at = np.minimum(np.searchsorted(self._line_keys, keys), self._line_keys.size - 1)
+        hit = self._line_keys[at] == keys
+        return {ps[x]: float(self._line_vals[at[x]]) for x in np.flatnonzero(hit).tolist()}
+
+    def _exact_cells(self) -> tuple[IntArray, FloatArray]:
+        """The exact times by cell (keys ``i * n + j`` of the usable cells, both directions of
+        a reversible robot's pair), unsorted."""
+        n = self.n
+        ii: list[int] = []
+        jj: list[int] = []
+        tt: list[float] = []
+        for (i, j), out in self.outcomes.items():
+            t = out.duration_s if out.ok else math.inf
+            ii.append(i)
+            jj.append(j)
+            tt.append(t)
+            if self._reversible:
+                ii.append(j)
+                jj.append(i)
+                tt.append(t)
+        if not ii:
+            return np.zeros(0, dtype=np.int64), np.zeros(0)
+        a, b = np.array(ii, dtype=np.int64), np.array(jj, dtype=np.int64)
+        use = np.asarray(self.needed[a, b], dtype=bool)
+        return (a * n + b)[use], np.array(tt)[use]
+
+    def _refresh_sparse(self) -> None:
+        """The CSR cells: the prefilter's estimates from the current model, exact times over
+        them where known."""
+        a, b = self._model()
+        n = self.n
+        est = np.maximum(a * self._pre_line + b * self._pre_bound, self._pre_bound)
+        ex_keys, ex_vals = self._exact_cells()
+        keys = np.concatenate([self._pre_i * n + self._pre_j, ex_keys])
+        vals = np.concatenate([est, ex_vals])
+        order = np.argsort(keys, kind="stable")  # the exact cells last among equal keys
+        keys, vals = keys[order], vals[order]
+        last = np.ones(keys.size, dtype=bool)
+        last[:-1] = keys[1:] != keys[:-1]
+        assert isinstance(self.needed, ClusterMask)
+        self._cost = SparseCost(self.q, self.robot.v_lower, self.robot.v_upper, self.needed,
+                                keys[last], vals[last], self._far_ratio, self._cmin)  # fmt: skip
+
+    def _sparse_cost(self, *, exact_only: bool = False) -> SparseCost:
+        assert isinstance(self.needed, ClusterMask)
+        if not exact_only:
+            if self._cost is None:
+                self._refresh_sparse()
+            assert self._cost is not None
+            return self._cost
+        keys, vals = self._exact_cells()
+        order = np.argsort(keys, kind="stable")
+        keys, vals = keys[order], vals[order]
+        last = np.ones(keys.size, dtype=bool)
+        last[:-1] = keys[1:] != keys[:-1]
+        return SparseCost(self.q, self.robot.v_lower, self.robot.v_upper, self.needed,
+                          keys[last], vals[last], math.inf, None)  # fmt: skip
+
+    def _sparse_matrix(self) -> TransferMatrix:
+        """:meth:`matrix` with :class:`~planner.matrix.sparse.PairTable` times."""
+        n = self.n
+        dur: dict[Pair, float] = {}
+        line: dict[Pair, float] = {}
+        source: dict[Pair, tuple[Pair, bool]] = {}
+        failures: list[tuple[int, int, str]] = []
+        for (a, b), out in self.outcomes.items():
+            cells = [(a, b)] + ([(b, a)] if self._reversible else [])
+            for i, j in cells:
+                if not self.needed[i, j]:
+                    continue
+                source[(i, j)] = ((a, b), (i, j) != (a, b))
+                dur[(i, j)] = out.duration_s if out.ok else math.inf
+                line[(i, j)] = out.line_duration_s
+                if not out.ok:
+                    failures.append((i, j, out.message or "failed"))
+        return TransferMatrix(
+            configurations=self.q,
+            duration_s=PairTable(n, dur),
+            line_duration_s=PairTable(n, line),
+            outcomes=dict(self.outcomes),
+            source=source,
+            failures=failures,
+            pairs_total=len(self.outcomes),
+            pairs_computed=self.pairs_computed,
+            pairs_reused=self.pairs_reused,
+        )
+
+
+def _masked(read: Any, allowed: np.ndarray[Any, np.dtype[np.bool_]]) -> Any:
+    """A row (column) reader that is ``inf`` off ``allowed`` and everywhere from (into) a node
+    off it."""
+
+    def get(v: int) -> FloatArray:
+        out: FloatArray = read(v)
+        if not allowed[v]:
+            out[:] = math.inf
+        else:
+            out[~allowed] = math.inf
+        return out
+
+    return get
 
 
 def leg_pairs(order: Sequence[int], closed: bool) -> list[Pair]:

@@ -40,7 +40,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -60,6 +60,7 @@ from planner.types import FloatArray, IntArray
 
 __all__ = [
     "EXHAUSTIVE_MAX_ORDERS",
+    "BlockCost",
     "GTSPParams",
     "cluster_matrix",
     "exhaustive_gtsp",
@@ -77,6 +78,55 @@ EXHAUSTIVE_MAX_WORK = 3e7
 _ANCHOR_MIN_CANDIDATES = 8  # smallest cluster size from which closed DPs keep their start
 
 _NEIGHBOURS = 10  # candidate successors / predecessors of the local search
+
+NEAR_CLUSTERS = 10
+"""Nearest clusters (each way, by the cluster-level matrix) whose gaps a re-insertion tries on
+a :class:`BlockCost` (the dense matrix tries every gap)."""
+
+
+class BlockCost(Protocol):
+    """An (N, N) cost over the candidates that is read by blocks and never made dense
+    (:class:`planner.matrix.sparse.SparseCost`): numpy-style indexing (``cost[i, j]``,
+    broadcast index arrays, ``cost[np.ix_(rows, cols)]``), the (m, m) cluster-level matrix and
+    each cluster's nearest clusters."""
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(N, N)."""
+        ...
+
+    def __getitem__(self, key: tuple[Any, ...]) -> Any:
+        """The cells, as the dense array would give them."""
+        ...
+
+    def cluster_matrix(self) -> FloatArray:
+        """(m, m) the least cost between the candidates of each pair of clusters."""
+        ...
+
+    def near_clusters(self, count: int) -> tuple[IntArray, IntArray]:
+        """(m, count) each cluster's nearest successor and predecessor clusters."""
+        ...
+
+
+Cost = FloatArray | BlockCost
+"""What :func:`solve_gtsp` takes: the dense (N, N) array or a :class:`BlockCost`."""
+
+
+def _is_blocks(cost: Any) -> bool:
+    return not isinstance(cost, np.ndarray) and hasattr(cost, "cluster_matrix")
+
+
+def _order_cost(cost: Cost, nodes: IntArray, closed: bool) -> float:
+    """:func:`~planner.sequencing.exact.order_cost` on either kind of cost."""
+    if isinstance(cost, np.ndarray):
+        return order_cost(cost, nodes, closed=closed)
+    idx = np.asarray(nodes, dtype=np.int64)
+    if idx.size < 2:
+        return 0.0
+    total = float(np.sum(cost[idx[:-1], idx[1:]]))
+    if closed:
+        total += float(cost[idx[-1], idx[0]])
+    return total
 
 
 @dataclass(frozen=True, slots=True)
@@ -114,9 +164,11 @@ def _groups(clusters: IntArray) -> list[IntArray]:
     return groups
 
 
-def cluster_matrix(cost: FloatArray, groups: Sequence[IntArray]) -> FloatArray:
+def cluster_matrix(cost: Cost, groups: Sequence[IntArray]) -> FloatArray:
     """(m, m) cluster-level lower bounds: ``C[a, b] = min`` of ``cost`` over the candidates of
-    a and b, s (0 on the diagonal)."""
+    a and b, s (0 on the diagonal); a :class:`BlockCost` gives its own."""
+    if not isinstance(cost, np.ndarray):
+        return cost.cluster_matrix()
     m = len(groups)
     rows = np.empty((m, cost.shape[1]))
     for a, g in enumerate(groups):
@@ -129,7 +181,7 @@ def cluster_matrix(cost: FloatArray, groups: Sequence[IntArray]) -> FloatArray:
 
 
 def select_configurations(
-    cost: FloatArray,
+    cost: Cost,
     groups: Sequence[IntArray],
     cluster_order: Sequence[int],
     closed: bool,
@@ -140,7 +192,8 @@ def select_configurations(
     Parameters
     ----------
     cost
-        (N, N) transfer times between candidates, s.
+        (N, N) transfer times between candidates, s (or a :class:`BlockCost`: the blocks of
+        consecutive clusters are read from it).
     groups
         The candidates (node indices) of each cluster.
     cluster_order
@@ -170,6 +223,8 @@ def select_configurations(
     layers[0] = first
     if len(layers) == 1:
         return first[:1].copy(), 0.0
+    if not isinstance(cost, np.ndarray):
+        return _select_blocks(cost, layers, closed)
     flat = np.concatenate(layers).astype(np.int64)
     offsets = np.zeros(len(layers) + 1, dtype=np.int64)
     offsets[1:] = np.cumsum([len(g) for g in layers])
@@ -248,7 +303,29 @@ def _dp_layers(
     return best_total
 
 
+def _select_blocks(
+    cost: BlockCost, layers: Sequence[IntArray], closed: bool
+) -> tuple[IntArray, float]:
+    """The layered DP of :func:`select_configurations` on the blocks of consecutive layers
+    read from a :class:`BlockCost` (one read for all of them)."""
+    m = len(layers)
+    sizes = np.array([len(g) for g in layers], dtype=np.int64)
+    pairs = [(layers[t - 1], layers[t]) for t in range(1, m)]
+    if closed:
+        pairs.append((layers[-1], layers[0]))
+    ii = np.concatenate([np.repeat(a, len(b)) for a, b in pairs]).astype(np.int64)
+    jj = np.concatenate([np.tile(b, len(a)) for a, b in pairs]).astype(np.int64)
+    blocks = np.ascontiguousarray(cost[ii, jj], dtype=np.float64)
+    boff = np.zeros(m + 1, dtype=np.int64)
+    boff[1 : len(pairs) + 1] = np.cumsum([0] + [len(a) * len(b) for a, b in pairs])[:-1]
+    idx = np.empty(m, dtype=np.int64)
+    best = _dp_blocks_kernel()(blocks, boff, sizes, closed, idx)
+    out = np.array([int(layers[t][idx[t]]) for t in range(m)], dtype=np.int64)
+    return out, float(best)
+
+
 _DP: Any = None
+_DP_BLOCKS: Any = None
 
 
 def _dp_kernel() -> Any:
@@ -261,8 +338,91 @@ def _dp_kernel() -> Any:
     return _DP
 
 
+def _dp_blocks(
+    blocks: FloatArray, boff: IntArray, sizes: IntArray, closed: bool, out: IntArray
+) -> float:
+    """The layered shortest path over the blocks of consecutive layers: ``out`` gets the index
+    of the chosen candidate in every layer; returns the time.
+
+    Block t (1 <= t < m) holds the (sizes[t-1], sizes[t]) costs from layer t-1 to layer t,
+    row-major at ``boff[t]``; a closed path's return block (sizes[m-1], sizes[0]) at
+    ``boff[m]``. Closed: one DP per candidate of the first layer (as
+    :func:`planner.sequencing.gtsp.select_configurations`)."""
+    m = sizes.size
+    k0 = sizes[0]
+    kmax = 0
+    for t in range(m):
+        kmax = max(kmax, sizes[t])
+    starts = k0 if closed else 1
+    back = np.zeros((m, kmax), dtype=np.int64)
+    best_total = np.inf
+    best_s = 0
+    best_back = np.zeros((m, kmax), dtype=np.int64)
+    best_last = 0
+    d = np.empty(kmax)
+    nd = np.empty(kmax)
+    for s in range(starts):
+        k_prev = k0
+        for i in range(k0):
+            d[i] = np.inf
+        if closed:
+            d[s] = 0.0
+        else:
+            for i in range(k0):
+                d[i] = 0.0
+        for t in range(1, m):
+            kt = sizes[t]
+            base = boff[t]
+            for v in range(kt):
+                nd[v] = np.inf
+                back[t, v] = 0
+            for u in range(k_prev):
+                du = d[u]
+                if du == np.inf:
+                    continue
+                r = base + u * kt
+                for v in range(kt):
+                    c = du + blocks[r + v]
+                    if c < nd[v]:
+                        nd[v] = c
+                        back[t, v] = u
+            for v in range(kt):
+                d[v] = nd[v]
+            k_prev = kt
+        last = 0
+        tot = np.inf
+        for v in range(k_prev):
+            c = d[v]
+            if closed:
+                c += blocks[boff[m] + v * k0 + s]
+            if c < tot:
+                tot = c
+                last = v
+        if tot < best_total:
+            best_total = tot
+            best_s = s
+            best_last = last
+            best_back[:, :] = back
+    idx = best_last
+    for t in range(m - 1, 0, -1):
+        out[t] = idx
+        idx = best_back[t, idx]
+    out[0] = best_s if closed else idx
+    return best_total
+
+
+def _dp_blocks_kernel() -> Any:
+    """The compiled :func:`_dp_blocks` (numba, cached on disk; compiled on first use)."""
+    global _DP_BLOCKS
+    if _DP_BLOCKS is None:
+        import numba
+
+        _DP_BLOCKS = numba.njit(cache=True, nogil=True)(_dp_blocks)
+    return _DP_BLOCKS
+
+
 def exhaustive_gtsp(
-    cost: FloatArray,
+    cost: Cost,
     clusters: npt.ArrayLike,
     start_cluster: int,
     closed: bool,
@@ -290,7 +450,7 @@ def exhaustive_gtsp(
 
 
 def solve_gtsp(
-    cost: FloatArray,
+    cost: Cost,
     clusters: npt.ArrayLike,
     *,
     start_cluster: int,
@@ -307,7 +467,9 @@ def solve_gtsp(
     Parameters
     ----------
     cost
-        (N, N) times between candidates, s (``inf``: not allowed; the diagonal ignored).
+        (N, N) times between candidates, s (``inf``: not allowed; the diagonal ignored), or a
+        :class:`BlockCost` (a large candidate graph: read by blocks, the cluster matrix its
+        own, re-insertions at the gaps of the :data:`NEAR_CLUSTERS` nearest clusters).
     clusters
         (N,) the cluster (task point) of every candidate, 0..m-1, each present.
     start_cluster
@@ -344,7 +506,8 @@ def solve_gtsp(
     params = params or GAParams()
     gtsp = gtsp or GTSPParams()
     cl = np.asarray(clusters, dtype=np.int64)
-    cost = np.asarray(cost, dtype=float)
+    if not _is_blocks(cost):
+        cost = np.asarray(cost, dtype=float)
     groups = _groups(cl)
     m = len(groups)
     if not 0 <= start_cluster < m:
@@ -384,6 +547,7 @@ def solve_gtsp(
         return result(nodes, c, "gtsp-exhaustive", True)
 
     rng = np.random.default_rng(params.seed)
+    near = None if isinstance(cost, np.ndarray) else cost.near_clusters(NEAR_CLUSTERS)
 
     cheap = int(sizes.min()) <= _ANCHOR_MIN_CANDIDATES  # closed DPs cost little: never anchor
 
@@ -404,12 +568,15 @@ def solve_gtsp(
             anchor = int(nodes[0])
             sub_cons = None if cons is None else cons.relabel(cl[nodes])
             perm = _atsp_polish(cost[np.ix_(nodes, nodes)], closed, sub_cons)
-            c1 = order_cost(cost, nodes[perm], closed=closed)
+            c1 = _order_cost(cost, nodes[perm], closed)
             if c1 < c - 1e-12:
                 order = [int(cl[v]) for v in nodes[perm]]
                 nodes, c = select(order, anchor)
                 improved = True
-            nodes2, c2 = _reinsert(cost, groups, cl, nodes, closed, c, cons, before)
+            if near is None:
+                nodes2, c2 = _reinsert(cost, groups, cl, nodes, closed, c, cons, before)  # type: ignore[arg-type]
+            else:
+                nodes2, c2 = _reinsert_near(cost, groups, cl, nodes, closed, c, near, cons, before)
             if c2 < c - 1e-12:
                 order = [int(cl[v]) for v in nodes2]
                 nodes, c = select(order, anchor)
@@ -460,6 +627,63 @@ def solve_gtsp(
             best_nodes, best = nodes, c
             best_c = best
     return result(best_nodes, best, "gtsp-alternating", False)
+
+
+def _reinsert_near(
+    cost: Cost,
+    groups: Sequence[IntArray],
+    cl: IntArray,
+    nodes: IntArray,
+    closed: bool,
+    c: float,
+    near: tuple[IntArray, IntArray],
+    cons: OrderConstraints | None = None,
+    before: npt.NDArray[np.bool_] | None = None,
+) -> tuple[IntArray, float]:
+    """:func:`_reinsert` on a :class:`BlockCost`: each cluster tried only at the gaps after one
+    of its nearest predecessor clusters or before one of its nearest successors (``near``:
+    :meth:`BlockCost.near_clusters`), and at the end of an open path."""
+    succ, pred = near
+    nodes = nodes.copy()
+    m = len(nodes)
+    for pos in range(1, m):
+        v = int(nodes[pos])
+        cv = int(cl[v])
+        prev = int(nodes[pos - 1])
+        nxt = int(nodes[pos + 1]) if pos + 1 < m else (int(nodes[0]) if closed else -1)
+        with np.errstate(invalid="ignore"):
+            removed = cost[prev, v] + (cost[v, nxt] - cost[prev, nxt] if nxt >= 0 else 0.0)
+        rest = np.delete(nodes, pos)
+        u = rest
+        w = np.roll(rest, -1)
+        if not closed:
+            w = w[:-1]
+            u = u[:-1]
+        gaps = np.flatnonzero(np.isin(cl[u], pred[cv]) | np.isin(cl[w], succ[cv]))
+        if not closed:
+            gaps = np.append(gaps, len(rest) - 1)  # the end of the path
+        if cons is not None and before is not None:
+            gaps = gaps[_feasible_gaps(cons, before, cl[rest], cv)[gaps]]
+        if gaps.size == 0:
+            continue
+        cand = groups[cv]
+        inner = gaps[gaps < len(u)]
+        gu, gw = u[inner], w[inner]
+        with np.errstate(invalid="ignore"):
+            luw = np.asarray(cost[gu, gw], dtype=float)
+            add = cost[np.ix_(gu, cand)] + cost[np.ix_(cand, gw)].T - luw[:, None]
+        add[~np.isfinite(add) | ~np.isfinite(luw)[:, None]] = math.inf
+        if inner.size < gaps.size:  # the end of an open path
+            add = np.vstack([add, np.asarray(cost[rest[-1], cand], dtype=float)[None, :]])
+        g, x = np.unravel_index(int(np.argmin(add)), add.shape)
+        best_add = float(add[g, x])
+        if not math.isfinite(best_add):
+            continue
+        gain = removed - best_add
+        if not math.isnan(gain) and gain > 1e-12:
+            nodes = np.insert(rest, int(gaps[g]) + 1, int(cand[x]))
+            c = c - gain if math.isfinite(gain) else _order_cost(cost, nodes, closed)
+    return nodes, _order_cost(cost, nodes, closed) if math.isfinite(c) else c
 
 
 def _atsp_polish(

@@ -1,0 +1,121 @@
+"""Compiled kernels of the sparse candidate graph (:mod:`planner.matrix.sparse`), numba.
+
+Imported on first use (numba compiles them then, cached on disk). Every kernel works on the
+node configurations and a few arrays over the stored cells; none allocates an (n, n) array.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from planner.types import FloatArray, IntArray
+
+
+@njit(cache=True, inline="always")
+def _bound(q: FloatArray, a: int, b: int, inv_up: FloatArray, inv_lo: FloatArray) -> float:
+    """The velocity bound of the move from node a to node b, s."""
+    t = 0.0
+    for j in range(q.shape[1]):
+        d = q[b, j] - q[a, j]
+        x = d * inv_up[j] if d >= 0.0 else d * inv_lo[j]
+        if x > t:
+            t = x
+    return t
+
+
+@njit(cache=True, inline="always")
+def _keep(vals: FloatArray, idx: IntArray, row: int, v: float, j: int) -> None:
+    """Insert (v, j) into the ascending k-wide buffers of ``row`` if it beats their largest
+    (ties keep the lower index)."""
+    k = vals.shape[1]
+    if not v < vals[row, k - 1]:
+        return
+    p = k - 1
+    while p > 0 and vals[row, p - 1] > v:
+        vals[row, p] = vals[row, p - 1]
+        idx[row, p] = idx[row, p - 1]
+        p -= 1
+    vals[row, p] = v
+    idx[row, p] = j
+
+
+@njit(cache=True, nogil=True)
+def nearest_clustered(
+    q: FloatArray,
+    inv_up: FloatArray,
+    inv_lo: FloatArray,
+    clusters: IntArray,
+    barred: int,
+    k: int,
+    m: int,
+) -> tuple[IntArray, IntArray, FloatArray]:
+    """Each node's ``k`` nearest usable nodes both ways by the velocity bound, and the
+    cluster-level least bound, in one pass over the pairs (nothing (n, n) is kept).
+
+    A pair (a, b) is usable when a and b lie in different clusters and b is not in cluster
+    ``barred`` (-1: none). Returns ``out_idx``, ``in_idx`` (n, k; -1 where fewer exist, nearest
+    first, ties by the lower index) and ``cmin`` (m, m) the least bound over the candidates of
+    each pair of clusters (``inf`` where none is usable).
+    """
+    n = q.shape[0]
+    out_v = np.full((n, k), np.inf)
+    out_i = np.full((n, k), -1, dtype=np.int64)
+    in_v = np.full((n, k), np.inf)
+    in_i = np.full((n, k), -1, dtype=np.int64)
+    cmin = np.full((m, m), np.inf)
+    for a in range(n):
+        ca = clusters[a]
+        for b in range(n):
+            cb = clusters[b]
+            if ca == cb or cb == barred:
+                continue
+            t = _bound(q, a, b, inv_up, inv_lo)
+            _keep(out_v, out_i, a, t, b)
+            _keep(in_v, in_i, b, t, a)
+            if t < cmin[ca, cb]:
+                cmin[ca, cb] = t
+    return out_i, in_i, cmin
+
+
+@njit(cache=True, nogil=True)
+def cells(
+    q: FloatArray,
+    inv_up: FloatArray,
+    inv_lo: FloatArray,
+    far: float,
+    clusters: IntArray,
+    barred: int,
+    indptr: IntArray,
+    cols: IntArray,
+    vals: FloatArray,
+    ii: IntArray,
+    jj: IntArray,
+    out: FloatArray,
+) -> None:
+    """``out[t]`` = the cost of cell (ii[t], jj[t]): 0 on the diagonal, ``inf`` where unusable,
+    the stored value where the row's sorted ``cols`` hold it (CSR: ``indptr``), else the far
+    estimate ``far * bound`` (``inf`` when ``far`` is)."""
+    for t in range(ii.size):
+        i = ii[t]
+        j = jj[t]
+        if i == j:
+            out[t] = 0.0
+            continue
+        if clusters[i] == clusters[j] or clusters[j] == barred:
+            out[t] = np.inf
+            continue
+        lo = indptr[i]
+        hi = indptr[i + 1]
+        while lo < hi:  # binary search of j in the row's columns
+            mid = (lo + hi) >> 1
+            if cols[mid] < j:
+                lo = mid + 1
+            else:
+                hi = mid
+        if lo < indptr[i + 1] and cols[lo] == j:
+            out[t] = vals[lo]
+        elif far == np.inf:
+            out[t] = np.inf
+        else:
+            out[t] = far * _bound(q, i, j, inv_up, inv_lo)
