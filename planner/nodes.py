@@ -31,9 +31,11 @@ __all__ = ["MAX_CANDIDATE_NODES", "Nodes", "n_solved", "point_ik", "resolve_node
 
 logger = logging.getLogger(__name__)
 
-MAX_CANDIDATE_NODES = 6000
-"""Most candidate configurations (nodes) of a ``gtsp`` plan: its lazy matrix keeps a few dense
-(n, n) arrays over them (6000 nodes: about 0.3 GB each)."""
+MAX_CANDIDATE_NODES = 100_000
+"""Most candidate configurations (nodes) of a ``gtsp`` plan. Up to
+:data:`~planner.matrix.sparse.DENSE_MAX_NODES` its lazy matrix keeps dense (n, n) arrays; above,
+the sparse candidate graph (:mod:`planner.matrix.sparse`: memory grows with n times the
+prefilter, the estimates' one pass over the pairs with n squared)."""
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -174,8 +176,8 @@ def resolve_nodes(
     if gtsp and total > MAX_CANDIDATE_NODES:
         raise TaskError(
             f"{task.n_points} points have {total} candidate configurations in all, more than "
-            f"the {MAX_CANDIDATE_NODES} the configuration-choosing plan holds (its matrices are "
-            "dense over the candidates): sample the spin more coarsely "
+            f"the {MAX_CANDIDATE_NODES} the configuration-choosing plan holds: sample the spin "
+            "more coarsely "
             f"(options.ik.spin_step_deg, now {task.options.spin_step_deg:g}), bound it "
             "(spin_range_deg), or choose one configuration per point (options.ik.policy "
             "'fixed')",

@@ -330,7 +330,6 @@ class LazyMatrix:
     _pre_bound: FloatArray = field(init=False, repr=False)
     _reversible: bool = field(init=False, repr=False)
     _far_ratio: float = field(default=1.0, init=False, repr=False)
-    _cmin: FloatArray | None = field(default=None, init=False, repr=False)
     _line_keys: IntArray = field(init=False, repr=False)  # sparse: the timed lines, sorted keys
     _line_vals: FloatArray = field(init=False, repr=False)
     _cost: SparseCost | None = field(default=None, init=False, repr=False)
@@ -622,7 +621,7 @@ class LazyMatrix:
 
         q = np.ascontiguousarray(self.q, dtype=float)
         m = int(mask.clusters.max()) + 1
-        out_i, in_i, self._cmin = sparse_kernels.nearest_clustered(
+        out_i, in_i, _ = sparse_kernels.nearest_clustered(
             q, 1.0 / self.robot.v_upper, 1.0 / self.robot.v_lower, mask.clusters, mask.barred,
             max(k, 1), m,
         )  # fmt: skip
@@ -707,7 +706,7 @@ class LazyMatrix:
         last[:-1] = keys[1:] != keys[:-1]
         assert isinstance(self.needed, ClusterMask)
         self._cost = SparseCost(self.q, self.robot.v_lower, self.robot.v_upper, self.needed,
-                                keys[last], vals[last], self._far_ratio, self._cmin)  # fmt: skip
+                                keys[last], vals[last], self._far_ratio)  # fmt: skip
 
     def _sparse_cost(self, *, exact_only: bool = False) -> SparseCost:
         assert isinstance(self.needed, ClusterMask)
@@ -722,7 +721,7 @@ class LazyMatrix:
         last = np.ones(keys.size, dtype=bool)
         last[:-1] = keys[1:] != keys[:-1]
         return SparseCost(self.q, self.robot.v_lower, self.robot.v_upper, self.needed,
-                          keys[last], vals[last], math.inf, None)  # fmt: skip
+                          keys[last], vals[last], math.inf)  # fmt: skip
 
     def _sparse_matrix(self) -> TransferMatrix:
         """:meth:`matrix` with :class:`~planner.matrix.sparse.PairTable` times."""

@@ -148,9 +148,6 @@ class SparseCost:
         The stored cells as sorted unique keys ``i * n + j`` and their values.
     far
         Scale of the far estimate.
-    cmin
-        (m, m) the least velocity bound over each pair of clusters (``None``: computed when the
-        cluster matrix is first asked for, which walks every pair once).
     """
 
     def __init__(
@@ -162,7 +159,6 @@ class SparseCost:
         keys: IntArray,
         vals: FloatArray,
         far: float,
-        cmin: FloatArray | None = None,
     ) -> None:
         n = len(q)
         self.q = np.ascontiguousarray(q, dtype=float)
@@ -183,7 +179,6 @@ class SparseCost:
         self._t_vals = self._vals[by_col]
         self._t_indptr = np.zeros(n + 1, dtype=np.int64)
         np.cumsum(np.bincount(self._cols, minlength=n), out=self._t_indptr[1:])
-        self._cmin = cmin
         self._cluster: FloatArray | None = None
 
     @property
@@ -249,29 +244,17 @@ class SparseCost:
         return out
 
     def cluster_matrix(self) -> FloatArray:
-        """(m, m) cluster-level lower bounds, s: per pair of clusters the least of the far
-        estimates and the stored cells between their candidates (0 on the diagonal). A stored
-        exact time above its own far estimate does not raise the entry: it is the start of the
-        search, not a bound the search relies on."""
-        if self._cluster is not None:
-            return self._cluster
-        cl = self.mask.clusters
-        m = int(cl.max()) + 1
-        if self.far == math.inf:
-            out = np.full((m, m), math.inf)
-        else:
-            if self._cmin is None:
-                from planner.matrix import sparse_kernels as k
+        """(m, m) cluster-level lower bounds, s: per pair of clusters the least cell between
+        their candidates (as :func:`planner.sequencing.gtsp.cluster_matrix` of the dense
+        matrix; 0 on the diagonal), one compiled pass over the pairs, kept."""
+        if self._cluster is None:
+            from planner.matrix import sparse_kernels as k
 
-                _, _, self._cmin = k.nearest_clustered(
-                    self.q, self._inv_up, self._inv_lo, cl, self.mask.barred, 1, m
-                )
-            out = self.far * self._cmin
-        if self._vals.size:
-            np.minimum.at(out, (cl[self._rows], cl[self._cols]), self._vals)
-        np.fill_diagonal(out, 0.0)
-        self._cluster = out
-        return out
+            cl = self.mask.clusters
+            self._cluster = k.cluster_min(self.q, self._inv_up, self._inv_lo, self.far, cl,
+                                          self.mask.barred, self._indptr, self._cols, self._vals,
+                                          int(cl.max()) + 1)  # fmt: skip
+        return self._cluster
 
     def near_clusters(self, count: int) -> tuple[IntArray, IntArray]:
         """(m, count) each cluster's nearest successor and predecessor clusters by

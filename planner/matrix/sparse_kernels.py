@@ -119,3 +119,44 @@ def cells(
             out[t] = np.inf
         else:
             out[t] = far * _bound(q, i, j, inv_up, inv_lo)
+
+
+@njit(cache=True, nogil=True)
+def cluster_min(
+    q: FloatArray,
+    inv_up: FloatArray,
+    inv_lo: FloatArray,
+    far: float,
+    clusters: IntArray,
+    barred: int,
+    indptr: IntArray,
+    cols: IntArray,
+    vals: FloatArray,
+    m: int,
+) -> FloatArray:
+    """(m, m) per pair of clusters the least cell between their candidates (the cells of
+    :func:`cells`), in one pass over the pairs; ``inf`` where none is usable, 0 on the
+    diagonal. Each row's stored cells are walked in step with its columns."""
+    n = q.shape[0]
+    out = np.full((m, m), np.inf)
+    for i in range(n):
+        ci = clusters[i]
+        p = indptr[i]
+        end = indptr[i + 1]
+        for j in range(n):
+            while p < end and cols[p] < j:
+                p += 1
+            cj = clusters[j]
+            if ci == cj or cj == barred:
+                continue
+            if p < end and cols[p] == j:
+                v = vals[p]
+            elif far == np.inf:
+                continue
+            else:
+                v = far * _bound(q, i, j, inv_up, inv_lo)
+            if v < out[ci, cj]:
+                out[ci, cj] = v
+    for c in range(m):
+        out[c, c] = 0.0
+    return out
