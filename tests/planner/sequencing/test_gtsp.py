@@ -110,3 +110,74 @@ def test_start_nodes_and_bad_input() -> None:
     assert r.order[0] == int(first[0])
     with pytest.raises(PlannerError, match="start_cluster"):
         solve_gtsp(cost, cl, start_cluster=9, closed=False)
+
+
+# ---- a cost read by blocks (planner.matrix.sparse.SparseCost) -------------------------------
+
+
+def _block_instance(
+    seed: int, m: int, kmax: int, barred: int = -1
+) -> tuple[object, np.ndarray, np.ndarray]:
+    """A :class:`~planner.matrix.sparse.SparseCost` over random configurations with a few
+    stored cells, its dense equivalent and the clusters."""
+    from planner.matrix.sparse import ClusterMask, SparseCost
+
+    rng = np.random.default_rng(seed)
+    cl = np.repeat(np.arange(m), rng.integers(1, kmax + 1, size=m))
+    n = len(cl)
+    q = rng.uniform(-2.0, 2.0, (n, 3))
+    lo, hi = -rng.uniform(0.5, 2.0, 3), rng.uniform(0.5, 2.0, 3)
+    keys = np.unique(rng.integers(0, n * n, size=3 * n))
+    keys = keys[cl[keys // n] != cl[keys % n]]
+    cost = SparseCost(
+        q, lo, hi, ClusterMask(cl, barred), keys, rng.uniform(0.1, 3.0, keys.size), 1.2
+    )
+    dense = np.array([cost.row(i) for i in range(n)])
+    return cost, dense, cl
+
+
+def test_block_cost_reads_as_its_dense_matrix() -> None:
+    """Cells, blocks, rows and columns of a block cost are one matrix; the cluster matrix is the
+    dense one's."""
+    cost, dense, cl = _block_instance(0, 7, 5)
+    n = len(cl)
+    idx = np.arange(n)
+    assert np.array_equal(cost[np.ix_(idx, idx)], dense)  # type: ignore[index]
+    assert np.array_equal(np.array([cost.col(j) for j in idx]).T, dense)  # type: ignore[attr-defined]
+    groups = [np.flatnonzero(cl == c) for c in range(7)]
+    assert np.allclose(cluster_matrix(cost, groups), cluster_matrix(dense, groups), rtol=1e-12)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("closed", [False, True])
+def test_configuration_dp_on_blocks_equals_the_dense_dp(closed: bool) -> None:
+    """The layered DP read by blocks chooses what the dense DP chooses, at the same time."""
+    cost, dense, cl = _block_instance(1, 9, 6)
+    groups = [np.flatnonzero(cl == c) for c in range(9)]
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        order = [0, *rng.permutation(np.arange(1, 9)).tolist()]
+        nodes_b, c_b = select_configurations(cost, groups, order, closed)  # type: ignore[arg-type]
+        nodes_d, c_d = select_configurations(dense, groups, order, closed)
+        assert c_b == pytest.approx(c_d, rel=1e-12)
+        assert nodes_b.tolist() == nodes_d.tolist()
+
+
+@pytest.mark.parametrize("closed", [False, True])
+def test_gtsp_on_blocks_is_exact_on_tiny_and_deterministic(closed: bool) -> None:
+    """On a block cost: the exhaustive search equals the dense one; the alternating search is
+    deterministic, its cost is its order's, and it is within 2 % of the dense search."""
+    barred = -1 if closed else 0
+    cost, dense, cl = _block_instance(3, 6, 4, barred)
+    a = solve_gtsp(cost, cl, start_cluster=0, closed=closed)  # type: ignore[arg-type]
+    b = solve_gtsp(dense, cl, start_cluster=0, closed=closed)
+    assert a.method == b.method == "gtsp-exhaustive"
+    assert a.cost_s == pytest.approx(b.cost_s, rel=1e-12)
+    cost, dense, cl = _block_instance(4, 40, 6, barred)
+    runs = [solve_gtsp(cost, cl, start_cluster=0, closed=closed) for _ in range(2)]  # type: ignore[arg-type]
+    ref = solve_gtsp(dense, cl, start_cluster=0, closed=closed)
+    assert runs[0].order == runs[1].order and runs[0].method == "gtsp-alternating"
+    order = np.array(runs[0].order)
+    legs = dense[order[:-1], order[1:]].sum() + (dense[order[-1], order[0]] if closed else 0.0)
+    assert runs[0].cost_s == pytest.approx(legs, rel=1e-12)
+    assert sorted(cl[order].tolist()) == list(range(40))
+    assert runs[0].cost_s <= 1.02 * ref.cost_s
