@@ -39,8 +39,13 @@ def _one(points: int, seed: int, spin_step: float, workers: int, max_nodes: int 
     doc["options"].setdefault("ik", {})["spin_step_deg"] = spin_step
     task = Task.from_dict(doc)
     t0 = time.perf_counter()
+
+    class Stages(planner.PlanCallbacks):  # the stages as they begin, on stderr
+        def on_stage(self, name: str) -> None:
+            print(f"  {points} holes: {name} at {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+
     with planner.make_executor(workers) as ex:
-        r = planner.plan(task, executor=ex)
+        r = planner.plan(task, executor=ex, callbacks=Stages())
     wall = time.perf_counter() - t0
     fixed = r.baselines.fixed_spin
     fixed_s = None if fixed is None else fixed.cycle_time_s
