@@ -333,6 +333,7 @@ class LazyMatrix:
     _line_keys: IntArray = field(init=False, repr=False)  # sparse: the timed lines, sorted keys
     _line_vals: FloatArray = field(init=False, repr=False)
     _cost: SparseCost | None = field(default=None, init=False, repr=False)
+    _near_from: FloatArray | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = len(self.q)
@@ -705,8 +706,11 @@ class LazyMatrix:
         last = np.ones(keys.size, dtype=bool)
         last[:-1] = keys[1:] != keys[:-1]
         assert isinstance(self.needed, ClusterMask)
+        if self._near_from is None and self._cost is not None:  # the first cluster matrix
+            self._near_from = self._cost.computed_cluster_matrix
         self._cost = SparseCost(self.q, self.robot.v_lower, self.robot.v_upper, self.needed,
-                                keys[last], vals[last], self._far_ratio)  # fmt: skip
+                                keys[last], vals[last], self._far_ratio,
+                                self._near_from)  # fmt: skip
 
     def _sparse_cost(self, *, exact_only: bool = False) -> SparseCost:
         assert isinstance(self.needed, ClusterMask)
@@ -721,7 +725,7 @@ class LazyMatrix:
         last = np.ones(keys.size, dtype=bool)
         last[:-1] = keys[1:] != keys[:-1]
         return SparseCost(self.q, self.robot.v_lower, self.robot.v_upper, self.needed,
-                          keys[last], vals[last], math.inf)  # fmt: skip
+                          keys[last], vals[last], math.inf, self._near_from)  # fmt: skip
 
     def _sparse_matrix(self) -> TransferMatrix:
         """:meth:`matrix` with :class:`~planner.matrix.sparse.PairTable` times."""

@@ -148,6 +148,10 @@ class SparseCost:
         The stored cells as sorted unique keys ``i * n + j`` and their values.
     far
         Scale of the far estimate.
+    near_from
+        (m, m) the matrix :meth:`near_clusters` ranks by (default :meth:`cluster_matrix`): a
+        lazy matrix passes its first round's, so that a later round does not walk every pair
+        again for its neighbour lists.
     """
 
     def __init__(
@@ -159,6 +163,7 @@ class SparseCost:
         keys: IntArray,
         vals: FloatArray,
         far: float,
+        near_from: FloatArray | None = None,
     ) -> None:
         n = len(q)
         self.q = np.ascontiguousarray(q, dtype=float)
@@ -180,12 +185,18 @@ class SparseCost:
         self._t_indptr = np.zeros(n + 1, dtype=np.int64)
         np.cumsum(np.bincount(self._cols, minlength=n), out=self._t_indptr[1:])
         self._cluster: FloatArray | None = None
+        self._near_from = near_from
 
     @property
     def shape(self) -> tuple[int, int]:
         """(n, n)."""
         n = len(self.q)
         return (n, n)
+
+    @property
+    def computed_cluster_matrix(self) -> FloatArray | None:
+        """The cluster matrix if :meth:`cluster_matrix` was asked for, else ``None``."""
+        return self._cluster
 
     @property
     def n_stored(self) -> int:
@@ -258,9 +269,9 @@ class SparseCost:
 
     def near_clusters(self, count: int) -> tuple[IntArray, IntArray]:
         """(m, count) each cluster's nearest successor and predecessor clusters by
-        :meth:`cluster_matrix` (nearest first, ties by index): the neighbour lists of the
-        local search."""
-        c = self.cluster_matrix().copy()
+        :meth:`cluster_matrix` (or ``near_from``; nearest first, ties by index): the neighbour
+        lists of the local search."""
+        c = (self.cluster_matrix() if self._near_from is None else self._near_from).copy()
         np.fill_diagonal(c, math.inf)
         count = max(1, min(count, len(c) - 1))
         succ = np.argsort(c, axis=1, kind="stable")[:, :count]
