@@ -658,6 +658,12 @@ class LazyMatrix:
             float(np.median(self._pre_line[ok] / self._pre_bound[ok])) if ok.any() else 1.0
         )
         self._refresh()
+        assert self._cost is not None
+        logger.info(
+            "sparse candidate graph: %d candidates in %d clusters, %d lines timed, %d cells "
+            "stored (a dense matrix: %d)",
+            n, m, self.pairs_estimated, self._cost.n_stored, n * n,
+        )  # fmt: skip
 
     def _lines_of(self, pairs: Mapping[Pair, Any]) -> dict[Pair, float]:
         """The timed lines' times of those of ``pairs`` that have one (sparse), s."""
