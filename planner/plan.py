@@ -61,6 +61,7 @@ from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
 from planner.matrix.sparse import (
     DENSE_MAX_NODES,
     ClusterMask,
+    NodeCostAdded,
     PairTable,
     SparseCost,
     clustered_full_computations,
@@ -459,16 +460,21 @@ def _process_s(nodes: Nodes, legs: Sequence[tuple[int, int]]) -> float:
 
 
 def _with_process(
-    nodes: Nodes, sequence: Callable[[FloatArray, SequenceResult | None], SequenceResult]
-) -> Callable[[FloatArray, SequenceResult | None], SequenceResult]:
+    nodes: Nodes,
+    sequence: Callable[[FloatArray | SparseCost, SequenceResult | None], SequenceResult],
+) -> Callable[[FloatArray | SparseCost, SequenceResult | None], SequenceResult]:
     """``sequence`` on T_ij plus the straight moves' node costs (retract_i + approach_j):
-    the sequencer and the configuration choice see them beside the transfers."""
+    the sequencer and the configuration choice see them beside the transfers (a sparse cost
+    gets them per node, never as an (n, n) array)."""
     if nodes.process is None:
         return sequence
-    extra = nodes.process.pair_cost()
+    process = nodes.process
 
-    def with_cost(cost: FloatArray, warm: SequenceResult | None) -> SequenceResult:
-        return sequence(cost + extra, warm)
+    def with_cost(cost: FloatArray | SparseCost, warm: SequenceResult | None) -> SequenceResult:
+        if isinstance(cost, SparseCost):
+            added: Any = NodeCostAdded(cost, process.retract_s, process.approach_s)
+            return sequence(added, warm)
+        return sequence(cost + process.pair_cost(), warm)
 
     return with_cost
 

@@ -34,6 +34,7 @@ from planner.types import FloatArray, IntArray
 __all__ = [
     "DENSE_MAX_NODES",
     "ClusterMask",
+    "NodeCostAdded",
     "PairTable",
     "SparseCost",
     "clustered_full_computations",
@@ -302,3 +303,59 @@ def clustered_full_computations(
     # i in the barred cluster, j outside, rank[i] > rank[j]: its reverse (j, i) is not usable.
     extra = int(np.searchsorted(outside_ranks, ranks[inside], side="left").sum())
     return usable + extra
+
+
+class NodeCostAdded:
+    """A :class:`SparseCost` with per-node costs added: cell (i, j) is ``base[i, j] +
+    out_s[i] + in_s[j]`` (the process moves' retract at i and approach at j, s), never made
+    dense, as the dense ``cost + out_s[:, None] + in_s[None, :]``.
+
+    :meth:`cluster_matrix` is a lower bound of the cells between two clusters (the base's
+    least cell plus each cluster's least node cost), as the GTSP uses it; :meth:`near_clusters`
+    ranks by the base's transfers."""
+
+    def __init__(self, base: SparseCost, out_s: FloatArray, in_s: FloatArray) -> None:
+        self.base = base
+        self.out_s = np.asarray(out_s, dtype=float)
+        self.in_s = np.asarray(in_s, dtype=float)
+        self._cluster: FloatArray | None = None
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(n, n)."""
+        return self.base.shape
+
+    def __array__(self, *args: Any, **kwargs: Any) -> Any:
+        raise TypeError("a NodeCostAdded is never made dense: index it (cost[rows, cols])")
+
+    def __getitem__(self, key: tuple[Any, ...]) -> Any:
+        """As :meth:`SparseCost.__getitem__`, the node costs added."""
+        i, j = key
+        cells = self.base[key]
+        out = cells + self.out_s[np.asarray(i, dtype=np.int64)] + self.in_s[
+            np.asarray(j, dtype=np.int64)
+        ]
+        return float(out) if np.ndim(out) == 0 else out
+
+    def block(self, rows: IntArray, cols: IntArray) -> FloatArray:
+        """(len(rows), len(cols)) the cells of ``rows`` x ``cols``."""
+        out: FloatArray = self[np.ix_(np.asarray(rows), np.asarray(cols))]
+        return out
+
+    def cluster_matrix(self) -> FloatArray:
+        """(m, m) lower bounds of the cells between clusters, s (0 on the diagonal)."""
+        if self._cluster is None:
+            cl = self.base.mask.clusters
+            m = int(cl.max()) + 1
+            least_out = np.full(m, math.inf)
+            least_in = np.full(m, math.inf)
+            np.minimum.at(least_out, cl, self.out_s)
+            np.minimum.at(least_in, cl, self.in_s)
+            c = self.base.cluster_matrix() + least_out[:, None] + least_in[None, :]
+            np.fill_diagonal(c, 0.0)
+            self._cluster = c
+        return self._cluster
+
+    def near_clusters(self, count: int) -> tuple[IntArray, IntArray]:
+        """(m, count) the base's neighbour lists (nearest by transfer time)."""
+        return self.base.near_clusters(count)
