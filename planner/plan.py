@@ -50,26 +50,30 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from planner.baselines import (
+    RaisedLeg,
+    RaisedStandoffs,
+    build_baselines,
+    euclidean_order,
+    process_s,
+)
 from planner.check import (
     collision_prelude,
     prelude,
 )
 from planner.exceptions import TransferError
-from planner.legs import build_leg, build_straight_leg, join_legs, saving_pct
+from planner.legs import build_leg, build_straight_leg, join_legs
 from planner.matrix.fill import fill_transfer_matrix, lexicographic_ranks
 from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
 from planner.nodes import Nodes, point_ik, resolve_nodes
 from planner.process import standoff_of
 from planner.progress import STAGES, PlanProgress, ProgressModel, StageCosts
 from planner.result import (
-    BaselineLeg,
     Baselines,
     CollisionInfo,
-    ConventionalBaseline,
     Leg,
     LegCollision,
     MatrixStats,
-    OrderBaseline,
     PairFailure,
     PlanResult,
     PointResult,
@@ -277,85 +281,6 @@ def _known(matrix: TransferMatrix, p: tuple[int, int]) -> bool:
     return not math.isnan(matrix.duration_s[p])
 
 
-def _euclidean_order(
-    task: Task,
-    nodes: Nodes,
-    base: IntArray | None,
-    forbidden: frozenset[tuple[int, int]] = frozenset(),
-) -> SequenceResult:
-    """The conventional order: the shortest tool path (a Euclidean TSP, the same solver), over
-    the nodes ``base`` (one per point; default all), as node indices; the node pairs
-    ``forbidden`` (transfers that failed) are used only where no order avoids them; the
-    task's order constraints hold (``idx`` lists one node per cluster, in cluster order)."""
-    opts = task.options
-    idx = np.arange(nodes.n) if base is None else base
-    pos = nodes.positions[idx]
-    dist = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
-    if forbidden:
-        local = {int(v): k for k, v in enumerate(idx)}
-        for i, j in forbidden:
-            if i in local and j in local:
-                dist[local[i], local[j]] = math.inf
-    start = int(np.flatnonzero(idx == nodes.start)[0])
-    seq = solve_sequence(
-        dist,
-        start=start,
-        closed=task.return_to_start,
-        params=opts.sequencer,
-        exact_max_n=opts.exact_max_n,
-        constraints=nodes.constraints,
-    )
-    return dataclasses.replace(seq, order=tuple(int(idx[i]) for i in seq.order))
-
-
-def _baselines(
-    task: Task,
-    nodes: Nodes,
-    matrix: TransferMatrix,
-    minimum_s: float,
-    order: Sequence[int],
-    euclid: SequenceResult,
-    fixed_seq: SequenceResult | None = None,
-) -> Baselines:
-    """The baselines (computed in the ``legs`` stage, from the matrix the sequencer saw, never
-    polished): the shortest tool path's order, line moves and optimized; and for a ``gtsp``
-    plan the one-configuration-per-point plan. ``minimum_s`` is the plan's own cycle. With
-    process moves every baseline makes the same straight moves at its nodes (rest to rest)."""
-    closed = task.return_to_start
-    legs = leg_pairs(euclid.order, closed)
-    dwell = task.dwell_total_s + _process_s(nodes, legs)
-    line = float(sum(matrix.line_duration_s[i, j] for i, j in legs)) + dwell
-    optimized = float(sum(matrix.duration_s[i, j] for i, j in legs)) + dwell
-    ids = [nodes.point_id(v) for v in range(nodes.n)]
-    conv_order = tuple(ids[i] for i in euclid.order)
-    fixed = fixed_pct = None
-    if fixed_seq is not None:
-        fixed_legs = leg_pairs(fixed_seq.order, closed)
-        fixed_s = float(sum(matrix.duration_s[i, j] for i, j in fixed_legs))
-        fixed_s += task.dwell_total_s + _process_s(nodes, fixed_legs)
-        fixed = OrderBaseline(tuple(ids[i] for i in fixed_seq.order), _finite_or_none(fixed_s))
-        fixed_pct = saving_pct(fixed_s, minimum_s)
-    return Baselines(
-        conventional=ConventionalBaseline(
-            order=conv_order,
-            cycle_time_s=_finite_or_none(line),
-            tool_path_length_m=float(
-                sum(np.linalg.norm(nodes.positions[j] - nodes.positions[i]) for i, j in legs)
-            ),
-            legs=tuple(
-                BaselineLeg(ids[i], ids[j], _finite_or_none(float(matrix.line_duration_s[i, j])))
-                for i, j in legs
-            ),
-        ),
-        conventional_optimized=OrderBaseline(conv_order, _finite_or_none(optimized)),
-        minimum_time=OrderBaseline(tuple(ids[i] for i in order), minimum_s),
-        saving_vs_conventional_pct=saving_pct(line, minimum_s),
-        saving_vs_conventional_optimized_pct=saving_pct(optimized, minimum_s),
-        fixed_spin=fixed,
-        saving_vs_fixed_spin_pct=fixed_pct,
-    )
-
-
 @dataclass(eq=False)
 class _Run:
     """What every ``matrix`` step of a plan shares: the source, stages, progress, executor."""
@@ -435,14 +360,8 @@ def _moving(
     legs = leg_pairs(seq.order, closed)
     t = sum(float(matrix.duration_s[i, j]) for i, j in legs)
     if nodes is not None:
-        t += _process_s(nodes, legs)
+        t += process_s(nodes, legs)
     return t if math.isfinite(t) else math.inf
-
-
-def _process_s(nodes: Nodes, legs: Sequence[tuple[int, int]]) -> float:
-    """The straight moves' time of the transfers ``legs`` (the retract before each, the
-    approach after), s; 0 without process moves."""
-    return 0.0 if nodes.process is None else nodes.process.legs_cost(legs)
 
 
 def _with_process(
@@ -608,9 +527,17 @@ def plan(
         # The shortest tool path's order, around the transfers that failed: a leg that cannot
         # be timed (line or transfer) is forbidden and the order solved again, so that the
         # baselines compare against the next-best order a cell could run.
+        # With a cell the conventional baseline is the OLP one (planner.baselines): a leg no
+        # raised joint line clears is forbidden the same way.
+        olp = (
+            None
+            if collision is None
+            else RaisedStandoffs(task, robot, nodes, collision, lambda v: _point_of(task, nodes, v))
+        )
+        raised: dict[tuple[int, int], RaisedLeg] = {}
         forbidden: frozenset[tuple[int, int]] = frozenset()
         for _ in range(_BASELINE_DETOURS):
-            euclid = _euclidean_order(task, nodes, base, forbidden)
+            euclid = euclidean_order(task, nodes, base, forbidden)
             exact = source.matrix()
             missing = [p for p in leg_pairs(euclid.order, closed) if not _known(exact, p)]
             if missing:  # a lazy matrix: the conventional order's legs, exact too (this stage)
@@ -624,6 +551,12 @@ def plan(
                     and math.isfinite(matrix.line_duration_s[i, j])
                 )
             )
+            if olp is not None:
+                for i, j in leg_pairs(euclid.order, closed):
+                    if (i, j) not in failed:
+                        raised[i, j] = olp.leg(i, j, float(matrix.line_duration_s[i, j]))
+                failed |= {p for p in leg_pairs(euclid.order, closed)
+                           if p in raised and raised[p].failure is not None}  # fmt: skip
             if not failed or failed <= forbidden:
                 break
             forbidden |= failed
@@ -670,7 +603,8 @@ def plan(
         minimum = moving + task.dwell_total_s
         if nodes.process is not None:  # the straight moves, joined where faster: its legs
             minimum = float(sum(leg.duration_s for leg in legs)) + task.dwell_total_s
-        baselines = _baselines(task, nodes, matrix, minimum, seq.order, euclid, fixed_seq)
+        baselines = build_baselines(task, nodes, matrix, minimum, seq.order, euclid, fixed_seq,
+                                    None if olp is None else raised)  # fmt: skip
     timings["total"] = time.perf_counter() - t_total
 
     info = None if collision is None else _collision_info(collision, legs)

@@ -449,33 +449,76 @@ class SequencerInfo(Document):
 
 @dataclass(frozen=True, slots=True)
 class BaselineLeg(Document):
-    """A leg of the conventional baseline: the straight joint-line time (s; ``None`` if failed)."""
+    """A leg of the conventional baseline.
+
+    Attributes
+    ----------
+    from_id, to_id
+        Its nodes.
+    duration_s
+        The straight joint line's time, s (``None`` if failed).
+    standoff_m
+        A task with a cell: the standoff the joint line runs between, m (the larger of its two
+        ends'; above ``options.process.standoff_m`` when the plain line collides and the
+        standoffs were raised; absent without straight moves or when failed).
+    process_s
+        A task with a cell: the retract before the joint line and the approach after it, at
+        those standoffs, rest to rest, s.
+    raised
+        A task with a cell: whether an end's standoff was raised to clear the joint line.
+    failure
+        A task with a cell: why no raised joint line keeps the margin (absent when one does).
+    """
 
     from_id: str = field(metadata=json_key("from"))
     to_id: str = field(metadata=json_key("to"))
     duration_s: float | None
+    standoff_m: float | None = field(default=None, metadata=OMIT_NONE)
+    process_s: float | None = field(default=None, metadata=OMIT_NONE)
+    raised: bool | None = field(default=None, metadata=OMIT_NONE)
+    failure: str | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True, slots=True)
 class ConventionalBaseline(Document):
     """The shortest tool path's order with straight joint-line moves.
 
+    For a task with a ``cell`` it is **collision-free with raised standoffs**, the way
+    offline-programming tools make it (:mod:`planner.baselines`): the same straight approach
+    and retract at the standoffs, rest to rest, and between them a joint line; where that
+    line breaks the margin both ends' standoffs are raised along their axes in steps until
+    it clears (the longer straight moves count in its time). ``saving_vs_conventional_pct`` is
+    against this figure.
+
     Attributes
     ----------
     order
         Node ids in visiting order.
     cycle_time_s
-        Its cycle time, s (``None`` when a line move failed).
+        Its cycle time, s (``None`` when a line move failed, or with a cell when a leg never
+        clears: see ``failed_legs``).
     tool_path_length_m
         Length of the tool path, m.
     legs
         Its legs.
+    collision_free
+        A task with a cell: every leg keeps the margin (absent without a cell: not checked).
+    failed_legs
+        A task with a cell: the legs no raised joint line clears, with the reason.
+    raised_legs
+        A task with a cell: how many legs have raised standoffs.
+    straight_s
+        A task with a cell: the time of its straight moves (approach and retract), s.
     """
 
     order: tuple[str, ...]
     cycle_time_s: float | None
     tool_path_length_m: float
     legs: tuple[BaselineLeg, ...]
+    collision_free: bool | None = field(default=None, metadata=OMIT_NONE)
+    failed_legs: tuple[PairFailure, ...] | None = field(default=None, metadata=OMIT_NONE)
+    raised_legs: int | None = field(default=None, metadata=OMIT_NONE)
+    straight_s: float | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True, slots=True)
@@ -493,7 +536,8 @@ class Baselines(Document):
     Attributes
     ----------
     conventional
-        Shortest tool path, straight joint-line moves.
+        Shortest tool path, straight joint-line moves (with a cell: collision-free with
+        raised standoffs, :class:`ConventionalBaseline`).
     conventional_optimized
         Shortest tool path, optimized transfers.
     minimum_time
@@ -652,7 +696,7 @@ class PlanResult(Document):
             f"{'closed tour' if self.return_to_start else 'open path'}",
             f"  minimum-time plan           {_fmt_s(b.minimum_time.cycle_time_s)}",
             f"  conventional (tool path)    {_fmt_s(b.conventional.cycle_time_s)}"
-            f"   saving {_fmt_pct(b.saving_vs_conventional_pct)}",
+            f"   saving {_fmt_pct(b.saving_vs_conventional_pct)}" + _olp_note(b.conventional),
             f"  tool-path order, optimized  {_fmt_s(b.conventional_optimized.cycle_time_s)}"
             f"   saving {_fmt_pct(b.saving_vs_conventional_optimized_pct)}",
             *(
@@ -700,6 +744,15 @@ class PlanResult(Document):
 
     def __str__(self) -> str:
         return self.summary()
+
+
+def _olp_note(c: ConventionalBaseline) -> str:
+    """The conventional line's note for a task with a cell (collision-free, raised legs)."""
+    if c.collision_free is None:
+        return ""
+    if not c.collision_free:
+        return f"   ({len(c.failed_legs or ())} leg(s) never clear: see failed_legs)"
+    return f"   (collision-free, {c.raised_legs or 0} leg(s) raised)"
 
 
 def _bad(field_: str, what: str, value: object) -> PlannerError:
