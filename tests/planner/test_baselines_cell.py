@@ -187,6 +187,22 @@ def test_a_leg_that_never_clears_is_listed(monkeypatch: pytest.MonkeyPatch) -> N
     assert res.verified
 
 
+def test_standoff_zero_raises_straight_moves_from_the_holes() -> None:
+    """At ``standoff_m: 0`` the baseline's joint lines run between the holes (the tool may
+    touch the box near them); where they collide the baseline adds straight moves from the
+    holes, raised until the line clears."""
+    doc = _box_task()
+    doc["options"]["process"] = {"standoff_m": 0}
+    res = plan(doc)
+    assert res.process is None
+    conv = res.baselines.conventional
+    assert conv.collision_free is True and conv.raised_legs == 2
+    for leg in conv.legs:
+        assert leg.raised and leg.standoff_m is not None and leg.standoff_m > 0.0
+        assert leg.process_s is not None and leg.process_s > 0.0
+    assert conv.cycle_time_s is not None and res.cycle_time_s <= conv.cycle_time_s
+
+
 def test_tasks_without_cell_keep_the_plain_baseline() -> None:
     """Without a cell the conventional baseline is the joint lines between the nodes, as
     before: none of the cell's keys, the cycle the lines' sum plus the dwells."""
