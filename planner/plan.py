@@ -8,8 +8,10 @@ what the later ones need:
   configuration);
 - ``matrix``: T_ij over the pairs the plan can use, over any executor and pair store;
 - ``sequencing``: the visiting order on T;
-- ``baselines``: the shortest tool path's order, with line moves and with optimized transfers
-  (and the fixed-spin plan for configuration-choosing plans);
+- ``baselines`` (:mod:`planner.baselines`): the shortest tool path's order, with line moves
+  and with optimized transfers (and the fixed-spin plan for configuration-choosing plans); for
+  a task with a ``cell`` the line moves are made collision-free the way offline-programming
+  tools do it (joint lines between standoffs raised along the axes until clear);
 - ``polish`` (six-axis robots, ``options.transfer.polish_evaluations``): the search of every leg
   of the order continued from its solution;
 - ``legs``: every leg of the order re-timed with toppra, verified at a fine step (for a task
@@ -563,8 +565,8 @@ def plan(
         if failed:
             ids = [nodes.point_id(v) for v in range(nodes.n)]
             logger.warning(
-                "the tool-path order needs %d transfer(s) that failed (%s): its baselines are "
-                "not available",
+                "the tool-path order needs %d transfer(s) that failed (%s; with a cell also a "
+                "joint line no raised standoff clears): its baselines are not available",
                 len(failed),
                 ", ".join(f"{ids[i]} -> {ids[j]}" for i, j in sorted(failed)),
             )
