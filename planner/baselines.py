@@ -476,8 +476,8 @@ def _olp_conventional(
     straight = 0.0
     for i, j in legs:
         r = raised.get((i, j))
-        if r is None:  # the transfer itself failed: the leg was never searched
-            r = RaisedLeg(i, j, None, None, math.inf, "the transfer failed (matrix.failures)")
+        if r is None:  # its joint line cannot be timed: the leg was never searched
+            r = RaisedLeg(i, j, None, None, math.inf, "the joint line cannot be timed")
         if r.failure is not None:
             failed.append(PairFailure(ids[i], ids[j], r.failure))
         else:

@@ -553,9 +553,9 @@ def plan(
                     and math.isfinite(matrix.line_duration_s[i, j])
                 )
             )
-            if olp is not None:
+            if olp is not None:  # every leg whose joint line can be timed (not the transfer's)
                 for i, j in leg_pairs(euclid.order, closed):
-                    if (i, j) not in failed:
+                    if math.isfinite(matrix.line_duration_s[i, j]):
                         raised[i, j] = olp.leg(i, j, float(matrix.line_duration_s[i, j]))
                 failed |= {p for p in leg_pairs(euclid.order, closed)
                            if p in raised and raised[p].failure is not None}  # fmt: skip
