@@ -184,7 +184,8 @@ def _row(name: str, res: PlanResult, wall: float, cpu: float, clock: _StageClock
 
 def flat_panel_task(n_rows: int = 7, n_cols: int = 35) -> dict[str, object]:
     """A flat panel of ``n_rows * n_cols`` holes (245 by default) in front of the UR5, drilled
-    down, with a fixture box beside it (no table: the robot stands on the floor), the ``ur5-cell`` drill, the spin every 120 deg."""
+    down, with a fixture box beside it (no table: the robot stands on the floor), the
+    ``ur5-cell`` drill, the spin every 120 deg."""
     from planner.examples import CELL_TOOL_LENGTH_M
 
     x0, x1, y0, y1, z = 0.35, 0.6, -0.45, 0.45, 0.15
