@@ -75,6 +75,7 @@ from planner.result import (
     PointResult,
     ProcessInfo,
     RobotInfo,
+    RoundStats,
     SequencerInfo,
     StartInfo,
 )
@@ -384,33 +385,46 @@ def _rounds(
     *,
     rounds: bool,
     allowed: np.ndarray[Any, np.dtype[np.bool_]] | None = None,
+    detail: list[RoundStats] | None = None,
 ) -> SequenceResult:
-    """Sequence and confirm until the order needs no new exact pair (or out of rounds).
+    """Sequence and confirm until the order needs no new exact pair (or out of rounds, or a
+    round changed the order's cost by less than ``options.matrix.round_tolerance_s``).
 
     ``rounds`` reports each round (stages ``matrix`` / ``sequencing``, :meth:`PlanCallbacks.
-    on_round`); otherwise the work runs inside the caller's stage. ``allowed`` (n,) restricts
-    the confirmed candidates to those nodes (a baseline on a subset of them).
+    on_round`, a log line); otherwise the work runs inside the caller's stage. ``allowed`` (n,)
+    restricts the confirmed candidates to those nodes (a baseline on a subset of them).
+    ``detail`` collects a :class:`RoundStats` per round. However the rounds end, the returned
+    order's own legs are exact.
     """
     source, closed, opts = run.source, task.return_to_start, task.options
     lazy = isinstance(source, LazyMatrix)
     stage = run.stage if rounds else None
+    tolerance = opts.matrix.round_tolerance_s
 
     def in_stage(name: str) -> AbstractContextManager[None]:
         return stage(name) if stage is not None else contextlib.nullcontext()
 
     seq: SequenceResult | None = None
     n_rounds = 0
+    settled = False  # the last round changed the cost by less than the tolerance
     while True:
         order = None if seq is None else seq.order
         pairs = source.next_pairs(order, closed, allowed=allowed)
         last = n_rounds >= opts.matrix.max_rounds
-        if seq is not None and (not pairs or last):
+        if seq is not None and (not pairs or last or settled):
             leg_set = set(leg_pairs(seq.order, closed))
             own = [p for p in pairs if p in leg_set or (p[1], p[0]) in leg_set]
-            if own:  # out of rounds: the order's own legs are made exact
+            if own:  # out of rounds or settled: the order's own legs are made exact
+                t0 = time.perf_counter()
                 run.compute(own, stage)
                 with in_stage("sequencing"):  # and the order kept, or mended on exact pairs
                     seq = sequence(source.cost_matrix(exact_only=True), seq)
+                if rounds and lazy:
+                    logger.info(
+                        "rounds: %s after %d; %d own legs made exact, cost %.6g s (%.1f s)",
+                        "settled" if settled else "out of rounds", n_rounds, len(own),
+                        seq.cost_s, time.perf_counter() - t0,
+                    )  # fmt: skip
             break
         n_rounds += 1
         if rounds:
@@ -419,10 +433,34 @@ def _rounds(
                 run.cb.on_round(source.rounds)
                 if run.progress.model is not None:
                     run.progress.model.round(source.rounds)
+        t0 = time.perf_counter()
         if pairs:
             run.compute(pairs, stage)
+        t1 = time.perf_counter()
+        before = None if seq is None else seq.cost_s
         with in_stage("sequencing"):
             seq = sequence(source.cost_matrix(), seq)
+        change = None if before is None else seq.cost_s - before
+        settled = change is not None and tolerance > 0 and abs(change) < tolerance
+        info = RoundStats(
+            round=n_rounds,
+            pairs_confirmed=len(pairs),
+            cycle_s=seq.cost_s,
+            cycle_change_s=change,
+            matrix_s=t1 - t0,
+            sequencing_s=time.perf_counter() - t1,
+            stopped_by=seq.stopped_by,
+        )
+        if detail is not None:
+            detail.append(info)
+        if rounds and lazy:
+            logger.info(
+                "round %d: %d pairs confirmed, cost %.6g s (%s), matrix %.1f s, "
+                "sequencing %.1f s%s",
+                info.round, info.pairs_confirmed, info.cycle_s,
+                "first" if change is None else f"{change:+.4g} s", info.matrix_s,
+                info.sequencing_s, f", GA stopped by {seq.stopped_by}" if seq.stopped_by else "",
+            )  # fmt: skip
     assert seq is not None
     return seq
 
@@ -595,7 +633,8 @@ def plan(
         # The failed pairs only for the error: the exact matrix is dense over the nodes.
         return _sequence(task, nodes, cost, lambda: source.matrix().failures, warm)
 
-    seq = _rounds(run, task, _with_process(nodes, sequence), rounds=True)
+    rounds_detail: list[RoundStats] = []
+    seq = _rounds(run, task, _with_process(nodes, sequence), rounds=True, detail=rounds_detail)
 
     # The baselines compare against the plan's own legs' sum: the matrix times of its order.
     with stage("baselines"):
@@ -675,7 +714,7 @@ def plan(
 
     info = None if collision is None else _collision_info(collision, legs)
     result = _result(task, robot, nodes, source, matrix, seq, baselines, legs, timings, info,
-                     _process_info(task, nodes, legs, stops))  # fmt: skip
+                     _process_info(task, nodes, legs, stops), rounds_detail)  # fmt: skip
     model.finish()
     return result
 
@@ -853,6 +892,7 @@ def _result(
     timings: dict[str, float],
     collision: CollisionInfo | None = None,
     process: ProcessInfo | None = None,
+    rounds_detail: Sequence[RoundStats] = (),
 ) -> PlanResult:
     """Assemble the result of the stages."""
     ids, q, pos = nodes.ids, nodes.q_point, nodes.positions
@@ -924,6 +964,7 @@ def _result(
             pairs_estimated=source.pairs_estimated if isinstance(source, LazyMatrix) else 0,
             rounds=source.rounds,
             exact_share=matrix.pairs_total / max(1, _full_computations(task, nodes, robot)),
+            rounds_detail=tuple(rounds_detail) if lazy else None,
         ),
         ik=ik,
         sequencer=SequencerInfo(
@@ -932,6 +973,7 @@ def _result(
             generations=seq.generations,
             runtime_s=seq.runtime_s,
             seed=seq.seed,
+            stopped_by=seq.stopped_by,
         ),
         baselines=baselines,
         timings_s=timings,

@@ -34,6 +34,7 @@ __all__ = [
     "PointResult",
     "ProcessInfo",
     "RobotInfo",
+    "RoundStats",
     "SampledTrajectory",
     "SequencerInfo",
     "StartInfo",
@@ -355,6 +356,36 @@ class PairFailure(Document):
 
 
 @dataclass(frozen=True, slots=True)
+class RoundStats(Document):
+    """One sequence-and-confirm round of a lazy matrix.
+
+    Attributes
+    ----------
+    round
+        Its number (1, 2, ...).
+    pairs_confirmed
+        Pairs made exact before its sequencing (the first round: the order-free ones).
+    cycle_s
+        The sequencer's cost of its order on its matrix (exact where known, estimates
+        elsewhere; process moves included), s: not the plan's cycle.
+    cycle_change_s
+        ``cycle_s`` minus the last round's, s (``None`` for the first round).
+    matrix_s, sequencing_s
+        Wall time of its exact pairs and of its sequencing, s.
+    stopped_by
+        What ended its GA (``SequenceResult.stopped_by``; omitted for the exact methods).
+    """
+
+    round: int
+    pairs_confirmed: int
+    cycle_s: float
+    cycle_change_s: float | None
+    matrix_s: float
+    sequencing_s: float
+    stopped_by: str | None = field(default=None, metadata=OMIT_NONE)
+
+
+@dataclass(frozen=True, slots=True)
 class MatrixStats(Document):
     """How the T_ij fill went.
 
@@ -378,6 +409,10 @@ class MatrixStats(Document):
         Sequence-and-confirm rounds (1 for full).
     exact_share
         Exact computations over those of the full matrix.
+    rounds_detail
+        The lazy matrix's rounds (omitted for full); the last may be followed by the final
+        confirmation of the order's own legs (when the rounds ran out or stopped early on
+        ``options.matrix.round_tolerance_s``), counted in ``pairs_computed`` but not here.
     """
 
     pairs_total: int
@@ -389,6 +424,7 @@ class MatrixStats(Document):
     pairs_estimated: int = 0
     rounds: int = 1
     exact_share: float = 1.0
+    rounds_detail: tuple[RoundStats, ...] | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True, slots=True)
@@ -438,13 +474,18 @@ class PointIK(Document):
 
 @dataclass(frozen=True, slots=True)
 class SequencerInfo(Document):
-    """How the order was found: method, optimality, GA generations, run time (s), seed."""
+    """How the order was found: method, optimality, GA generations, run time (s), seed, and
+    ``stopped_by``, what ended the GA of the final order (``"generations"``,
+    ``"no_improvement_generations"``, or ``"max_runtime_s"`` when the explicit wall-time cap
+    bound: that order may depend on the machine's load; omitted for the exact methods; a lazy
+    plan's earlier rounds report theirs in ``matrix.rounds_detail``)."""
 
     method: str
     optimal: bool
     generations: int
     runtime_s: float
     seed: int
+    stopped_by: str | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True, slots=True)

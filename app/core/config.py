@@ -92,7 +92,8 @@ class Settings(BaseSettings):
     max_ils_iterations: int = Field(default=10_000, ge=0)
     """Bound of ``options.sequencer.ils_iterations``."""
     max_sequencer_runtime_s: float = Field(default=600.0, gt=0.0)
-    """Bound of ``options.sequencer.max_runtime_s``, s (it may not be null either)."""
+    """Bound of an explicit ``options.sequencer.max_runtime_s``, s (null, the default, is no
+    wall cap: the generation counts bound the sequencer)."""
     max_ik_seeds: int = Field(default=1_000, ge=1)
     """Bound of ``options.ik.n_seeds``."""
     max_ik_iterations: int = Field(default=10_000, ge=1)

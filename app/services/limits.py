@@ -122,12 +122,16 @@ def check_task_limits(task: planner.Task, settings: Settings) -> None:
         ("sequencer", "ils_iterations"): o.sequencer.ils_iterations,
         # What a warm-started solve runs (the planner resolves a null).
         ("sequencer", "warm_ils_iterations"): o.sequencer.ils_kicks(warm=True),
+        # An explicit wall cap only: null (the default) is no cap, the generation counts
+        # above bound the sequencer deterministically.
         ("sequencer", "max_runtime_s"): o.sequencer.max_runtime_s,
         ("ik", "n_seeds"): o.ik.n_seeds,
         ("ik", "max_iterations"): o.ik.max_iterations,
     }
     for field, path, attr, setting in _BOUNDS:
         if path in values:  # the polish budget needs the robot: check_robot_limits
+            if path == ("sequencer", "max_runtime_s") and values[path] is None:
+                continue
             _at_most(field, values[path], getattr(settings, attr), setting)
     if o.trajectories:
         # Legs last about a second: the embedded trajectories hold ~n / dt samples in all.

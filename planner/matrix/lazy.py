@@ -119,6 +119,12 @@ class MatrixParams:
         Generations without improvement that stop the GA of a warm-started round (the first
         round runs ``options.sequencer`` as given; later ones start from the last order, with
         ``options.sequencer.warm_ils_iterations`` kicks per offspring).
+    round_tolerance_s
+        Stop the rounds early once a round changes the sequencer's cost of the order (on its
+        matrix, exact and estimated legs) by less than this, s; the order's own legs are then
+        made exact and the order mended on exact pairs, as when the rounds run out. 0 (the
+        default): off, rounds end when the order needs no new pair (a tolerance > 0 changes
+        the plans of the lazy benchmark panels).
     """
 
     mode: MatrixMode = "auto"
@@ -129,6 +135,7 @@ class MatrixParams:
     estimate_quantile: float | None = None
     line_intervals: int = 60
     warm_generations: int = 10
+    round_tolerance_s: float = 0.0
 
     def __post_init__(self) -> None:
         def bad(name: str, what: str) -> TaskError:
@@ -157,6 +164,14 @@ class MatrixParams:
             raise bad("line_intervals", "must be an integer in [8, 5000]")
         if not is_int(self.warm_generations) or not 1 <= self.warm_generations <= 100_000:
             raise bad("warm_generations", "must be an integer in [1, 100000]")
+        tol = self.round_tolerance_s
+        if (
+            not isinstance(tol, int | float)
+            or isinstance(tol, bool)
+            or not math.isfinite(tol)
+            or tol < 0
+        ):
+            raise bad("round_tolerance_s", "must be a finite number >= 0 s")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, prefix: str = "") -> MatrixParams:

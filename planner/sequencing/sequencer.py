@@ -42,8 +42,11 @@ The open path is solved as a closed tour on a copy of the matrix whose arcs into
 zero. Infinite entries become a finite penalty larger than any finite tour
 (:func:`planner.sequencing.exact.penalized_matrix`); an order that still needs one is returned with
 ``cost_s = inf`` rather than an error. All randomness is drawn from one seeded
-:class:`numpy.random.Generator` and handed to the kernels, so a seed fixes the result (unless
-the wall-time budget ``max_runtime_s`` fires first).
+:class:`numpy.random.Generator` and handed to the kernels, and the default budget counts
+generations (``generations``, at most ``node_generations / n`` of them, and
+``no_improvement_generations``), never the clock: the same matrix, seed and settings give the
+same order on any machine under any load. A wall-time cap (``max_runtime_s``) is an explicit
+option only; the result's ``stopped_by`` says when it (or which criterion) ended the search.
 
 Order constraints (``constraints``, :class:`~planner.sequencing.constraints.OrderConstraints`:
 precedence, contiguous groups, an order of groups) make every method return a feasible order:
@@ -81,7 +84,14 @@ from planner.sequencing.exact import (
     order_cost,
     penalized_matrix,
 )
-from planner.sequencing.stop import FirstOf, MaxIterations, MaxRuntime, NoImprovement, StopCriterion
+from planner.sequencing.stop import (
+    FirstOf,
+    MaxIterations,
+    MaxRuntime,
+    NoImprovement,
+    StopCriterion,
+    stopped_by,
+)
 from planner.types import FloatArray, IntArray
 
 if TYPE_CHECKING:
@@ -149,8 +159,18 @@ class GAParams:
     kick_length
         Longest segment of a kick, nodes.
     max_runtime_s
-        Wall-time budget of the GA, s (``None``: unbounded). When it fires, the result depends
-        on the machine's speed; the other criteria do not.
+        Wall-time cap of the GA, s (``None``, the default: no cap, the budget is the
+        generation counts alone). When it fires the result depends on the machine's speed and
+        load (the other criteria do not), and :attr:`SequenceResult.stopped_by` says
+        ``"max_runtime_s"``.
+    node_generations
+        The generation budget scaled with the size: a GA over n nodes runs at most
+        ``min(generations, ceil(node_generations / n))`` generations (``None``: ``generations``
+        alone). A generation costs about n-independent kicks per offspring but each kick's
+        repair grows with n, so this bounds large instances deterministically; the default
+        (100000) leaves every n <= 100 at ``generations`` and gives 100 at n = 1000, 20 at
+        n = 5000 (measured: the cold round of a 1000-hole panel stops after ~80 generations by
+        ``no_improvement_generations``).
     no_improvement_generations
         Stop after this many generations without a better best order.
     seed
@@ -182,7 +202,8 @@ class GAParams:
     assignment_relaxation: bool = True
     ils_iterations: int = 600
     kick_length: int = 30
-    max_runtime_s: float | None = 30.0
+    max_runtime_s: float | None = None
+    node_generations: int | None = 100_000
     no_improvement_generations: int = 30
     seed: int = 0
     warm_search: str = "ga"
@@ -227,6 +248,9 @@ class GAParams:
             not is_real(self.max_runtime_s) or self.max_runtime_s <= 0
         ):
             raise bad("max_runtime_s", "must be a number > 0 s or None")
+        budget = self.node_generations
+        if budget is not None and (not is_int(budget) or not 1 <= budget <= 10**12):
+            raise bad("node_generations", "must be an integer in [1, 10^12] or None")
         if not is_int(self.no_improvement_generations) or self.no_improvement_generations < 1:
             raise bad("no_improvement_generations", "must be an integer >= 1")
         if not is_int(self.seed) or self.seed < 0:
@@ -264,10 +288,19 @@ class GAParams:
             return self.warm_ils_iterations
         return self.ils_iterations
 
-    def stop_criterion(self) -> StopCriterion:
-        """A fresh criterion: ``generations``, ``no_improvement_generations``, ``max_runtime_s``."""
+    def generations_for(self, n: int) -> int:
+        """Most generations of a GA over ``n`` nodes: ``generations``, at most
+        ``ceil(node_generations / n)`` (at least 1)."""
+        if self.node_generations is None or n < 1:
+            return self.generations
+        return min(self.generations, max(1, -(-self.node_generations // n)))
+
+    def stop_criterion(self, n: int | None = None) -> StopCriterion:
+        """A fresh criterion: ``generations`` (scaled by :meth:`generations_for` when the node
+        count ``n`` is given), ``no_improvement_generations``, ``max_runtime_s`` when set."""
+        most = self.generations if n is None else self.generations_for(n)
         crits: list[StopCriterion] = [
-            MaxIterations(self.generations),
+            MaxIterations(most),
             NoImprovement(self.no_improvement_generations),
         ]
         if self.max_runtime_s is not None:
@@ -302,6 +335,11 @@ class SequenceResult:
         the exact methods). Failed pairs count as their finite penalty here.
     seed
         Seed of the GA's random generator.
+    stopped_by
+        What ended the GA (:func:`planner.sequencing.stop.stopped_by`): ``"generations"``,
+        ``"no_improvement_generations"``, ``"max_runtime_s"`` (the wall cap bound: the order
+        may depend on the machine's load) or ``"stop"`` (a caller's criterion); ``None`` for
+        the exact methods.
     """
 
     order: tuple[int, ...]
@@ -313,6 +351,7 @@ class SequenceResult:
     runtime_s: float = 0.0
     history: tuple[float, ...] = ()
     seed: int = 0
+    stopped_by: str | None = None
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -343,7 +382,8 @@ class SequenceResult:
         opt = ", optimal" if self.optimal else ""
         return (
             f"{self.method}{opt}: {kind} of {len(self.order)} nodes, {self.cost_s:.6g} s "
-            f"({self.generations} generations, {self.runtime_s:.3f} s)"
+            f"({self.generations} generations, {self.runtime_s:.3f} s"
+            + (f", stopped by {self.stopped_by})" if self.stopped_by else ")")
         )
 
     def __str__(self) -> str:
@@ -436,7 +476,8 @@ def solve_sequence(
         Largest n solved exactly by Held-Karp (at most 16); 0 forces the GA for n >= 3.
     stop
         Stopping criterion of the GA, called once per generation; replaces the criteria of
-        ``params`` (``generations``, ``no_improvement_generations``, ``max_runtime_s``).
+        ``params`` (``generations`` scaled by ``node_generations``,
+        ``no_improvement_generations``, ``max_runtime_s``).
     callbacks
         GA hooks (:class:`SequencerCallbacks`).
     initial
@@ -510,7 +551,7 @@ def solve_sequence(
             runtime_s=time.perf_counter() - t0,
             seed=params.seed,
         )
-    crit = params.stop_criterion() if stop is None else stop
+    crit = params.stop_criterion(n) if stop is None else stop
     hooks = SequencerCallbacks() if callbacks is None else callbacks
     warm = None if initial is None else _check_order(initial, n)
     best, generations, history = _memetic_ga(cost, start, closed, params, crit, hooks, warm, cons)
@@ -527,7 +568,10 @@ def solve_sequence(
         runtime_s=time.perf_counter() - t0,
         history=tuple(history),
         seed=params.seed,
+        stopped_by=stopped_by(crit),
     )
+    if result.stopped_by == "max_runtime_s":
+        logger.info("sequence: the wall-time cap max_runtime_s = %g s bound", params.max_runtime_s)
     logger.debug("sequence: %s", result.summary())
     return result
 

@@ -8,7 +8,11 @@ clock on their first call), so use a fresh instance per solve.
 * :class:`MaxIterations` — at most n generations.
 * :class:`MaxRuntime` — stop once the wall time since the first call exceeds a budget.
 * :class:`NoImprovement` — stop after n generations without a strictly better best cost.
-* :class:`FirstOf` — stop as soon as any of several criteria says so.
+* :class:`FirstOf` — stop as soon as any of several criteria says so (and remember which).
+
+Each criterion carries a ``name``, the option it stands for (``"generations"``,
+``"no_improvement_generations"``, ``"max_runtime_s"``): :func:`stopped_by` reads which one
+ended a search, as the sequencer's result reports it.
 """
 
 from __future__ import annotations
@@ -19,7 +23,14 @@ from typing import Protocol, runtime_checkable
 
 from planner.exceptions import SequencingError
 
-__all__ = ["FirstOf", "MaxIterations", "MaxRuntime", "NoImprovement", "StopCriterion"]
+__all__ = [
+    "FirstOf",
+    "MaxIterations",
+    "MaxRuntime",
+    "NoImprovement",
+    "StopCriterion",
+    "stopped_by",
+]
 
 
 @runtime_checkable
@@ -48,6 +59,8 @@ class MaxIterations:
         Number of generations allowed, >= 0.
     """
 
+    name = "generations"
+
     def __init__(self, max_iterations: int) -> None:
         self.max_iterations = _check_count("max_iterations", max_iterations)
         self._calls = 0
@@ -65,6 +78,8 @@ class MaxRuntime:
     max_runtime_s
         Wall-time budget, s, >= 0.
     """
+
+    name = "max_runtime_s"
 
     def __init__(self, max_runtime_s: float) -> None:
         if (
@@ -101,6 +116,8 @@ class NoImprovement:
         Generations allowed without a strict improvement, >= 0.
     """
 
+    name = "no_improvement_generations"
+
     def __init__(self, max_generations: int) -> None:
         self.max_generations = _check_count("max_generations", max_generations)
         self._best = math.inf
@@ -118,6 +135,8 @@ class NoImprovement:
 class FirstOf:
     """Stop as soon as any of the criteria says so; every criterion sees every call.
 
+    ``fired`` holds the criteria that said so at the stopping call (empty until then).
+
     Parameters
     ----------
     *criteria
@@ -133,7 +152,21 @@ class FirstOf:
                     f"criteria[{k}] is not callable: {crit!r}", field="criteria", index=k
                 )
         self.criteria = tuple(criteria)
+        self.fired: tuple[StopCriterion, ...] = ()
 
     def __call__(self, best_cost: float) -> bool:
         # Evaluate all (no short-circuit) so that counting criteria stay in step.
-        return any([crit(best_cost) for crit in self.criteria])
+        says = [crit(best_cost) for crit in self.criteria]
+        self.fired = tuple(c for c, s in zip(self.criteria, says, strict=True) if s)
+        return bool(self.fired)
+
+
+def stopped_by(criterion: StopCriterion) -> str:
+    """The name of what stopped a search run under ``criterion``, after it said so: the
+    ``name`` of the first criterion of a :class:`FirstOf` that fired (``"stop"`` for a
+    criterion without a name).
+    """
+    if isinstance(criterion, FirstOf) and criterion.fired:
+        criterion = criterion.fired[0]
+    name = getattr(criterion, "name", None)
+    return name if isinstance(name, str) else "stop"

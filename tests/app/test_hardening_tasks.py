@@ -275,13 +275,6 @@ BAD: list[tuple[str, dict[str, Any] | str, str, int | None, str]] = [
         "= 1e+308 exceeds this service's bound of 600 (CYCLETIME_MAX_SEQUENCER_RUNTIME_S)",
     ),
     (
-        "an unbounded sequencer",
-        task(options={"sequencer": {"max_runtime_s": None}}),
-        "options.sequencer.max_runtime_s",
-        None,
-        "null (unbounded) exceeds this service's bound of 600",
-    ),
-    (
         "a million IK seeds",
         task(options={"ik": {"n_seeds": 10**6}}),
         "options.ik.n_seeds",

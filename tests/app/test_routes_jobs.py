@@ -348,7 +348,7 @@ def test_planner_errors_are_structured(
     [
         ({"sequencer": {"generations": 5_000_000}}, "CYCLETIME_MAX_GENERATIONS"),
         ({"sequencer": {"population_size": 5000}}, "CYCLETIME_MAX_POPULATION"),
-        ({"sequencer": {"max_runtime_s": None}}, "CYCLETIME_MAX_SEQUENCER_RUNTIME_S"),
+        ({"sequencer": {"max_runtime_s": 1e6}}, "CYCLETIME_MAX_SEQUENCER_RUNTIME_S"),
         ({"transfer": {"max_evaluations": 90_000}}, "CYCLETIME_MAX_EVALUATIONS"),
         ({"transfer": {"timing": {"n_intervals": 50_000}}}, "CYCLETIME_MAX_INTERVALS"),
         ({"ik": {"n_seeds": 100_000}}, "CYCLETIME_MAX_IK_SEEDS"),
