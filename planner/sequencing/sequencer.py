@@ -166,11 +166,11 @@ class GAParams:
     node_generations
         The generation budget scaled with the size: a GA over n nodes runs at most
         ``min(generations, ceil(node_generations / n))`` generations (``None``: ``generations``
-        alone). A generation costs about n-independent kicks per offspring but each kick's
+        alone). A generation costs the same kicks per offspring at any n but each kick's
         repair grows with n, so this bounds large instances deterministically; the default
-        (100000) leaves every n <= 100 at ``generations`` and gives 100 at n = 1000, 20 at
-        n = 5000 (measured: the cold round of a 1000-hole panel stops after ~80 generations by
-        ``no_improvement_generations``).
+        (50000) leaves every n <= 50 at ``generations`` and gives 50 at n = 1000, 10 at
+        n = 5000: what the former 30-s wall cap let the cold round of a 1000-hole panel run
+        on two busy cores (49 generations).
     no_improvement_generations
         Stop after this many generations without a better best order.
     seed
@@ -203,7 +203,7 @@ class GAParams:
     ils_iterations: int = 600
     kick_length: int = 30
     max_runtime_s: float | None = None
-    node_generations: int | None = 100_000
+    node_generations: int | None = 50_000
     no_improvement_generations: int = 30
     seed: int = 0
     warm_search: str = "ga"

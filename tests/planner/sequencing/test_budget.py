@@ -50,9 +50,10 @@ def test_the_default_has_no_wall_cap() -> None:
 def test_generations_scale_with_the_size() -> None:
     """At most ceil(node_generations / n) generations: small tasks keep ``generations``."""
     params = GAParams()
-    assert params.generations_for(12) == params.generations_for(100) == 1000
-    assert params.generations_for(1000) == 100
-    assert params.generations_for(5000) == 20
+    assert params.generations_for(12) == params.generations_for(50) == 1000
+    assert params.generations_for(100) == 500
+    assert params.generations_for(1000) == 50
+    assert params.generations_for(5000) == 10
     assert params.generations_for(10**7) == 1
     assert GAParams(node_generations=None).generations_for(5000) == 1000
     assert GAParams(generations=50).generations_for(10) == 50
