@@ -387,8 +387,9 @@ def _rounds(
     allowed: np.ndarray[Any, np.dtype[np.bool_]] | None = None,
     detail: list[RoundStats] | None = None,
 ) -> SequenceResult:
-    """Sequence and confirm until the order needs no new exact pair (or out of rounds, or a
-    round changed the order's cost by less than ``options.matrix.round_tolerance_s``).
+    """Sequence and confirm until the order needs no new exact pair (or out of rounds, or, with
+    ``rounds``, a round changed the order's cost by less than
+    ``options.matrix.round_tolerance_s``; a baseline's rounds run to the end).
 
     ``rounds`` reports each round (stages ``matrix`` / ``sequencing``, :meth:`PlanCallbacks.
     on_round`, a log line); otherwise the work runs inside the caller's stage. ``allowed`` (n,)
@@ -399,7 +400,7 @@ def _rounds(
     source, closed, opts = run.source, task.return_to_start, task.options
     lazy = isinstance(source, LazyMatrix)
     stage = run.stage if rounds else None
-    tolerance = opts.matrix.round_tolerance_s
+    tolerance = opts.matrix.round_tolerance_s if rounds else 0.0  # the plan's rounds only
 
     def in_stage(name: str) -> AbstractContextManager[None]:
         return stage(name) if stage is not None else contextlib.nullcontext()

@@ -124,7 +124,8 @@ class MatrixParams:
         matrix, exact and estimated legs) by less than this, s; the order's own legs are then
         made exact and the order mended on exact pairs, as when the rounds run out. 0 (the
         default): off, rounds end when the order needs no new pair (a tolerance > 0 changes
-        the plans of the lazy benchmark panels).
+        the plans: 0.001 s changes the pinned ``ur5-panel`` plan, 0.01 s the order of the
+        pinned 40-hole panel). The baselines' rounds ignore it.
     """
 
     mode: MatrixMode = "auto"
