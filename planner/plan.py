@@ -415,17 +415,17 @@ def _rounds(
         if seq is not None and (not pairs or last or settled):
             leg_set = set(leg_pairs(seq.order, closed))
             own = [p for p in pairs if p in leg_set or (p[1], p[0]) in leg_set]
+            t0 = time.perf_counter()
             if own:  # out of rounds or settled: the order's own legs are made exact
-                t0 = time.perf_counter()
                 run.compute(own, stage)
                 with in_stage("sequencing"):  # and the order kept, or mended on exact pairs
                     seq = sequence(source.cost_matrix(exact_only=True), seq)
-                if rounds and lazy:
-                    logger.info(
-                        "rounds: %s after %d; %d own legs made exact, cost %.6g s (%.1f s)",
-                        "settled" if settled else "out of rounds", n_rounds, len(own),
-                        seq.cost_s, time.perf_counter() - t0,
-                    )  # fmt: skip
+            if rounds and lazy and pairs:
+                logger.info(
+                    "rounds: %s after %d, %d pairs left; %d own legs made exact, cost %.6g s "
+                    "(%.1f s)", "settled" if settled else "out of rounds", n_rounds, len(pairs),
+                    len(own), seq.cost_s, time.perf_counter() - t0,
+                )  # fmt: skip
             break
         n_rounds += 1
         if rounds:

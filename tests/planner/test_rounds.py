@@ -84,6 +84,7 @@ def test_every_round_is_reported(lazy24: tuple[PlanResult, list[str]]) -> None:
     assert set(doc["matrix"]["rounds_detail"][1]) >= {
         "round", "pairs_confirmed", "cycle_s", "cycle_change_s", "matrix_s", "sequencing_s"
     }  # fmt: skip
+    assert PlanResult.from_dict(doc).matrix.rounds_detail == detail
     assert r.sequencer.method == "memetic-ga"
     assert r.sequencer.stopped_by in ("generations", "no_improvement_generations")
 
