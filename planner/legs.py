@@ -40,7 +40,7 @@ from planner.types import FloatArray
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-    from planner.collision import TaskCollision
+    from planner.collision import LegClearance, TaskCollision
     from planner.kinematics.robot import Robot
     from planner.matrix.fill import TransferMatrix
     from planner.options import PlanOptions
@@ -125,34 +125,18 @@ def build_leg(
             traj.duration_s,
             duration,
         )
-    dt = max(traj.duration_s / (opts.usage_samples - 1), 1e-4)
-    smp = sample_with_torques(robot, traj, dt)
-    assert smp.tau is not None
-    usage = LegUsage(
-        t_s=_vec(smp.t),
-        torque_ratio=_rows(_usage(smp.tau, robot.tau_lower, robot.tau_upper)),
-        velocity_ratio=_rows(_usage(smp.qd, robot.v_lower, robot.v_upper)),
-    )
-    trajectory = None
-    if opts.trajectories:
-        trajectory = SampledTrajectory.from_samples(
-            sample_with_torques(robot, traj, opts.trajectory_dt_s)
-        )
+    usage, trajectory = _sampled(robot, traj, opts)
     extra = {}
     if collision is not None:
         lc = collision.verify_leg(traj, ends[0], ends[1], opts.transfer.timing.verify_dt_s)
-        extra = {
-            "min_clearance_m": lc.min_clearance_m if math.isfinite(lc.min_clearance_m) else None,
-            "closest_pair": lc.closest_pair,
-            "collisions": lc.collisions,
-        }
+        extra = _clearance_fields(lc)
     return dataclasses.replace(
         leg,
         params=_vec(path.to_vector()),
         verification=ver,
         usage=usage,
         trajectory=trajectory,
-        **extra,  # type: ignore[arg-type]
+        **extra,
     )
 
 
@@ -187,28 +171,12 @@ def build_straight_leg(
             f"{kind} {ids[0]} -> {ids[1]} could not be timed: {res.message}", field="legs"
         )
     traj = res.trajectory
-    dt = max(traj.duration_s / (opts.usage_samples - 1), 1e-4)
-    smp = sample_with_torques(robot, traj, dt)
-    assert smp.tau is not None
-    usage = LegUsage(
-        t_s=_vec(smp.t),
-        torque_ratio=_rows(_usage(smp.tau, robot.tau_lower, robot.tau_upper)),
-        velocity_ratio=_rows(_usage(smp.qd, robot.v_lower, robot.v_upper)),
-    )
-    trajectory = None
-    if opts.trajectories:
-        trajectory = SampledTrajectory.from_samples(
-            sample_with_torques(robot, traj, opts.trajectory_dt_s)
-        )
+    usage, trajectory = _sampled(robot, traj, opts)
     extra = {}
     if collision is not None:
         radius = standoff_m + LINE_TOLERANCE_M
         lc = collision.verify_leg(traj, ends[0], ends[1], timing.verify_dt_s, radius)
-        extra = {
-            "min_clearance_m": lc.min_clearance_m if math.isfinite(lc.min_clearance_m) else None,
-            "closest_pair": lc.closest_pair,
-            "collisions": lc.collisions,
-        }
+        extra = _clearance_fields(lc)
     return Leg(
         from_id=ids[0],
         to_id=ids[1],
@@ -226,7 +194,7 @@ def build_straight_leg(
         trajectory=trajectory,
         kind=kind,
         tool_speed_m_s=speed,
-        **extra,  # type: ignore[arg-type]
+        **extra,
     )
 
 
@@ -290,33 +258,16 @@ def join_legs(
             lc = collision.verify_leg(piece, k_from, k_to, timing.verify_dt_s, radius)
             if not lc.clear:
                 return None
-            extra = {
-                "min_clearance_m": lc.min_clearance_m
-                if math.isfinite(lc.min_clearance_m)
-                else None,
-                "closest_pair": lc.closest_pair,
-                "collisions": lc.collisions,
-            }
-        dt = max(piece.duration_s / (opts.usage_samples - 1), 1e-4)
-        smp = sample_with_torques(robot, piece, dt)
-        assert smp.tau is not None
-        trajectory = None
-        if opts.trajectories:
-            trajectory = SampledTrajectory.from_samples(
-                sample_with_torques(robot, piece, opts.trajectory_dt_s)
-            )
+            extra = _clearance_fields(lc)
+        usage, trajectory = _sampled(robot, piece, opts)
         out.append(
             dataclasses.replace(
                 leg,
                 duration_s=piece.duration_s,
                 verification=res.verification,
-                usage=LegUsage(
-                    t_s=_vec(smp.t),
-                    torque_ratio=_rows(_usage(smp.tau, robot.tau_lower, robot.tau_upper)),
-                    velocity_ratio=_rows(_usage(smp.qd, robot.v_lower, robot.v_upper)),
-                ),
+                usage=usage,
                 trajectory=trajectory,
-                **extra,  # type: ignore[arg-type]
+                **extra,
             )
         )
     return tuple(out)
@@ -378,6 +329,37 @@ def leg_trajectory(robot: Robot, result: PlanResult, k: int) -> Trajectory | Non
         return retime_leg(robot, legs[k], result.options.transfer.timing)
     except PlannerError as exc:
         raise PlannerError(f"leg {k} {exc.message}", field="k", index=k) from exc
+
+
+def _sampled(
+    robot: Robot, traj: Trajectory, opts: PlanOptions
+) -> tuple[LegUsage, SampledTrajectory | None]:
+    """A leg's limit usage at ``opts.usage_samples`` samples, and its sampled trajectory at
+    ``opts.trajectory_dt_s`` when the output options ask for it."""
+    dt = max(traj.duration_s / (opts.usage_samples - 1), 1e-4)
+    smp = sample_with_torques(robot, traj, dt)
+    assert smp.tau is not None
+    usage = LegUsage(
+        t_s=_vec(smp.t),
+        torque_ratio=_rows(_usage(smp.tau, robot.tau_lower, robot.tau_upper)),
+        velocity_ratio=_rows(_usage(smp.qd, robot.v_lower, robot.v_upper)),
+    )
+    trajectory = None
+    if opts.trajectories:
+        trajectory = SampledTrajectory.from_samples(
+            sample_with_torques(robot, traj, opts.trajectory_dt_s)
+        )
+    return usage, trajectory
+
+
+def _clearance_fields(lc: LegClearance) -> dict[str, Any]:
+    """A leg's clearance fields from its check (``min_clearance_m`` ``None`` when no pair
+    was checked)."""
+    return {
+        "min_clearance_m": lc.min_clearance_m if math.isfinite(lc.min_clearance_m) else None,
+        "closest_pair": lc.closest_pair,
+        "collisions": lc.collisions,
+    }
 
 
 def saving_pct(baseline: float, ours: float) -> float | None:
