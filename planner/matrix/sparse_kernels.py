@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from planner.timing.kernels import keep_smallest
 from planner.types import FloatArray, IntArray
 
 
@@ -22,22 +23,6 @@ def _bound(q: FloatArray, a: int, b: int, inv_up: FloatArray, inv_lo: FloatArray
         if x > t:
             t = x
     return t
-
-
-@njit(cache=True, inline="always")
-def _keep(vals: FloatArray, idx: IntArray, row: int, v: float, j: int) -> None:
-    """Insert (v, j) into the ascending k-wide buffers of ``row`` if it beats their largest
-    (ties keep the lower index)."""
-    k = vals.shape[1]
-    if not v < vals[row, k - 1]:
-        return
-    p = k - 1
-    while p > 0 and vals[row, p - 1] > v:
-        vals[row, p] = vals[row, p - 1]
-        idx[row, p] = idx[row, p - 1]
-        p -= 1
-    vals[row, p] = v
-    idx[row, p] = j
 
 
 @njit(cache=True, nogil=True)
@@ -71,8 +56,8 @@ def nearest_clustered(
             if ca == cb or cb == barred:
                 continue
             t = _bound(q, a, b, inv_up, inv_lo)
-            _keep(out_v, out_i, a, t, b)
-            _keep(in_v, in_i, b, t, a)
+            keep_smallest(out_v, out_i, a, t, b)
+            keep_smallest(in_v, in_i, b, t, a)
             if t < cmin[ca, cb]:
                 cmin[ca, cb] = t
     return out_i, in_i, cmin

@@ -40,6 +40,7 @@ __all__ = [
     "bounds_and_nearest",
     "hermite_position_excess",
     "hermite_time",
+    "keep_smallest",
     "line_times",
     "path_coefficients",
     "stage_rows",
@@ -1044,7 +1045,7 @@ def line_times(
 
 
 @njit(cache=True, inline="always")
-def _keep_smallest(vals: FloatArray, idx: IntArray, row: int, v: float, j: int) -> None:
+def keep_smallest(vals: FloatArray, idx: IntArray, row: int, v: float, j: int) -> None:
     """Insert (v, j) into row ``row`` of the ascending buffers ``vals``/``idx`` (k wide) if it
     is smaller than their largest entry (ties keep the lower index: stable)."""
     k = vals.shape[1]
@@ -1104,6 +1105,6 @@ def bounds_and_nearest(
                     t = x
             bound[a, b] = t
             if a != b and needed[a, b]:
-                _keep_smallest(out_v, out_i, a, t, b)
-                _keep_smallest(in_v, in_i, b, t, a)
+                keep_smallest(out_v, out_i, a, t, b)
+                keep_smallest(in_v, in_i, b, t, a)
     return bound, out_i, in_i
