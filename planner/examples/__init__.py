@@ -127,7 +127,10 @@ def _door() -> dict[str, Any]:
 
 
 PANEL_MIN_SPACING_M = 0.03
-"""Least distance between two holes of :func:`panel_task`, m."""
+"""Least distance between two holes of :func:`panel_task` up to 1100 holes, m."""
+
+DENSE_PANEL_SPACING_M = 0.009
+"""Least distance between two holes of :func:`panel_task` above 1100 holes, m (a rivet row)."""
 
 _PANEL_Y = (-0.62, 0.62)
 _PANEL_Z = (0.18, 1.06)
@@ -153,12 +156,13 @@ def _jittered_cells(
     counts: tuple[int, int],
     sizes: tuple[float, float],
     n_points: int,
+    min_spacing_m: float = 0.03,
 ) -> list[tuple[float, float]]:
     """``n_points`` (fewer if the grid is smaller) random cells of a grid, each a hole at its
-    centre jittered so that neighbours stay :data:`PANEL_MIN_SPACING_M` apart, in cell order,
+    centre jittered so that neighbours stay ``min_spacing_m`` (m) apart, in cell order,
     rounded to the micrometre (m)."""
     (u0, v0), (nu, nv), (cu, cv) = origin, counts, sizes
-    jitter = max(0.0, (min(cu, cv) - PANEL_MIN_SPACING_M) / 2.0)
+    jitter = max(0.0, (min(cu, cv) - min_spacing_m) / 2.0)
     cells = [(a, b) for a in range(nu) for b in range(nv)]
     pick = rng.choice(len(cells), size=min(n_points, len(cells)), replace=False)
     out = []
@@ -170,42 +174,56 @@ def _jittered_cells(
     return out
 
 
-def panel_task(n_points: int, seed: int = 0, *, dwell_s: float = 0.0) -> dict[str, Any]:
+def panel_task(
+    n_points: int, seed: int = 0, *, dwell_s: float = 0.0, min_spacing_m: float | None = None
+) -> dict[str, Any]:
     """An irregular drilling panel for the reference arm: ``n_points`` holes on a doubly curved
-    patch (1.24 m wide, 0.88 m high, bulging towards the arm), at least
-    :data:`PANEL_MIN_SPACING_M` apart, reproducible from ``seed``.
+    patch (1.24 m wide, 0.88 m high, bulging towards the arm), at least ``min_spacing_m`` apart,
+    reproducible from ``seed``.
 
     The holes are a random subset of a jittered grid whose cells are as large as the count
     allows (about 1.3 cells per hole), so that small panels are irregular and large ones dense.
-    A closed tour from the first hole. Up to about 1100 holes fit the patch.
+    A closed tour from the first hole. ``min_spacing_m`` (m) defaults to
+    :data:`PANEL_MIN_SPACING_M` up to 1100 holes (about as many as fit at that spacing) and to
+    :data:`DENSE_PANEL_SPACING_M` above (a rivet field: up to 10000 holes).
 
     Raises
     ------
     TaskError
-        ``n_points`` is not an integer in [1, 1100].
+        ``n_points`` is not an integer in [1, 10000], ``min_spacing_m`` is not in [0.005, 0.1] m,
+        or the holes do not fit the patch at that spacing.
     """
     import numpy as np
 
-    if isinstance(n_points, bool) or not isinstance(n_points, int) or not 1 <= n_points <= 1100:
+    if isinstance(n_points, bool) or not isinstance(n_points, int) or not 1 <= n_points <= 10000:
         raise TaskError(
-            f"n_points must be an integer in [1, 1100], got {n_points!r}",
+            f"n_points must be an integer in [1, 10000], got {n_points!r}",
             field="n_points",
             value=n_points,
+        )
+    if min_spacing_m is None:
+        min_spacing_m = PANEL_MIN_SPACING_M if n_points <= 1100 else DENSE_PANEL_SPACING_M
+    if not 0.005 <= min_spacing_m <= 0.1:
+        raise TaskError(
+            f"min_spacing_m must be in [0.005, 0.1] m, got {min_spacing_m!r}",
+            field="min_spacing_m",
+            value=min_spacing_m,
         )
     rng = np.random.default_rng(seed)
     (y0, y1), (z0, z1) = _PANEL_Y, _PANEL_Z
     width, height = y1 - y0, z1 - z0
     ny, nz, cy, cz = _grid(n_points, width, height)
-    if min(cy, cz) < PANEL_MIN_SPACING_M + 1e-3:  # dense: cells at the spacing
-        cy = cz = PANEL_MIN_SPACING_M + 1e-3
+    if min(cy, cz) < min_spacing_m + 1e-3:  # dense: cells at the spacing
+        cy = cz = min_spacing_m + 1e-3
         ny, nz = int(width // cy), int(height // cz)
+    cells = _jittered_cells(rng, (y0, z0), (ny, nz), (cy, cz), n_points, min_spacing_m)
     points = [
         {"id": f"p{k + 1}", "position": [round(_panel_x(y, z), 6), y, z]}
-        for k, (y, z) in enumerate(_jittered_cells(rng, (y0, z0), (ny, nz), (cy, cz), n_points))
+        for k, (y, z) in enumerate(cells)
     ]
     if len(points) < n_points:
         raise TaskError(
-            f"only {len(points)} holes fit the panel at {PANEL_MIN_SPACING_M} m spacing",
+            f"only {len(points)} holes fit the panel at {min_spacing_m} m spacing",
             field="n_points",
             value=n_points,
         )

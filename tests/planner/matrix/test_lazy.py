@@ -309,3 +309,21 @@ def test_a_1000_point_lazy_plan() -> None:
     assert len(r.order) == 1000
     assert r.matrix.exact_share < 0.02
     assert r.baselines.saving_vs_conventional_pct is not None
+
+
+def test_dense_panel_keeps_its_spacing() -> None:
+    """Above 1100 holes the panel is a rivet field: holes >= 9 mm apart, all distinct, seeded."""
+    from scipy.spatial import cKDTree
+
+    from planner.examples import DENSE_PANEL_SPACING_M, panel_task
+
+    doc = panel_task(3000, 4)
+    pts = np.array([p["position"] for p in doc["points"]])
+    assert pts.shape == (3000, 3)
+    nearest, _ = cKDTree(pts).query(pts, 2)
+    assert nearest[:, 1].min() >= DENSE_PANEL_SPACING_M - 1e-6
+    assert panel_task(3000, 4) == doc
+    with pytest.raises(TaskError, match="min_spacing_m"):
+        panel_task(10, min_spacing_m=0.001)
+    with pytest.raises(TaskError, match="fit the panel"):
+        panel_task(2000, min_spacing_m=0.03)
