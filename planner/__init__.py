@@ -33,6 +33,8 @@ from planner.cell.meshes import Mesh as Mesh
 from planner.cell.meshes import mesh_from_bytes as mesh_from_bytes
 from planner.cell.meshes import sniff_mesh_format as sniff_mesh_format
 from planner.cell.robot_geometry import robot_geometry as robot_geometry
+from planner.cell.shapes import CellObject as CellObject
+from planner.cell.shapes import cell_from_dict as cell_from_dict
 from planner.check import SUBMIT_IK_BUDGET_S as SUBMIT_IK_BUDGET_S
 from planner.check import TaskCheck as TaskCheck
 from planner.check import check_task as check_task
@@ -184,6 +186,7 @@ __all__ = [
     "TOOL_POSE_COLUMNS",
     "BaselineLeg",
     "Baselines",
+    "CellObject",
     "ConventionalBaseline",
     "CycleSetpoints",
     "Document",
@@ -257,6 +260,7 @@ __all__ = [
     "TransferStatus",
     "UrdfParseError",
     "Verification",
+    "cell_from_dict",
     "check_task",
     "compute_pair",
     "cycle_setpoints",

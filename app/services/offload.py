@@ -326,20 +326,25 @@ def render_plot(result_json: str, task_json: str | None = None) -> Outcome:
         return {"error": exc.as_dict()}
 
 
-def render_view(result_json: str, task_json: str) -> Outcome:
+def render_view(result_json: str, task_json: str, db_path: str | None = None) -> Outcome:
     """The 3-D page (HTML text) of a job: :func:`planner.view_plan` with the task's robot and
-    the task's ``cell`` objects when it has them. The service reads no mesh file: the robot is
-    drawn from its URDF's primitive shapes or as capsules, and cell meshes are left out."""
+    its ``cell`` objects. A cell mesh named by ``mesh_id`` is read from the store at
+    ``db_path`` (left out without one); a stored robot's meshes are read from its mesh bundle
+    (the folder the service wrote, the only one a task's ``package_dirs`` can name), else the
+    robot is drawn from its URDF's primitive shapes or as capsules."""
     try:
         result = planner.PlanResult.from_dict(json.loads(result_json))
         task = json.loads(task_json)
         robot = _robot(task["robot"])
-        objects = [
-            o
-            for o in task.get("cell") or []
-            if not (isinstance(o, dict) and o.get("type") == "mesh")
-        ]
-        return {"ok": planner.view_plan(result, robot, cell=objects)}
+        objects = [o for o in task.get("cell") or [] if isinstance(o, dict)]
+        refs = [m for _, m in mesh_refs({"cell": objects})]
+        if refs and db_path is not None:
+            meshes = load_meshes(lambda m: read_mesh_data(db_path, m), refs)
+            cell = planner.cell_from_dict(objects, meshes=meshes)
+        else:
+            cell = planner.cell_from_dict([o for o in objects if o.get("type") != "mesh"])
+        dirs = task["robot"].get("package_dirs") or []
+        return {"ok": planner.view_plan(result, robot, cell=cell, package_dirs=dirs)}
     except planner.PlannerError as exc:
         return {"error": exc.as_dict()}
 

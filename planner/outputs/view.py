@@ -462,7 +462,7 @@ def _urdf_geometry(
     import pinocchio as pin
 
     root = ET.fromstring(ET.tostring(root))  # a copy to rewrite
-    for el in root.iter("mesh"):
+    for el in root.iterfind(f"link/{kind}/geometry/mesh"):  # only this kind's files matter
         filename = el.attrib.get("filename", "")
         path = _resolve(filename, dirs, urdf_dir)
         if path is None:

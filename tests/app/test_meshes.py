@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import base64
 import hashlib
+import json
 import math
+import re
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -448,24 +450,43 @@ def running(tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestClient]:
         yield client
 
 
+def _view(client: TestClient, job_id: str) -> dict[str, Any]:
+    """The scene data of a job's 3-D page."""
+    r = client.get(f"/v1/jobs/{job_id}/view")
+    assert r.status_code == 200, r.text
+    m = re.search(r'<script type="application/json" id="cycle-data">(.*?)</script>', r.text, re.S)
+    assert m is not None
+    return dict(json.loads(m.group(1)))
+
+
 def _planned(client: TestClient, doc: dict[str, Any]) -> dict[str, Any]:
+    return _planned_job(client, doc)[1]
+
+
+def _planned_job(client: TestClient, doc: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+    """A job of ``doc`` run to success: its id and result."""
     r = client.post("/v1/jobs", json=doc)
     assert r.status_code == 202, r.text
     job = wait_job(client, r.json()["id"], timeout_s=600.0)
     assert job["state"] == "succeeded", job
-    return dict(client.get(f"/v1/jobs/{job['id']}/result").json())
+    return job["id"], dict(client.get(f"/v1/jobs/{job['id']}/result").json())
 
 
 def test_job_with_a_cell_mesh(running: TestClient) -> None:
     """A job whose cell holds a stored mesh by id plans with it: every leg keeps the margin
     and the clearance's closest body is the mesh."""
     mid = _upload(running, binary_stl(box_triangles((0.1, 0.1, 0.1)))).json()["mesh_id"]
-    result = _planned(running, _jig_task(mid))
+    job_id, result = _planned_job(running, _jig_task(mid))
     c = result["collision"]
     assert c["clear"] and result["verified"]
     assert "jig" in c["closest_pair"]
     assert c["min_clearance_m"] >= c["margin_m"]
     assert set(c["points_on"].values()) == {"jig"}
+    # The job's 3-D page draws the stored mesh (12 triangles of the box) beside the floor.
+    page = _view(running, job_id)
+    parts = {p["name"]: p for p in page["cell"]}
+    assert parts["jig"]["type"] == "mesh" and parts["jig"]["n_triangles"] == 12
+    assert parts["floor"]["type"] == "plane"
 
 
 def test_job_on_a_robot_with_its_bundle(running: TestClient, tmp_path: Path) -> None:
@@ -481,11 +502,16 @@ def test_job_on_a_robot_with_its_bundle(running: TestClient, tmp_path: Path) -> 
         "cell": [{"name": "block", "type": "box", "size": [0.1, 0.1, 0.1], "xyz": [0.45, 0, 0]}],
         "options": CHEAP_CELL,
     }
-    result = _planned(running, doc)
+    job_id, result = _planned_job(running, doc)
     c = result["collision"]
     assert c["clear"] and result["verified"]
     assert not MESHED_LINKS & set(c["unchecked_links"])
     assert set(c["unchecked_links"]) <= {"base", "tool0", "world", "ee_link"}
+    # Its 3-D page draws the robot from the bundle's meshes, not as capsules.
+    page = _view(running, job_id)
+    assert page["geometry"] in {"visual meshes", "collision shapes"}, page.get("notes")
+    drawn = [p for p in page["robot_parts"] if p["type"] == "mesh"]
+    assert len(drawn) >= len(MESHED_LINKS) and all(p["n_triangles"] > 0 for p in drawn)
 
     bare = running.post("/v1/robots", json=_robot_body(None)).json()["id"]
     r = running.post("/v1/jobs", json={**doc, "robot": {"id": bare}})

@@ -55,8 +55,6 @@ def get_readiness(
     ready = all(v.startswith("ok") for v in checks.values())
     if not ready:
         response.status_code = 503
-    warming = not ready and all(
-        v.startswith("ok") for k, v in checks.items() if k != "planning"
-    )
+    warming = not ready and all(v.startswith("ok") for k, v in checks.items() if k != "planning")
     status = "ready" if ready else "warming up" if warming else "not ready"
     return Readiness(status=status, checks=checks, queued=queued, running=running)

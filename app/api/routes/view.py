@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, HTTPException, Response
 
-from app.api.deps import HelpersDep, StoreDep
+from app.api.deps import HelpersDep, SettingsDep, StoreDep
 from app.api.errors import HELPER_RESPONSES
 from app.api.routes.common import NON_JSON, NOT_READY, succeeded
 from app.services.offload import render_view
@@ -31,13 +31,13 @@ router = APIRouter(prefix="/jobs", tags=["jobs"])
         **HELPER_RESPONSES,
     },
 )
-def get_view(job_id: str, store: StoreDep, helpers: HelpersDep) -> Response:
+def get_view(job_id: str, store: StoreDep, helpers: HelpersDep, settings: SettingsDep) -> Response:
     """The cycle in 3-D: the robot replaying the verified legs with play/pause, speed and a
     scrubber, the points, their axes and the tool paths coloured by leg time (HTML)."""
     _, result = succeeded(store, job_id)
     task = store.get_task_text(job_id)
     assert task is not None
-    out = helpers.call(render_view, result, task)
+    out = helpers.call(render_view, result, task, str(settings.db_path))
     if "error" in out:
         raise HTTPException(422, detail=out["error"])
     return Response(content=out["ok"], media_type="text/html; charset=utf-8")

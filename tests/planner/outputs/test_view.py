@@ -257,6 +257,22 @@ def test_ur5_visual_meshes_within_the_triangle_budget(
     assert any("not found" in n for n in bare["notes"])
 
 
+def test_ur5_collision_meshes_without_its_visual_ones(
+    ur5: Robot, ur5_plan: PlanResult, erd_share: Path, tmp_path: Path
+) -> None:
+    """A package folder with only the collision meshes (a service's mesh bundle): the robot is
+    drawn from them; the missing visual files do not block the collision geometry."""
+    import shutil
+
+    rel = Path("example-robot-data/robots/ur_description/meshes/ur5/collision")
+    src = next(p for p in (erd_share / rel, erd_share.parent / rel) if p.is_dir())
+    shutil.copytree(src, tmp_path / rel)
+    d = _data(view_plan(ur5_plan, ur5, package_dirs=[tmp_path], max_triangles=5000))
+    assert d["geometry"] == "collision shapes", d["notes"]
+    assert len([p for p in d["robot_parts"] if p["type"] == "mesh"]) == 7
+    assert any("visual" in n and "not found" in n for n in d["notes"])
+
+
 def test_ur5_urdf_folder_finds_its_package(ur5: Robot, ur5_plan: PlanResult) -> None:
     """The URDF's folder alone is enough: an ancestor named like the package is its root."""
     urdf = vendor_urdf("ur_description/urdf/ur5_robot.urdf")
