@@ -127,6 +127,7 @@ from planner.progress import PlanProgress as PlanProgress
 from planner.result import BaselineLeg as BaselineLeg
 from planner.result import Baselines as Baselines
 from planner.result import ConventionalBaseline as ConventionalBaseline
+from planner.result import CycleStep as CycleStep
 from planner.result import Leg as Leg
 from planner.result import LegUsage as LegUsage
 from planner.result import MatrixStats as MatrixStats
@@ -189,6 +190,7 @@ __all__ = [
     "CellObject",
     "ConventionalBaseline",
     "CycleSetpoints",
+    "CycleStep",
     "Document",
     "DocumentField",
     "ExportParams",

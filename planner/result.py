@@ -23,6 +23,7 @@ __all__ = [
     "Baselines",
     "CollisionInfo",
     "ConventionalBaseline",
+    "CycleStep",
     "Leg",
     "LegCollision",
     "LegUsage",
@@ -602,6 +603,38 @@ class Baselines(Document):
 
 
 @dataclass(frozen=True, slots=True)
+class CycleStep:
+    """One step of a cycle on its time axis (:meth:`PlanResult.timeline`): a leg, or the dwell
+    (process time) at a task point.
+
+    Attributes
+    ----------
+    kind
+        ``"leg"`` or ``"dwell"``.
+    start_s
+        When the step begins, s from the start of the cycle.
+    duration_s
+        Its length, s (the leg's ``duration_s``, the point's dwell).
+    leg
+        The leg's index in ``PlanResult.legs``; for a dwell the leg it precedes (``len(legs)``
+        for the dwell after the last leg).
+    at
+        A dwell's task point id; a leg's ``from`` id.
+    """
+
+    kind: str
+    start_s: float
+    duration_s: float
+    leg: int
+    at: str
+
+    @property
+    def end_s(self) -> float:
+        """When the step ends, s (``start_s + duration_s``: the next step's ``start_s``)."""
+        return self.start_s + self.duration_s
+
+
+@dataclass(frozen=True, slots=True)
 class PlanResult(Document):
     """A planned task. :meth:`as_dict` is the result document, :meth:`from_dict` reads it.
 
@@ -697,6 +730,29 @@ class PlanResult(Document):
             if p.id == point_id:
                 return self.dwell_s if p.dwell_s is None else p.dwell_s
         return 0.0
+
+    def timeline(self) -> tuple[CycleStep, ...]:
+        """The cycle on its time axis, as the export, the view and the plot replay it: the
+        legs in order, each task point's dwell (:meth:`dwell_of`, when positive) held where
+        the point is first reached (before the leg leaving it; after the last leg for the
+        point it ends at). The last step ends at the cycle's length (``cycle_time_s``)."""
+        dwell = {p.id: self.dwell_s if p.dwell_s is None else p.dwell_s for p in self.points}
+        steps: list[CycleStep] = []
+        t = 0.0
+
+        def dwell_at(pid: str, before: int) -> None:
+            nonlocal t
+            dwell_s = max(dwell.pop(pid, 0.0), 0.0)  # popped: only where first reached
+            if dwell_s > 0.0:
+                steps.append(CycleStep("dwell", t, dwell_s, before, pid))
+                t += dwell_s
+
+        for k, leg in enumerate(self.legs):
+            dwell_at(leg.from_id, k)
+            steps.append(CycleStep("leg", t, leg.duration_s, k, leg.from_id))
+            t += leg.duration_s
+        dwell_at(self.legs[-1].to_id if self.legs else self.order[0], len(self.legs))
+        return tuple(steps)
 
     @property
     def total_dwell_s(self) -> float:

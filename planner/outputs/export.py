@@ -342,21 +342,20 @@ def cycle_setpoints(
 
     # The timeline: (start_s, duration_s, segment label, trajectory or hold configuration).
     events: list[tuple[float, float, str, Trajectory | None, FloatArray]] = []
-    task_ids = {pt.id for pt in result.points}
-    dwelled: set[str] = set()
+    if result.legs:
+        q_end = np.asarray(result.legs[-1].q_to, dtype=float)
+    else:
+        first = next((pt for pt in result.points if pt.id == result.order[0]), None)
+        q_end = np.asarray(first.q if first is not None else result.start.q, dtype=float)
     t = 0.0
-
-    def dwell_at(pid: str, q: Sequence[float] | FloatArray) -> None:
-        nonlocal t
-        if pid in task_ids and pid not in dwelled:
-            dwelled.add(pid)
-            dwell_s = max(result.dwell_of(pid), 0.0)  # the point's own, else the task's
-            if dwell_s > 0.0:
-                events.append((t, dwell_s, f"dwell {pid}", None, np.asarray(q, dtype=float)))
-                t += dwell_s
-
-    for k, leg in enumerate(result.legs):
-        dwell_at(leg.from_id, leg.q_from)
+    for step in result.timeline():
+        t = step.end_s
+        if step.kind == "dwell":  # held where the leg it precedes starts (or the cycle ends)
+            q = result.legs[step.leg].q_from if step.leg < len(result.legs) else q_end
+            events.append((step.start_s, step.duration_s, f"dwell {step.at}", None,
+                           np.asarray(q, dtype=float)))  # fmt: skip
+            continue
+        k, leg = step.leg, result.legs[step.leg]
         traj = leg_trajectory(robot, result, k)
         if traj is not None and not math.isclose(
             traj.duration_s, leg.duration_s, rel_tol=1e-9, abs_tol=1e-9
@@ -365,16 +364,8 @@ def cycle_setpoints(
                 "leg %d re-timed to %.9f s, the plan has %.9f s", k, traj.duration_s, leg.duration_s
             )
         if leg.duration_s > 0.0:
-            events.append((t, leg.duration_s, f"leg {k}", traj, np.asarray(leg.q_to, dtype=float)))
-        t += leg.duration_s
-    if result.legs:
-        last = result.legs[-1]
-        end_id, q_end = last.to_id, np.asarray(last.q_to, dtype=float)
-    else:
-        first = next((pt for pt in result.points if pt.id == result.order[0]), None)
-        end_id = result.order[0]
-        q_end = np.asarray(first.q if first is not None else result.start.q, dtype=float)
-    dwell_at(end_id, q_end)
+            events.append((step.start_s, leg.duration_s, f"leg {k}", traj,
+                           np.asarray(leg.q_to, dtype=float)))  # fmt: skip
     total = t
     if abs(total - result.cycle_time_s) > 1e-6:
         logger.warning(

@@ -227,7 +227,7 @@ def _view(result: PlanResult, robot: Robot | None = None) -> _Plan:
         if standoff_m > 0.0 and p.axis is not None:
             axis = np.asarray(p.axis, dtype=np.float64)
             positions[standoff_of(p.id)] = positions[p.id] - standoff_m * axis
-    legs, dwells, total_s = _timeline(result, set(task_ids))
+    legs, dwells, total_s = _timeline(result)
     joint_names = list(result.robot.joint_names)
     n_dof = max(
         [len(joint_names)]
@@ -302,33 +302,21 @@ def _swept_conventional(
     return out
 
 
-def _timeline(
-    result: PlanResult, task_ids: set[str]
-) -> tuple[list[_Leg], list[tuple[float, float]], float]:
-    """The legs on the cycle's time axis, with a dwell where a task point is first reached."""
+def _timeline(result: PlanResult) -> tuple[list[_Leg], list[tuple[float, float]], float]:
+    """The legs on the cycle's time axis (:meth:`PlanResult.timeline`) and the dwells
+    ``(start_s, duration_s)``."""
     legs: list[_Leg] = []
     dwells: list[tuple[float, float]] = []
-    dwelled: set[str] = set()
     t = 0.0
-
-    def dwell_at(pid: str) -> None:
-        nonlocal t
-        if pid in task_ids and pid not in dwelled:
-            dwelled.add(pid)
-            dwell_s = max(result.dwell_of(pid), 0.0)  # the point's own, else the task's
-            if dwell_s > 0.0:
-                dwells.append((t, dwell_s))
-                t += dwell_s
-
-    for k, leg in enumerate(result.legs):
-        dwell_at(leg.from_id)
-        t_s, torque, velocity = _usage_arrays(leg, k)
-        kind = str(getattr(leg, "kind", "transfer"))  # legs may carry a kind (straight moves)
-        legs.append(
-            _Leg(k + 1, leg.from_id, leg.to_id, t, leg.duration_s, t_s, torque, velocity, kind)
-        )
-        t += leg.duration_s
-    dwell_at(legs[-1].dst if legs else result.order[0])
+    for step in result.timeline():
+        t = step.end_s
+        if step.kind == "dwell":
+            dwells.append((step.start_s, step.duration_s))
+            continue
+        leg = result.legs[step.leg]
+        t_s, torque, velocity = _usage_arrays(leg, step.leg)
+        legs.append(_Leg(step.leg + 1, leg.from_id, leg.to_id, step.start_s, leg.duration_s,
+                         t_s, torque, velocity, leg.kind))  # fmt: skip
     return legs, dwells, t
 
 

@@ -229,36 +229,18 @@ def _colour(frac: float) -> str:
 
 
 def _segments(result: PlanResult) -> tuple[list[dict[str, Any]], float]:
-    """The cycle's timeline, as :func:`~planner.outputs.export.cycle_setpoints` replays it:
-    a dwell where a task point is first reached, the legs in order."""
-    task_ids = {p.id for p in result.points}
+    """The cycle's timeline (:meth:`PlanResult.timeline`, as
+    :func:`~planner.outputs.export.cycle_setpoints` replays it), as the page's JSON."""
     out: list[dict[str, Any]] = []
-    dwelled: set[str] = set()
     t = 0.0
-
-    def dwell_at(pid: str) -> None:
-        nonlocal t
-        if pid in task_ids and pid not in dwelled:
-            dwelled.add(pid)
-            dwell_s = max(result.dwell_of(pid), 0.0)  # the point's own, else the task's
-            if dwell_s > 0.0:
-                out.append({"kind": "dwell", "at": pid, "start": t, "end": t + dwell_s})
-                t += dwell_s
-
-    for k, leg in enumerate(result.legs):
-        dwell_at(leg.from_id)
-        out.append(
-            {
-                "kind": "leg",
-                "leg": k,
-                "from": leg.from_id,
-                "to": leg.to_id,
-                "start": t,
-                "end": t + leg.duration_s,
-            }
-        )
-        t += leg.duration_s
-    dwell_at(result.legs[-1].to_id if result.legs else result.order[0])
+    for step in result.timeline():
+        t = step.end_s
+        if step.kind == "dwell":
+            out.append({"kind": "dwell", "at": step.at, "start": step.start_s, "end": t})
+        else:
+            leg = result.legs[step.leg]
+            out.append({"kind": "leg", "leg": step.leg, "from": leg.from_id, "to": leg.to_id,
+                        "start": step.start_s, "end": t})  # fmt: skip
     return out, t
 
 

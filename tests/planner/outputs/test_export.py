@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import math
 import re
 from typing import Any
@@ -254,3 +255,19 @@ def test_export_params_round_trip() -> None:
     """as_dict / from_dict round-trip; the CB3 period is an option."""
     p = ExportParams(period_s=CB3_PERIOD_S, joints=("a", "b"))
     assert ExportParams.from_dict(p.as_dict()) == p
+
+
+def test_timeline_is_the_cycle(ur5_plan: PlanResult) -> None:
+    """PlanResult.timeline: each point's dwell once, where it is first reached, the legs in
+    order between them; contiguous, ending at cycle_time_s; the export replays the same."""
+    steps = ur5_plan.timeline()
+    kinds = [s.kind for s in steps]
+    assert kinds.count("leg") == len(ur5_plan.legs)
+    assert kinds.count("dwell") == len(ur5_plan.points)  # a closed tour: the start once
+    assert [s.leg for s in steps if s.kind == "leg"] == list(range(len(ur5_plan.legs)))
+    assert sorted(s.at for s in steps if s.kind == "dwell") == sorted(p.id for p in ur5_plan.points)
+    assert steps[0].kind == "dwell" and steps[0].at == ur5_plan.order[0]
+    for a, b in itertools.pairwise(steps):
+        assert a.end_s == b.start_s
+    assert all(abs(s.duration_s - 0.25) < 1e-12 for s in steps if s.kind == "dwell")
+    assert abs(steps[-1].end_s - ur5_plan.cycle_time_s) < 1e-9
