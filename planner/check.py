@@ -23,6 +23,7 @@ from planner.collision import TaskCollision, task_collision
 from planner.exceptions import IKError, PlannerError, TaskError
 from planner.kinematics.choice import solve_points
 from planner.kinematics.ik import solve_position_ik
+from planner.process import line_error, line_failure
 from planner.task import Task, robot_from_spec
 from planner.types import FloatArray
 
@@ -303,6 +304,8 @@ def check_task(
     ]
     posed = [k for k, p in enumerate(task.points) if p.axis is not None]
     deadline = time.monotonic() + budget_s
+    standoff = task.options.process.standoff(task.has_cell)
+    lines_bad: list[tuple[int, str]] = []
     bad: list[tuple[int, float]] = []
     axis_err: dict[int, float] = {}
     checked = 0
@@ -323,11 +326,19 @@ def check_task(
         if not r.reachable:
             bad.append((k, float(r.best_position_error_m)))
             axis_err[k] = float(r.best_axis_error_deg)
-        elif collision is not None and k not in {i for i, _ in collide}:
-            mask, first = collision.colliding(k, np.asarray(r.q, dtype=float))
-            if mask.all():
-                pairs = ", ".join(f"{a}/{b}" for a, b, _ in first[:5])
-                collide.append((k, f"collides in all {len(mask)} configuration(s): {pairs}"))
+        elif k not in {i for i, _ in collide}:
+            q = np.asarray(r.q, dtype=float)
+            clear = np.ones(len(q), dtype=bool)
+            if collision is not None:
+                mask, first = collision.colliding(k, q)
+                clear = ~mask
+                if mask.all():
+                    pairs = ", ".join(f"{a}/{b}" for a, b, _ in first[:5])
+                    collide.append((k, f"collides in all {len(mask)} configuration(s): {pairs}"))
+            if standoff > 0.0 and clear.any():  # the process moves: one line must work
+                why = line_failure(task, robot, k, q[clear], collision, standoff)
+                if why is not None:
+                    lines_bad.append((k, f"in all {int(clear.sum())} configuration(s): {why}"))
         checked += 1
     n_solved = len(positions) + len(posed)
     complete = checked == n_solved
@@ -354,4 +365,6 @@ def check_task(
             index=k0,
             value=[task.points[k].id for k, _ in collide],
         )
+    if lines_bad:
+        raise line_error(task, lines_bad, standoff)
     return TaskCheck(task, robot, checked, complete)

@@ -43,8 +43,8 @@ if TYPE_CHECKING:
     from planner.task import Task
     from planner.timing.path import HermitePath
 
-__all__ = ["STANDOFF_SUFFIX", "CandidateLines", "ProcessMoves", "process_candidates",
-           "standoff_of"]  # fmt: skip
+__all__ = ["STANDOFF_SUFFIX", "CandidateLines", "ProcessMoves", "candidate_line", "line_error",
+           "line_failure", "process_candidates", "standoff_of"]  # fmt: skip
 
 STANDOFF_SUFFIX = "@standoff"
 """A standoff's id in the legs: the point's id and this suffix."""
@@ -130,9 +130,6 @@ def process_candidates(
     """
     from planner.collision import subset_candidates
 
-    opts: ProcessOptions = task.options.process
-    timing = task.options.transfer.timing
-    axis_tool = task.options.tool.approach_axis
     out_c: list[PointCandidates] = []
     out_l: list[CandidateLines] = []
     bad: list[tuple[int, str]] = []
@@ -146,29 +143,16 @@ def process_candidates(
         ta: list[float] = []
         tr: list[float] = []
         keep: list[int] = []
-        why = "the straight line cannot be followed (singular, joint limits or off the line)"
+        why = _NOT_FOLLOWED
         for i in range(c.n):
-            line = follow_line(robot, c.q[i], standoff_m, axis_tool)
-            if line is None:
-                continue
-            if collision is not None:
-                (at_standoff,) = collision.collisions(line.q_standoff, None)
-                on_line = collision.collisions(line.waypoints, k)
-                if at_standoff or any(on_line):
-                    hit = at_standoff or next(b for b in on_line if b)
-                    why = "collides on its straight line: " + ", ".join(
-                        f"{a}/{b} at {d * 1e3:.1f} mm" for a, b, d in hit[:3]
-                    )
-                    continue
-            a = straight_duration(robot, line.path, timing, opts.approach_speed_m_s)
-            r = straight_duration(robot, line.path.reversed(), timing, opts.retract_speed_m_s)
-            if not (math.isfinite(a) and math.isfinite(r)):
-                why = "its straight moves cannot be timed within the limits"
+            got = candidate_line(task, robot, k, c.q[i], collision, standoff_m)
+            if isinstance(got, str):
+                why = got if got != _NOT_FOLLOWED else why
                 continue
             keep.append(i)
-            paths.append(line.path)
-            ta.append(a)
-            tr.append(r)
+            paths.append(got[0])
+            ta.append(got[1])
+            tr.append(got[2])
         if not keep:
             bad.append((k, f"in all {c.n} configuration(s): {why}"))
             out_c.append(c)
@@ -178,14 +162,74 @@ def process_candidates(
         out_c.append(c if len(keep) == c.n else subset_candidates(c, idx))
         out_l.append(CandidateLines(tuple(paths), np.asarray(ta), np.asarray(tr)))
     if bad:
-        listing = "; ".join(f"{task.points[k].id!r} (index {k}) {why}" for k, why in bad)
-        k0 = bad[0][0]
-        raise IKError(
-            f"{len(bad)} of {task.n_points} task points cannot be approached along their axis "
-            f"from a {standoff_m * 1e3:g} mm standoff (options.process.standoff_m): "
-            f"{listing}"[:2000],
-            field=f"points[{k0}].position",
-            index=k0,
-            value=[task.points[k].id for k, _ in bad],
-        )
+        raise line_error(task, bad, standoff_m)
     return out_c, out_l
+
+
+_NOT_FOLLOWED = "the straight line cannot be followed (singular, joint limits or off the line)"
+
+
+def candidate_line(
+    task: Task,
+    robot: Robot,
+    k: int,
+    q: FloatArray,
+    collision: TaskCollision | None,
+    standoff_m: float,
+) -> tuple[HermitePath, float, float] | str:
+    """The straight moves of axis point ``k`` from its configuration ``q`` (n_dof,) rad: the
+    approach path (standoff to point) and the approach and retract times, s; or why there are
+    none (the line cannot be followed, collides, or cannot be timed)."""
+    opts: ProcessOptions = task.options.process
+    timing = task.options.transfer.timing
+    line = follow_line(robot, q, standoff_m, task.options.tool.approach_axis)
+    if line is None:
+        return _NOT_FOLLOWED
+    if collision is not None:
+        (at_standoff,) = collision.collisions(line.q_standoff, None)
+        on_line = collision.collisions(line.waypoints, k)
+        if at_standoff or any(on_line):
+            hit = at_standoff or next(b for b in on_line if b)
+            return "collides on its straight line: " + ", ".join(
+                f"{a}/{b} at {d * 1e3:.1f} mm" for a, b, d in hit[:3]
+            )
+    a = straight_duration(robot, line.path, timing, opts.approach_speed_m_s)
+    r = straight_duration(robot, line.path.reversed(), timing, opts.retract_speed_m_s)
+    if not (math.isfinite(a) and math.isfinite(r)):
+        return "its straight moves cannot be timed within the limits"
+    return line.path, a, r
+
+
+def line_error(task: Task, bad: Sequence[tuple[int, str]], standoff_m: float) -> IKError:
+    """The error of the axis points ``bad`` (index, why) that no configuration approaches along
+    their axis (``field`` the first one's ``points[k].position``, ``value`` their ids)."""
+    listing = "; ".join(f"{task.points[k].id!r} (index {k}) {why}" for k, why in bad)
+    k0 = bad[0][0]
+    return IKError(
+        f"{len(bad)} of {task.n_points} task points cannot be approached along their axis "
+        f"from a {standoff_m * 1e3:g} mm standoff (options.process.standoff_m): "
+        f"{listing}"[:2000],
+        field=f"points[{k0}].position",
+        index=k0,
+        value=[task.points[k].id for k, _ in bad],
+    )
+
+
+def line_failure(
+    task: Task,
+    robot: Robot,
+    k: int,
+    q: FloatArray,
+    collision: TaskCollision | None,
+    standoff_m: float,
+) -> str | None:
+    """None when one of axis point ``k``'s configurations ``q`` (c, n_dof) rad makes its
+    straight moves (:func:`candidate_line`; they are tried in order until one does); else why
+    none does, in :func:`process_candidates`' words."""
+    why = _NOT_FOLLOWED
+    for qi in q:
+        got = candidate_line(task, robot, k, qi, collision, standoff_m)
+        if not isinstance(got, str):
+            return None
+        why = got if got != _NOT_FOLLOWED else why
+    return why

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+import planner
 from planner import plan
 from planner.examples import cell_panel_task, example_task
 from planner.exceptions import IKError, TaskError
@@ -277,17 +278,21 @@ def test_position_only_points_get_no_straight_moves() -> None:
     assert with_opt.order == base.order
 
 
-def test_unfollowable_lines_refuse_the_point() -> None:
+@pytest.mark.parametrize("how", ["plan", "check_task"])
+def test_unfollowable_lines_refuse_the_point(how: str) -> None:
     """A standoff no candidate can back out to (0.5 m: beyond the arm's reach for the holes)
-    is refused with one IKError naming every point, the first one's field and the option."""
+    is refused with one IKError naming every point, the first one's field and the option;
+    the up-front check (what the service runs at submission) raises the same error."""
     doc = _small_cell(2, standoff_m=0.5)
     with pytest.raises(IKError) as e:
-        plan(doc)
+        plan(doc) if how == "plan" else planner.check_task(doc, budget_s=60.0)
     ids = [p["id"] for p in doc["points"]]
     assert e.value.field == "points[0].position" and e.value.index == 0
     assert sorted(e.value.value) == sorted(ids)
     assert "options.process.standoff_m" in e.value.message
     assert all(repr(i) in e.value.message for i in ids)
+    if how == "check_task":  # a standoff the lines can reach passes the same check
+        planner.check_task(_small_cell(2), budget_s=60.0)
 
 
 # ---- joined motions --------------------------------------------------------------------------
