@@ -40,6 +40,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any, Protocol
 
 import numpy as np
@@ -226,81 +227,41 @@ def select_configurations(
     if not isinstance(cost, np.ndarray):
         return _select_blocks(cost, layers, closed)
     flat = np.concatenate(layers).astype(np.int64)
+    counts = np.array([len(g) for g in layers], dtype=np.int64)
     offsets = np.zeros(len(layers) + 1, dtype=np.int64)
-    offsets[1:] = np.cumsum([len(g) for g in layers])
-    out = np.empty(len(layers), dtype=np.int64)
-    best = _dp_kernel()(np.ascontiguousarray(cost, dtype=np.float64), flat, offsets, closed, out)
-    return out, float(best)
+    offsets[1:] = np.cumsum(counts)
+    kernels = _dp_kernels()
+    blocks, boff = kernels.gather(np.ascontiguousarray(cost, dtype=np.float64), flat, offsets,
+                                  closed)  # fmt: skip
+    idx = np.empty(len(layers), dtype=np.int64)
+    best = kernels.dp(blocks, boff, counts, closed, idx)
+    return flat[offsets[:-1] + idx], float(best)
 
 
-def _dp_layers(
-    cost: FloatArray, flat: IntArray, offsets: IntArray, closed: bool, out: IntArray
-) -> float:
-    """The layered shortest path (numba): ``out`` gets the chosen node of every layer; returns
-    the time. Closed: one DP per candidate of the first layer, closed by the return leg."""
+def _gather_blocks(
+    cost: FloatArray, flat: IntArray, offsets: IntArray, closed: bool
+) -> tuple[FloatArray, IntArray]:
+    """The blocks of consecutive layers of a dense (N, N) ``cost`` (numba), laid out as
+    :func:`_dp_blocks` reads them: layer ``t`` holds the nodes ``flat[offsets[t]:offsets[t+1]]``;
+    returns the blocks and their offsets."""
     m = offsets.size - 1
-    k0 = offsets[1] - offsets[0]
-    kmax = 0
-    for t in range(m):
-        kmax = max(kmax, offsets[t + 1] - offsets[t])
-    starts = k0 if closed else 1
-    back = np.zeros((m, kmax), dtype=np.int64)
-    best_total = np.inf
-    best_s = 0
-    best_back = np.zeros((m, kmax), dtype=np.int64)
-    best_last = 0
-    d = np.empty(kmax)
-    nd = np.empty(kmax)
-    for s in range(starts):
-        k_prev = k0
-        for i in range(k0):
-            d[i] = np.inf
-        if closed:
-            d[s] = 0.0
-        else:
-            for i in range(k0):
-                d[i] = 0.0
-        for t in range(1, m):
-            a0 = offsets[t - 1]
-            b0 = offsets[t]
-            kt = offsets[t + 1] - b0
-            for v in range(kt):
-                nd[v] = np.inf
-                back[t, v] = 0
-            for u in range(k_prev):  # row by row: cost[u, :] is read along its row
-                du = d[u]
-                if du == np.inf:
-                    continue
-                row = cost[flat[a0 + u]]
-                for v in range(kt):
-                    c = du + row[flat[b0 + v]]
-                    if c < nd[v]:
-                        nd[v] = c
-                        back[t, v] = u
-            for v in range(kt):
-                d[v] = nd[v]
-            k_prev = kt
-        a0 = offsets[m - 1]
-        last = 0
-        tot = np.inf
-        for v in range(k_prev):
-            c = d[v]
-            if closed:
-                c += cost[flat[a0 + v], flat[s]]
-            if c < tot:
-                tot = c
-                last = v
-        if tot < best_total:
-            best_total = tot
-            best_s = s
-            best_last = last
-            best_back[:, :] = back
-    idx = best_last
-    for t in range(m - 1, 0, -1):
-        out[t] = flat[offsets[t] + idx]
-        idx = best_back[t, idx]
-    out[0] = flat[best_s] if closed else flat[idx]
-    return best_total
+    last = m if closed else m - 1  # block t: layer t-1 -> layer t (t = m: m-1 -> 0)
+    boff = np.zeros(m + 1, dtype=np.int64)
+    total = 0
+    for t in range(1, last + 1):
+        src, dst = t - 1, t % m
+        boff[t] = total
+        total += (offsets[src + 1] - offsets[src]) * (offsets[dst + 1] - offsets[dst])
+    blocks = np.empty(total, dtype=np.float64)
+    for t in range(1, last + 1):
+        src, dst = t - 1, t % m
+        k = boff[t]
+        for u in range(offsets[src], offsets[src + 1]):
+            row = cost[flat[u]]
+            for v in range(offsets[dst], offsets[dst + 1]):
+                blocks[k] = row[flat[v]]
+                k += 1
+    return blocks, boff
 
 
 def _select_blocks(
@@ -324,18 +285,8 @@ def _select_blocks(
     return out, float(best)
 
 
-_DP: Any = None
 _DP_BLOCKS: Any = None
-
-
-def _dp_kernel() -> Any:
-    """The compiled :func:`_dp_layers` (numba, cached on disk; compiled on first use)."""
-    global _DP
-    if _DP is None:
-        import numba
-
-        _DP = numba.njit(cache=True)(_dp_layers)
-    return _DP
+_DP_GATHER: Any = None
 
 
 def _dp_blocks(
@@ -419,6 +370,16 @@ def _dp_blocks_kernel() -> Any:
 
         _DP_BLOCKS = numba.njit(cache=True, nogil=True)(_dp_blocks)
     return _DP_BLOCKS
+
+
+def _dp_kernels() -> SimpleNamespace:
+    """The compiled block DP and :func:`_gather_blocks` (a dense matrix's blocks)."""
+    global _DP_GATHER
+    if _DP_GATHER is None:
+        import numba
+
+        _DP_GATHER = numba.njit(cache=True, nogil=True)(_gather_blocks)
+    return SimpleNamespace(dp=_dp_blocks_kernel(), gather=_DP_GATHER)
 
 
 def exhaustive_gtsp(
