@@ -218,26 +218,103 @@ def join_legs(
     collision: TaskCollision | None,
     ends: Sequence[tuple[int | None, int | None, float | None]],
     first: int,
+    evaluations: int = 0,
 ) -> tuple[Leg, ...] | None:
     """The rest-to-rest ``legs`` of one motion (a retract, a transfer, an approach: at least
     one straight) joined into one (:mod:`planner.timing.joined`), or ``None`` when that is not
     faster, fails the limits or, with ``collision``, a part does not keep the margin.
     ``ends[k]`` are leg k's end points' task indices and contact radius (see
     :meth:`planner.collision.TaskCollision.verify_leg`); ``first`` is the index of the
-    motion's first leg in the plan's legs (``Leg.joined``)."""
+    motion's first leg in the plan's legs (``Leg.joined``).
+
+    The transfer's ends are turned onto the straight moves at each of :data:`JOIN_STRETCHES`;
+    with ``evaluations`` > 0 its via-point offsets are then searched (Nelder-Mead from the
+    rest-to-rest solution, on the search grid) for the joined time. The faster of the two that
+    is verified (limits, clearance) is kept."""
     timing = opts.transfer.timing
     if any(leg.duration_s == 0.0 for leg in legs):  # a zero-length part: nothing to join
         return None
     stops = float(sum(leg.duration_s for leg in legs))
     speeds = _speeds(legs)
-    best, best_t = None, stops
+    best, best_t, stretch_best, coarse_best = None, stops, 1.0, math.inf
+    coarse = dataclasses.replace(timing, n_intervals=opts.transfer.search_intervals)
     for stretch in JOIN_STRETCHES:
         jp = _joined_path(legs, stretch)
         t = joined_duration(robot, jp, timing, speeds)
         if t < best_t:
             best, best_t = jp, t
-    if best is None:
+        if evaluations > 0:  # the search starts from the stretch the search grid likes best
+            tc = joined_duration(robot, jp, coarse, speeds)
+            if tc < coarse_best:
+                stretch_best, coarse_best = stretch, tc
+    tries = [] if best is None else [best]
+    if evaluations > 0 and math.isfinite(coarse_best):
+        searched = _searched_join(robot, legs, coarse, speeds, stretch_best, evaluations)
+        if searched is not None:
+            t = joined_duration(robot, searched, timing, speeds)
+            if t < best_t:
+                tries.insert(0, searched)
+    for jp in tries:
+        got = _verified_join(robot, legs, jp, opts, collision, ends, first, stops)
+        if got is not None:
+            return got
+    return None
+
+
+def _searched_join(
+    robot: Robot,
+    legs: Sequence[Leg],
+    coarse: TimingParams,
+    speeds: Sequence[float | None],
+    stretch: float,
+    evaluations: int,
+) -> Any:
+    """The joined path whose transfer's via-point offsets minimise the joined time on the
+    ``coarse`` grid (Nelder-Mead, ``evaluations`` path evaluations, deterministic), or
+    ``None`` when the search finds nothing faster than its start."""
+    from scipy.optimize import minimize
+
+    k = next((i for i, leg in enumerate(legs) if not leg.straight), None)
+    if k is None:
         return None
+    leg = legs[k]
+    x0 = np.asarray(leg.params, dtype=float)
+    n_off = leg.n_via * len(leg.q_from)
+
+    def joined(y: FloatArray) -> Any:
+        x = x0.copy()
+        x[:n_off] = y
+        trial = list(legs)
+        trial[k] = dataclasses.replace(leg, params=_vec(x))
+        return _joined_path(trial, stretch)
+
+    def cost(y: FloatArray) -> float:
+        return joined_duration(robot, joined(y), coarse, speeds)
+
+    start = cost(x0[:n_off])
+    res = minimize(cost, x0[:n_off], method="Nelder-Mead",
+                   options={"maxfev": evaluations, "adaptive": True, "xatol": 1e-4,
+                            "fatol": 1e-5})  # fmt: skip
+    if not float(res.fun) < start:
+        return None
+    return joined(np.asarray(res.x, dtype=float))
+
+
+def _verified_join(
+    robot: Robot,
+    legs: Sequence[Leg],
+    best: Any,
+    opts: PlanOptions,
+    collision: TaskCollision | None,
+    ends: Sequence[tuple[int | None, int | None, float | None]],
+    first: int,
+    stops: float,
+) -> tuple[Leg, ...] | None:
+    """The legs of the joined path ``best``, re-timed with toppra and verified (limits and,
+    with ``collision``, clearance), or ``None`` when it is not faster than ``stops`` (s) or
+    fails a check."""
+    timing = opts.transfer.timing
+    speeds = _speeds(legs)
     # The parts as stored (their params) rebuild the very path timed here (leg_trajectory).
     parts = [
         dataclasses.replace(leg, params=_vec(piece.to_vector()), joined=first, reversed_from=None)

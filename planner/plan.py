@@ -701,6 +701,7 @@ def _legs(
         )
     ids = [standoff_of(point_ids[v]) if proc.has_line(v) else point_ids[v] for v in range(nodes.n)]
     radius = proc.standoff_m + LINE_TOLERANCE_M
+    evaluations = opts.process.join_budget(len(legs_ij))
     out: list[Leg] = []
     for i, j in legs_ij:
         pi, pj = proc.paths[i], proc.paths[j]
@@ -739,7 +740,7 @@ def _legs(
             ends.append((None, point_of(j), radius))
         stops.append(sum(leg.duration_s for leg in group))
         if len(group) > 1 and not opts.process.stop_at_standoff:
-            joined = join_legs(robot, group, opts, collision, ends, len(out))
+            joined = join_legs(robot, group, opts, collision, ends, len(out), evaluations)
             if joined is not None:
                 group = list(joined)
         out += group

@@ -58,6 +58,8 @@ _BOUNDS: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
      "max_evaluations", "CYCLETIME_MAX_EVALUATIONS"),
     ("options.transfer.polish_evaluations", ("transfer", "polish_evaluations"),
      "max_evaluations", "CYCLETIME_MAX_EVALUATIONS"),
+    ("options.process.join_evaluations", ("process", "join_evaluations"),
+     "max_evaluations", "CYCLETIME_MAX_EVALUATIONS"),
     ("options.transfer.search_intervals", ("transfer", "search_intervals"),
      "max_intervals", "CYCLETIME_MAX_INTERVALS"),
     ("options.transfer.timing.n_intervals", ("transfer", "timing", "n_intervals"),
@@ -116,6 +118,7 @@ def check_task_limits(task: planner.Task, settings: Settings) -> None:
     values = {
         ("transfer", "max_evaluations"): o.transfer.max_evaluations,
         ("transfer", "search_intervals"): o.transfer.search_intervals,
+        ("process", "join_evaluations"): o.process.join_evaluations,
         ("transfer", "timing", "n_intervals"): o.transfer.timing.n_intervals,
         ("sequencer", "generations"): o.sequencer.generations,
         ("sequencer", "population_size"): o.sequencer.population_size,

@@ -361,6 +361,35 @@ def test_stops_are_never_faster_than_the_joined_plan() -> None:
     assert joined.cycle_time_s <= stops.cycle_time_s + 1e-12
 
 
+def test_join_search_makes_joined_motions_faster(cell_plan) -> None:  # type: ignore[no-untyped-def]
+    """The joined motions' search (options.process.join_evaluations, default 300) gives the
+    same order a cycle no slower than turning the transfer's ends alone (0), faster on some
+    motion; every joined motion stays verified and faster than its stops."""
+    doc, searched = cell_plan
+    plain = plan(_small_cell(join_evaluations=0))
+    assert plain.order == searched.order
+    assert searched.cycle_time_s <= plain.cycle_time_s + 1e-12
+    assert searched.cycle_time_s < plain.cycle_time_s - 1e-4
+    assert searched.verified and plain.verified
+    assert searched.process is not None and plain.process is not None
+    assert searched.process.cycle_with_stops_s == pytest.approx(
+        plain.process.cycle_with_stops_s, abs=1e-12
+    )
+
+
+def test_join_budget_is_shared_out() -> None:
+    """Each motion's evaluations: the option, within the plan's budget, never below the floor."""
+    from planner.options import JOIN_MIN_EVALUATIONS, JOIN_PLAN_EVALUATIONS
+
+    p = ProcessOptions()
+    assert p.join_budget(24) == 300
+    assert p.join_budget(245) == max(JOIN_MIN_EVALUATIONS, JOIN_PLAN_EVALUATIONS // 245)
+    assert p.join_budget(10**6) == JOIN_MIN_EVALUATIONS
+    assert ProcessOptions(join_evaluations=0).join_budget(24) == 0
+    with pytest.raises(TaskError, match="join_evaluations"):
+        ProcessOptions(join_evaluations=-1)
+
+
 def test_export_covers_every_leg_kind(cell_plan) -> None:  # type: ignore[no-untyped-def]
     """The set-point export replays the whole cycle (straight moves and joined parts):
     its length is the plan's cycle (1e-6 s) and it ends at the last leg's configuration."""
