@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -205,6 +205,17 @@ class CollisionWorld:
             self._gbound.collisionRequests[p].security_margin = self.margin
         self._mesh_cols = np.flatnonzero(self._mesh_pair)
         self._exact_cols = np.flatnonzero(~self._mesh_pair)
+        # Self pairs of hulled link meshes: the hulls' distance is refined on the meshes where
+        # it breaks the margin (links that wrap around a joint: their hulls overlap where the
+        # links do not). (column, geometry i, geometry j, exact i, exact j).
+        exact = geometry.exact
+        self._hull_self: list[tuple[int, int, int, Any, Any]] = []
+        if exact:
+            for c, (i, j) in enumerate(pairs):
+                if i < n_robot and j < n_robot and (exact[i] is not None or exact[j] is not None):
+                    gi = exact[i] if exact[i] is not None else objs[i].geometry
+                    gj = exact[j] if exact[j] is not None else objs[j].geometry
+                    self._hull_self.append((c, i, j, gi, gj))
         lever = np.vstack([geometry.lever, np.zeros((len(self.cell), self.robot.dof))])
         self._pair_lever: FloatArray = np.array(
             [lever[i] + lever[j] for i, j in pairs], dtype=float
@@ -248,10 +259,15 @@ class CollisionWorld:
         dist_results, coll_results = gd.distanceResults, gb.collisionResults
         objs = gm.geometryObjects
         band = self.margin + REFINE_BAND_M
+        margin = self.margin
         for k in range(len(qs)):
             if len(exact_cols):
                 pin.computeDistances(model, data, gm, gd, qp[k])
                 out[k, exact_cols] = [dist_results[int(c)].min_distance for c in exact_cols]
+                for col, gi_, gj_, gi, gj in self._hull_self:
+                    if out[k, col] < margin:  # the hulls break the margin: the meshes
+                        mi, mj = gd.oMg[gi_], gd.oMg[gj_]
+                        out[k, col] = max(out[k, col], self._mesh_distance(gi, mi, gj, mj, band))
             if len(mesh_cols):
                 pin.computeCollisions(model, data, gm, gb, qp[k], False)
                 for c in mesh_cols:
@@ -272,6 +288,24 @@ class CollisionWorld:
                             lb = min(lb, self.margin)
                     out[k, c] = lb
         return out
+
+    def _mesh_distance(self, gi: Any, mi: Any, gj: Any, mj: Any, band: float) -> float:
+        """The distance of two meshes (coal geometries at the placements ``mi``, ``mj``): a
+        collision query with the margin first (its lower bound, ~10 µs), the exact distance
+        only when that bound is within ``band`` or they touch."""
+        import coal
+
+        ti = coal.Transform3s(mi.rotation, mi.translation)
+        tj = coal.Transform3s(mj.rotation, mj.translation)
+        req = coal.CollisionRequest()
+        req.security_margin = self.margin
+        res = coal.CollisionResult()
+        coal.collide(gi, ti, gj, tj, req, res)
+        lb = float(res.distance_lower_bound)
+        if not res.isCollision() and lb >= band:
+            return lb
+        d = float(coal.distance(gi, ti, gj, tj, coal.DistanceRequest(), coal.DistanceResult()))
+        return min(d, self.margin) if res.isCollision() else d
 
     def clearance(
         self,

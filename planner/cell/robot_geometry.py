@@ -33,6 +33,7 @@ mesh, naming the link and the file).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import xml.etree.ElementTree as ET
@@ -103,6 +104,11 @@ class RobotGeometry:
         prismatic joint on the chain; 0 off the chain.
     reference_q
         The configuration at which touching pairs were excluded.
+    exact
+        Per geometry, the link mesh itself (coal's BVH of its triangles) where the model holds
+        its convex hull, else ``None``: the self pairs' hull distances are refined on it where
+        they decide (:class:`~planner.cell.clearance.CollisionWorld`), since the hulls of
+        links that wrap around a joint overlap where the links do not.
     """
 
     robot: Robot
@@ -113,6 +119,7 @@ class RobotGeometry:
     unchecked_links: tuple[str, ...]
     lever: FloatArray = field(repr=False)
     reference_q: FloatArray = field(repr=False)
+    exact: tuple[Any, ...] = field(default=(), repr=False)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -177,6 +184,7 @@ def robot_geometry(
     dirs = [Path(d) for d in package_dirs]
     geom = pin.GeometryModel()
     bodies: list[str] = []
+    exact: list[Any] = []  # the link mesh where the model holds its hull
     unchecked: list[str] = []
     for link in root.findall("link"):
         lname = link.attrib.get("name", "")
@@ -203,6 +211,11 @@ def robot_geometry(
             )
             geom.addGeometryObject(obj)
             bodies.append(lname)
+            exact.append(
+                dataclasses.replace(shape, convex=False).geometry()
+                if isinstance(shape, MeshShape) and shape.convex
+                else None
+            )
     if tool_geometry:
         fid = frame_id(model, robot.tool_frame)
         frame = model.frames[fid]
@@ -220,6 +233,7 @@ def robot_geometry(
             )
             geom.addGeometryObject(obj)
             bodies.append(TOOL_BODY)
+            exact.append(None)
     shapes = _shapes_for_radius(geom)
     lever = _lever(robot, geom, shapes)
     q_ref = _reference_q(robot, reference_q)
@@ -277,6 +291,7 @@ def robot_geometry(
         unchecked_links=tuple(unchecked),
         lever=lever,
         reference_q=q_ref,
+        exact=tuple(exact),
     )
 
 

@@ -211,7 +211,7 @@ def test_ur5_self_pairs() -> None:
     folded = world.clearance(
         np.array([[0, -math.pi / 2, 2.9, 0, 0, 0], [0, -math.pi / 2, -2.9, 0, 0, 0]])
     )
-    assert (folded.distance < 0.0).all()
+    assert (folded.distance <= 0.0).all()  # in contact (hull pairs refined on the meshes: 0)
     for k in range(2):
         pair = folded.closest(k)
         assert pair is not None and pair not in geom.excluded_pairs
@@ -259,3 +259,29 @@ def test_builtin_robots_have_collision_geometry(name: str) -> None:
     geom = robot_geometry(load_builtin_robot(name))
     assert geom.has_robot_geometry and "base_link" in geom.bodies
     assert "base_link" not in geom.unchecked_links
+
+
+def test_hull_self_pairs_are_refined_on_the_meshes() -> None:
+    """The UR10 without an SRDF: its forearm and wrist 2 hulls overlap where the links do not
+    (the forearm wraps around the elbow). A self pair of hulled links whose hulls break the
+    margin is measured on the link meshes: there it is the mesh model's distance (1e-6 m),
+    elsewhere the hulls' (a lower bound), and the configurations within the 5 mm margin are as
+    few as the meshes' (2 % of random ones, not the hulls' 29 %)."""
+    robot = load_robot(vendor_urdf("ur_description/urdf/ur10_robot.urdf"))
+    margin = 0.005
+    refined = CollisionWorld(robot_geometry(robot, package_dirs=[_erd_share()]), margin=margin)
+    mesh = CollisionWorld(
+        robot_geometry(robot, package_dirs=[_erd_share()], link_meshes="mesh"), margin=margin
+    )
+    col = refined.pairs.index(("forearm_link", "wrist_2_link"))
+    assert mesh.pairs[col] == ("forearm_link", "wrist_2_link")
+    q = np.random.default_rng(1).uniform(-math.pi, math.pi, (300, 6))
+    d_ref, d_mesh = refined.distances(q)[:, col], mesh.distances(q)[:, col]
+    refined._hull_self.clear()  # the same world without the refinement: the hulls alone
+    d_hull = refined.distances(q)[:, col]
+    broken = d_hull < margin
+    assert broken.mean() > 0.15  # the hulls alone: a quarter of the arm's range
+    assert np.allclose(d_ref[broken], d_mesh[broken], atol=1e-6)
+    assert (d_ref[~broken] == d_hull[~broken]).all()
+    assert (d_ref < margin).mean() <= (d_mesh < margin).mean() + 1e-12
+    assert (d_ref < margin).mean() < 0.06
