@@ -12,8 +12,9 @@ what the later ones need:
   and with optimized transfers (and the fixed-spin plan for configuration-choosing plans); for
   a task with a ``cell`` the line moves are made collision-free the way offline-programming
   tools do it (joint lines between standoffs raised along the axes until clear);
-- ``polish`` (six-axis robots, ``options.transfer.polish_evaluations``): the search of every leg
-  of the order continued from its solution;
+- ``polish`` (six-axis robots, ``options.transfer.polish_evaluations``): the search of the
+  order's legs continued from their solutions (every leg of a short order; a long one shares a
+  budget of ``options.transfer.polish_legs`` legs);
 - ``legs``: every leg of the order re-timed with toppra, verified at a fine step (for a task
   with a ``cell``, its clearance too: :mod:`planner.collision`).
 
@@ -57,6 +58,7 @@ from planner.baselines import (
     RaisedStandoffs,
     build_baselines,
     euclidean_order,
+    nearest_configurations,
     process_s,
 )
 from planner.check import (
@@ -87,6 +89,7 @@ from planner.result import (
     PairFailure,
     PlanResult,
     PointResult,
+    PolishInfo,
     ProcessInfo,
     RobotInfo,
     RoundStats,
@@ -447,26 +450,35 @@ def _node_mask(n: int, nodes: IntArray | None) -> np.ndarray[Any, np.dtype[np.bo
 
 
 def _fixed_sequencer(
-    task: Task, nodes: Nodes, source: MatrixSource
+    task: Task, nodes: Nodes, source: MatrixSource, plan_seq: SequenceResult | None = None
 ) -> Callable[[FloatArray | SparseCost, SequenceResult | None], SequenceResult]:
     """The sequencer of the one-configuration-per-point baseline: the ATSP on the fixed
-    nodes' sub-matrix, its order mapped back to node indices."""
+    nodes' sub-matrix, its order mapped back to node indices.
+
+    ``plan_seq`` (the plan's order) starts its first round warm: the plan's order of the points
+    on the fixed nodes (always a valid order of them: the same clusters, the same constraints),
+    searched with a warm round's settings (:func:`_round_params`); later rounds start from the
+    last, as the plan's do."""
     assert nodes.fixed is not None
     fixed = nodes.fixed
     where = {int(v): k for k, v in enumerate(fixed.tolist())}
     start = where[int(fixed[nodes.cluster_of(nodes.start)])]
     opts = task.options
+    first: list[int] | None = None
+    if plan_seq is not None:  # the fixed node of each cluster is its row of the sub-matrix
+        first = [nodes.cluster_of(v) for v in plan_seq.order]
 
     def sequence(cost: FloatArray | SparseCost, warm: SequenceResult | None) -> SequenceResult:
         sub = np.asarray(cost[np.ix_(fixed, fixed)], dtype=float)
-        params = _round_params(task, warm)
+        params = _round_params(task, warm if warm is not None else plan_seq)
+        initial = first if warm is None else [where[v] for v in warm.order]
         seq = solve_sequence(
             sub,
             start=start,
             closed=task.return_to_start,
             params=params,
             exact_max_n=opts.exact_max_n,
-            initial=None if warm is None else [where[v] for v in warm.order],
+            initial=initial,
             constraints=nodes.constraints,  # over the clusters: the rows of sub
         )
         return dataclasses.replace(seq, order=tuple(int(fixed[i]) for i in seq.order))
@@ -581,7 +593,7 @@ def plan(
     with stage("baselines"):
         fixed_seq = None
         if nodes.gtsp:  # the one-configuration-per-point plan, sequenced the same way
-            fixed = _with_process(nodes, _fixed_sequencer(task, nodes, source))
+            fixed = _with_process(nodes, _fixed_sequencer(task, nodes, source, seq))
             fixed_seq = _rounds(run, task, fixed, rounds=False,
                                 allowed=_node_mask(nodes.n, nodes.fixed))  # fmt: skip
         base = nodes.fixed if nodes.gtsp else None
@@ -597,8 +609,20 @@ def plan(
         )
         raised: dict[tuple[int, int], RaisedLeg] = {}
         forbidden: frozenset[tuple[int, int]] = frozenset()
+        nearest = olp is not None and base is not None  # the OLP tool's configurations
         for _ in range(_BASELINE_DETOURS):
-            euclid = euclidean_order(task, nodes, base, forbidden)
+            if nearest:  # around the point pairs whose legs failed, over the fixed nodes
+                assert base is not None
+                on_base = frozenset(
+                    (int(base[nodes.cluster_of(i)]), int(base[nodes.cluster_of(j)]))
+                    for i, j in forbidden
+                )
+                euclid = nearest_configurations(
+                    nodes, euclidean_order(task, nodes, base, on_base), robot.v_lower,
+                    robot.v_upper,
+                )  # fmt: skip
+            else:
+                euclid = euclidean_order(task, nodes, base, forbidden)
             exact = source.matrix()
             missing = [p for p in leg_pairs(euclid.order, closed) if not _known(exact, p)]
             if missing:  # a lazy matrix: the conventional order's legs, exact too (this stage)
@@ -642,9 +666,10 @@ def plan(
     # matrix and the baselines keep the times the sequencer saw, so that every baseline is a
     # function of its own order; the plan's cycle is the sum of its (polished) legs.
     legs_matrix = matrix
+    polish_info: PolishInfo | None = None
     if opts.transfer.polish_budget(robot.dof) > 0:
         with stage("polish"):
-            legs_matrix = _polish(
+            legs_matrix, polish_info = _polish(
                 run, robot, nodes, opts.transfer, matrix, legs_ij, pairs_collision
             )
 
@@ -670,7 +695,8 @@ def plan(
 
     info = None if collision is None else _collision_info(collision, legs)
     result = _result(task, robot, nodes, source, matrix, seq, baselines, legs, timings, info,
-                     _process_info(task, nodes, legs, stops), rounds_detail)  # fmt: skip
+                     _process_info(task, nodes, legs, stops), rounds_detail,
+                     polish_info)  # fmt: skip
     model.finish()
     return result
 
@@ -792,6 +818,13 @@ def _collision_info(collision: TaskCollision, legs: Sequence[Leg]) -> CollisionI
     )
 
 
+def _polish_gain(base: PairOutcome) -> float:
+    """A leg's expected polish gain, for ranking: its time over its straight joint line's (the
+    search has gained least there)."""
+    line = float(base.line_duration_s)
+    return float(base.duration_s) / line if line > 0.0 and math.isfinite(line) else 0.0
+
+
 def _polish(
     run: _Run,
     robot: Robot,
@@ -800,20 +833,32 @@ def _polish(
     matrix: TransferMatrix,
     legs_ij: Sequence[tuple[int, int]],
     collision: MatrixCollision | None = None,
-) -> TransferMatrix:
-    """The ``polish`` stage: the search of every leg of the order continued from its solution
+) -> tuple[TransferMatrix, PolishInfo]:
+    """The ``polish`` stage: the search of the order's legs continued from their solutions
     (:func:`planner.matrix.fill.polish_pair`, ``options.transfer.polish_evaluations``), through the
     same executor and pair store (under the polish rule); a copy of the matrix with those cells
-    faster, for the legs only."""
+    faster, for the legs only, and what it did.
+
+    The plan's budget is :meth:`~planner.timing.transfer.TransferParams.polish_plan`'s: every leg
+    of a short order with ``polish_evaluations``, a long order's legs with an even share of
+    ``polish_legs`` legs' worth, and where that share would fall below ``max_evaluations`` only
+    the legs with the largest expected gain (:func:`_polish_gain`; ties by node pair). Each
+    polished pair is a function of that pair and its budget alone (its content key has the
+    budget), so the result stays a deterministic function of the request."""
     computed = sorted({matrix.source[p][0] for p in legs_ij if p in matrix.source})
     base = {p: matrix.outcomes[p] for p in computed if matrix.outcomes[p].ok}
-    if not base:
-        return matrix
+    count, budget = transfer.polish_plan(robot.dof, len(base))
+    if count < len(base):
+        ranked = sorted(base, key=lambda p: (-_polish_gain(base[p]), p))
+        base = {p: base[p] for p in sorted(ranked[:count])}
+    info = PolishInfo(len(computed), count, 0, budget, 0, 0.0)
+    if not base or budget < 1:
+        return matrix, info
     run.progress.begin()
     polished = fill_transfer_matrix(
         robot,
         nodes.q,
-        transfer,
+        dataclasses.replace(transfer, polish_evaluations=budget),
         pairs=list(base),
         executor=run.executor,
         progress=run.progress,
@@ -824,16 +869,33 @@ def _polish(
     )
     if polished.cancelled:
         raise cf.CancelledError("the plan was cancelled while polishing its legs")
+    spent = sum(
+        max(0, o.evaluations - base[p].evaluations)
+        for p, o in polished.outcomes.items()
+        if p in base
+    )
     better = {
         p: o for p, o in polished.outcomes.items() if o.ok and o.duration_s < base[p].duration_s
     }
     if not better:
-        return matrix
+        info = dataclasses.replace(info, evaluations=spent)
+        logger.info("polish: %d of %d legs searched, none faster", info.polished, info.legs)
+        return matrix, info
     dur = matrix.duration_s.copy()
+    gain = 0.0
+    legs = set(legs_ij)
     for cell, (src, _) in matrix.source.items():
         if src in better:
+            if cell in legs:
+                gain += float(dur[cell]) - better[src].duration_s
             dur[cell] = better[src].duration_s
-    return dataclasses.replace(matrix, outcomes={**matrix.outcomes, **better}, duration_s=dur)
+    info = dataclasses.replace(info, improved=len(better), evaluations=spent, gain_s=gain)
+    logger.info(
+        "polish: %d of %d legs searched (%d evaluations each), %d faster, %.4g s gained",
+        info.polished, info.legs, budget, info.improved, gain,
+    )  # fmt: skip
+    out = dataclasses.replace(matrix, outcomes={**matrix.outcomes, **better}, duration_s=dur)
+    return out, info
 
 
 def _result(
@@ -849,6 +911,7 @@ def _result(
     collision: CollisionInfo | None = None,
     process: ProcessInfo | None = None,
     rounds_detail: Sequence[RoundStats] = (),
+    polish: PolishInfo | None = None,
 ) -> PlanResult:
     """Assemble the result of the stages."""
     ids, q, pos = nodes.ids, nodes.q_point, nodes.positions
@@ -937,6 +1000,7 @@ def _result(
         options=task.options,
         collision=collision,
         process=process,
+        polish=polish,
     )
 
 

@@ -32,6 +32,7 @@ __all__ = [
     "PlanResult",
     "PointIK",
     "PointResult",
+    "PolishInfo",
     "ProcessInfo",
     "RobotInfo",
     "RoundStats",
@@ -386,6 +387,38 @@ class RoundStats(Document):
 
 
 @dataclass(frozen=True, slots=True)
+class PolishInfo(Document):
+    """The ``polish`` stage: which legs of the final order were searched further and what it
+    gained.
+
+    Attributes
+    ----------
+    legs
+        The order's legs with an optimized transfer to continue from.
+    polished
+        How many of them were polished (all, unless ``options.transfer.polish_legs`` legs'
+        worth cannot give each of them ``max_evaluations``: then those with the largest
+        expected gain, the leg's time over its straight joint line's).
+    improved
+        How many of those came out faster.
+    evaluations_per_leg
+        The budget of each (``options.transfer.polish_evaluations`` as resolved, or its even
+        share of ``polish_legs`` legs' worth on a longer order).
+    evaluations
+        The evaluations the polish spent, its coarse phases included.
+    gain_s
+        The legs' time it saved, s.
+    """
+
+    legs: int
+    polished: int
+    improved: int
+    evaluations_per_leg: int
+    evaluations: int
+    gain_s: float
+
+
+@dataclass(frozen=True, slots=True)
 class MatrixStats(Document):
     """How the T_ij fill went.
 
@@ -662,6 +695,9 @@ class PlanResult(Document):
         The process time of the cycle: the sum of the points' dwells, s.
     process
         The process moves (approach and retract along the axes; absent without them).
+    polish
+        The polish of the final legs (absent where there is none: robots of up to three
+        joints, ``polish_evaluations`` 0).
     """
 
     name: str
@@ -689,6 +725,7 @@ class PlanResult(Document):
     collision: CollisionInfo | None = field(default=None, metadata=OMIT_NONE)
     dwell_total_s: float | None = field(default=None, metadata=OMIT_NONE)
     process: ProcessInfo | None = field(default=None, metadata=OMIT_NONE)
+    polish: PolishInfo | None = field(default=None, metadata=OMIT_NONE)
 
     def dwell_of(self, point_id: str) -> float:
         """The process time at a task point, s (``points[k].dwell_s``, else ``dwell_s``);

@@ -58,6 +58,9 @@ _BOUNDS: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
      "max_evaluations", "CYCLETIME_MAX_EVALUATIONS"),
     ("options.transfer.polish_evaluations", ("transfer", "polish_evaluations"),
      "max_evaluations", "CYCLETIME_MAX_EVALUATIONS"),
+    # The plan's polish budget in legs, where given (its default is below any order's work).
+    ("options.transfer.polish_legs", ("transfer", "polish_legs"),
+     "max_points", "CYCLETIME_MAX_POINTS"),
     ("options.transfer.search_intervals", ("transfer", "search_intervals"),
      "max_intervals", "CYCLETIME_MAX_INTERVALS"),
     ("options.transfer.timing.n_intervals", ("transfer", "timing", "n_intervals"),

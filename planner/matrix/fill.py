@@ -350,12 +350,14 @@ def pair_key(
     directions). Without it the key is what it was before cells existed.
 
     Equal keys give equal outcomes (the computation is deterministic), so an outcome stored under
-    its key can be reused across jobs. ``polish_evaluations`` is not part of it (it changes no
+    its key can be reused across jobs. ``polish_legs`` is never part of it (it chooses which legs
+    are polished, not how), nor is ``polish_evaluations`` (it changes no
     pair, only the final legs, which :func:`polish_pair` computes under ``rule`` ``"polish"``,
     keyed by the effective budget: a ``null`` default that changes between versions must not
     reuse legs polished under the old one).
     """
     options = params.as_dict()
+    options.pop("polish_legs", None)  # which legs are polished, never how: no pair's content
     if rule != "polish":
         options.pop("polish_evaluations", None)
     else:

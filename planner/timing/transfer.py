@@ -77,6 +77,10 @@ AUTO_POLISH_FACTOR = 5.0
 """``polish_evaluations`` ``None``: the legs of the final order get this many times
 ``max_evaluations`` more, where the search has more than :data:`AUTO_COARSE_ABOVE` parameters."""
 
+POLISH_LEGS = 48
+"""``polish_legs``' default: a plan polishes up to this many legs' worth (``polish_evaluations``
+each) in all."""
+
 COARSE_BUDGET_FACTOR = 2
 """``coarse-nelder-mead``: evaluations of the coarse phase per evaluation of ``max_evaluations``."""
 COARSE_INTERVAL_DIVISOR = 4
@@ -129,7 +133,19 @@ class TransferParams:
         40-hole panel (seed 0): 1500 more evaluations per leg cut the legs' sum by 0.58 %,
         3000 by 0.66 % (~0.9 s of CPU per leg), 4000 by 0.69 %. Only the n legs of the order
         are polished, never the matrix (on that panel the polish is 21 s of a 65 s plan on 2
-        cores).
+        cores); a long order shares ``polish_legs`` legs' worth (:meth:`polish_plan`).
+    polish_legs
+        The polish budget of a plan, in legs: it spends at most ``polish_legs`` times the
+        polish budget of one leg in all (:meth:`polish_plan`). An order of up to this many legs
+        has every leg polished with the full budget (as before it existed); a longer order
+        splits the budget evenly over its legs, each getting at least the search's own
+        ``max_evaluations``, and where even that is too much only the legs with the largest
+        expected gain are polished (the leg's time over its straight joint line's: the
+        search has gained least there; ties by node pair). Measured on the UR5's 40-hole
+        panel the polish gains about the same on every leg (0.1 to 0.9 ms; no predictor ranked
+        the gains well) and half the evaluations keep ~90 % of the gain, so an even split
+        beats polishing a few legs fully. Each leg's polish is a function of the leg and its
+        budget alone: the plan stays a deterministic function of the request.
     timing
         Final timing and verification settings (its ``n_intervals`` is the final grid).
     """
@@ -142,6 +158,7 @@ class TransferParams:
     tangent_step: float = 1.0
     search_intervals: int = 120
     polish_evaluations: int | None = None
+    polish_legs: int = POLISH_LEGS
     timing: TimingParams = field(default_factory=lambda: TimingParams(n_intervals=480))
 
     def method(self, dof: int) -> str:
@@ -159,6 +176,21 @@ class TransferParams:
         if self._dimension(dof) <= AUTO_COARSE_ABOVE:
             return 0
         return min(100_000, int(AUTO_POLISH_FACTOR * self.max_evaluations))
+
+    def polish_plan(self, dof: int, n_legs: int) -> tuple[int, int]:
+        """How a plan of ``n_legs`` legs on a robot of ``dof`` joints polishes them: (how many
+        legs, evaluations each); see ``polish_legs``."""
+        budget = self.polish_budget(dof)
+        if budget < 1 or n_legs < 1 or self.polish_legs < 1:
+            return 0, 0
+        total = self.polish_legs * budget
+        if n_legs * budget <= total:
+            return n_legs, budget
+        floor = min(budget, self.max_evaluations)
+        each = total // n_legs
+        if each >= floor:
+            return n_legs, each
+        return max(1, total // floor), floor
 
     def _dimension(self, dof: int) -> int:
         return self.n_via * dof + ((self.n_via + 2) * dof if self.free_tangents else 0)
@@ -188,6 +220,9 @@ class TransferParams:
             not isinstance(polish, int) or isinstance(polish, bool) or not 0 <= polish <= 100_000
         ):
             raise bad("polish_evaluations", "must be null or an integer in [0, 100000]")
+        legs = self.polish_legs
+        if not isinstance(legs, int) or isinstance(legs, bool) or not 0 <= legs <= 100_000:
+            raise bad("polish_legs", "must be an integer in [0, 100000]")
         if not isinstance(self.timing, TimingParams):
             raise bad("timing", "must be a TimingParams")
 

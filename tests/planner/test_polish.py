@@ -1,0 +1,128 @@
+"""The ``polish`` stage in proportion: every leg of a short order, the legs with the largest
+expected gain of a long one (``options.transfer.polish_legs``), reported in ``result.polish``."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from planner import PlanResult, TransferParams, plan
+from planner.examples import oriented_panel_task
+from planner.exceptions import TransferError
+from planner.kinematics.robot import load_builtin_robot
+from planner.matrix.fill import pair_key
+from planner.result import PolishInfo
+from planner.timing.transfer import POLISH_LEGS
+
+
+def test_polish_plan_polishes_short_orders_whole_and_shares_a_long_ones_budget() -> None:
+    p = TransferParams()  # 600 evaluations, 3000 per polished leg on six joints
+    assert p.polish_plan(6, 0) == (0, 0)
+    assert p.polish_plan(6, 40) == (40, 3000)
+    assert p.polish_plan(6, POLISH_LEGS) == (POLISH_LEGS, 3000)
+    assert p.polish_plan(6, 121) == (121, POLISH_LEGS * 3000 // 121)
+    assert p.polish_plan(6, 1000) == (POLISH_LEGS * 3000 // 600, 600)  # the best legs only
+    assert p.polish_plan(3, 40) == (0, 0)  # no polish below four joints
+    assert TransferParams(polish_legs=0).polish_plan(6, 10) == (0, 0)
+    assert TransferParams(polish_legs=1000).polish_plan(6, 500) == (500, 3000)
+    cheap = TransferParams(max_evaluations=40, polish_evaluations=100, polish_legs=2)
+    assert cheap.polish_plan(6, 4) == (4, 50)
+    assert replace(cheap, polish_evaluations=70).polish_plan(6, 4) == (3, 40)
+    for n in (1, 7, 48, 49, 121, 245, 1000, 5000):
+        legs, each = p.polish_plan(6, n)
+        assert legs <= n and legs * each <= POLISH_LEGS * 3000
+
+
+@pytest.mark.parametrize("bad", [-1, 100_001, 1.5, True, "7", None])
+def test_polish_legs_is_checked(bad: Any) -> None:
+    with pytest.raises(TransferError) as info:
+        TransferParams(polish_legs=bad)
+    assert info.value.field == "polish_legs"
+
+
+def test_polish_legs_is_no_part_of_a_pair_key() -> None:
+    """Which legs are polished changes no pair: stored pairs and polished legs are reused."""
+    ur5 = load_builtin_robot("ur5")
+    qa, qb = np.zeros(6), np.full(6, 0.3)
+    for rule in ("pair", "polish"):
+        kw = {} if rule == "pair" else {"rule": "polish"}
+        assert pair_key(ur5, qa, qb, TransferParams(), **kw) == pair_key(
+            ur5, qa, qb, TransferParams(polish_legs=2), **kw
+        )
+
+
+def _doc(polish_legs: int | None) -> dict[str, Any]:
+    doc = oriented_panel_task(4, seed=2)
+    doc["options"]["transfer"] = {"max_evaluations": 40, "polish_evaluations": 40}
+    if polish_legs is not None:
+        doc["options"]["transfer"]["polish_legs"] = polish_legs
+    return doc
+
+
+@pytest.fixture(scope="module")
+def polished() -> dict[str, PlanResult]:
+    return {str(k): plan(_doc(k)) for k in (None, 2, 0)}
+
+
+def test_a_short_order_polishes_every_leg(polished: dict[str, PlanResult]) -> None:
+    r = polished["None"]
+    info = r.polish
+    assert isinstance(info, PolishInfo)
+    assert info.legs == len(r.legs) and info.polished == info.legs
+    assert info.evaluations_per_leg == 40
+    assert 0 < info.evaluations <= info.polished * 40 * 3  # the coarse phase on top
+    assert 0 <= info.improved <= info.polished
+    assert info.gain_s >= 0.0
+    unpolished = polished["0"]
+    assert unpolished.polish is not None and unpolished.polish.polished == 0
+    assert unpolished.polish.legs == info.legs
+    assert unpolished.polish.gain_s == 0.0 and unpolished.polish.evaluations == 0
+    assert r.order == unpolished.order
+    assert r.cycle_time_s == pytest.approx(unpolished.cycle_time_s - info.gain_s, abs=1e-9)
+
+
+def test_a_limited_polish_searches_the_legs_with_the_largest_expected_gain(
+    polished: dict[str, PlanResult],
+) -> None:
+    full, some, none = polished["None"], polished["2"], polished["0"]
+    info = some.polish
+    assert info is not None and info.polished == 2 and info.legs == full.polish.legs  # type: ignore[union-attr]
+    assert some.order == full.order
+    # A polished leg is the same as under the full polish; the others keep their search.
+    changed = [
+        k for k, (a, b) in enumerate(zip(some.legs, none.legs, strict=True))
+        if a.duration_s != b.duration_s
+    ]  # fmt: skip
+    assert len(changed) == info.improved <= 2
+    for k in changed:
+        assert some.legs[k].duration_s == full.legs[k].duration_s
+
+    # Two legs' worth cannot give four legs the search's own 40 evaluations: the two chosen
+    # are those slowest against their straight joint lines.
+    def gain(leg: Any) -> float:
+        return float(leg.duration_s / leg.line_duration_s)
+
+    top = sorted(range(len(none.legs)), key=lambda k: -gain(none.legs[k]))[:2]
+    assert set(changed) <= set(top)
+    assert some.cycle_time_s <= none.cycle_time_s
+    assert some.cycle_time_s >= full.cycle_time_s - 1e-12 or info.improved == 0
+
+
+def test_the_polish_info_round_trips(polished: dict[str, PlanResult]) -> None:
+    r = polished["2"]
+    doc = r.as_dict()
+    assert doc["polish"]["polished"] == 2
+    assert PlanResult.from_dict(doc).polish == r.polish
+    again = plan(_doc(2))
+    assert again.polish == replace(r.polish)  # deterministic
+    assert again.cycle_time_s == r.cycle_time_s
+
+
+def test_plans_without_a_polish_report_none() -> None:
+    doc = oriented_panel_task(3, seed=1)
+    doc["options"]["transfer"] = {"max_evaluations": 40, "polish_evaluations": 0}
+    r = plan(doc)
+    assert r.polish is None and "polish" not in r.as_dict()
