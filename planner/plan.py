@@ -301,6 +301,25 @@ def _known(matrix: TransferMatrix, p: tuple[int, int]) -> bool:
     return not math.isnan(matrix.duration_s[p])
 
 
+def _exact_pairs(source: MatrixSource) -> set[tuple[int, int]]:
+    """The pairs a lazy matrix holds exact so far (none for a full one: it has them all)."""
+    return set(source.outcomes) if isinstance(source, LazyMatrix) else set()
+
+
+_BASELINE_ROUNDS = 12
+"""Most sequence-and-confirm rounds of the fixed-spin baseline (its own; the plan's are
+``options.matrix.max_rounds``)."""
+
+
+def _baseline_task(task: Task) -> Task:
+    """``task`` with the fixed-spin baseline's rounds (:data:`_BASELINE_ROUNDS` at most)."""
+    m = task.options.matrix
+    if m.max_rounds <= _BASELINE_ROUNDS:
+        return task
+    matrix = dataclasses.replace(m, max_rounds=_BASELINE_ROUNDS)
+    return dataclasses.replace(task, options=dataclasses.replace(task.options, matrix=matrix))
+
+
 @dataclass(eq=False)
 class _Run:
     """What every ``matrix`` step of a plan shares: the source, stages, progress, executor."""
@@ -450,7 +469,11 @@ def _node_mask(n: int, nodes: IntArray | None) -> np.ndarray[Any, np.dtype[np.bo
 
 
 def _fixed_sequencer(
-    task: Task, nodes: Nodes, source: MatrixSource, plan_seq: SequenceResult | None = None
+    task: Task,
+    nodes: Nodes,
+    source: MatrixSource,
+    plan_seq: SequenceResult | None = None,
+    costs: list[float] | None = None,
 ) -> Callable[[FloatArray | SparseCost, SequenceResult | None], SequenceResult]:
     """The sequencer of the one-configuration-per-point baseline: the ATSP on the fixed
     nodes' sub-matrix, its order mapped back to node indices.
@@ -458,7 +481,7 @@ def _fixed_sequencer(
     ``plan_seq`` (the plan's order) starts its first round warm: the plan's order of the points
     on the fixed nodes (always a valid order of them: the same clusters, the same constraints),
     searched with a warm round's settings (:func:`_round_params`); later rounds start from the
-    last, as the plan's do."""
+    last, as the plan's do. ``costs`` collects each sequencing's cost, s."""
     assert nodes.fixed is not None
     fixed = nodes.fixed
     where = {int(v): k for k, v in enumerate(fixed.tolist())}
@@ -481,6 +504,8 @@ def _fixed_sequencer(
             initial=initial,
             constraints=nodes.constraints,  # over the clusters: the rows of sub
         )
+        if costs is not None:
+            costs.append(seq.cost_s)
         return dataclasses.replace(seq, order=tuple(int(fixed[i]) for i in seq.order))
 
     return sequence
@@ -592,10 +617,22 @@ def plan(
     # The baselines compare against the plan's own legs' sum: the matrix times of its order.
     with stage("baselines"):
         fixed_seq = None
+        t0, known0 = time.perf_counter(), _exact_pairs(source)
         if nodes.gtsp:  # the one-configuration-per-point plan, sequenced the same way
-            fixed = _with_process(nodes, _fixed_sequencer(task, nodes, source, seq))
-            fixed_seq = _rounds(run, task, fixed, rounds=False,
+            calls: list[float] = []
+            fixed = _with_process(nodes, _fixed_sequencer(task, nodes, source, seq, calls))
+            fixed_seq = _rounds(run, _baseline_task(task), fixed, rounds=False,
                                 allowed=_node_mask(nodes.n, nodes.fixed))  # fmt: skip
+            fixed_legs = leg_pairs(fixed_seq.order, closed)
+            rev = robot.is_time_reversible
+            logger.info(
+                "baselines: the fixed-spin plan in %d sequencings, %d new exact pairs (%d of "
+                "its %d legs were exact in the plan's matrix), cost by round %s s (%.1f s)",
+                len(calls), len(_exact_pairs(source) - known0),
+                sum(1 for i, j in fixed_legs if (i, j) in known0 or (rev and (j, i) in known0)),
+                len(fixed_legs), ", ".join(f"{c:.4f}" for c in calls), time.perf_counter() - t0,
+            )  # fmt: skip
+        known1, t1 = _exact_pairs(source), time.perf_counter()
         base = nodes.fixed if nodes.gtsp else None
         # The shortest tool path's order, around the transfers that failed: a leg that cannot
         # be timed (line or transfer) is forbidden and the order solved again, so that the
@@ -645,6 +682,11 @@ def plan(
             if not failed or failed <= forbidden:
                 break
             forbidden |= failed
+        logger.info(
+            "baselines: the tool-path order, %d new exact pairs for its %d legs (%.1f s)",
+            len(_exact_pairs(source) - known1), len(leg_pairs(euclid.order, closed)),
+            time.perf_counter() - t1,
+        )  # fmt: skip
         if failed:
             ids = [nodes.point_id(v) for v in range(nodes.n)]
             logger.warning(
