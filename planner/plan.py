@@ -68,7 +68,7 @@ from planner.check import (
 from planner.exceptions import TransferError
 from planner.legs import build_leg, build_straight_leg, join_legs
 from planner.matrix.fill import fill_transfer_matrix, lexicographic_ranks
-from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
+from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs, velocity_bound
 from planner.matrix.sparse import (
     DENSE_MAX_NODES,
     ClusterMask,
@@ -306,9 +306,11 @@ def _exact_pairs(source: MatrixSource) -> set[tuple[int, int]]:
     return set(source.outcomes) if isinstance(source, LazyMatrix) else set()
 
 
-_BASELINE_ROUNDS = 12
+_BASELINE_ROUNDS = 3
 """Most sequence-and-confirm rounds of the fixed-spin baseline (its own; the plan's are
-``options.matrix.max_rounds``)."""
+``options.matrix.max_rounds``): on estimates, on its legs made exact, and once on the candidates
+around them; its own legs are then made exact (:func:`_rounds`). On the UR5's 40-hole panel its
+later rounds confirmed 57 more pairs and left its cycle where the third had put it."""
 
 
 def _baseline_task(task: Task) -> Task:
@@ -860,11 +862,14 @@ def _collision_info(collision: TaskCollision, legs: Sequence[Leg]) -> CollisionI
     )
 
 
-def _polish_gain(base: PairOutcome) -> float:
-    """A leg's expected polish gain, for ranking: its time over its straight joint line's (the
-    search has gained least there)."""
-    line = float(base.line_duration_s)
-    return float(base.duration_s) / line if line > 0.0 and math.isfinite(line) else 0.0
+def _polish_gain(robot: Robot, nodes: Nodes, pair: tuple[int, int]) -> float:
+    """A leg's expected polish gain, for ranking: its velocity lower bound, s (the slowest joint
+    at full speed, :func:`planner.matrix.lazy.velocity_bound`: a longer move has more to gain;
+    of the cheap predictors measured, the only one that did not rank the gains backwards on
+    either the 40- or the 120-hole UR5 panel)."""
+    i, j = pair
+    q = nodes.q
+    return float(velocity_bound(q[i : i + 1], q[j : j + 1], robot.v_lower, robot.v_upper)[0, 0])
 
 
 def _polish(
@@ -891,7 +896,7 @@ def _polish(
     base = {p: matrix.outcomes[p] for p in computed if matrix.outcomes[p].ok}
     count, budget = transfer.polish_plan(robot.dof, len(base))
     if count < len(base):
-        ranked = sorted(base, key=lambda p: (-_polish_gain(base[p]), p))
+        ranked = sorted(base, key=lambda p: (-_polish_gain(robot, nodes, p), p))
         base = {p: base[p] for p in sorted(ranked[:count])}
     info = PolishInfo(len(computed), count, 0, budget, 0, 0.0)
     if not base or budget < 1:

@@ -398,7 +398,7 @@ class PolishInfo(Document):
     polished
         How many of them were polished (all, unless ``options.transfer.polish_legs`` legs'
         worth cannot give each of them ``max_evaluations``: then those with the largest
-        expected gain, the leg's time over its straight joint line's).
+        expected gain, the longest moves by their velocity lower bounds).
     improved
         How many of those came out faster.
     evaluations_per_leg

@@ -140,11 +140,11 @@ class TransferParams:
         has every leg polished with the full budget (as before it existed); a longer order
         splits the budget evenly over its legs, each getting at least the search's own
         ``max_evaluations``, and where even that is too much only the legs with the largest
-        expected gain are polished (the leg's time over its straight joint line's: the
-        search has gained least there; ties by node pair). Measured on the UR5's 40-hole
-        panel the polish gains about the same on every leg (0.1 to 0.9 ms; no predictor ranked
-        the gains well) and half the evaluations keep ~90 % of the gain, so an even split
-        beats polishing a few legs fully. Each leg's polish is a function of the leg and its
+        expected gain are polished (the longest moves: the leg's velocity lower bound; ties by
+        node pair). Measured on the UR5's 40- and 120-hole panels the polish gains about the
+        same on every leg (0.02 to 1.1 ms; no cheap predictor ranked the gains well on both)
+        and half the evaluations keep ~90 % of the gain, so an even split beats polishing a
+        few legs fully. Each leg's polish is a function of the leg and its
         budget alone: the plan stays a deterministic function of the request.
     timing
         Final timing and verification settings (its ``n_intervals`` is the final grid).

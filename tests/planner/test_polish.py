@@ -101,9 +101,12 @@ def test_a_limited_polish_searches_the_legs_with_the_largest_expected_gain(
         assert some.legs[k].duration_s == full.legs[k].duration_s
 
     # Two legs' worth cannot give four legs the search's own 40 evaluations: the two chosen
-    # are those slowest against their straight joint lines.
+    # are the longest moves, by their velocity lower bounds.
+    ur5 = load_builtin_robot("ur5")
+
     def gain(leg: Any) -> float:
-        return float(leg.duration_s / leg.line_duration_s)
+        d = np.array(leg.q_to) - np.array(leg.q_from)
+        return float(np.max(np.where(d >= 0, d / ur5.v_upper, d / ur5.v_lower)))
 
     top = sorted(range(len(none.legs)), key=lambda k: -gain(none.legs[k]))[:2]
     assert set(changed) <= set(top)
