@@ -129,3 +129,18 @@ def test_plans_without_a_polish_report_none() -> None:
     doc["options"]["transfer"] = {"max_evaluations": 40, "polish_evaluations": 0}
     r = plan(doc)
     assert r.polish is None and "polish" not in r.as_dict()
+
+
+def test_the_service_bounds_a_given_polish_legs() -> None:
+    from app.core.config import Settings
+    from app.services.limits import LimitError, check_document_limits, check_task_limits
+    from planner import Task
+
+    settings = Settings(max_points=10)
+    doc = _doc(11)
+    with pytest.raises(LimitError) as info:
+        check_document_limits(doc, settings)
+    assert info.value.field == "options.transfer.polish_legs"
+    assert "CYCLETIME_MAX_POINTS" in str(info.value)
+    check_document_limits(_doc(10), settings)
+    check_task_limits(Task.from_dict(_doc(None)), settings)  # the default is not refused
