@@ -13,10 +13,9 @@ With process moves every baseline makes the same straight moves at its nodes (re
 **A task with a cell: the offline-programming baseline.** Without a cell the conventional
 baseline is the joint lines between the nodes, as it always was. With a cell
 (:class:`RaisedStandoffs`) it is made collision-free the way offline-programming (OLP) tools do
-it: the tool-path order, one clear configuration per point (for a plan that chooses them,
-:func:`nearest_configurations`: along the tool-path order, each point's candidate nearest the
-one before in joint distance, as an OLP tool takes the nearest IK branch, among the candidates
-the ``ik`` stage kept clear), the straight approach and retract along the
+it: the tool-path order, one clear configuration per point (the nodes the conventional
+baseline always used: the one-per-point policy's choice, nearest the start, from which the
+``ik`` stage dropped the colliding candidates), the straight approach and retract along the
 axis at the standoff, rest to rest (OLP tools do not blend), and between standoffs a straight
 joint line. When that line breaks the margin, both of its ends' standoffs are raised along
 their axes in steps of :data:`RAISE_STEP_M` (up to :data:`MAX_RAISE_M`; an end whose line
@@ -76,7 +75,6 @@ __all__ = [
     "Standoff",
     "build_baselines",
     "euclidean_order",
-    "nearest_configurations",
     "process_s",
 ]
 
@@ -124,31 +122,6 @@ def euclidean_order(
         constraints=nodes.constraints,
     )
     return dataclasses.replace(seq, order=tuple(int(idx[i]) for i in seq.order))
-
-
-def nearest_configurations(
-    nodes: Nodes, order: SequenceResult, v_lower: FloatArray, v_upper: FloatArray
-) -> SequenceResult:
-    """The configurations an offline-programming tool takes along a tool-path ``order`` (one node
-    per cluster): its first node (the start) as it is, then at every point the candidate nearest
-    the one before in joint distance, the slowest joint's time at full speed
-    (:func:`~planner.matrix.lazy.velocity_bound`: the nearest IK branch and spin; ties to the
-    lower node index). Without clusters the order is its own choice."""
-    if nodes.clusters is None or len(order.order) < 2:
-        return order
-    from planner.matrix.lazy import velocity_bound
-
-    clusters = nodes.clusters
-    by_cluster = np.argsort(clusters, kind="stable")
-    bounds = np.searchsorted(clusters[by_cluster], np.arange(int(clusters.max()) + 2))
-    q = np.asarray(nodes.q, dtype=float)
-    chosen = [int(order.order[0])]
-    for v in order.order[1:]:
-        c = nodes.cluster_of(int(v))
-        cand = by_cluster[bounds[c] : bounds[c + 1]]
-        d = velocity_bound(q[chosen[-1] : chosen[-1] + 1], q[cand], v_lower, v_upper)[0]
-        chosen.append(int(cand[int(np.argmin(d))]))
-    return dataclasses.replace(order, order=tuple(chosen))
 
 
 # --------------------------------------------------------------------------------------------

@@ -58,7 +58,6 @@ from planner.baselines import (
     RaisedStandoffs,
     build_baselines,
     euclidean_order,
-    nearest_configurations,
     process_s,
 )
 from planner.check import (
@@ -648,20 +647,8 @@ def plan(
         )
         raised: dict[tuple[int, int], RaisedLeg] = {}
         forbidden: frozenset[tuple[int, int]] = frozenset()
-        nearest = olp is not None and base is not None  # the OLP tool's configurations
         for _ in range(_BASELINE_DETOURS):
-            if nearest:  # around the point pairs whose legs failed, over the fixed nodes
-                assert base is not None
-                on_base = frozenset(
-                    (int(base[nodes.cluster_of(i)]), int(base[nodes.cluster_of(j)]))
-                    for i, j in forbidden
-                )
-                euclid = nearest_configurations(
-                    nodes, euclidean_order(task, nodes, base, on_base), robot.v_lower,
-                    robot.v_upper,
-                )  # fmt: skip
-            else:
-                euclid = euclidean_order(task, nodes, base, forbidden)
+            euclid = euclidean_order(task, nodes, base, forbidden)
             exact = source.matrix()
             missing = [p for p in leg_pairs(euclid.order, closed) if not _known(exact, p)]
             if missing:  # a lazy matrix: the conventional order's legs, exact too (this stage)
