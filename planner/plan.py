@@ -12,8 +12,9 @@ what the later ones need:
   and with optimized transfers (and the fixed-spin plan for configuration-choosing plans); for
   a task with a ``cell`` the line moves are made collision-free the way offline-programming
   tools do it (joint lines between standoffs raised along the axes until clear);
-- ``polish`` (six-axis robots, ``options.transfer.polish_evaluations``): the search of every leg
-  of the order continued from its solution;
+- ``polish`` (six-axis robots, ``options.transfer.polish_evaluations``): the search of the
+  order's legs continued from their solutions (every leg of a short order; a long one shares a
+  budget of ``options.transfer.polish_legs`` legs);
 - ``legs``: every leg of the order re-timed with toppra, verified at a fine step (for a task
   with a ``cell``, its clearance too: :mod:`planner.collision`).
 
@@ -66,7 +67,7 @@ from planner.check import (
 from planner.exceptions import TransferError
 from planner.legs import build_leg, build_straight_leg, join_legs
 from planner.matrix.fill import fill_transfer_matrix, lexicographic_ranks
-from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs
+from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs, velocity_bound
 from planner.matrix.sparse import (
     DENSE_MAX_NODES,
     ClusterMask,
@@ -87,6 +88,7 @@ from planner.result import (
     PairFailure,
     PlanResult,
     PointResult,
+    PolishInfo,
     ProcessInfo,
     RobotInfo,
     RoundStats,
@@ -298,6 +300,27 @@ def _known(matrix: TransferMatrix, p: tuple[int, int]) -> bool:
     return not math.isnan(matrix.duration_s[p])
 
 
+def _exact_pairs(source: MatrixSource) -> set[tuple[int, int]]:
+    """The pairs a lazy matrix holds exact so far (none for a full one: it has them all)."""
+    return set(source.outcomes) if isinstance(source, LazyMatrix) else set()
+
+
+_BASELINE_ROUNDS = 3
+"""Most sequence-and-confirm rounds of the fixed-spin baseline (its own; the plan's are
+``options.matrix.max_rounds``): on estimates, on its legs made exact, and once on the candidates
+around them; its own legs are then made exact (:func:`_rounds`). On the UR5's 40-hole panel its
+later rounds confirmed 57 more pairs and left its cycle where the third had put it."""
+
+
+def _baseline_task(task: Task) -> Task:
+    """``task`` with the fixed-spin baseline's rounds (:data:`_BASELINE_ROUNDS` at most)."""
+    m = task.options.matrix
+    if m.max_rounds <= _BASELINE_ROUNDS:
+        return task
+    matrix = dataclasses.replace(m, max_rounds=_BASELINE_ROUNDS)
+    return dataclasses.replace(task, options=dataclasses.replace(task.options, matrix=matrix))
+
+
 @dataclass(eq=False)
 class _Run:
     """What every ``matrix`` step of a plan shares: the source, stages, progress, executor."""
@@ -447,28 +470,43 @@ def _node_mask(n: int, nodes: IntArray | None) -> np.ndarray[Any, np.dtype[np.bo
 
 
 def _fixed_sequencer(
-    task: Task, nodes: Nodes, source: MatrixSource
+    task: Task,
+    nodes: Nodes,
+    source: MatrixSource,
+    plan_seq: SequenceResult | None = None,
+    costs: list[float] | None = None,
 ) -> Callable[[FloatArray | SparseCost, SequenceResult | None], SequenceResult]:
     """The sequencer of the one-configuration-per-point baseline: the ATSP on the fixed
-    nodes' sub-matrix, its order mapped back to node indices."""
+    nodes' sub-matrix, its order mapped back to node indices.
+
+    ``plan_seq`` (the plan's order) starts its first round warm: the plan's order of the points
+    on the fixed nodes (always a valid order of them: the same clusters, the same constraints),
+    searched with a warm round's settings (:func:`_round_params`); later rounds start from the
+    last, as the plan's do. ``costs`` collects each sequencing's cost, s."""
     assert nodes.fixed is not None
     fixed = nodes.fixed
     where = {int(v): k for k, v in enumerate(fixed.tolist())}
     start = where[int(fixed[nodes.cluster_of(nodes.start)])]
     opts = task.options
+    first: list[int] | None = None
+    if plan_seq is not None:  # the fixed node of each cluster is its row of the sub-matrix
+        first = [nodes.cluster_of(v) for v in plan_seq.order]
 
     def sequence(cost: FloatArray | SparseCost, warm: SequenceResult | None) -> SequenceResult:
         sub = np.asarray(cost[np.ix_(fixed, fixed)], dtype=float)
-        params = _round_params(task, warm)
+        params = _round_params(task, warm if warm is not None else plan_seq)
+        initial = first if warm is None else [where[v] for v in warm.order]
         seq = solve_sequence(
             sub,
             start=start,
             closed=task.return_to_start,
             params=params,
             exact_max_n=opts.exact_max_n,
-            initial=None if warm is None else [where[v] for v in warm.order],
+            initial=initial,
             constraints=nodes.constraints,  # over the clusters: the rows of sub
         )
+        if costs is not None:
+            costs.append(seq.cost_s)
         return dataclasses.replace(seq, order=tuple(int(fixed[i]) for i in seq.order))
 
     return sequence
@@ -580,10 +618,22 @@ def plan(
     # The baselines compare against the plan's own legs' sum: the matrix times of its order.
     with stage("baselines"):
         fixed_seq = None
+        t0, known0 = time.perf_counter(), _exact_pairs(source)
         if nodes.gtsp:  # the one-configuration-per-point plan, sequenced the same way
-            fixed = _with_process(nodes, _fixed_sequencer(task, nodes, source))
-            fixed_seq = _rounds(run, task, fixed, rounds=False,
+            calls: list[float] = []
+            fixed = _with_process(nodes, _fixed_sequencer(task, nodes, source, seq, calls))
+            fixed_seq = _rounds(run, _baseline_task(task), fixed, rounds=False,
                                 allowed=_node_mask(nodes.n, nodes.fixed))  # fmt: skip
+            fixed_legs = leg_pairs(fixed_seq.order, closed)
+            rev = robot.is_time_reversible
+            logger.info(
+                "baselines: the fixed-spin plan in %d sequencings, %d new exact pairs (%d of "
+                "its %d legs were exact in the plan's matrix), cost by round %s s (%.1f s)",
+                len(calls), len(_exact_pairs(source) - known0),
+                sum(1 for i, j in fixed_legs if (i, j) in known0 or (rev and (j, i) in known0)),
+                len(fixed_legs), ", ".join(f"{c:.4f}" for c in calls), time.perf_counter() - t0,
+            )  # fmt: skip
+        known1, t1 = _exact_pairs(source), time.perf_counter()
         base = nodes.fixed if nodes.gtsp else None
         # The shortest tool path's order, around the transfers that failed: a leg that cannot
         # be timed (line or transfer) is forbidden and the order solved again, so that the
@@ -621,6 +671,11 @@ def plan(
             if not failed or failed <= forbidden:
                 break
             forbidden |= failed
+        logger.info(
+            "baselines: the tool-path order, %d new exact pairs for its %d legs (%.1f s)",
+            len(_exact_pairs(source) - known1), len(leg_pairs(euclid.order, closed)),
+            time.perf_counter() - t1,
+        )  # fmt: skip
         if failed:
             ids = [nodes.point_id(v) for v in range(nodes.n)]
             logger.warning(
@@ -642,9 +697,10 @@ def plan(
     # matrix and the baselines keep the times the sequencer saw, so that every baseline is a
     # function of its own order; the plan's cycle is the sum of its (polished) legs.
     legs_matrix = matrix
+    polish_info: PolishInfo | None = None
     if opts.transfer.polish_budget(robot.dof) > 0:
         with stage("polish"):
-            legs_matrix = _polish(
+            legs_matrix, polish_info = _polish(
                 run, robot, nodes, opts.transfer, matrix, legs_ij, pairs_collision
             )
 
@@ -670,7 +726,8 @@ def plan(
 
     info = None if collision is None else _collision_info(collision, legs)
     result = _result(task, robot, nodes, source, matrix, seq, baselines, legs, timings, info,
-                     _process_info(task, nodes, legs, stops), rounds_detail)  # fmt: skip
+                     _process_info(task, nodes, legs, stops), rounds_detail,
+                     polish_info)  # fmt: skip
     model.finish()
     return result
 
@@ -793,6 +850,16 @@ def _collision_info(collision: TaskCollision, legs: Sequence[Leg]) -> CollisionI
     )
 
 
+def _polish_gain(robot: Robot, nodes: Nodes, pair: tuple[int, int]) -> float:
+    """A leg's expected polish gain, for ranking: its velocity lower bound, s (the slowest joint
+    at full speed, :func:`planner.matrix.lazy.velocity_bound`: a longer move has more to gain;
+    of the cheap predictors measured, the only one that did not rank the gains backwards on
+    either the 40- or the 120-hole UR5 panel)."""
+    i, j = pair
+    q = nodes.q
+    return float(velocity_bound(q[i : i + 1], q[j : j + 1], robot.v_lower, robot.v_upper)[0, 0])
+
+
 def _polish(
     run: _Run,
     robot: Robot,
@@ -801,20 +868,32 @@ def _polish(
     matrix: TransferMatrix,
     legs_ij: Sequence[tuple[int, int]],
     collision: MatrixCollision | None = None,
-) -> TransferMatrix:
-    """The ``polish`` stage: the search of every leg of the order continued from its solution
+) -> tuple[TransferMatrix, PolishInfo]:
+    """The ``polish`` stage: the search of the order's legs continued from their solutions
     (:func:`planner.matrix.fill.polish_pair`, ``options.transfer.polish_evaluations``), through the
     same executor and pair store (under the polish rule); a copy of the matrix with those cells
-    faster, for the legs only."""
+    faster, for the legs only, and what it did.
+
+    The plan's budget is :meth:`~planner.timing.transfer.TransferParams.polish_plan`'s: every leg
+    of a short order with ``polish_evaluations``, a long order's legs with an even share of
+    ``polish_legs`` legs' worth, and where that share would fall below ``max_evaluations`` only
+    the legs with the largest expected gain (:func:`_polish_gain`; ties by node pair). Each
+    polished pair is a function of that pair and its budget alone (its content key has the
+    budget), so the result stays a deterministic function of the request."""
     computed = sorted({matrix.source[p][0] for p in legs_ij if p in matrix.source})
     base = {p: matrix.outcomes[p] for p in computed if matrix.outcomes[p].ok}
-    if not base:
-        return matrix
+    count, budget = transfer.polish_plan(robot.dof, len(base))
+    if count < len(base):
+        ranked = sorted(base, key=lambda p: (-_polish_gain(robot, nodes, p), p))
+        base = {p: base[p] for p in sorted(ranked[:count])}
+    info = PolishInfo(len(computed), count, 0, budget, 0, 0.0)
+    if not base or budget < 1:
+        return matrix, info
     run.progress.begin()
     polished = fill_transfer_matrix(
         robot,
         nodes.q,
-        transfer,
+        dataclasses.replace(transfer, polish_evaluations=budget),
         pairs=list(base),
         executor=run.executor,
         progress=run.progress,
@@ -825,16 +904,33 @@ def _polish(
     )
     if polished.cancelled:
         raise cf.CancelledError("the plan was cancelled while polishing its legs")
+    spent = sum(
+        max(0, o.evaluations - base[p].evaluations)
+        for p, o in polished.outcomes.items()
+        if p in base
+    )
     better = {
         p: o for p, o in polished.outcomes.items() if o.ok and o.duration_s < base[p].duration_s
     }
     if not better:
-        return matrix
+        info = dataclasses.replace(info, evaluations=spent)
+        logger.info("polish: %d of %d legs searched, none faster", info.polished, info.legs)
+        return matrix, info
     dur = matrix.duration_s.copy()
+    gain = 0.0
+    legs = set(legs_ij)
     for cell, (src, _) in matrix.source.items():
         if src in better:
+            if cell in legs:
+                gain += float(dur[cell]) - better[src].duration_s
             dur[cell] = better[src].duration_s
-    return dataclasses.replace(matrix, outcomes={**matrix.outcomes, **better}, duration_s=dur)
+    info = dataclasses.replace(info, improved=len(better), evaluations=spent, gain_s=gain)
+    logger.info(
+        "polish: %d of %d legs searched (%d evaluations each), %d faster, %.4g s gained",
+        info.polished, info.legs, budget, info.improved, gain,
+    )  # fmt: skip
+    out = dataclasses.replace(matrix, outcomes={**matrix.outcomes, **better}, duration_s=dur)
+    return out, info
 
 
 def _result(
@@ -850,6 +946,7 @@ def _result(
     collision: CollisionInfo | None = None,
     process: ProcessInfo | None = None,
     rounds_detail: Sequence[RoundStats] = (),
+    polish: PolishInfo | None = None,
 ) -> PlanResult:
     """Assemble the result of the stages."""
     ids, q, pos = nodes.ids, nodes.q_point, nodes.positions
@@ -938,6 +1035,7 @@ def _result(
         options=task.options,
         collision=collision,
         process=process,
+        polish=polish,
     )
 
 
