@@ -12,6 +12,10 @@ retract leg (its path the spline through its IK waypoints, timed with its tool s
 (:mod:`planner.timing.joined`) when that is faster and verified, each part keeping its leg
 (``Leg.joined``); :func:`leg_trajectory` re-times a joined motion whole and returns the part's
 piece.
+
+:func:`plan_legs` makes every leg of a plan's order in time order (the ``legs`` stage of
+:func:`planner.plan.plan`), and :func:`process_info` and :func:`collision_info` the result's
+``process`` and ``collision`` sections from them.
 """
 
 from __future__ import annotations
@@ -24,7 +28,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from planner.exceptions import PlannerError, TransferError
-from planner.result import Leg, LegUsage, PlanResult, SampledTrajectory
+from planner.process import standoff_of
+from planner.result import (
+    CollisionInfo,
+    Leg,
+    LegCollision,
+    LegUsage,
+    PlanResult,
+    ProcessInfo,
+    SampledTrajectory,
+)
 from planner.timing.joined import join_paths, joined_duration, split_trajectory, time_joined
 from planner.timing.path import HermitePath
 from planner.timing.straight import LINE_TOLERANCE_M, time_straight
@@ -38,18 +51,23 @@ from planner.timing.timer import (
 from planner.types import FloatArray
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Callable, Sequence
 
     from planner.collision import LegClearance, TaskCollision
     from planner.kinematics.robot import Robot
     from planner.matrix.fill import TransferMatrix
+    from planner.nodes import Nodes
     from planner.options import PlanOptions
+    from planner.task import Task
 
 __all__ = [
     "build_leg",
     "build_straight_leg",
+    "collision_info",
     "join_legs",
     "leg_trajectory",
+    "plan_legs",
+    "process_info",
     "retime_leg",
     "saving_pct",
 ]
@@ -458,3 +476,122 @@ def _vec(a: FloatArray) -> tuple[float, ...]:
 
 def _rows(a: FloatArray) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(r) for r in a.tolist())
+
+
+def plan_legs(
+    task: Task,
+    robot: Robot,
+    nodes: Nodes,
+    matrix: TransferMatrix,
+    legs_ij: Sequence[tuple[int, int]],
+    point_ids: Sequence[str],
+    point_of: Callable[[int], int | None],
+    collision: TaskCollision | None,
+    stops: list[float],
+) -> tuple[Leg, ...]:
+    """The plan's legs: every motion of the order in time order, re-timed and verified: each
+    transfer (``legs_ij``, node pairs of ``matrix``; ``point_of`` a node's task index), and
+    with process moves the retract before it and the approach after it
+    (:mod:`planner.process`). A transfer between standoffs keeps the margin everywhere; a
+    straight move may touch its point's object with the tool within the standoff. Unless
+    ``options.process.stop_at_standoff``, each retract-transfer-approach is joined into one
+    motion where that is faster and verified (:func:`planner.legs.join_legs`); ``stops``
+    receives every motion's rest-to-rest time."""
+    opts, proc = task.options, nodes.process
+    if proc is None:
+        return tuple(
+            build_leg(robot, matrix, point_ids, i, j, opts, collision, (point_of(i), point_of(j)))
+            for i, j in legs_ij
+        )
+    ids = [standoff_of(point_ids[v]) if proc.has_line(v) else point_ids[v] for v in range(nodes.n)]
+    radius = proc.standoff_m + LINE_TOLERANCE_M
+    evaluations = opts.process.join_budget(len(legs_ij))
+    out: list[Leg] = []
+    for i, j in legs_ij:
+        pi, pj = proc.paths[i], proc.paths[j]
+        group: list[Leg] = []
+        ends: list[tuple[int | None, int | None, float | None]] = []
+        if pi is not None:
+            group.append(
+                build_straight_leg(
+                    robot,
+                    pi.reversed(),
+                    "retract",
+                    (point_ids[i], ids[i]),
+                    opts,
+                    collision,
+                    (point_of(i), None),
+                    proc.standoff_m,
+                )
+            )
+            ends.append((point_of(i), None, radius))
+        ends_t = (None if pi is not None else point_of(i), None if pj is not None else point_of(j))
+        group.append(build_leg(robot, matrix, ids, i, j, opts, collision, ends_t))
+        ends.append((*ends_t, None))
+        if pj is not None:
+            group.append(
+                build_straight_leg(
+                    robot,
+                    pj,
+                    "approach",
+                    (ids[j], point_ids[j]),
+                    opts,
+                    collision,
+                    (None, point_of(j)),
+                    proc.standoff_m,
+                )
+            )
+            ends.append((None, point_of(j), radius))
+        stops.append(sum(leg.duration_s for leg in group))
+        if len(group) > 1 and not opts.process.stop_at_standoff:
+            joined = join_legs(robot, group, opts, collision, ends, len(out), evaluations)
+            if joined is not None:
+                group = list(joined)
+        out += group
+    return tuple(out)  # fmt: skip
+
+
+def process_info(
+    task: Task, nodes: Nodes, legs: Sequence[Leg], stops: Sequence[float]
+) -> ProcessInfo | None:
+    """The result's ``process`` section (``None`` without process moves)."""
+    if nodes.process is None:
+        return None
+    app = float(sum(leg.duration_s for leg in legs if leg.kind == "approach"))
+    ret = float(sum(leg.duration_s for leg in legs if leg.kind == "retract"))
+    with_stops = float(sum(stops)) + task.dwell_total_s
+    cycle = float(sum(leg.duration_s for leg in legs)) + task.dwell_total_s
+    return ProcessInfo(
+        standoff_m=nodes.process.standoff_m,
+        stop_at_standoff=task.options.process.stop_at_standoff,
+        cycle_with_stops_s=with_stops,
+        cycle_joined_s=None if task.options.process.stop_at_standoff else cycle,
+        approach_total_s=app,
+        retract_total_s=ret,
+        n_straight=sum(1 for leg in legs if leg.straight),
+    )
+
+
+def collision_info(collision: TaskCollision, legs: Sequence[Leg]) -> CollisionInfo:
+    """The result's ``collision`` section."""
+    hits = tuple(
+        LegCollision(k, leg.from_id, leg.to_id, tuple(leg.collisions), leg.min_clearance_m)
+        for k, leg in enumerate(legs)
+        if leg.collisions
+    )
+    finite = [leg for leg in legs if leg.min_clearance_m is not None]
+    worst = min(finite, key=lambda leg: leg.min_clearance_m or 0.0) if finite else None
+    task = collision.task
+    return CollisionInfo(
+        margin_m=collision.margin,
+        contact_radius_m=collision.contact_radius,
+        unchecked_links=tuple(collision.geometry.unchecked_links),
+        tool_bodies=collision.tool_bodies,
+        points_on={p.id: on for p, on in zip(task.points, collision.on, strict=True)},
+        pairs_checked=len(collision.world.pairs),
+        clear=not hits,
+        legs_in_collision=hits,
+        min_clearance_m=None if worst is None else worst.min_clearance_m,
+        closest_pair=None if worst is None else worst.closest_pair,
+        verification_s=collision.verify_s,
+    )

@@ -65,7 +65,7 @@ from planner.check import (
     prelude,
 )
 from planner.exceptions import TransferError
-from planner.legs import build_leg, build_straight_leg, join_legs
+from planner.legs import collision_info, plan_legs, process_info
 from planner.matrix.fill import fill_transfer_matrix, lexicographic_ranks
 from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs, velocity_bound
 from planner.matrix.sparse import (
@@ -77,13 +77,11 @@ from planner.matrix.sparse import (
     clustered_full_computations,
 )
 from planner.nodes import Nodes, point_ik, resolve_nodes
-from planner.process import standoff_of
 from planner.progress import STAGES, PlanProgress, ProgressModel, StageCosts
 from planner.result import (
     Baselines,
     CollisionInfo,
     Leg,
-    LegCollision,
     MatrixStats,
     PairFailure,
     PlanResult,
@@ -98,12 +96,10 @@ from planner.result import (
 from planner.sequencing.gtsp import solve_gtsp
 from planner.sequencing.sequencer import GAParams, SequenceResult, solve_sequence
 from planner.task import Task
-from planner.timing.straight import LINE_TOLERANCE_M
 from planner.types import FloatArray, IntArray
 
 if TYPE_CHECKING:
     from planner.cell.pairs import MatrixCollision
-    from planner.collision import TaskCollision
     from planner.kinematics.robot import Robot
     from planner.matrix.fill import PairOutcome, PairStore, TransferMatrix
     from planner.timing.transfer import TransferParams
@@ -713,7 +709,7 @@ def plan(
             return k if k >= 0 else None
 
         stops: list[float] = []
-        legs = _legs(
+        legs = plan_legs(
             task, robot, nodes, legs_matrix, legs_ij, point_ids, point_of, collision, stops
         )
         moving = float(sum(legs_matrix.duration_s[i, j] for i, j in legs_ij))
@@ -724,130 +720,12 @@ def plan(
                                     None if olp is None else raised)  # fmt: skip
     timings["total"] = time.perf_counter() - t_total
 
-    info = None if collision is None else _collision_info(collision, legs)
+    info = None if collision is None else collision_info(collision, legs)
     result = _result(task, robot, nodes, source, matrix, seq, baselines, legs, timings, info,
-                     _process_info(task, nodes, legs, stops), rounds_detail,
+                     process_info(task, nodes, legs, stops), rounds_detail,
                      polish_info)  # fmt: skip
     model.finish()
     return result
-
-
-def _legs(
-    task: Task,
-    robot: Robot,
-    nodes: Nodes,
-    matrix: TransferMatrix,
-    legs_ij: Sequence[tuple[int, int]],
-    point_ids: Sequence[str],
-    point_of: Callable[[int], int | None],
-    collision: TaskCollision | None,
-    stops: list[float],
-) -> tuple[Leg, ...]:
-    """Every motion of the order in time order, re-timed and verified: each transfer, and
-    with process moves the retract before it and the approach after it
-    (:mod:`planner.process`). A transfer between standoffs keeps the margin everywhere; a
-    straight move may touch its point's object with the tool within the standoff. Unless
-    ``options.process.stop_at_standoff``, each retract-transfer-approach is joined into one
-    motion where that is faster and verified (:func:`planner.legs.join_legs`); ``stops``
-    receives every motion's rest-to-rest time."""
-    opts, proc = task.options, nodes.process
-    if proc is None:
-        return tuple(
-            build_leg(robot, matrix, point_ids, i, j, opts, collision, (point_of(i), point_of(j)))
-            for i, j in legs_ij
-        )
-    ids = [standoff_of(point_ids[v]) if proc.has_line(v) else point_ids[v] for v in range(nodes.n)]
-    radius = proc.standoff_m + LINE_TOLERANCE_M
-    evaluations = opts.process.join_budget(len(legs_ij))
-    out: list[Leg] = []
-    for i, j in legs_ij:
-        pi, pj = proc.paths[i], proc.paths[j]
-        group: list[Leg] = []
-        ends: list[tuple[int | None, int | None, float | None]] = []
-        if pi is not None:
-            group.append(
-                build_straight_leg(
-                    robot,
-                    pi.reversed(),
-                    "retract",
-                    (point_ids[i], ids[i]),
-                    opts,
-                    collision,
-                    (point_of(i), None),
-                    proc.standoff_m,
-                )
-            )
-            ends.append((point_of(i), None, radius))
-        ends_t = (None if pi is not None else point_of(i), None if pj is not None else point_of(j))
-        group.append(build_leg(robot, matrix, ids, i, j, opts, collision, ends_t))
-        ends.append((*ends_t, None))
-        if pj is not None:
-            group.append(
-                build_straight_leg(
-                    robot,
-                    pj,
-                    "approach",
-                    (ids[j], point_ids[j]),
-                    opts,
-                    collision,
-                    (None, point_of(j)),
-                    proc.standoff_m,
-                )
-            )
-            ends.append((None, point_of(j), radius))
-        stops.append(sum(leg.duration_s for leg in group))
-        if len(group) > 1 and not opts.process.stop_at_standoff:
-            joined = join_legs(robot, group, opts, collision, ends, len(out), evaluations)
-            if joined is not None:
-                group = list(joined)
-        out += group
-    return tuple(out)  # fmt: skip
-
-
-def _process_info(
-    task: Task, nodes: Nodes, legs: Sequence[Leg], stops: Sequence[float]
-) -> ProcessInfo | None:
-    """The result's ``process`` section (``None`` without process moves)."""
-    if nodes.process is None:
-        return None
-    app = float(sum(leg.duration_s for leg in legs if leg.kind == "approach"))
-    ret = float(sum(leg.duration_s for leg in legs if leg.kind == "retract"))
-    with_stops = float(sum(stops)) + task.dwell_total_s
-    cycle = float(sum(leg.duration_s for leg in legs)) + task.dwell_total_s
-    return ProcessInfo(
-        standoff_m=nodes.process.standoff_m,
-        stop_at_standoff=task.options.process.stop_at_standoff,
-        cycle_with_stops_s=with_stops,
-        cycle_joined_s=None if task.options.process.stop_at_standoff else cycle,
-        approach_total_s=app,
-        retract_total_s=ret,
-        n_straight=sum(1 for leg in legs if leg.straight),
-    )
-
-
-def _collision_info(collision: TaskCollision, legs: Sequence[Leg]) -> CollisionInfo:
-    """The result's ``collision`` section."""
-    hits = tuple(
-        LegCollision(k, leg.from_id, leg.to_id, tuple(leg.collisions), leg.min_clearance_m)
-        for k, leg in enumerate(legs)
-        if leg.collisions
-    )
-    finite = [leg for leg in legs if leg.min_clearance_m is not None]
-    worst = min(finite, key=lambda leg: leg.min_clearance_m or 0.0) if finite else None
-    task = collision.task
-    return CollisionInfo(
-        margin_m=collision.margin,
-        contact_radius_m=collision.contact_radius,
-        unchecked_links=tuple(collision.geometry.unchecked_links),
-        tool_bodies=collision.tool_bodies,
-        points_on={p.id: on for p, on in zip(task.points, collision.on, strict=True)},
-        pairs_checked=len(collision.world.pairs),
-        clear=not hits,
-        legs_in_collision=hits,
-        min_clearance_m=None if worst is None else worst.min_clearance_m,
-        closest_pair=None if worst is None else worst.closest_pair,
-        verification_s=collision.verify_s,
-    )
 
 
 def _polish_gain(robot: Robot, nodes: Nodes, pair: tuple[int, int]) -> float:
