@@ -8,7 +8,8 @@
   3 cm apart (:func:`panel_task` with seed 0): the large-cell example.
 * ``ur5-panel`` (``ur5-panel-N``) — six-axis drilling: 40 (N) holes on a doubly curved panel
   lying in front of the built-in UR5, each drilled along the surface normal (into the surface),
-  the spin about the drill free (:func:`oriented_panel_task` with seed 0).
+  the spin about the drill free (:func:`oriented_panel_task` with seed 0; at least 3 cm apart
+  up to about 170 holes, 9 mm above, up to 2000).
 * ``ur5-cell`` (``ur5-cell-N``) — ``ur5-panel-N`` (16 holes by default) in a cell
   (:func:`cell_panel_task`): the panel as a part (the slab under the dome, its top face at the
   dome's lowest edge, so every hole lies on or above it), the table it rests on as a
@@ -256,36 +257,64 @@ def _opanel_surface(x: float, y: float) -> tuple[float, tuple[float, float, floa
     return z, (-dzdx / norm, -dzdy / norm, 1.0 / norm)
 
 
-def oriented_panel_task(n_points: int, seed: int = 0, *, dwell_s: float = 0.0) -> dict[str, Any]:
+def oriented_panel_task(
+    n_points: int, seed: int = 0, *, dwell_s: float = 0.0, min_spacing_m: float | None = None
+) -> dict[str, Any]:
     """Six-axis drilling on the built-in UR5: ``n_points`` holes on a doubly curved panel in
     front of it, each with its drilling axis (into the surface, along the normal) and a free
-    spin, at least :data:`PANEL_MIN_SPACING_M` apart, reproducible from ``seed``. A closed tour
-    from the first hole. Up to about 200 holes fit.
+    spin, at least ``min_spacing_m`` apart, reproducible from ``seed``. A closed tour from the
+    first hole.
+
+    The holes are a random subset of a jittered grid, as in :func:`panel_task`.
+    ``min_spacing_m`` (m) defaults to :data:`PANEL_MIN_SPACING_M` while the holes fit the panel
+    at that spacing (up to about 170) and to :data:`DENSE_PANEL_SPACING_M` above (up to 2000
+    holes); where the grid's cells would be smaller than the spacing, the cells are the spacing
+    plus 1 mm.
 
     Raises
     ------
     TaskError
-        ``n_points`` is not an integer in [1, 200], or the holes do not fit.
+        ``n_points`` is not an integer in [1, 2000], ``min_spacing_m`` is not in [0.005, 0.1] m,
+        or the holes do not fit the panel at that spacing.
     """
     import numpy as np
 
-    if isinstance(n_points, bool) or not isinstance(n_points, int) or not 1 <= n_points <= 200:
+    if isinstance(n_points, bool) or not isinstance(n_points, int) or not 1 <= n_points <= 2000:
         raise TaskError(
-            f"n_points must be an integer in [1, 200], got {n_points!r}",
+            f"n_points must be an integer in [1, 2000], got {n_points!r}",
+            field="n_points",
+            value=n_points,
+        )
+    (x0, x1), (y0, y1) = _OPANEL_X, _OPANEL_Y
+    width, height = x1 - x0, y1 - y0
+    nx, ny, cx, cy = _grid(n_points, width, height)
+    if min_spacing_m is None:
+        fits = min(cx, cy) >= PANEL_MIN_SPACING_M and nx * ny >= n_points
+        min_spacing_m = PANEL_MIN_SPACING_M if fits else DENSE_PANEL_SPACING_M
+    if (
+        isinstance(min_spacing_m, bool)
+        or not isinstance(min_spacing_m, (int, float))
+        or not (0.005 <= min_spacing_m <= 0.1)
+    ):
+        raise TaskError(
+            f"min_spacing_m must be in [0.005, 0.1] m, got {min_spacing_m!r}",
+            field="min_spacing_m",
+            value=min_spacing_m,
+        )
+    if min(cx, cy) < min_spacing_m:  # dense: cells at the spacing
+        cx = cy = min_spacing_m + 1e-3
+        nx, ny = int(width // cx), int(height // cy)
+    if nx * ny < n_points:
+        raise TaskError(
+            f"{n_points} holes do not fit the panel at {min_spacing_m} m spacing (at most "
+            f"{nx * ny})",
             field="n_points",
             value=n_points,
         )
     rng = np.random.default_rng(seed)
-    (x0, x1), (y0, y1) = _OPANEL_X, _OPANEL_Y
-    nx, ny, cx, cy = _grid(n_points, x1 - x0, y1 - y0)
-    if min(cx, cy) < PANEL_MIN_SPACING_M or nx * ny < n_points:
-        raise TaskError(
-            f"{n_points} holes do not fit the panel at {PANEL_MIN_SPACING_M} m spacing",
-            field="n_points",
-            value=n_points,
-        )
+    cells = _jittered_cells(rng, (x0, y0), (nx, ny), (cx, cy), n_points, min_spacing_m)
     points = []
-    for k, (x, y) in enumerate(_jittered_cells(rng, (x0, y0), (nx, ny), (cx, cy), n_points)):
+    for k, (x, y) in enumerate(cells):
         z, normal = _opanel_surface(x, y)
         points.append({
             "id": f"p{k + 1}",
