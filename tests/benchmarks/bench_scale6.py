@@ -37,8 +37,8 @@ Noon–Bean into an ATSP (:func:`noon_bean`). Run on demand::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
-import resource
 import subprocess
 import sys
 import sysconfig
@@ -140,13 +140,6 @@ def robotsp_plan(task: Any) -> dict[str, Any]:
     return {"cycle_s": cycle, "failed_legs": failed, "wall_s": time.perf_counter() - t0}
 
 
-def _cpu_s() -> float:
-    """CPU time of this process and its reaped children (the executor's workers), s."""
-    me = resource.getrusage(resource.RUSAGE_SELF)
-    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
-
-
 def _one(robot: str, points: int, seed: int, spin_step: float, workers: int) -> None:
     """Plan one case in this process and print its figures as one JSON line."""
     import planner
@@ -164,10 +157,11 @@ def _one(robot: str, points: int, seed: int, spin_step: float, workers: int) -> 
     with planner.make_executor(workers) as ex:
         r = planner.plan(task, executor=ex, callbacks=Stages())
     wall = time.perf_counter() - t0
-    cpu = _cpu_s()
     fixed = r.baselines.fixed_spin
     fixed_s = None if fixed is None else fixed.cycle_time_s
+    cpu0 = time.process_time()
     rtsp = robotsp_plan(task)
+    rtsp_cpu = time.process_time() - cpu0  # one process: no workers
     out: dict[str, Any] = {
         "robot": robot,
         "points": points,
@@ -182,29 +176,48 @@ def _one(robot: str, points: int, seed: int, spin_step: float, workers: int) -> 
         "conventional_s": r.baselines.conventional.cycle_time_s,
         "robotsp_s": rtsp["cycle_s"],
         "robotsp_wall_s": rtsp["wall_s"],
+        "robotsp_cpu_s": rtsp_cpu,
         "robotsp_failed_legs": rtsp["failed_legs"],
         "vs_robotsp_pct": 100.0 * (rtsp["cycle_s"] - r.cycle_time_s) / rtsp["cycle_s"],
         "wall_s": wall,
-        "cpu_s": cpu,
         "stages": {k: r.timings_s.get(k, 0.0) for k in STAGES},
         "verified": r.verified,
     }
     print("RESULT " + json.dumps(out), flush=True)
 
 
-def run_case(robot: str, points: int, seed: int, spin_step: float, workers: int) -> dict[str, Any]:
-    """One case in a child process; its figures and the peak RSS of its process tree, MB."""
+def _tree_sample(proc: Any, cpu: dict[int, float]) -> int:
+    """Summed resident memory of ``proc`` and its descendants (bytes); ``cpu`` gets each one's
+    CPU time so far (s, by pid: the executor's workers are the forkserver's children, which the
+    plan's process never reaps, so its own rusage misses them)."""
     import psutil
 
-    from tests.benchmarks.bench_gtsp_scale import _tree_rss
+    total = 0
+    try:
+        procs = [proc, *proc.children(recursive=True)]
+    except psutil.Error:
+        return 0
+    for p in procs:
+        with contextlib.suppress(psutil.Error):
+            total += p.memory_info().rss
+            t = p.cpu_times()
+            cpu[p.pid] = max(cpu.get(p.pid, 0.0), t.user + t.system)
+    return total
+
+
+def run_case(robot: str, points: int, seed: int, spin_step: float, workers: int) -> dict[str, Any]:
+    """One case in a child process; its figures, the peak RSS of its process tree (MB) and the
+    plan's CPU time (s: the tree's, sampled every 0.2 s, less the RoboTSP-style plan's)."""
+    import psutil
 
     cmd = [sys.executable, "-m", "tests.benchmarks.bench_scale6", "--one", robot, str(points)]
     cmd += ["--seed", str(seed), "--spin-step", str(spin_step), "--workers", str(workers)]
     child = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
     ps = psutil.Process(child.pid)
     peak = 0
+    cpu: dict[int, float] = {}
     while child.poll() is None:
-        peak = max(peak, _tree_rss(ps))
+        peak = max(peak, _tree_sample(ps, cpu))
         time.sleep(0.2)
     assert child.stdout is not None
     lines = [ln for ln in child.stdout.read().splitlines() if ln.startswith("RESULT ")]
@@ -213,6 +226,7 @@ def run_case(robot: str, points: int, seed: int, spin_step: float, workers: int)
         return {"robot": robot, "points": points, "error": err, "peak_rss_mb": peak / 2**20}
     out: dict[str, Any] = json.loads(lines[-1][7:])
     out["peak_rss_mb"] = peak / 2**20
+    out["cpu_s"] = sum(cpu.values()) - out["robotsp_cpu_s"]  # the plan's, not the RoboTSP plan's
     return out
 
 
@@ -298,8 +312,9 @@ def lkh_gtsp(cost: Any, clusters: Any, runs: int = 10) -> tuple[list[int] | None
 def lkh_case(robot: str, points: int, seed: int, spin_step: float, workers: int) -> dict[str, Any]:
     """Plan a small task, capture the GTSP of its last sequencing round, solve it again with
     :func:`solve_gtsp` (the plan's own result on that matrix) and with LKH-3."""
+    import importlib
+
     import planner
-    import planner.plan
     from planner.sequencing.gtsp import solve_gtsp
     from planner.task import Task
 
@@ -312,12 +327,13 @@ def lkh_case(robot: str, points: int, seed: int, spin_step: float, workers: int)
                       "seq": seq, "kw": kw})  # fmt: skip
         return seq
 
-    planner.plan.solve_gtsp = capture  # type: ignore[assignment]
+    pipeline = importlib.import_module("planner.plan")  # the module (planner.plan: the function)
+    pipeline.solve_gtsp = capture
     try:
         with planner.make_executor(workers) as ex:
             r = planner.plan(task, executor=ex)
     finally:
-        planner.plan.solve_gtsp = solve_gtsp
+        pipeline.solve_gtsp = solve_gtsp
     last = calls[-1]
     cost, cl, seq = last["cost"], last["clusters"], last["seq"]
     assert last["kw"]["closed"], "the LKH comparison is written for closed tours"
