@@ -46,6 +46,8 @@ _KERNEL_NAMES = (
     "_nb_tour_length",
     "_nb_rebuild",
     "_nb_refresh",
+    "_nb_refresh_cyclic",
+    "_nb_build_compact",
     "_nb_seg",
     "_nb_block_ok",
     "_nb_tour_ok",
@@ -61,6 +63,7 @@ _KERNEL_NAMES = (
     "_nb_improve",
     "_nb_improve_all",
     "_nb_breed",
+    "_nb_neighbour_lists",
 )
 
 
@@ -136,6 +139,125 @@ def _nb_refresh(
         for k in range(hi + 2, n + 1):
             F[k] += df
             R[k] += dr
+
+
+def _nb_refresh_cyclic(
+    C: FloatArray, t: IntArray, pos: IntArray, F: FloatArray, R: FloatArray, lo: int, length: int
+) -> None:
+    """:func:`_nb_refresh` for a region that may wrap around the array's end (the compact
+    moves): positions ``lo .. lo + length - 1`` mod n changed. Only the changed arcs are read
+    from ``C``; the others keep their values (the prefix sums carried over), so a region at
+    the end or across it costs its own length in matrix reads, not a rebuild of the tour."""
+    n = t.size
+    if length >= n - 1:
+        _nb_rebuild(C, t, pos, F, R)
+        return
+    for i in range(length):
+        k = lo + i
+        if k >= n:
+            k -= n
+        pos[t[k]] = k
+    first = lo - 1 if lo > 0 else n - 1  # the first changed arc (arc k: position k -> k + 1)
+    wraps = lo == 0 or lo + length - 1 >= n
+    k0 = 0 if wraps else lo - 1
+    acc_f = F[k0]
+    acc_r = R[k0]
+    prev_f = F[k0]
+    prev_r = R[k0]
+    last = lo + length - 1  # the last changed arc, unwrapped
+    for k in range(k0, n):
+        old_f = F[k + 1]
+        old_r = R[k + 1]
+        d = k - first
+        if d < 0:
+            d += n
+        if d <= length:
+            x = t[k]
+            y = t[k + 1] if k + 1 < n else t[0]
+            acc_f += C[x, y]
+            acc_r += C[y, x]
+        else:
+            if not wraps and k > last:  # past the region: the rest shifts by one constant
+                df = acc_f - prev_f
+                dr = acc_r - prev_r
+                if df != 0.0 or dr != 0.0:
+                    for m in range(k + 1, n + 1):
+                        F[m] += df
+                        R[m] += dr
+                return
+            acc_f += old_f - prev_f
+            acc_r += old_r - prev_r
+        prev_f = old_f
+        prev_r = old_r
+        F[k + 1] = acc_f
+        R[k + 1] = acc_r
+
+
+def _nb_build_compact(
+    t: IntArray, kind: int, p: int, p1: int, q: int, r: int, s1p: int, buf: IntArray
+) -> tuple[int, int]:
+    """A block move of :func:`_nb_descend` (kind 1 or 3) as the shortest rewrite of the same
+    cycle: returns ``(lo, w)``, the new contents of positions ``lo .. lo + w - 1`` (mod n)
+    in ``buf``.
+
+    The cycle is three blocks ``A X Y`` (A ends with ``a``, X starts with ``sa``, Y is the
+    moved segment) and the move makes it ``A Y X`` (kind 3: Y reversed). As a cycle that is
+    also ``Y X A`` and ``X A Y``: exchanging any two adjacent blocks gives it, so the two
+    shortest are exchanged (a segment moved a few places back no longer rewrites the n
+    positions between). Unconstrained tours only: the tour is then read as a cycle."""
+    n = t.size
+    w = 0
+    if kind == 1:  # X = p1 .. q-1, Y = q .. r, A = r+1 .. p
+        lx = q - p1 if q >= p1 else q - p1 + n
+        ly = (r - q if r >= q else r - q + n) + 1
+        la = n - lx - ly
+        if lx >= ly and lx >= la:  # Y A -> A Y, from q
+            lo = q
+            k = r + 1 if r + 1 < n else 0
+            for _ in range(la):
+                buf[w] = t[k]
+                w += 1
+                k = k + 1 if k + 1 < n else 0
+            k = q
+            for _ in range(ly):
+                buf[w] = t[k]
+                w += 1
+                k = k + 1 if k + 1 < n else 0
+            return lo, w
+        if ly >= lx and ly >= la:  # A X -> X A, from r+1
+            lo = r + 1 if r + 1 < n else 0
+            k = p1
+            for _ in range(lx):
+                buf[w] = t[k]
+                w += 1
+                k = k + 1 if k + 1 < n else 0
+            k = lo
+            for _ in range(la):
+                buf[w] = t[k]
+                w += 1
+                k = k + 1 if k + 1 < n else 0
+            return lo, w
+        w = _nb_build(t, 1, p1, q, r, s1p, buf)  # X Y -> Y X, from p1
+        return p1, w
+    # kind 3: X = p1 .. s1p-1, Y = s1p .. q (reversed into place), A = q+1 .. p
+    lx = s1p - p1 if s1p >= p1 else s1p - p1 + n
+    la = p - q if p > q else p - q + n
+    if lx > la:  # Y A -> A rev(Y), from s1p
+        k = q + 1 if q + 1 < n else 0
+        for _ in range(la):
+            buf[w] = t[k]
+            w += 1
+            k = k + 1 if k + 1 < n else 0
+        k = q
+        while True:
+            buf[w] = t[k]
+            w += 1
+            if k == s1p:
+                break
+            k = k - 1 if k > 0 else n - 1
+        return s1p, w
+    w = _nb_build(t, 3, p1, q, r, s1p, buf)
+    return p1, w
 
 
 def _nb_seg(P: FloatArray, i: int, j: int, n: int) -> float:
@@ -406,6 +528,7 @@ def _nb_descend(
     prec: IntArray,
     gid: IntArray,
     mark: IntArray,
+    compact: bool,
 ) -> None:
     """First-improvement local search on a tour and its companions, in place.
 
@@ -426,9 +549,16 @@ def _nb_descend(
     With order constraints (``gid`` not empty; ``prec``, ``gid`` and the scratch ``mark`` as
     in :func:`_nb_block_ok`) ``t[0]`` must be the start of a feasible tour; only the moves
     that keep it feasible are made, and after each the start is back at position 0.
+
+    With ``compact`` (unconstrained only; the large-instance search) a move rewrites the
+    fewest positions of the same cycle (:func:`_nb_build_compact`) and refreshes the prefix
+    sums of its region alone (:func:`_nb_refresh_cyclic`): the same moves at the same gains,
+    but the array may end up rotated, so the search takes another path than without it. At
+    n = 5000 a move rewrote ~3300 positions on average without it.
     """
     n = t.size
     cons = gid.size > 0
+    compact = compact and not cons
     first = t[0]
     gmax = 0
     tmp = np.empty(n if cons else 0, dtype=np.int64)
@@ -596,6 +726,7 @@ def _nb_descend(
         touched[2] = c
         touched[3] = t[qm]
         touched[4] = t[qp]
+        lo = p1
         if kind == 4:
             p2 = p1 + 1 if p1 + 1 < n else 0
             touched[5] = t[p2]
@@ -603,6 +734,10 @@ def _nb_descend(
             t[p1] = c
             t[q] = sa
             w = q - p1 + 1 if q >= p1 else q - p1 + 1 + n
+            if compact and w > 2:  # two single positions changed, not the stretch between
+                _nb_refresh_cyclic(C, t, pos, F, R, p1, 1)
+                lo = q
+                w = 1
         else:
             if kind == 1:
                 rp = r + 1 if r + 1 < n else 0
@@ -613,12 +748,18 @@ def _nb_descend(
                 touched[5] = t[s1p]
                 touched[6] = t[s1p - 1 if s1p > 0 else n - 1]
                 n_touched = 7
-            w = _nb_build(t, kind, p1, q, r, s1p, buf)
-            k = p1
+            if compact and kind != 2:
+                lo, w = _nb_build_compact(t, kind, p, p1, q, r, s1p, buf)
+            else:
+                w = _nb_build(t, kind, p1, q, r, s1p, buf)
+            k = lo
             for i in range(w):
                 t[k] = buf[i]
                 k = k + 1 if k + 1 < n else 0
-        _nb_refresh(C, t, pos, F, R, p1, w)
+        if compact:
+            _nb_refresh_cyclic(C, t, pos, F, R, lo, w)
+        else:
+            _nb_refresh(C, t, pos, F, R, p1, w)
         if cons and t[0] != first:  # a move around the start: the order is read from it
             _nb_rotate(t, first, buf)
             _nb_rebuild(C, t, pos, F, R)
@@ -667,6 +808,7 @@ def _nb_local_search(
         prec,
         gid,
         mark,
+        False,
     )
     return _nb_tour_length(C, t)
 
@@ -747,6 +889,7 @@ def _nb_improve(
     kicks: IntArray,
     prec: IntArray,
     gid: IntArray,
+    compact: bool,
 ) -> float:
     """Local search to a local optimum, then iterated local search; in place.
 
@@ -757,6 +900,7 @@ def _nb_improve(
     when it is no longer. The tour is finally rotated to begin with ``start``; returns its
     length. With order constraints (``gid`` not empty) ``t`` must be feasible; it is rotated
     to begin with ``start`` first, and a kick that would break a constraint is skipped.
+    ``compact``: the moves and kicks of :func:`_nb_descend`'s compact mode (unconstrained).
     """
     n = t.size
     buf = np.empty(n, dtype=np.int64)
@@ -789,6 +933,7 @@ def _nb_improve(
         prec,
         gid,
         mark,
+        compact,
     )
     n_cut = kicks.shape[1]
     if kicks.shape[0] > 0 and n_cut >= 3:
@@ -825,7 +970,10 @@ def _nb_improve(
                 continue
             for i in range(w):
                 try_t[lo + i] = buf[i]
-            _nb_refresh(C, try_t, try_pos, try_F, try_R, lo, w)
+            if compact and not cons:
+                _nb_refresh_cyclic(C, try_t, try_pos, try_F, try_R, lo, w)
+            else:
+                _nb_refresh(C, try_t, try_pos, try_F, try_R, lo, w)
             _nb_descend(
                 C,
                 neigh,
@@ -842,6 +990,7 @@ def _nb_improve(
                 prec,
                 gid,
                 mark,
+                compact,
             )
             if try_F[n] <= cost:
                 cost = try_F[n]
@@ -872,7 +1021,7 @@ def _nb_improve_all(
     for k in range(size):
         row = pop[k]
         if use_ls:
-            costs[k] = _nb_improve(C, neigh, row, start, eps, kicks[k], prec, gid)
+            costs[k] = _nb_improve(C, neigh, row, start, eps, kicks[k], prec, gid, False)
         else:
             costs[k] = _nb_tour_length(C, row)
     return costs
@@ -915,7 +1064,59 @@ def _nb_breed(
         if do_mut[o]:
             _nb_exchange(child, mutations[o, 0], mutations[o, 1], mutations[o, 2], buf)
         if use_ls:
-            costs[o] = _nb_improve(C, neigh, child, start, eps, kicks[o], prec, gid)
+            costs[o] = _nb_improve(C, neigh, child, start, eps, kicks[o], prec, gid, False)
         else:
             costs[o] = _nb_tour_length(C, child)
     return costs
+
+
+def _nb_neighbour_lists(C: FloatArray, count: int) -> IntArray:
+    """(2, n, count): each node's ``count`` cheapest successors and predecessors on ``C``
+    (the diagonal skipped), cheapest first, ties by index: what the sequencer's numpy
+    selection gives, in one row-major pass and without an (n, n) temporary (the large-instance
+    path: at n = 5000 the numpy selection's index and transposed copies are 0.6 GB).
+
+    The predecessor lists are kept for every column at once while the rows are read in order,
+    so that the matrix is read sequentially; an entry joins a list only when strictly cheaper
+    than its last (a tie keeps the lower index, as a stable sort)."""
+    n = C.shape[0]
+    out = np.empty((2, n, count), dtype=np.int64)
+    val = np.empty(count)
+    pval = np.full((n, count), np.inf)
+    pidx = np.full((n, count), -1, dtype=np.int64)
+    pfill = np.zeros(n, dtype=np.int64)
+    for i in range(n):
+        filled = 0
+        for j in range(n):
+            if j == i:
+                continue
+            c = C[i, j]
+            # successors of i
+            if filled < count or c < val[count - 1]:
+                k = filled if filled < count else count - 1
+                while k > 0 and val[k - 1] > c:
+                    if k < count:
+                        val[k] = val[k - 1]
+                        out[0, i, k] = out[0, i, k - 1]
+                    k -= 1
+                val[k] = c
+                out[0, i, k] = j
+                if filled < count:
+                    filled += 1
+            # predecessors of j
+            f = pfill[j]
+            if f < count or c < pval[j, count - 1]:
+                k = f if f < count else count - 1
+                while k > 0 and pval[j, k - 1] > c:
+                    if k < count:
+                        pval[j, k] = pval[j, k - 1]
+                        pidx[j, k] = pidx[j, k - 1]
+                    k -= 1
+                pval[j, k] = c
+                pidx[j, k] = i
+                if f < count:
+                    pfill[j] = f + 1
+    for j in range(n):
+        for k in range(count):
+            out[1, j, k] = pidx[j, k]
+    return out

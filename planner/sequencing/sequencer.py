@@ -88,6 +88,7 @@ from planner.sequencing.stop import (
     FirstOf,
     MaxIterations,
     MaxRuntime,
+    MinGain,
     NoImprovement,
     StopCriterion,
     stopped_by,
@@ -108,7 +109,7 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-METHODS = ("trivial", "held-karp", "memetic-ga", "gtsp-exhaustive", "gtsp-alternating")
+METHODS = ("trivial", "held-karp", "memetic-ga", "ils", "gtsp-exhaustive", "gtsp-alternating")
 """Values of :attr:`SequenceResult.method`."""
 
 WARM_SEARCHES = ("ils", "ga")
@@ -188,6 +189,23 @@ class GAParams:
         added). A matrix that changed a little since the warm order was found (the rounds of
         a lazy matrix) needs fewer kicks per offspring: the crossover of near-optimal parents
         does the rest, at a fraction of the time.
+    large_n
+        From this many nodes (``None``: never) a solve runs the iterated local search of large
+        instances (method ``"ils"``) instead of the GA: no assignment relaxation (its O(n^3)
+        solve, Bellman-Ford and patching took 14 s of CPU at n = 5000 for a seed no better than
+        the nearest neighbour's after the local search), neighbour lists in one compiled pass
+        (no (n, n) temporaries), one order — the warm one, or the nearest-neighbour tour from
+        the start — brought to a local optimum, then generations of kicks on it, each
+        generation as many kicks as the GA gives its offspring (``ils_kicks`` times
+        ``population_size - elite_count``), under the same generation counts and stopped early
+        by ``min_gain``. A warm round then costs a local-search sweep (the don't-look bits of
+        every node on: ~0.05 s at n = 5000) and the kicks its gain pays for, instead of a
+        population of n-node tours. The default (2000) leaves every plan up to 1000 holes on
+        the GA, unchanged.
+    min_gain
+        The large-instance search (``large_n``) stops once a generation shortened the order by
+        less than this fraction of its cost (0: off): the budget follows what the round can
+        still gain (:class:`~planner.sequencing.stop.MinGain`).
     """
 
     population_size: int = 6
@@ -208,6 +226,8 @@ class GAParams:
     seed: int = 0
     warm_search: str = "ga"
     warm_ils_iterations: int | None = 150
+    large_n: int | None = 2000
+    min_gain: float = 5e-5
 
     def __post_init__(self) -> None:
         def bad(name: str, what: str) -> SequencingError:
@@ -260,6 +280,11 @@ class GAParams:
         warm_ils = self.warm_ils_iterations
         if warm_ils is not None and (not is_int(warm_ils) or not 0 <= warm_ils <= 1_000_000):
             raise bad("warm_ils_iterations", "must be an integer in [0, 1000000] or None")
+        large = self.large_n
+        if large is not None and (not is_int(large) or not 3 <= large <= 10**9):
+            raise bad("large_n", "must be an integer in [3, 10^9] or None")
+        if not is_real(self.min_gain) or not 0.0 <= self.min_gain < 1.0:
+            raise bad("min_gain", "must be a number in [0, 1)")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> GAParams:
@@ -295,9 +320,14 @@ class GAParams:
             return self.generations
         return min(self.generations, max(1, -(-self.node_generations // n)))
 
+    def is_large(self, n: int) -> bool:
+        """Whether a solve over ``n`` nodes runs the large-instance search (``large_n``)."""
+        return self.local_search and self.large_n is not None and n >= self.large_n
+
     def stop_criterion(self, n: int | None = None) -> StopCriterion:
         """A fresh criterion: ``generations`` (scaled by :meth:`generations_for` when the node
-        count ``n`` is given), ``no_improvement_generations``, ``max_runtime_s`` when set."""
+        count ``n`` is given), ``no_improvement_generations``, ``max_runtime_s`` when set, and
+        for a large instance (:meth:`is_large`) ``min_gain`` when > 0."""
         most = self.generations if n is None else self.generations_for(n)
         crits: list[StopCriterion] = [
             MaxIterations(most),
@@ -305,6 +335,8 @@ class GAParams:
         ]
         if self.max_runtime_s is not None:
             crits.append(MaxRuntime(self.max_runtime_s))
+        if n is not None and self.is_large(n) and self.min_gain > 0:
+            crits.append(MinGain(self.min_gain))
         return FirstOf(*crits)
 
 
@@ -554,14 +586,16 @@ def solve_sequence(
     crit = params.stop_criterion(n) if stop is None else stop
     hooks = SequencerCallbacks() if callbacks is None else callbacks
     warm = None if initial is None else _check_order(initial, n)
-    best, generations, history = _memetic_ga(cost, start, closed, params, crit, hooks, warm, cons)
+    large = params.is_large(n)
+    solve = _large_ils if large else _memetic_ga
+    best, generations, history = solve(cost, start, closed, params, crit, hooks, warm, cons)
     if cons is not None and not cons.is_feasible(best):  # pragma: no cover - a safety net
         logger.warning("sequence: the GA's order broke a constraint; repaired")
         best = cons.repair(_rotated(best, start))
     result = SequenceResult(
         order=tuple(int(k) for k in best),
         cost_s=order_cost(cost, best, closed=closed),
-        method="memetic-ga",
+        method="ils" if large else "memetic-ga",
         optimal=False,
         closed=closed,
         generations=generations,
@@ -723,6 +757,62 @@ def _memetic_ga(
     return best, generation, history
 
 
+def _large_ils(
+    cost: FloatArray,
+    start: int,
+    closed: bool,
+    params: GAParams,
+    stop: StopCriterion,
+    callbacks: SequencerCallbacks,
+    initial: IntArray | None = None,
+    cons: OrderConstraints | None = None,
+) -> tuple[IntArray, int, list[float]]:
+    """The iterated local search of a large instance (``params.large_n``); returns what
+    :func:`_memetic_ga` returns.
+
+    One order — ``initial`` (repaired under ``cons``) or the nearest-neighbour tour from the
+    start — is brought to a local optimum (every node's don't-look bit on), then each
+    generation kicks it ``ils_kicks * (population_size - elite_count)`` times; a kick is kept
+    when the order is not longer, so its cost never grows. The search runs on the working
+    matrix itself (no assignment relaxation) and keeps no (n, n) array besides it."""
+    kern = _kernels()
+    prec, gid = (_NO_PREC, _NO_GID) if cons is None else cons.kernel_arrays()
+    n = cost.shape[0]
+    work = penalized_matrix(cost)
+    if not closed:
+        work[:, start] = 0.0  # the open path: a closed tour whose return arc is free
+    np.fill_diagonal(work, 0.0)
+    neigh = kern.neighbour_lists(work, min(params.neighbours, n - 1))
+    eps = 1e-12 * n * max(1.0, float(work.max()))
+    rng = np.random.default_rng(params.seed)
+    buf = np.empty(n, dtype=np.int64)
+    if initial is not None:
+        tour = initial.astype(np.int64).copy()
+        kern.rotate(tour, start, buf)
+        if cons is not None:
+            tour = cons.repair(tour)
+    elif cons is not None:
+        tour = cons.nearest_neighbour(work, start).astype(np.int64)
+    else:
+        tour = kern.nearest_neighbour(work, start, start)
+    no_kicks = np.zeros((0, 4), dtype=np.int64)
+    kern.improve(work, neigh, tour, start, eps, no_kicks, prec, gid, True)
+    best_cost = float(kern.tour_length(work, tour))
+    history = [best_cost]
+    steps = max(1, params.ils_kicks(warm=initial is not None)) * max(
+        1, params.population_size - params.elite_count
+    )
+    generation = 0
+    while not stop(best_cost):
+        generation += 1
+        kicks = _draw_kicks(rng, 1, steps, n, params.kick_length)[0]
+        kern.improve(work, neigh, tour, start, eps, kicks, prec, gid, True)
+        best_cost = float(kern.tour_length(work, tour))
+        history.append(best_cost)
+        callbacks.on_generation(generation, best_cost)
+    return tour, generation, history
+
+
 def _warm_ils(
     kern: SimpleNamespace,
     work: FloatArray,
@@ -746,14 +836,16 @@ def _warm_ils(
     steps = max(1, steps)
     tour = initial.astype(np.int64).copy()
     kern.rotate(tour, start, np.empty(n, dtype=np.int64))
-    kern.improve(search, neigh, tour, start, eps, np.zeros((0, 4), dtype=np.int64), prec, gid)
+    kern.improve(
+        search, neigh, tour, start, eps, np.zeros((0, 4), dtype=np.int64), prec, gid, False
+    )
     best_cost = float(kern.tour_length(work, tour))
     history = [best_cost]
     generation = 0
     while not stop(best_cost):
         generation += 1
         kicks = _draw_kicks(rng, 1, steps, n, params.kick_length)[0]
-        kern.improve(search, neigh, tour, start, eps, kicks, prec, gid)
+        kern.improve(search, neigh, tour, start, eps, kicks, prec, gid, False)
         best_cost = float(kern.tour_length(work, tour))
         history.append(best_cost)
         callbacks.on_generation(generation, best_cost)

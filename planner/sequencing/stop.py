@@ -8,11 +8,12 @@ clock on their first call), so use a fresh instance per solve.
 * :class:`MaxIterations` — at most n generations.
 * :class:`MaxRuntime` — stop once the wall time since the first call exceeds a budget.
 * :class:`NoImprovement` — stop after n generations without a strictly better best cost.
+* :class:`MinGain` — stop once a generation shortened the best cost by less than a fraction of it.
 * :class:`FirstOf` — stop as soon as any of several criteria says so (and remember which).
 
 Each criterion carries a ``name``, the option it stands for (``"generations"``,
-``"no_improvement_generations"``, ``"max_runtime_s"``): :func:`stopped_by` reads which one
-ended a search, as the sequencer's result reports it.
+``"no_improvement_generations"``, ``"max_runtime_s"``, ``"min_gain"``): :func:`stopped_by` reads
+which one ended a search, as the sequencer's result reports it.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ __all__ = [
     "FirstOf",
     "MaxIterations",
     "MaxRuntime",
+    "MinGain",
     "NoImprovement",
     "StopCriterion",
     "stopped_by",
@@ -130,6 +132,48 @@ class NoImprovement:
         else:
             self._stale += 1
         return self._stale >= self.max_generations
+
+
+class MinGain:
+    """Stop once the last generation shortened the best cost by less than ``fraction`` of it.
+
+    The first call only records the cost; each later call compares it with the previous one
+    and fires when ``previous - best_cost < fraction * best_cost`` (a generation that found
+    nothing better fires too). Deterministic: it reads costs, never the clock. The budget then
+    follows what a search can still gain: a warm-started round on a matrix that barely changed
+    stops after its first quiet generation.
+
+    Parameters
+    ----------
+    fraction
+        Least relative gain per generation, in [0, 1); 0 fires only on a generation without
+        any gain.
+    """
+
+    name = "min_gain"
+
+    def __init__(self, fraction: float) -> None:
+        if (
+            isinstance(fraction, bool)
+            or not isinstance(fraction, int | float)
+            or not 0.0 <= fraction < 1.0
+        ):
+            raise SequencingError(
+                f"fraction must be a number in [0, 1), got {fraction!r}",
+                field="min_gain",
+                value=fraction,
+            )
+        self.fraction = float(fraction)
+        self._last: float | None = None
+
+    def __call__(self, best_cost: float) -> bool:
+        last, self._last = self._last, best_cost
+        if last is None:
+            return False
+        if not math.isfinite(best_cost):  # nothing to measure a gain against
+            return False
+        gain = last - best_cost
+        return gain <= 0.0 or gain < self.fraction * best_cost
 
 
 class FirstOf:
