@@ -6,7 +6,7 @@ transfer failed — :func:`solve_sequence` finds the order that minimizes ``sum(
 starting at a fixed node, either as an **open path** (visit every node once, end anywhere; the
 default, as in Zhang & Zhao 2016) or as a **closed tour** (back to the start).
 
-Three methods, chosen by size:
+Four methods, chosen by size:
 
 * n <= 2: ``"trivial"``;
 * n <= ``exact_max_n`` (12): ``"held-karp"``, the exact dynamic program of
@@ -14,7 +14,15 @@ Three methods, chosen by size:
 * larger: ``"memetic-ga"``, the paper's classical genetic algorithm over permutations of the
   non-start nodes — tournament selection, order crossover (OX), mutation (two random adjacent
   segments exchange places), elitism — made *memetic*: every individual is improved by a
-  compiled local search and a short iterated local search (ILS) before it competes.
+  compiled local search and a short iterated local search (ILS) before it competes;
+* from ``GAParams.large_n`` (2000) nodes: ``"ils"``, the iterated local search alone on one
+  order (the nearest-neighbour tour from the start, or the warm order), in generations of as
+  many kicks as the GA would give its offspring, stopped early once a generation gains less
+  than ``min_gain`` of the cost. Its moves rewrite the fewest positions of the same cycle and
+  refresh the prefix sums of their region alone (a move there rewrote ~3300 of 5000 positions
+  otherwise); it skips the assignment relaxation (14 s of CPU at n = 5000). At 5000 nodes of a
+  panel's estimates it ends 0.09 % shorter than the GA's 10 generations in an eighth of the
+  CPU, and a warm round costs a local-search sweep plus the kicks its gain pays for.
 
 The local search (numba, first improvement, neighbour lists and don't-look bits) uses only moves
 that are exact on asymmetric costs: segment exchange (or-3opt: two adjacent segments swap
