@@ -211,7 +211,12 @@ microseconds unless that exceeds this bound (then the scale shrinks to fit)."""
 
 
 def lkh_reference(
-    cost_s: FloatArray, *, start: int, closed: bool, runs: int = 1
+    cost_s: FloatArray,
+    *,
+    start: int,
+    closed: bool,
+    runs: int = 1,
+    initial_period: int | None = None,
 ) -> tuple[tuple[int, ...], float, float]:
     """LKH-3 (elkai): (order from start, its cost on cost_s, wall time s).
 
@@ -219,7 +224,10 @@ def lkh_reference(
     symmetric); LKH-3 solves an ATSP as a symmetric problem of 2n nodes (each city split in
     two, joined by a fixed edge). The open path is the closed tour with zero-cost arcs into the
     start; infinite entries become ten times the largest finite one. The order is re-priced on
-    the float matrix.
+    the float matrix. ``initial_period`` sets LKH's ``INITIAL_PERIOD`` (the length of its
+    subgradient ascent; default n / 2 on the 2n-node form, which takes hours at n = 5000): a
+    shorter ascent makes LKH-3 weaker (``tests/benchmarks/bench_thousands.py`` uses it above
+    1500 nodes and says so).
     """
     import elkai
 
@@ -232,9 +240,22 @@ def lkh_reference(
     scale = min(SCALE, LKH_MAX_WEIGHT / max(float(work.max()), 1e-12))
     ints = np.rint(work * scale).astype(np.int64)
     t0 = time.perf_counter()
-    tour = elkai.DistanceMatrix(ints.tolist()).solve_tsp(runs=runs)
+    if initial_period is None:
+        tour = elkai.DistanceMatrix(ints.tolist()).solve_tsp(runs=runs)
+        cyc = tour[:-1]  # elkai repeats the first city at the end
+    else:  # elkai's own problem text, one more parameter
+        from elkai import _elkai
+
+        n = ints.shape[0]
+        params = f"RUNS = {runs}\nPROBLEM_FILE = :stdin:\nINITIAL_PERIOD = {initial_period}\n"
+        problem = (
+            f"TYPE : ATSP\nDIMENSION : {n}\nEDGE_WEIGHT_TYPE : EXPLICIT\n"
+            "EDGE_WEIGHT_FORMAT : FULL_MATRIX\nEDGE_WEIGHT_SECTION\n"
+            + "\n".join(" ".join(map(str, row)) for row in ints.tolist())
+            + "\n"
+        )
+        cyc = [k - 1 for k in _elkai.solve_problem(params, problem)]
     wall = time.perf_counter() - t0
-    cyc = tour[:-1]  # elkai repeats the first city at the end
     k = cyc.index(start)
     order = tuple(int(x) for x in cyc[k:] + cyc[:k])
     return order, tour_cost(cost_s, order, closed=closed), wall

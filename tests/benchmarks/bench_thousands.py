@@ -14,8 +14,8 @@ The final matrix is taken benchmark-side, with no cost to the plan: the benchmar
 plan's lazy matrix source (wrapping ``planner.plan._matrix_source``) and the order of its last
 sequencing call (wrapping ``planner.plan._sequence``), and after the plan reads
 ``source.cost_matrix()`` (exact times where known, estimates elsewhere: the matrix of the
-last round). LKH-3 is elkai's (``pip install elkai``; benchmark only), called with RUNS = 1
-as ``tests/benchmarks/bench_sequencer.py`` does; above ``--lkh-full-max`` nodes its
+last round). LKH-3 is elkai's (``pip install elkai``; benchmark only), with RUNS = 1, through
+``tests/benchmarks/bench_sequencer.py``'s ``lkh_reference``; above ``--lkh-full-max`` nodes its
 subgradient ascent is shortened (``INITIAL_PERIOD``, ``--lkh-period``; the default n / 2 on
 the 2n-node symmetric form of a 5000-node ATSP takes hours), which makes LKH-3 weaker: the
 gap is then measured against a weaker reference, and the table names the period used.
@@ -39,9 +39,8 @@ import psutil
 import planner
 from planner.examples import panel_task
 from planner.sequencing.sequencer import tour_cost
-from planner.types import FloatArray
 from tests.benchmarks.bench_lazy import TreeMemory
-from tests.benchmarks.bench_sequencer import LKH_MAX_WEIGHT, SCALE
+from tests.benchmarks.bench_sequencer import lkh_reference
 
 STAGES = ("ik", "estimates", "matrix", "sequencing", "baselines", "legs")
 
@@ -79,43 +78,6 @@ class TreeCPU:
         self._stop.set()
         self._thread.join()
         self.cpu_s = time.process_time() - self._own0 + sum(self._seen.values())
-
-
-def lkh_order(
-    cost_s: FloatArray, *, start: int, closed: bool, period: int | None = None
-) -> tuple[tuple[int, ...], float, float]:
-    """LKH-3 (elkai, RUNS = 1): (order from start, its cost on cost_s, wall time s).
-
-    The problem as :func:`tests.benchmarks.bench_sequencer.lkh_reference` writes it (integer
-    microseconds, the open path by free arcs into the start, infinite entries ten times the
-    largest finite one); ``period`` sets LKH's ``INITIAL_PERIOD`` (None: its default)."""
-    from elkai import _elkai
-
-    work = np.array(cost_s, dtype=np.float64)
-    if not closed:
-        work[:, start] = 0.0
-    np.fill_diagonal(work, 0.0)
-    finite = np.isfinite(work)
-    work[~finite] = 10.0 * float(work[finite].max())
-    scale = min(SCALE, LKH_MAX_WEIGHT / max(float(work.max()), 1e-12))
-    ints = np.rint(work * scale).astype(np.int64)
-    del work, finite
-    n = ints.shape[0]
-    params = "RUNS = 1\nPROBLEM_FILE = :stdin:\n"
-    if period is not None:
-        params += f"INITIAL_PERIOD = {period}\n"
-    head = (
-        f"TYPE : ATSP\nDIMENSION : {n}\nEDGE_WEIGHT_TYPE : EXPLICIT\n"
-        "EDGE_WEIGHT_FORMAT : FULL_MATRIX\nEDGE_WEIGHT_SECTION\n"
-    )
-    body = "\n".join(" ".join(map(str, row)) for row in ints.tolist())
-    del ints
-    t0 = time.perf_counter()
-    tour = [k - 1 for k in _elkai.solve_problem(params, head + body + "\n")]
-    wall = time.perf_counter() - t0
-    k = tour.index(start)
-    order = tuple(int(x) for x in tour[k:] + tour[:k])
-    return order, tour_cost(cost_s, order, closed=closed), wall
 
 
 def run(n: int, seed: int, workers: int) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -175,7 +137,7 @@ def gap_to_lkh(kept: dict[str, Any], row: dict[str, Any], full_max: int, period:
     n = cost.shape[0]
     ours = tour_cost(cost, kept["order"], closed=closed)
     per = None if n <= full_max else period
-    _, ref, wall = lkh_order(cost, start=start, closed=closed, period=per)
+    _, ref, wall = lkh_reference(cost, start=start, closed=closed, initial_period=per)
     row["ours_final_s"] = ours
     row["lkh_s"] = ref
     row["lkh_wall_s"] = wall
