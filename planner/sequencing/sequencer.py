@@ -92,6 +92,7 @@ from planner.sequencing.exact import (
     order_cost,
     penalized_matrix,
 )
+from planner.sequencing.relaxation import assignment_relaxation, patched_tour
 from planner.sequencing.stop import (
     FirstOf,
     MaxIterations,
@@ -643,7 +644,7 @@ def _memetic_ga(
     np.fill_diagonal(work, 0.0)
     # The search runs on `search`, which ranks every tour as `work` does (equal up to a constant).
     if params.assignment_relaxation:
-        succ, search = _assignment_relaxation(work)
+        succ, search = assignment_relaxation(work)
     else:
         succ, search = None, work
     ranked = search.copy()
@@ -680,7 +681,7 @@ def _memetic_ga(
     if initial is not None:
         seeds.append(initial.astype(np.int64).copy())
     if succ is not None and not (initial is not None and params.warm_ils_iterations is not None):
-        seeds.append(_patched_tour(work, succ))  # a cold start's best seed; a warm one has its own
+        seeds.append(patched_tour(work, succ))  # a cold start's best seed; a warm one has its own
     n_greedy = min(params.greedy_starts, n)
     firsts = [start, *rng.choice(others, size=max(0, n_greedy - 1), replace=False).tolist()]
     if cons is None:
@@ -897,108 +898,6 @@ def _breed_repaired(
         if do_mut[o]:
             kern.exchange(child, mutations[o, 0], mutations[o, 1], mutations[o, 2], buf)
         child[:] = cons.repair(child)
-
-
-def _assignment_relaxation(work: FloatArray) -> tuple[IntArray, FloatArray]:
-    """The assignment relaxation of the tour: its solution and the reduced-cost matrix.
-
-    The assignment problem (every node one successor and one predecessor, subtours allowed) is
-    solved exactly with scipy; dual potentials ``u``, ``v`` are recovered by Bellman-Ford on its
-    residual graph, so that ``reduced = work - u[:, None] - v[None, :]`` is >= 0 and zero on
-    the assigned arcs. Every tour uses each row and column once, so its cost on ``reduced`` is
-    its cost on ``work`` minus the constant ``u.sum() + v.sum()``: the local search can work on
-    ``reduced`` unchanged, and its candidate lists and gain tests then favour the arcs the
-    relaxation likes (markedly better tours on matrices of independent entries).
-
-    Parameters
-    ----------
-    work
-        (n, n) finite working matrix; the diagonal is ignored.
-
-    Returns
-    -------
-    succ
-        (n,) the assigned successor of each node.
-    reduced
-        (n, n) reduced costs, >= 0, zero diagonal.
-    """
-    from scipy.optimize import linear_sum_assignment
-
-    n = work.shape[0]
-    cost = work.copy()
-    big = 2.0 * float(np.abs(cost).max()) * n + 1.0
-    np.fill_diagonal(cost, big)
-    _, succ = linear_sum_assignment(cost)
-    succ = succ.astype(np.int64)
-    rows = np.arange(n)
-    # v_j - v_succ(i) <= cost[i, j] - cost[i, succ(i)]: shortest paths over the columns.
-    slack = np.empty((n, n))
-    slack[succ, :] = cost - cost[rows, succ][:, None]
-    v = np.zeros(n)
-    tol = 1e-12 * big
-    for _ in range(n):
-        nxt = np.minimum(v, (v[:, None] + slack).min(axis=0))
-        if np.all(v - nxt <= tol):
-            break
-        v = nxt
-    u = cost[rows, succ] - v[succ]
-    reduced = np.maximum(work - u[:, None] - v[None, :], 0.0)
-    np.fill_diagonal(reduced, 0.0)
-    return succ, reduced
-
-
-def _patched_tour(cost: FloatArray, succ: IntArray) -> IntArray:
-    """A tour from an assignment's cycles, merged greedily (Karp-Steele patching).
-
-    While there are several cycles, the smallest is merged into another by the cheapest exchange
-    of two successors. For matrices of independent entries the result is typically within a few
-    percent of the optimum.
-
-    Parameters
-    ----------
-    cost
-        (n, n) matrix the patches are priced on.
-    succ
-        (n,) successor of each node (a permutation).
-
-    Returns
-    -------
-    IntArray
-        (n,) the tour, starting at node 0.
-    """
-    n = cost.shape[0]
-    succ = succ.copy()
-    while True:
-        cycle = np.full(n, -1, dtype=np.int64)
-        n_cycles = 0
-        for s in range(n):
-            if cycle[s] >= 0:
-                continue
-            x = s
-            while cycle[x] < 0:
-                cycle[x] = n_cycles
-                x = int(succ[x])
-            n_cycles += 1
-        if n_cycles == 1:
-            break
-        sizes = np.bincount(cycle, minlength=n_cycles)
-        small = int(np.argmin(sizes))
-        inside = np.nonzero(cycle == small)[0]
-        outside = np.nonzero(cycle != small)[0]
-        delta = (
-            cost[inside[:, None], succ[outside][None, :]]
-            + cost[outside[None, :], succ[inside][:, None]]
-            - cost[inside, succ[inside]][:, None]
-            - cost[outside, succ[outside]][None, :]
-        )
-        i, j = np.unravel_index(int(np.argmin(delta)), delta.shape)
-        a, b = int(inside[i]), int(outside[j])
-        succ[a], succ[b] = succ[b], succ[a]
-    tour = np.empty(n, dtype=np.int64)
-    tour[0] = 0
-    for k in range(1, n):
-        tour[k] = succ[tour[k - 1]]
-    return tour
 
 
 def _neighbour_lists(ranked: FloatArray, count: int) -> IntArray:
