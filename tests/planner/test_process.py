@@ -365,7 +365,7 @@ def test_join_search_makes_joined_motions_faster(cell_plan) -> None:  # type: ig
     """The joined motions' search (options.process.join_evaluations, default 300) gives the
     same order a cycle no slower than turning the transfer's ends alone (0), faster on some
     motion; every joined motion stays verified and faster than its stops."""
-    doc, searched = cell_plan
+    _, searched = cell_plan
     plain = plan(_small_cell(join_evaluations=0))
     assert plain.order == searched.order
     assert searched.cycle_time_s <= plain.cycle_time_s + 1e-12
