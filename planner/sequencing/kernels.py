@@ -47,6 +47,7 @@ _KERNEL_NAMES = (
     "_nb_rebuild",
     "_nb_refresh",
     "_nb_refresh_cyclic",
+    "_nb_copy_run",
     "_nb_build_compact",
     "_nb_seg",
     "_nb_block_ok",
@@ -193,6 +194,17 @@ def _nb_refresh_cyclic(
         R[k + 1] = acc_r
 
 
+def _nb_copy_run(t: IntArray, k: int, count: int, buf: IntArray, w: int) -> int:
+    """Copy ``count`` entries of the cyclic tour ``t`` from position ``k`` on into ``buf`` at
+    ``w``; returns the next free index of ``buf``."""
+    n = t.size
+    for _ in range(count):
+        buf[w] = t[k]
+        w += 1
+        k = k + 1 if k + 1 < n else 0
+    return w
+
+
 def _nb_build_compact(
     t: IntArray, kind: int, p: int, p1: int, q: int, r: int, s1p: int, buf: IntArray
 ) -> tuple[int, int]:
@@ -213,29 +225,13 @@ def _nb_build_compact(
         la = n - lx - ly
         if lx >= ly and lx >= la:  # Y A -> A Y, from q
             lo = q
-            k = r + 1 if r + 1 < n else 0
-            for _ in range(la):
-                buf[w] = t[k]
-                w += 1
-                k = k + 1 if k + 1 < n else 0
-            k = q
-            for _ in range(ly):
-                buf[w] = t[k]
-                w += 1
-                k = k + 1 if k + 1 < n else 0
+            w = _nb_copy_run(t, r + 1 if r + 1 < n else 0, la, buf, w)
+            w = _nb_copy_run(t, q, ly, buf, w)
             return lo, w
         if ly >= lx and ly >= la:  # A X -> X A, from r+1
             lo = r + 1 if r + 1 < n else 0
-            k = p1
-            for _ in range(lx):
-                buf[w] = t[k]
-                w += 1
-                k = k + 1 if k + 1 < n else 0
-            k = lo
-            for _ in range(la):
-                buf[w] = t[k]
-                w += 1
-                k = k + 1 if k + 1 < n else 0
+            w = _nb_copy_run(t, p1, lx, buf, w)
+            w = _nb_copy_run(t, lo, la, buf, w)
             return lo, w
         w = _nb_build(t, 1, p1, q, r, s1p, buf)  # X Y -> Y X, from p1
         return p1, w
@@ -243,11 +239,7 @@ def _nb_build_compact(
     lx = s1p - p1 if s1p >= p1 else s1p - p1 + n
     la = p - q if p > q else p - q + n
     if lx > la:  # Y A -> A rev(Y), from s1p
-        k = q + 1 if q + 1 < n else 0
-        for _ in range(la):
-            buf[w] = t[k]
-            w += 1
-            k = k + 1 if k + 1 < n else 0
+        w = _nb_copy_run(t, q + 1 if q + 1 < n else 0, la, buf, w)
         k = q
         while True:
             buf[w] = t[k]
