@@ -593,14 +593,18 @@ class LazyMatrix:
         return not m.cancelled
 
     def matrix(self) -> TransferMatrix:
-        """The exact pairs as a :class:`TransferMatrix` (``nan`` where not computed)."""
-        if self.sparse:
-            return self._sparse_matrix()
+        """The exact pairs as a :class:`TransferMatrix` (``nan`` where not computed; on the
+        sparse graph :class:`~planner.matrix.sparse.PairTable` times)."""
         n = self.n
-        dur = np.full((n, n), math.nan)
-        line = np.full((n, n), math.nan)
-        np.fill_diagonal(dur, 0.0)
-        np.fill_diagonal(line, 0.0)
+        dur: Any
+        line: Any
+        if self.sparse:
+            dur, line = {}, {}
+        else:
+            dur = np.full((n, n), math.nan)
+            line = np.full((n, n), math.nan)
+            np.fill_diagonal(dur, 0.0)
+            np.fill_diagonal(line, 0.0)
         source: dict[Pair, tuple[Pair, bool]] = {}
         failures: list[tuple[int, int, str]] = []
         for (a, b), out in self.outcomes.items():
@@ -613,6 +617,8 @@ class LazyMatrix:
                 line[i, j] = out.line_duration_s
                 if not out.ok:
                     failures.append((i, j, out.message or "failed"))
+        if self.sparse:
+            dur, line = PairTable(n, dur), PairTable(n, line)
         return TransferMatrix(
             configurations=self.q,
             duration_s=dur,
@@ -748,35 +754,6 @@ class LazyMatrix:
         last[:-1] = keys[1:] != keys[:-1]
         return SparseCost(self.q, self.robot.v_lower, self.robot.v_upper, self.needed,
                           keys[last], vals[last], math.inf, self._near_from)  # fmt: skip
-
-    def _sparse_matrix(self) -> TransferMatrix:
-        """:meth:`matrix` with :class:`~planner.matrix.sparse.PairTable` times."""
-        n = self.n
-        dur: dict[Pair, float] = {}
-        line: dict[Pair, float] = {}
-        source: dict[Pair, tuple[Pair, bool]] = {}
-        failures: list[tuple[int, int, str]] = []
-        for (a, b), out in self.outcomes.items():
-            cells = [(a, b)] + ([(b, a)] if self._reversible else [])
-            for i, j in cells:
-                if not self.needed[i, j]:
-                    continue
-                source[(i, j)] = ((a, b), (i, j) != (a, b))
-                dur[(i, j)] = out.duration_s if out.ok else math.inf
-                line[(i, j)] = out.line_duration_s
-                if not out.ok:
-                    failures.append((i, j, out.message or "failed"))
-        return TransferMatrix(
-            configurations=self.q,
-            duration_s=PairTable(n, dur),
-            line_duration_s=PairTable(n, line),
-            outcomes=dict(self.outcomes),
-            source=source,
-            failures=failures,
-            pairs_total=len(self.outcomes),
-            pairs_computed=self.pairs_computed,
-            pairs_reused=self.pairs_reused,
-        )
 
 
 def _masked(read: Any, allowed: np.ndarray[Any, np.dtype[np.bool_]]) -> Any:
