@@ -22,41 +22,17 @@ import argparse
 import statistics
 import time
 
-import numpy as np
-
 import planner
-from planner.candidates import point_candidates
 from planner.examples import oriented_panel_task
-from planner.matrix.lazy import leg_pairs, velocity_bound
-from planner.sequencing.gtsp import select_configurations
-from planner.sequencing.sequencer import solve_sequence
-from planner.task import Task, robot_from_spec
-from planner.timing.path import HermitePath
-from planner.timing.timer import time_path
+from planner.task import Task
+from tests.benchmarks.bench_scale6 import robotsp_plan as scale6_robotsp
 
 
 def robotsp_plan(task: Task) -> tuple[float, float]:
-    """The RoboTSP-style cycle time (s) of a task, and the wall time it took (s)."""
-    t0 = time.perf_counter()
-    robot = robot_from_spec(task.robot)
-    cands = point_candidates(task, robot, None, {}, all_solutions=True, ik_policy="consistent")
-    pos = np.array([p.position for p in task.points], dtype=float)
-    dist = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
-    closed = task.return_to_start
-    order = solve_sequence(dist, start=task.start_point, closed=closed).order
-    q = np.vstack([c.q for c in cands])
-    groups, base = [], 0
-    for c in cands:
-        groups.append(np.arange(base, base + c.n))
-        base += c.n
-    metric = velocity_bound(q, q, robot.v_lower, robot.v_upper)
-    nodes, _ = select_configurations(metric, groups, list(order), closed)
-    timing = task.options.transfer.timing
-    total = 0.0
-    for i, j in leg_pairs(list(range(len(nodes))), closed):
-        res = time_path(robot, HermitePath(q[nodes[i]], q[nodes[j]], n_via=0), timing)
-        total += res.duration_s if res.ok else float("inf")
-    return total + task.dwell_s * task.n_points, time.perf_counter() - t0
+    """The RoboTSP-style cycle time (s) of a task, and the wall time it took (s): the plan of
+    :func:`tests.benchmarks.bench_scale6.robotsp_plan` (inf when a leg cannot be timed)."""
+    out = scale6_robotsp(task)
+    return float(out["cycle_s"]), float(out["wall_s"])
 
 
 def main() -> None:
