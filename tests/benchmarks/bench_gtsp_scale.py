@@ -16,12 +16,13 @@ size the cap refuses).
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import subprocess
 import sys
 import time
 from typing import Any
+
+from tests.benchmarks.bench_scale6 import tree_sample
 
 STAGES = ("ik", "estimates", "matrix", "sequencing", "baselines", "polish", "legs")
 
@@ -64,21 +65,6 @@ def _one(points: int, seed: int, spin_step: float, workers: int, max_nodes: int 
     print("RESULT " + json.dumps(out), flush=True)
 
 
-def _tree_rss(proc: Any) -> int:
-    """Summed resident memory of ``proc`` and its descendants, bytes."""
-    import psutil
-
-    total = 0
-    try:
-        procs = [proc, *proc.children(recursive=True)]
-    except psutil.Error:
-        return 0
-    for p in procs:
-        with contextlib.suppress(psutil.Error):
-            total += p.memory_info().rss
-    return total
-
-
 def run_case(
     points: int, seed: int, spin_step: float, workers: int, max_nodes: int | None
 ) -> dict[str, Any]:
@@ -93,7 +79,7 @@ def run_case(
     ps = psutil.Process(child.pid)
     peak = 0
     while child.poll() is None:
-        peak = max(peak, _tree_rss(ps))
+        peak = max(peak, tree_sample(ps, {}))
         time.sleep(0.2)
     assert child.stdout is not None
     lines = [ln for ln in child.stdout.read().splitlines() if ln.startswith("RESULT ")]

@@ -186,7 +186,7 @@ def _one(robot: str, points: int, seed: int, spin_step: float, workers: int) -> 
     print("RESULT " + json.dumps(out), flush=True)
 
 
-def _tree_sample(proc: Any, cpu: dict[int, float]) -> int:
+def tree_sample(proc: Any, cpu: dict[int, float]) -> int:
     """Summed resident memory of ``proc`` and its descendants (bytes); ``cpu`` gets each one's
     CPU time so far (s, by pid: the executor's workers are the forkserver's children, which the
     plan's process never reaps, so its own rusage misses them)."""
@@ -217,7 +217,7 @@ def run_case(robot: str, points: int, seed: int, spin_step: float, workers: int)
     peak = 0
     cpu: dict[int, float] = {}
     while child.poll() is None:
-        peak = max(peak, _tree_sample(ps, cpu))
+        peak = max(peak, tree_sample(ps, cpu))
         time.sleep(0.2)
     assert child.stdout is not None
     lines = [ln for ln in child.stdout.read().splitlines() if ln.startswith("RESULT ")]
