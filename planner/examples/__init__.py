@@ -32,7 +32,14 @@ from planner.exceptions import TaskError
 if TYPE_CHECKING:
     import numpy as np
 
-__all__ = ["EXAMPLES", "cell_panel_task", "example_task", "oriented_panel_task", "panel_task"]
+__all__ = [
+    "EXAMPLES",
+    "cell_panel_task",
+    "drilled_ur5",
+    "example_task",
+    "oriented_panel_task",
+    "panel_task",
+]
 
 EXAMPLES: tuple[str, ...] = ("plate", "door", "ur5-panel", "ur5-cell")
 """Names of the built-in example tasks."""
@@ -341,6 +348,25 @@ CELL_TOOL_LENGTH_M = 0.12
 """The ``ur5-cell`` drill: its length from the flange to the tip, m."""
 
 
+def drilled_ur5(length_m: float = CELL_TOOL_LENGTH_M) -> dict[str, Any]:
+    """The ``robot`` block of the built-in UR5 with a drill ``length_m`` long (m) along the
+    flange's z-axis: ``tool_offset`` puts the TCP at its tip, ``tool_geometry`` is a cylinder of
+    radius 2 cm from the flange to the tip."""
+    return {
+        "builtin": "ur5",
+        "tool_offset": {"xyz": [0.0, 0.0, length_m], "rpy": [0.0, 0.0, 0.0]},
+        "tool_geometry": [
+            {
+                "name": "drill",
+                "type": "cylinder",
+                "radius": 0.02,
+                "length": length_m,
+                "xyz": [0.0, 0.0, -length_m / 2],
+            }
+        ],
+    }
+
+
 def cell_panel_task(n_points: int, seed: int = 0, *, dwell_s: float = 0.0) -> dict[str, Any]:
     """:func:`oriented_panel_task` in a cell: the panel as a part, its table, a drill.
 
@@ -373,23 +399,10 @@ def cell_panel_task(n_points: int, seed: int = 0, *, dwell_s: float = 0.0) -> di
     }
     table = {"name": "table", "type": "halfspace", "normal": [0, 0, 1],
              "offset": round(top - thick, 6)}  # fmt: skip
-    length = CELL_TOOL_LENGTH_M
     return {
         **doc,
         "name": f"ur5-cell-{n_points}-seed{seed}",
-        "robot": {
-            "builtin": "ur5",
-            "tool_offset": {"xyz": [0.0, 0.0, length], "rpy": [0.0, 0.0, 0.0]},
-            "tool_geometry": [
-                {
-                    "name": "drill",
-                    "type": "cylinder",
-                    "radius": 0.02,
-                    "length": length,
-                    "xyz": [0.0, 0.0, -length / 2],
-                }
-            ],
-        },
+        "robot": drilled_ur5(),
         "cell": [panel, table],
         "points": [{**p, "on": "panel"} for p in pts],
         "options": {

@@ -186,7 +186,7 @@ def flat_panel_task(n_rows: int = 7, n_cols: int = 35) -> dict[str, object]:
     """A flat panel of ``n_rows * n_cols`` holes (245 by default) in front of the UR5, drilled
     down, with a fixture box beside it (no table: the robot stands on the floor), the
     ``ur5-cell`` drill, the spin every 120 deg."""
-    from planner.examples import CELL_TOOL_LENGTH_M
+    from planner.examples import drilled_ur5
 
     x0, x1, y0, y1, z = 0.35, 0.6, -0.45, 0.45, 0.15
     pts = [
@@ -200,22 +200,9 @@ def flat_panel_task(n_rows: int = 7, n_cols: int = 35) -> dict[str, object]:
         for r in range(n_rows)
         for c in range(n_cols)
     ]  # fmt: skip
-    length = CELL_TOOL_LENGTH_M
     return {
         "name": f"flat-panel-{len(pts)}",
-        "robot": {
-            "builtin": "ur5",
-            "tool_offset": {"xyz": [0.0, 0.0, length], "rpy": [0.0, 0.0, 0.0]},
-            "tool_geometry": [
-                {
-                    "name": "drill",
-                    "type": "cylinder",
-                    "radius": 0.02,
-                    "length": length,
-                    "xyz": [0.0, 0.0, -length / 2],
-                }
-            ],
-        },
+        "robot": drilled_ur5(),
         "cell": [
             {
                 "name": "panel",
