@@ -301,6 +301,11 @@ def _exact_pairs(source: MatrixSource) -> set[tuple[int, int]]:
     return set(source.outcomes) if isinstance(source, LazyMatrix) else set()
 
 
+_ROUND_DETOURS = 16
+"""Most times :func:`_rounds`, out of rounds with a failed leg in its order that the exact pairs
+cannot mend, sequences again on the estimates around it (each time only the new order's own
+legs are made exact)."""
+
 _BASELINE_ROUNDS = 3
 """Most sequence-and-confirm rounds of the fixed-spin baseline (its own; the plan's are
 ``options.matrix.max_rounds``): on estimates, on its legs made exact, and once on the candidates
@@ -355,7 +360,8 @@ def _rounds(
     on_round`, a log line); otherwise the work runs inside the caller's stage. ``allowed`` (n,)
     restricts the confirmed candidates to those nodes (a baseline on a subset of them).
     ``detail`` collects a :class:`RoundStats` per round. However the rounds end, the returned
-    order's own legs are exact.
+    order's own legs are exact; a failed one is detoured (:data:`_ROUND_DETOURS`), so that the
+    order needs a failed pair only where no detour found an order without.
     """
     source, closed, opts = run.source, task.return_to_start, task.options
     lazy = isinstance(source, LazyMatrix)
@@ -366,7 +372,7 @@ def _rounds(
         return stage(name) if stage is not None else contextlib.nullcontext()
 
     seq: SequenceResult | None = None
-    n_rounds = 0
+    n_rounds = detours = 0
     settled = False  # the last round changed the cost by less than the tolerance
     while True:
         order = None if seq is None else seq.order
@@ -378,13 +384,21 @@ def _rounds(
             t0 = time.perf_counter()
             if own:  # out of rounds or settled: the order's own legs are made exact
                 run.compute(own, stage)
-                with in_stage("sequencing"):  # and the order kept, or mended on exact pairs
+            if lazy and detours < _ROUND_DETOURS and _failed_leg(source, seq.order, closed):
+                # A leg of the order failed, which the exact pairs alone cannot mend: sequence
+                # again on the estimates (the failed pairs inf there) and confirm that order.
+                detours += 1
+                with in_stage("sequencing"):
+                    seq = sequence(source.cost_matrix(), seq)
+                continue
+            if own:
+                with in_stage("sequencing"):  # the order kept, or mended on exact pairs
                     seq = sequence(source.cost_matrix(exact_only=True), seq)
             if rounds and lazy and pairs:
                 logger.info(
-                    "rounds: %s after %d, %d pairs left; %d own legs made exact, cost %.6g s "
-                    "(%.1f s)", "settled" if settled else "out of rounds", n_rounds, len(pairs),
-                    len(own), seq.cost_s, time.perf_counter() - t0,
+                    "rounds: %s after %d, %d pairs left; %d own legs made exact, %d detour(s), "
+                    "cost %.6g s (%.1f s)", "settled" if settled else "out of rounds", n_rounds,
+                    len(pairs), len(own), detours, seq.cost_s, time.perf_counter() - t0,
                 )  # fmt: skip
             break
         n_rounds += 1
@@ -424,6 +438,13 @@ def _rounds(
             )  # fmt: skip
     assert seq is not None
     return seq
+
+
+def _failed_leg(source: MatrixSource, order: Sequence[int], closed: bool) -> bool:
+    """True when a leg of ``order`` is exact in the lazy ``source`` and failed."""
+    return isinstance(source, LazyMatrix) and any(
+        source.failed(i, j) for i, j in leg_pairs(order, closed)
+    )
 
 
 def _moving(
@@ -643,6 +664,7 @@ def plan(
         )
         raised: dict[tuple[int, int], RaisedLeg] = {}
         forbidden: frozenset[tuple[int, int]] = frozenset()
+        detours = 0
         for _ in range(_BASELINE_DETOURS):
             euclid = euclidean_order(task, nodes, base, forbidden)
             exact = source.matrix()
@@ -660,26 +682,33 @@ def plan(
             )
             if olp is not None:  # every leg whose joint line can be timed (not the transfer's)
                 for i, j in leg_pairs(euclid.order, closed):
-                    if math.isfinite(matrix.line_duration_s[i, j]):
+                    if (i, j) not in raised and math.isfinite(matrix.line_duration_s[i, j]):
                         raised[i, j] = olp.leg(i, j, float(matrix.line_duration_s[i, j]))
-                failed |= {p for p in leg_pairs(euclid.order, closed)
-                           if p in raised and raised[p].failure is not None}  # fmt: skip
+                # A joint line that no raise clears fails both ways (the same path).
+                failed |= {q for i, j in leg_pairs(euclid.order, closed)
+                           if (i, j) in raised and raised[i, j].failure is not None
+                           for q in ((i, j), (j, i))}  # fmt: skip
             if not failed or failed <= forbidden:
                 break
             forbidden |= failed
+            detours += 1
         logger.info(
-            "baselines: the tool-path order, %d new exact pairs for its %d legs (%.1f s)",
-            len(_exact_pairs(source) - known1), len(leg_pairs(euclid.order, closed)),
+            "baselines: the tool-path order, %d new exact pairs for its %d legs, %d detour(s), "
+            "%d OLP legs (%.1f s)",
+            len(_exact_pairs(source) - known1), len(leg_pairs(euclid.order, closed)), detours,
+            len(raised),
             time.perf_counter() - t1,
         )  # fmt: skip
+        failed = frozenset(p for p in leg_pairs(euclid.order, closed) if p in failed)
         if failed:
             ids = [nodes.point_id(v) for v in range(nodes.n)]
             logger.warning(
-                "the tool-path order needs %d transfer(s) that failed (%s; with a cell also a "
-                "joint line no raised standoff clears): its baselines are not available",
-                len(failed),
+                "the tool-path order needs %d transfer(s) that failed after %d detour(s) (%s; "
+                "with a cell also a joint line no raised standoff clears): its baselines are "
+                "not available",
+                len(failed), detours,
                 ", ".join(f"{ids[i]} -> {ids[j]}" for i, j in sorted(failed)),
-            )
+            )  # fmt: skip
         if fixed_seq is not None and _moving(matrix, fixed_seq, closed, nodes) < _moving(
             matrix, seq, closed, nodes
         ):  # the search missed the one-per-point plan: never return worse than it

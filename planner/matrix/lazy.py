@@ -496,6 +496,11 @@ class LazyMatrix:
         """True when pair (i, j) has its exact time."""
         return self._key(i, j) in self.outcomes
 
+    def failed(self, i: int, j: int) -> bool:
+        """True when pair (i, j) is exact and its transfer failed (no time)."""
+        out = self.outcomes.get(self._key(i, j))
+        return out is not None and not math.isfinite(out.duration_s)
+
     def cost_matrix(self, *, exact_only: bool = False) -> FloatArray | SparseCost:
         """(n, n) exact times where known, estimates elsewhere (``inf`` with ``exact_only``),
         ``inf`` where not needed, s (sparse: a :class:`~planner.matrix.sparse.SparseCost`)."""

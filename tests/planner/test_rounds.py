@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import itertools
 import logging
+import math
 from typing import Any
 
 import pytest
@@ -119,3 +120,25 @@ def test_a_bad_tolerance_names_the_field(value: object) -> None:
     with pytest.raises(TaskError) as err:
         planner.Task.from_dict(doc)
     assert err.value.field == "options.matrix.round_tolerance_s"
+
+
+def test_a_leg_that_fails_when_the_rounds_end_is_detoured() -> None:
+    """Out of rounds (``max_rounds`` 1: the order of the estimates, then its own legs made
+    exact), a leg of that order that fails cannot be mended on the exact pairs alone: the order
+    is sequenced again around it (its new legs made exact), so the plan and its baselines avoid
+    the pair, all exact and verified, instead of needing the failed transfer."""
+    doc = _panel(8, 2, "lazy", max_rounds=1)
+    first = planner.plan(doc)
+    index = {pid: k for k, pid in enumerate(first.nodes)}
+    a, b = first.order[3], first.order[4]  # a middle leg of the estimates' order
+    i, j = index[a], index[b]
+    failed = planner.PairOutcome(
+        planner.PairStatus.FAILED, math.inf, math.inf, (), 1, 0, 0.0, "injected"
+    )
+    r = planner.plan(doc, known={(i, j): failed, (j, i): failed})
+    legs = set(itertools.pairwise(r.order))
+    assert (a, b) not in legs and (b, a) not in legs
+    assert math.isfinite(r.cycle_time_s) and r.cycle_time_s >= first.cycle_time_s - 1e-9
+    _exact_and_verified(r)
+    conv = r.baselines.conventional
+    assert conv.cycle_time_s is not None and math.isfinite(conv.cycle_time_s)
