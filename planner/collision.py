@@ -286,6 +286,9 @@ class TaskCollision:
                 out.append(c)
                 continue
             out.append(subset_candidates(c, keep))
+        positions = np.array([self.point_position(k) for k in range(len(cands))])
+        v_max = np.minimum(np.abs(self.robot.v_lower), np.abs(self.robot.v_upper))
+        out = _reelect_branch(cands, out, refused | {k for k, _ in bad}, positions, v_max)
         if bad:
             bad.sort()
             task = self.task
@@ -418,14 +421,98 @@ def _pairs(bad: Sequence[tuple[str, str, float]]) -> str:
     return shown + (f" and {len(bad) - 5} more" if len(bad) > 5 else "")
 
 
+def _reelect_branch(
+    before: Sequence[PointCandidates],
+    after: list[PointCandidates],
+    skip: set[int],
+    positions: FloatArray,
+    v_max: FloatArray,
+) -> list[PointCandidates]:
+    """The fixed choices on one consistent branch again after the collision filter.
+
+    The one-per-point policy chose one branch for every point; where the cell makes it collide
+    at many points their fixed choices scatter over the other branches (the 245-hole flat panel
+    in front of the UR5: 230 of 245 on four branches), and the baselines' joint lines between
+    branches sweep the arm through the part. The branch with a clear candidate at the most
+    points is elected (ties: the one most points had before the filter, then the smoothest:
+    the least summed joint time ``max_j |dq_j| / v_max_j`` between each point's and its three
+    nearest points' choices on it, as an OLP programmer picks the posture that moves least from
+    hole to hole), and every point that has it takes its clear candidate nearest (``max |dq|``)
+    the point's original choice (marked a fallback when the branch changed); the other points
+    keep their choice. Points in ``skip`` (refused), given configurations and points with a
+    single candidate (before the filter) are left as they are. ``positions`` (n, 3) are the
+    points' positions (m), ``v_max`` (n_dof,) the joints' speed limits (rad/s).
+    """
+    from scipy.spatial import cKDTree
+
+    use = [k for k, (b, a) in enumerate(zip(before, after, strict=True))
+           if k not in skip and not a.given and b.n >= 2]  # fmt: skip
+    if not use:
+        return after
+
+    def pick(k: int, label: str) -> int | None:
+        """Point k's clear candidate on ``label`` nearest its original choice."""
+        a, b = after[k], before[k]
+        on = np.array([x == label for x in a.branch], dtype=bool)
+        if not on.any():
+            return None
+        d = np.where(on, np.max(np.abs(a.q - b.q[b.fixed]), axis=1), np.inf)
+        return int(np.argmin(d))
+
+    votes: dict[str, int] = {}
+    prior: dict[str, int] = {}
+    for k in use:
+        b = before[k]
+        prior[b.branch[b.fixed]] = prior.get(b.branch[b.fixed], 0) + 1
+        for label in set(after[k].branch):
+            votes[label] = votes.get(label, 0) + 1
+    top = max(votes.values())
+    tied = sorted(label for label, n in votes.items() if n == top)
+    top_prior = max(prior.get(label, 0) for label in tied)
+    tied = [label for label in tied if prior.get(label, 0) == top_prior]
+    choice: dict[str, dict[int, int]] = {}
+    for label in tied:
+        choice[label] = {k: c for k in use if (c := pick(k, label)) is not None}
+    best = tied[0]
+    common = sorted(set.intersection(*(set(choice[label]) for label in tied)))
+    if len(tied) > 1 and len(common) > 1:  # compared on the points every tied label covers
+        pos = positions[common]
+        _, near = cKDTree(pos).query(pos, k=min(4, len(common)))
+        near = np.asarray(near).reshape(len(common), -1)[:, 1:]
+        inv_v = 1.0 / np.asarray(v_max, dtype=float)
+
+        def rough(label: str) -> float:
+            got = choice[label]
+            q = np.array([after[k].q[got[k]] for k in common])
+            return float(np.sum(np.max(np.abs(q[near] - q[:, None, :]) * inv_v, axis=2)))
+
+        best = min(tied, key=lambda label: (rough(label), label))
+    out = list(after)
+    for k, c in choice[best].items():
+        a, b = after[k], before[k]
+        if a.branch[a.fixed] != best:
+            out[k] = replace(a, fixed=c, fallback=a.fallback or best != b.branch[b.fixed])
+    return out
+
+
 def subset_candidates(c: PointCandidates, keep: IntArray) -> PointCandidates:
-    """The candidates ``keep`` of ``c``; the fixed choice moves to the nearest kept one (then a
-    fallback) when it was dropped."""
+    """The candidates ``keep`` of ``c``; the fixed choice moves, when it was dropped, to the
+    nearest kept one (``max |dq|``) on its own branch (another spin: the tool turned about its
+    axis, the arm as it was), else to the nearest kept one on any branch (then a fallback).
+
+    The branch comes first because the baselines join the fixed choices by joint lines: one on
+    another branch than its neighbours' (the elbow or the wrist flipped) swings the arm through
+    whatever lies below it, which no raised standoff clears (the 245-hole flat panel: 44 failed
+    transfers, the tool-path order n/a), while a spin sample of the same branch is usually a
+    wrist turn away even where its ``max |dq|`` is larger."""
     where = {int(i): n for n, i in enumerate(keep.tolist())}
     if c.fixed in where:
         fixed, fallback = where[c.fixed], c.fallback
     else:
         d = np.max(np.abs(c.q[keep] - c.q[c.fixed]), axis=1)
+        same = np.array([c.branch[int(i)] == c.branch[c.fixed] for i in keep], dtype=bool)
+        if same.any():
+            d = np.where(same, d, np.inf)
         fixed, fallback = int(np.argmin(d)), True
 
     def pick(a: FloatArray | None) -> FloatArray | None:
