@@ -21,9 +21,12 @@ joint line. When that line breaks the margin, both of its ends' standoffs are ra
 their axes in steps of :data:`RAISE_STEP_M` (up to :data:`MAX_RAISE_M`; an end whose line
 cannot be followed that far stays at its highest followable standoff) until the joint line
 between the raised standoffs clears; the longer straight moves are part of the baseline's
-time. A leg that never clears is a failure of the baseline (``conventional.failed_legs``, its
-cycle ``None``), and the tool-path order is solved again around it like around a failed
-transfer.
+time. A leg that never clears (typically between two holes whose configurations lie on
+different branches) follows instead the matrix's collision-free transfer between the task's
+standoffs, rest to rest (its via points, as an OLP programmer teaches via points around an
+obstacle: ``via_points`` on the leg; :func:`olp_failed`). Only a leg with neither is a failure
+of the baseline (``conventional.failed_legs``, its cycle ``None``), and the tool-path order is
+solved again around it like around a failed transfer.
 
 The guarantee is :meth:`~planner.cell.clearance.CollisionWorld.check_path`'s, on the geometric
 paths themselves (the timing does not change the path): every joint line between standoffs
@@ -75,6 +78,7 @@ __all__ = [
     "Standoff",
     "build_baselines",
     "euclidean_order",
+    "olp_failed",
     "process_s",
 ]
 
@@ -449,7 +453,11 @@ def build_baselines(
             ),
         )
     else:
-        conventional, line = _olp_conventional(task, ids, conv_order, length, legs, raised)
+        via = {p: (float(matrix.duration_s[p]), process_s(nodes, [p])) for p in legs}
+        standoff = 0.0 if nodes.process is None else nodes.process.standoff_m
+        conventional, line = _olp_conventional(
+            task, ids, conv_order, length, legs, raised, via, standoff
+        )
     return Baselines(
         conventional=conventional,
         conventional_optimized=OrderBaseline(conv_order, _finite_or_none(optimized)),
@@ -468,20 +476,34 @@ def _olp_conventional(
     length: float,
     legs: Sequence[tuple[int, int]],
     raised: Mapping[tuple[int, int], RaisedLeg],
+    via: Mapping[tuple[int, int], tuple[float, float]],
+    standoff_m: float,
 ) -> tuple[ConventionalBaseline, float]:
     """The conventional baseline of a cell task from its OLP legs, and its cycle (s, ``inf``
-    when a leg failed)."""
+    when a leg failed). ``via`` holds each leg's collision-free transfer between the nodes'
+    standoffs (the matrix's, ``inf`` if it failed) and its straight moves there, rest to rest
+    (s): a leg no raise clears follows that transfer (:func:`olp_failed`)."""
     out: list[BaselineLeg] = []
     failed: list[PairFailure] = []
     straight = 0.0
+    total = 0.0
     for i, j in legs:
         r = raised.get((i, j))
         if r is None:  # its joint line cannot be timed: the leg was never searched
             r = RaisedLeg(i, j, None, None, math.inf, "the joint line cannot be timed")
-        if r.failure is not None:
-            failed.append(PairFailure(ids[i], ids[j], r.failure))
-        else:
+        if r.failure is None:
             straight += r.process_s
+            total += r.duration_s
+        elif math.isfinite(via[i, j][0]):  # the transfer's via points, not the joint line
+            line_s, process = via[i, j]
+            out.append(BaselineLeg(ids[i], ids[j], line_s, standoff_m=standoff_m,
+                                   process_s=process, raised=False, via_points=True))  # fmt: skip
+            straight += process
+            total += line_s + process
+            continue
+        else:
+            failed.append(PairFailure(ids[i], ids[j], r.failure))
+            total = math.inf
         heights = [s.height_m for s in (r.start, r.end) if s is not None and s.path is not None]
         out.append(
             BaselineLeg(
@@ -494,7 +516,6 @@ def _olp_conventional(
                 failure=r.failure,
             )
         )
-    total = float(sum(raised[p].duration_s if p in raised else math.inf for p in legs))
     cycle = total + task.dwell_total_s
     return (
         ConventionalBaseline(
@@ -505,10 +526,19 @@ def _olp_conventional(
             collision_free=not failed,
             failed_legs=tuple(failed),
             raised_legs=sum(1 for leg in out if leg.raised),
+            via_legs=sum(1 for leg in out if leg.via_points),
             straight_s=straight if not failed else None,
         ),
         cycle,
     )
+
+
+def olp_failed(leg: RaisedLeg, transfer_s: float) -> bool:
+    """True when an OLP leg has no collision-free move: no raise of its standoffs clears the
+    joint line and the matrix's transfer between the standoffs (``transfer_s``, s) failed too.
+    A leg whose joint line never clears but whose transfer exists follows the transfer's path
+    (its via points, as an OLP programmer would teach them), rest to rest."""
+    return leg.failure is not None and not math.isfinite(transfer_s)
 
 
 def _finite_or_none(x: float) -> float | None:

@@ -58,6 +58,7 @@ from planner.baselines import (
     RaisedStandoffs,
     build_baselines,
     euclidean_order,
+    olp_failed,
     process_s,
 )
 from planner.check import (
@@ -384,7 +385,10 @@ def _rounds(
             t0 = time.perf_counter()
             if own:  # out of rounds or settled: the order's own legs are made exact
                 run.compute(own, stage)
-            if lazy and detours < _ROUND_DETOURS and _failed_leg(source, seq.order, closed):
+            legs_now = leg_pairs(seq.order, closed)
+            if isinstance(source, LazyMatrix) and detours < _ROUND_DETOURS and any(
+                source.failed(i, j) for i, j in legs_now
+            ):
                 # A leg of the order failed, which the exact pairs alone cannot mend: sequence
                 # again on the estimates (the failed pairs inf there) and confirm that order.
                 detours += 1
@@ -438,13 +442,6 @@ def _rounds(
             )  # fmt: skip
     assert seq is not None
     return seq
-
-
-def _failed_leg(source: MatrixSource, order: Sequence[int], closed: bool) -> bool:
-    """True when a leg of ``order`` is exact in the lazy ``source`` and failed."""
-    return isinstance(source, LazyMatrix) and any(
-        source.failed(i, j) for i, j in leg_pairs(order, closed)
-    )
 
 
 def _moving(
@@ -684,9 +681,11 @@ def plan(
                 for i, j in leg_pairs(euclid.order, closed):
                     if (i, j) not in raised and math.isfinite(matrix.line_duration_s[i, j]):
                         raised[i, j] = olp.leg(i, j, float(matrix.line_duration_s[i, j]))
-                # A joint line that no raise clears fails both ways (the same path).
+                # A leg no raise clears follows the matrix's transfer; without one it fails
+                # both ways (the same joint line).
                 failed |= {q for i, j in leg_pairs(euclid.order, closed)
-                           if (i, j) in raised and raised[i, j].failure is not None
+                           if (i, j) in raised
+                           and olp_failed(raised[i, j], float(matrix.duration_s[i, j]))
                            for q in ((i, j), (j, i))}  # fmt: skip
             if not failed or failed <= forbidden:
                 break

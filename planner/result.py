@@ -542,7 +542,12 @@ class BaselineLeg(Document):
     raised
         A task with a cell: whether an end's standoff was raised to clear the joint line.
     failure
-        A task with a cell: why no raised joint line keeps the margin (absent when one does).
+        A task with a cell: why no raised joint line keeps the margin (absent when one does or
+        when the leg has ``via_points``).
+    via_points
+        A task with a cell: no raised joint line keeps the margin, and the leg follows the
+        plan's collision-free transfer between the standoffs instead (its via points, as an OLP
+        programmer teaches them), rest to rest; ``duration_s`` is that transfer's time.
     """
 
     from_id: str = field(metadata=json_key("from"))
@@ -552,6 +557,7 @@ class BaselineLeg(Document):
     process_s: float | None = field(default=None, metadata=OMIT_NONE)
     raised: bool | None = field(default=None, metadata=OMIT_NONE)
     failure: str | None = field(default=None, metadata=OMIT_NONE)
+    via_points: bool | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True, slots=True)
@@ -582,6 +588,9 @@ class ConventionalBaseline(Document):
         A task with a cell: the legs no raised joint line clears, with the reason.
     raised_legs
         A task with a cell: how many legs have raised standoffs.
+    via_legs
+        A task with a cell: how many legs no raise clears follow the plan's collision-free
+        transfer instead (``via_points``).
     straight_s
         A task with a cell: the time of its straight moves (approach and retract), s.
     """
@@ -593,6 +602,7 @@ class ConventionalBaseline(Document):
     collision_free: bool | None = field(default=None, metadata=OMIT_NONE)
     failed_legs: tuple[PairFailure, ...] | None = field(default=None, metadata=OMIT_NONE)
     raised_legs: int | None = field(default=None, metadata=OMIT_NONE)
+    via_legs: int | None = field(default=None, metadata=OMIT_NONE)
     straight_s: float | None = field(default=None, metadata=OMIT_NONE)
 
 
@@ -886,7 +896,8 @@ def _olp_note(c: ConventionalBaseline) -> str:
         return ""
     if not c.collision_free:
         return f"   ({len(c.failed_legs or ())} leg(s) never clear: see failed_legs)"
-    return f"   (collision-free, {c.raised_legs or 0} leg(s) raised)"
+    via = f", {c.via_legs} via the transfer's path" if c.via_legs else ""
+    return f"   (collision-free, {c.raised_legs or 0} leg(s) raised{via})"
 
 
 def _bad(field_: str, what: str, value: object) -> PlannerError:

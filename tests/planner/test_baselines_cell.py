@@ -169,22 +169,47 @@ def test_plan_reports_the_raised_baseline_and_is_never_slower(box_plan: PlanResu
     assert again.baselines == box_plan.baselines
 
 
-def test_a_leg_that_never_clears_is_listed(monkeypatch: pytest.MonkeyPatch) -> None:
-    """With no raise allowed the box's legs never clear: the baseline lists them (reason
-    ``collision``, the bodies) and has no cycle, never a silent n/a; the plan is unaffected."""
+def test_a_leg_that_never_clears_follows_the_transfer(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With no raise allowed the box's joint lines never clear: each leg follows the plan's
+    collision-free transfer between the standoffs instead (``via_points``, as an OLP programmer
+    teaches via points), rest to rest, so the baseline still has a cycle (the legs' transfer
+    plus straight moves) and the plan is not slower."""
     import planner.baselines as baselines
 
     monkeypatch.setattr(baselines, "MAX_RAISE_M", 0.0)
     res = plan(_box_task())
     conv = res.baselines.conventional
-    assert conv.collision_free is False and conv.cycle_time_s is None
-    assert conv.failed_legs is not None and len(conv.failed_legs) == 2
-    for f in conv.failed_legs:
-        assert f.reason.startswith("collision:") and "box" in f.reason
-    assert all(leg.failure is not None for leg in conv.legs)
-    assert res.baselines.saving_vs_conventional_pct is None
-    assert "never clear" in res.summary()
-    assert res.verified
+    assert conv.collision_free is True and conv.failed_legs == ()
+    assert conv.via_legs == 2 and conv.raised_legs == 0
+    assert res.matrix_s is not None  # the full matrix (two holes)
+    index = {pid: k for k, pid in enumerate(res.nodes)}
+    for leg in conv.legs:
+        assert leg.via_points is True and leg.failure is None and leg.raised is False
+        assert leg.standoff_m == pytest.approx(0.02)
+        t = res.matrix_s[index[leg.from_id]][index[leg.to_id]]
+        assert t is not None and leg.duration_s == pytest.approx(t, rel=1e-12)
+    total = sum((leg.duration_s or 0.0) + (leg.process_s or 0.0) for leg in conv.legs)
+    assert conv.cycle_time_s == pytest.approx(total + res.total_dwell_s, abs=1e-12)
+    assert res.cycle_time_s <= conv.cycle_time_s
+    assert "2 via the transfer's path" in res.summary()
+    assert PlanResult.from_dict(res.as_dict()).baselines == res.baselines
+
+
+def test_a_leg_with_neither_a_clear_line_nor_a_transfer_is_listed(box: dict[str, Any]) -> None:
+    """A leg whose joint line no raise clears and whose transfer failed is listed with its
+    reason and the baseline has no cycle, never a silent n/a."""
+    from planner.baselines import _olp_conventional
+
+    task = box["task"]
+    why = "collision: the joint line still collides: upper_arm_link/box (collision)"
+    legs = [(0, 1), (1, 0)]
+    raised = {p: RaisedLeg(*p, None, None, math.inf, why) for p in legs}
+    conv, cycle = _olp_conventional(task, ["top", "front"], ("top", "front"), 0.1, legs,
+                                    raised, {p: (math.inf, 0.1) for p in legs}, 0.02)  # fmt: skip
+    assert conv.collision_free is False and conv.cycle_time_s is None and cycle == math.inf
+    assert conv.failed_legs is not None and [f.reason for f in conv.failed_legs] == [why, why]
+    assert all(leg.failure == why and leg.via_points is None for leg in conv.legs)
+    assert conv.via_legs == 0 and conv.straight_s is None
 
 
 def test_standoff_zero_raises_straight_moves_from_the_holes() -> None:
