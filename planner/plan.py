@@ -385,16 +385,17 @@ def _rounds(
             t0 = time.perf_counter()
             if own:  # out of rounds or settled: the order's own legs are made exact
                 run.compute(own, stage)
-            legs_now = leg_pairs(seq.order, closed)
             if isinstance(source, LazyMatrix) and detours < _ROUND_DETOURS and any(
-                source.failed(i, j) for i, j in legs_now
+                source.failed(i, j) for i, j in leg_pairs(seq.order, closed)
             ):
-                # A leg of the order failed, which the exact pairs alone cannot mend: sequence
-                # again on the estimates (the failed pairs inf there) and confirm that order.
+                # A failed leg the exact pairs cannot mend: sequence again on the estimates
+                # (failed pairs inf) and confirm that order, unless it is the same order.
                 detours += 1
+                before_order = seq.order
                 with in_stage("sequencing"):
                     seq = sequence(source.cost_matrix(), seq)
-                continue
+                if seq.order != before_order:
+                    continue
             if own:
                 with in_stage("sequencing"):  # the order kept, or mended on exact pairs
                     seq = sequence(source.cost_matrix(exact_only=True), seq)
