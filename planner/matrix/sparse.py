@@ -258,14 +258,31 @@ class SparseCost:
     def cluster_matrix(self) -> FloatArray:
         """(m, m) cluster-level lower bounds, s: per pair of clusters the least cell between
         their candidates (as :func:`planner.sequencing.gtsp.cluster_matrix` of the dense
-        matrix; 0 on the diagonal), one compiled pass over the pairs, kept."""
+        matrix; 0 on the diagonal), one compiled pass over the pairs (its rows split over
+        :data:`CLUSTER_THREADS` threads, at most the machine's cores), kept."""
         if self._cluster is None:
             from planner.matrix import sparse_kernels as k
+            from planner.matrix.executors import default_workers
 
             cl = self.mask.clusters
-            self._cluster = k.cluster_min(self.q, self._inv_up, self._inv_lo, self.far, cl,
-                                          self.mask.barred, self._indptr, self._cols, self._vals,
-                                          int(cl.max()) + 1)  # fmt: skip
+            m, n = int(cl.max()) + 1, len(cl)
+            threads = max(1, min(CLUSTER_THREADS, default_workers())) if n >= 1000 else 1
+            cuts = np.linspace(0, n, threads + 1).astype(int)
+
+            def part(r: int) -> FloatArray:
+                out: FloatArray = k.cluster_min(
+                    self.q, self._inv_up, self._inv_lo, self.far, cl, self.mask.barred,
+                    self._indptr, self._cols, self._vals, m, int(cuts[r]), int(cuts[r + 1]),
+                )  # fmt: skip
+                return out
+
+            if threads == 1:
+                self._cluster = part(0)
+            else:
+                from concurrent.futures import ThreadPoolExecutor
+
+                with ThreadPoolExecutor(threads) as pool:
+                    self._cluster = _min_of(pool.map(part, range(threads)))
         return self._cluster
 
     def near_clusters(self, count: int) -> tuple[IntArray, IntArray]:
@@ -359,3 +376,138 @@ class NodeCostAdded:
     def near_clusters(self, count: int) -> tuple[IntArray, IntArray]:
         """(m, count) the base's neighbour lists (nearest by transfer time)."""
         return self.base.near_clusters(count)
+
+
+CLUSTER_THREADS = 4
+""":meth:`SparseCost.cluster_matrix`: threads of its pass over the pairs (at most the cores)."""
+
+
+def _min_of(parts: Iterator[FloatArray]) -> FloatArray:
+    """The elementwise least of the partial (m, m) matrices."""
+    it = iter(parts)
+    out = next(it).copy()
+    for p in it:
+        np.minimum(out, p, out=out)
+    return out
+
+
+NEAREST_CHUNK = 2048
+""":func:`nearest_by_bound`: the nodes queried together (memory ~ chunk x (k + cluster) x dof)."""
+
+
+def _bounds_of(d: FloatArray, inv_up: FloatArray, inv_lo: FloatArray) -> FloatArray:
+    """(..., dof) joint moves -> (...) their velocity bounds, s (as the compiled ``_bound``)."""
+    out: FloatArray = np.max(np.where(d >= 0.0, d * inv_up, d * inv_lo), axis=-1)
+    return np.maximum(out, 0.0)
+
+
+def nearest_by_bound(
+    q: FloatArray,
+    v_lower: FloatArray,
+    v_upper: FloatArray,
+    clusters: IntArray,
+    barred: int,
+    k: int,
+    *,
+    workers: int = 1,
+) -> tuple[IntArray, IntArray]:
+    """Each node's ``k`` nearest usable nodes both ways by the velocity bound
+    (``max_j dq_j / v_j``, :func:`planner.matrix.lazy.velocity_bound`), exactly as an
+    exhaustive pass over the pairs finds them, in O(n k log n) instead of O(n^2).
+
+    The bound is at least the Chebyshev distance of the configurations scaled by each joint's
+    smaller inverse speed limit (equal to it where the limits are symmetric, as URDF's are), so
+    a k-d tree (:class:`scipy.spatial.cKDTree`, ``p = inf``) gives every node its nearest nodes
+    by that distance: k, plus room for its own cluster and the barred one. They are ranked by
+    the exact bound; a node whose k-th exact bound is not below the farthest queried distance
+    (a strongly asymmetric limit, or too few usable nodes among those) is completed by a ball
+    query of that radius, so nothing nearer is missed.
+
+    Parameters
+    ----------
+    q
+        (n, dof) node configurations, rad.
+    v_lower, v_upper
+        (dof,) joint velocity limits, rad/s (``v_lower < 0 < v_upper``).
+    clusters
+        (n,) each node's cluster; a pair (a, b) is usable when their clusters differ and b's
+        is not ``barred`` (-1: none).
+    k
+        Neighbours per node and direction.
+    workers
+        Threads of the tree's queries.
+
+    Returns
+    -------
+    out_idx, in_idx
+        (n, k) int64: the nearest usable successors and predecessors of each node, nearest
+        first, ties by the lower index, -1 where fewer exist.
+    """
+    from scipy.spatial import cKDTree
+
+    q = np.ascontiguousarray(q, dtype=float)
+    n = q.shape[0]
+    out_idx = np.full((n, k), -1, dtype=np.int64)
+    in_idx = np.full((n, k), -1, dtype=np.int64)
+    if n < 2 or k < 1:
+        return out_idx, in_idx
+    inv_up, inv_lo = 1.0 / np.asarray(v_upper, float), 1.0 / np.asarray(v_lower, float)
+    x = q * np.minimum(inv_up, -inv_lo)
+    tree = cKDTree(x)
+    sizes = np.bincount(clusters)
+    extra = int(sizes.max()) + (int(sizes[barred]) if 0 <= barred < sizes.size else 0)
+    kq = min(n, k + extra)
+    slack = 1.0 + 1e-9  # the scaled distance's rounding against the bound's
+
+    for start in range(0, n, NEAREST_CHUNK):
+        rows = np.arange(start, min(n, start + NEAREST_CHUNK))
+        dist, idx = tree.query(x[rows], k=kq, p=np.inf, workers=workers)
+        dist, idx = dist.reshape(rows.size, kq), idx.reshape(rows.size, kq).astype(np.int64)
+        reach = dist[:, -1] if kq < n else np.full(rows.size, np.inf)
+        d = q[idx] - q[rows][:, None, :]
+        same = clusters[idx] == clusters[rows][:, None]
+        for dst, t, bad in (
+            (out_idx, _bounds_of(d, inv_up, inv_lo), same | (clusters[idx] == barred)),
+            (in_idx, _bounds_of(-d, inv_up, inv_lo), same | (clusters[rows] == barred)[:, None]),
+        ):
+            t = np.where(bad, np.inf, t)
+            rank = np.lexsort((idx, t), axis=-1)[:, :k]
+            best_t = np.take_along_axis(t, rank, axis=-1)
+            best_i = np.where(np.isfinite(best_t), np.take_along_axis(idx, rank, axis=-1), -1)
+            dst[rows, : best_i.shape[1]] = best_i
+            kth = best_t[:, -1] if best_t.shape[1] == k else np.full(rows.size, np.inf)
+            for r in np.flatnonzero(~(kth * slack < reach)).tolist():
+                dst[rows[r]] = _nearest_exhaustive(
+                    q, int(rows[r]), clusters, barred, k, inv_up, inv_lo, dst is in_idx,
+                    tree.query_ball_point(x[rows[r]], kth[r] * slack + 1e-300, p=np.inf)
+                    if math.isfinite(kth[r]) else None,
+                )  # fmt: skip
+    return out_idx, in_idx
+
+
+def _nearest_exhaustive(
+    q: FloatArray,
+    a: int,
+    clusters: IntArray,
+    barred: int,
+    k: int,
+    inv_up: FloatArray,
+    inv_lo: FloatArray,
+    incoming: bool,
+    among: list[int] | None,
+) -> IntArray:
+    """(k,) node a's nearest usable nodes (``incoming``: into a) among ``among`` (None: all)."""
+    cand = np.arange(q.shape[0], dtype=np.int64) if among is None else np.asarray(among, np.int64)
+    d = q[cand] - q[a]
+    if incoming:
+        t = _bounds_of(-d, inv_up, inv_lo)
+        bad = (clusters[cand] == clusters[a]) | (clusters[a] == barred)
+    else:
+        t = _bounds_of(d, inv_up, inv_lo)
+        bad = (clusters[cand] == clusters[a]) | (clusters[cand] == barred)
+    t = np.where(bad, np.inf, t)
+    rank = np.lexsort((cand, t))[:k]
+    out = np.full(k, -1, dtype=np.int64)
+    ok = np.isfinite(t[rank])
+    out[: rank.size] = np.where(ok, cand[rank], -1)
+    return out

@@ -9,7 +9,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from planner.timing.kernels import keep_smallest
 from planner.types import FloatArray, IntArray
 
 
@@ -23,44 +22,6 @@ def _bound(q: FloatArray, a: int, b: int, inv_up: FloatArray, inv_lo: FloatArray
         if x > t:
             t = x
     return t
-
-
-@njit(cache=True, nogil=True)
-def nearest_clustered(
-    q: FloatArray,
-    inv_up: FloatArray,
-    inv_lo: FloatArray,
-    clusters: IntArray,
-    barred: int,
-    k: int,
-    m: int,
-) -> tuple[IntArray, IntArray, FloatArray]:
-    """Each node's ``k`` nearest usable nodes both ways by the velocity bound, and the
-    cluster-level least bound, in one pass over the pairs (nothing (n, n) is kept).
-
-    A pair (a, b) is usable when a and b lie in different clusters and b is not in cluster
-    ``barred`` (-1: none). Returns ``out_idx``, ``in_idx`` (n, k; -1 where fewer exist, nearest
-    first, ties by the lower index) and ``cmin`` (m, m) the least bound over the candidates of
-    each pair of clusters (``inf`` where none is usable).
-    """
-    n = q.shape[0]
-    out_v = np.full((n, k), np.inf)
-    out_i = np.full((n, k), -1, dtype=np.int64)
-    in_v = np.full((n, k), np.inf)
-    in_i = np.full((n, k), -1, dtype=np.int64)
-    cmin = np.full((m, m), np.inf)
-    for a in range(n):
-        ca = clusters[a]
-        for b in range(n):
-            cb = clusters[b]
-            if ca == cb or cb == barred:
-                continue
-            t = _bound(q, a, b, inv_up, inv_lo)
-            keep_smallest(out_v, out_i, a, t, b)
-            keep_smallest(in_v, in_i, b, t, a)
-            if t < cmin[ca, cb]:
-                cmin[ca, cb] = t
-    return out_i, in_i, cmin
 
 
 @njit(cache=True, nogil=True)
@@ -118,13 +79,16 @@ def cluster_min(
     cols: IntArray,
     vals: FloatArray,
     m: int,
+    row_lo: int,
+    row_hi: int,
 ) -> FloatArray:
     """(m, m) per pair of clusters the least cell between their candidates (the cells of
-    :func:`cells`), in one pass over the pairs; ``inf`` where none is usable, 0 on the
+    :func:`cells`) from the rows ``row_lo:row_hi``, in one pass over their pairs (threads
+    take disjoint row ranges: it releases the GIL); ``inf`` where none is usable, 0 on the
     diagonal. Each row's stored cells are walked in step with its columns."""
     n = q.shape[0]
     out = np.full((m, m), np.inf)
-    for i in range(n):
+    for i in range(row_lo, row_hi):
         ci = clusters[i]
         p = indptr[i]
         end = indptr[i + 1]

@@ -16,7 +16,13 @@ from planner.check import prelude
 from planner.examples import oriented_panel_task
 from planner.matrix.fill import lexicographic_ranks
 from planner.matrix.lazy import LazyMatrix, MatrixParams
-from planner.matrix.sparse import ClusterMask, PairTable, SparseCost, clustered_full_computations
+from planner.matrix.sparse import (
+    ClusterMask,
+    PairTable,
+    SparseCost,
+    clustered_full_computations,
+    nearest_by_bound,
+)
 from planner.nodes import MAX_CANDIDATE_NODES, resolve_nodes
 from planner.sequencing.gtsp import cluster_matrix
 from planner.task import Task
@@ -138,9 +144,9 @@ def test_exact_cells_override_the_estimates() -> None:
 
 
 def test_neighbour_lists_are_the_nearest_by_the_bound() -> None:
-    """The one-pass kernel keeps per node the k nearest usable nodes both ways (as the dense
-    kernel finds them on the same mask) and the least bound of every pair of clusters."""
-    from planner.matrix import sparse_kernels
+    """The k-d tree keeps per node the k nearest usable nodes both ways (as the dense kernel
+    finds them on the same mask), and the cluster matrix is the least cell of every pair of
+    clusters."""
     from planner.matrix.lazy import velocity_bound
     from planner.timing import kernels
 
@@ -153,12 +159,11 @@ def test_neighbour_lists_are_the_nearest_by_the_bound() -> None:
         idx = np.arange(len(cl))
         needed = np.ascontiguousarray(mask[np.ix_(idx, idx)])
         _, out_ref, in_ref = kernels.bounds_and_nearest(q, lo, hi, needed, 6)
-        out_i, in_i, cmin = sparse_kernels.nearest_clustered(q, 1 / hi, 1 / lo, cl, barred, 6, 9)
+        out_i, in_i = nearest_by_bound(q, lo, hi, cl, barred, 6)
         assert_array_equal(out_i, out_ref)
         assert_array_equal(in_i, in_ref)
         b = np.where(needed, velocity_bound(q, q, lo, hi), np.inf)
         ref = np.array([[b[np.ix_(cl == a, cl == c)].min() for c in range(9)] for a in range(9)])
-        assert_allclose(cmin, ref, rtol=1e-12)
         cost = SparseCost(q, lo, hi, mask, np.zeros(0, dtype=np.int64), np.zeros(0), 1.5)
         cm = cost.cluster_matrix()
         ref_cm = 1.5 * ref
@@ -168,6 +173,65 @@ def test_neighbour_lists_are_the_nearest_by_the_bound() -> None:
         off = cm + np.diag(np.full(9, np.inf))
         assert_array_equal(succ, np.argsort(off, axis=1, kind="stable")[:, :3])
         assert_array_equal(pred, np.argsort(off.T, axis=1, kind="stable")[:, :3])
+
+
+@pytest.mark.parametrize("symmetric", [True, False])
+@pytest.mark.parametrize("ties", [True, False])
+def test_the_tree_finds_what_an_exhaustive_pass_finds(
+    symmetric: bool, ties: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """On random clustered nodes (asymmetric limits, where the tree's distance is only a lower
+    bound; ties; a barred cluster; fewer usable nodes than k; chunks of any size) the k-d tree's
+    neighbour lists equal those of the exhaustive pass over all pairs, nearest first, ties by
+    the lower index."""
+    from planner.matrix import sparse
+    from planner.timing import kernels
+
+    rng = np.random.default_rng(11 + 2 * symmetric + ties)
+    for trial in range(40):
+        m = int(rng.integers(2, 25))
+        cl = np.repeat(np.arange(m), rng.integers(1, 10, size=m))
+        dof = int(rng.integers(1, 7))
+        q = rng.uniform(-2.0, 2.0, (len(cl), dof))
+        if ties:
+            q = np.round(q * 2.0) / 2.0
+        hi = rng.uniform(0.3, 3.0, dof)
+        lo = -hi if symmetric else -rng.uniform(0.3, 3.0, dof)
+        barred, k = int(rng.integers(-1, m)), int(rng.integers(1, 20))
+        monkeypatch.setattr(sparse, "NEAREST_CHUNK", int(rng.integers(1, 40)))
+        idx = np.arange(len(cl))
+        needed = np.ascontiguousarray(ClusterMask(cl, barred)[np.ix_(idx, idx)])
+        _, out_ref, in_ref = kernels.bounds_and_nearest(q, lo, hi, needed, k)
+        out_i, in_i = nearest_by_bound(q, lo, hi, cl, barred, k)
+        assert_array_equal(out_i, out_ref, err_msg=f"trial {trial}")
+        assert_array_equal(in_i, in_ref, err_msg=f"trial {trial}")
+
+
+def test_the_cluster_matrix_is_the_same_from_threads(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The cluster matrix of 1200 nodes from threads over row ranges equals one pass's, and
+    the least cell of every pair of clusters (stored cells and far estimates)."""
+    from planner.matrix import executors, sparse
+
+    rng = np.random.default_rng(3)
+    cl = np.sort(rng.integers(0, 60, size=1200))
+    cl = np.unique(cl, return_inverse=True)[1]
+    q = rng.uniform(-2.0, 2.0, (cl.size, 3))
+    lo, hi = np.array([-1.0, -2.0, -0.5]), np.array([1.5, 2.0, 0.7])
+    mask = ClusterMask(cl, 4)
+    n = cl.size
+    keys = np.unique(rng.integers(0, n * n, size=5000))
+    keys = keys[np.asarray(mask[keys // n, keys % n], dtype=bool)]
+    vals = rng.uniform(0.0, 3.0, keys.size)
+    monkeypatch.setattr(executors, "default_workers", lambda: 4)
+    monkeypatch.setattr(sparse, "CLUSTER_THREADS", 1)
+    one = SparseCost(q, lo, hi, mask, keys, vals, 1.3).cluster_matrix()
+    monkeypatch.setattr(sparse, "CLUSTER_THREADS", 3)
+    three = SparseCost(q, lo, hi, mask, keys, vals, 1.3).cluster_matrix()
+    assert_array_equal(one, three)
+    idx = np.arange(n)
+    dense = SparseCost(q, lo, hi, mask, keys, vals, 1.3)[np.ix_(idx, idx)]
+    groups = [np.flatnonzero(cl == c) for c in range(int(cl.max()) + 1)]
+    assert_array_equal(three, cluster_matrix(dense, groups))
 
 
 @pytest.mark.parametrize("reversible", [True, False])
