@@ -783,7 +783,7 @@ def _polish(
 
     The plan's budget is :meth:`~planner.timing.transfer.TransferParams.polish_plan`'s: every leg
     of a short order with ``polish_evaluations``, a long order's legs with an even share of
-    ``polish_legs`` legs' worth, and where that share would fall below ``max_evaluations`` only
+    ``polish_legs`` legs' worth scaled down by its length, and below ``max_evaluations`` only
     the legs with the largest expected gain (:func:`_polish_gain`; ties by node pair). Each
     polished pair is a function of that pair and its budget alone (its content key has the
     budget), so the result stays a deterministic function of the request."""

@@ -397,14 +397,15 @@ class PolishInfo(Document):
     legs
         The order's legs with an optimized transfer to continue from.
     polished
-        How many of them were polished (all, unless ``options.transfer.polish_legs`` legs'
-        worth cannot give each of them ``max_evaluations``: then those with the largest
-        expected gain, the longest moves by their velocity lower bounds).
+        How many of them were polished (all, unless a longer order's budget,
+        ``options.transfer.polish_legs`` legs' worth scaled by ``polish_legs`` / legs, cannot
+        give each of them ``max_evaluations``: then those with the largest expected gain, the
+        longest moves by their velocity lower bounds).
     improved
         How many of those came out faster.
     evaluations_per_leg
         The budget of each (``options.transfer.polish_evaluations`` as resolved, or its even
-        share of ``polish_legs`` legs' worth on a longer order).
+        share of the scaled budget on a longer order).
     evaluations
         The evaluations the polish spent, its coarse phases included.
     gain_s

@@ -135,16 +135,20 @@ class TransferParams:
         are polished, never the matrix (on that panel the polish is 21 s of a 65 s plan on 2
         cores); a long order shares ``polish_legs`` legs' worth (:meth:`polish_plan`).
     polish_legs
-        The polish budget of a plan, in legs: it spends at most ``polish_legs`` times the
-        polish budget of one leg in all (:meth:`polish_plan`). An order of up to this many legs
-        has every leg polished with the full budget (as before it existed); a longer order
-        splits the budget evenly over its legs, each getting at least the search's own
-        ``max_evaluations``, and where even that is too much only the legs with the largest
+        The polish budget of a plan, in legs (:meth:`polish_plan`). An order of n legs up to
+        this many has every leg polished with the full budget (as before it existed). A
+        longer order gets ``polish_legs`` legs' worth scaled by ``polish_legs / n`` (its
+        legs are shorter and gain less: continuous at n = ``polish_legs``, then falling),
+        split evenly over its legs, each getting at least the search's own
+        ``max_evaluations``; where even that is too much only the legs with the largest
         expected gain are polished (the longest moves: the leg's velocity lower bound; ties by
         node pair). Measured on the UR5's 40- and 120-hole panels the polish gains about the
         same on every leg (0.02 to 1.1 ms; no cheap predictor ranked the gains well on both)
         and half the evaluations keep ~90 % of the gain, so an even split beats polishing a
-        few legs fully. Each leg's polish is a function of the leg and its
+        few legs fully there. On the UR10's 245-hole panel (2026-12-22) 48 legs' worth (240
+        legs x 600 evaluations) took 25.6 s of a 151 s plan for 8.2 ms (0.07 % of the cycle);
+        the 60 longest legs alone gained 3.9 ms: the scaled budget (47 legs) keeps about
+        that for a fifth of the time. Each leg's polish is a function of the leg and its
         budget alone: the plan stays a deterministic function of the request.
     timing
         Final timing and verification settings (its ``n_intervals`` is the final grid).
@@ -186,6 +190,7 @@ class TransferParams:
         total = self.polish_legs * budget
         if n_legs * budget <= total:
             return n_legs, budget
+        total = total * self.polish_legs // n_legs  # a longer order: less the longer it is
         floor = min(budget, self.max_evaluations)
         each = total // n_legs
         if each >= floor:

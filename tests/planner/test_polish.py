@@ -19,21 +19,32 @@ from planner.timing.transfer import POLISH_LEGS
 
 
 def test_polish_plan_polishes_short_orders_whole_and_shares_a_long_ones_budget() -> None:
+    """Up to ``polish_legs`` legs every leg gets the full budget; a longer order of n legs
+    shares ``polish_legs`` legs' worth times ``polish_legs / n``, each leg at least
+    ``max_evaluations`` (then only the legs of the largest expected gain)."""
     p = TransferParams()  # 600 evaluations, 3000 per polished leg on six joints
     assert p.polish_plan(6, 0) == (0, 0)
     assert p.polish_plan(6, 40) == (40, 3000)
     assert p.polish_plan(6, POLISH_LEGS) == (POLISH_LEGS, 3000)
-    assert p.polish_plan(6, 121) == (121, POLISH_LEGS * 3000 // 121)
-    assert p.polish_plan(6, 1000) == (POLISH_LEGS * 3000 // 600, 600)  # the best legs only
+    assert p.polish_plan(6, 49) == (49, POLISH_LEGS * 3000 * POLISH_LEGS // 49 // 49)
+    total_121 = POLISH_LEGS * 3000 * POLISH_LEGS // 121
+    assert p.polish_plan(6, 121) == (total_121 // 600, 600)  # the best legs only
+    assert p.polish_plan(6, 245) == (47, 600)
+    assert p.polish_plan(6, 1000) == (11, 600)
     assert p.polish_plan(3, 40) == (0, 0)  # no polish below four joints
     assert TransferParams(polish_legs=0).polish_plan(6, 10) == (0, 0)
     assert TransferParams(polish_legs=1000).polish_plan(6, 500) == (500, 3000)
     cheap = TransferParams(max_evaluations=40, polish_evaluations=100, polish_legs=2)
-    assert cheap.polish_plan(6, 4) == (4, 50)
-    assert replace(cheap, polish_evaluations=70).polish_plan(6, 4) == (3, 40)
+    assert cheap.polish_plan(6, 2) == (2, 100)
+    assert cheap.polish_plan(6, 3) == (3, 44)  # 200 * 2 // 3 = 133 over 3 legs
+    assert cheap.polish_plan(6, 4) == (2, 40)
+    assert replace(cheap, polish_evaluations=70).polish_plan(6, 4) == (1, 40)
+    spent = []
     for n in (1, 7, 48, 49, 121, 245, 1000, 5000):
         legs, each = p.polish_plan(6, n)
-        assert legs <= n and legs * each <= POLISH_LEGS * 3000
+        assert legs <= n and legs * each <= POLISH_LEGS * 3000 * min(1.0, POLISH_LEGS / n)
+        spent.append(legs * each)
+    assert spent[2:] == sorted(spent[2:], reverse=True)  # a longer order, less polish
 
 
 @pytest.mark.parametrize("bad", [-1, 100_001, 1.5, True, "7", None])
@@ -64,7 +75,7 @@ def _doc(polish_legs: int | None) -> dict[str, Any]:
 
 @pytest.fixture(scope="module")
 def polished() -> dict[str, PlanResult]:
-    return {str(k): plan(_doc(k)) for k in (None, 2, 0)}
+    return {str(k): plan(_doc(k)) for k in (None, 3, 0)}
 
 
 def test_a_short_order_polishes_every_leg(polished: dict[str, PlanResult]) -> None:
@@ -87,7 +98,7 @@ def test_a_short_order_polishes_every_leg(polished: dict[str, PlanResult]) -> No
 def test_a_limited_polish_searches_the_legs_with_the_largest_expected_gain(
     polished: dict[str, PlanResult],
 ) -> None:
-    full, some, none = polished["None"], polished["2"], polished["0"]
+    full, some, none = polished["None"], polished["3"], polished["0"]
     info = some.polish
     assert info is not None and info.polished == 2 and info.legs == full.polish.legs  # type: ignore[union-attr]
     assert some.order == full.order
@@ -100,8 +111,8 @@ def test_a_limited_polish_searches_the_legs_with_the_largest_expected_gain(
     for k in changed:
         assert some.legs[k].duration_s == full.legs[k].duration_s
 
-    # Two legs' worth cannot give four legs the search's own 40 evaluations: the two chosen
-    # are the longest moves, by their velocity lower bounds.
+    # Three legs' worth, scaled by 3/4 for four legs (90 evaluations), cannot give them the
+    # search's own 40 each: the two chosen are the longest moves, by their velocity bounds.
     ur5 = load_builtin_robot("ur5")
 
     def gain(leg: Any) -> float:
@@ -115,11 +126,11 @@ def test_a_limited_polish_searches_the_legs_with_the_largest_expected_gain(
 
 
 def test_the_polish_info_round_trips(polished: dict[str, PlanResult]) -> None:
-    r = polished["2"]
+    r = polished["3"]
     doc = r.as_dict()
     assert doc["polish"]["polished"] == 2
     assert PlanResult.from_dict(doc).polish == r.polish
-    again = plan(_doc(2))
+    again = plan(_doc(3))
     assert again.polish == replace(r.polish)  # deterministic
     assert again.cycle_time_s == r.cycle_time_s
 
