@@ -437,8 +437,13 @@ def _reelect_branch(
     points is elected (ties: the one most points had before the filter, then the smoothest:
     the least summed joint time ``max_j |dq_j| / v_max_j`` between each point's and its three
     nearest points' choices on it, as an OLP programmer picks the posture that moves least from
-    hole to hole), and every point that has it takes its clear candidate nearest (``max |dq|``)
-    the point's original choice (marked a fallback when the branch changed); the other points
+    hole to hole), and every point that has it takes its clear candidate at the spin nearest
+    its original choice's (the same tool pose, the posture changed), then nearest it in
+    ``max |dq|`` (marked a fallback when the branch changed). The joint distance alone, from a
+    choice on another branch, picked spins at random: on the 245-hole flat panel at the 30°
+    spin step the wrist turned ~2 rad between neighbouring holes and the OLP baseline took
+    44.9 s against 28.8 s at 120°. A point the filter already moved onto the elected branch
+    from another is chosen again the same way. The other points
     keep their choice. Points in ``skip`` (refused), given configurations and points with a
     single candidate (before the filter) are left as they are. ``positions`` (n, 3) are the
     points' positions (m), ``v_max`` (n_dof,) the joints' speed limits (rad/s).
@@ -451,13 +456,18 @@ def _reelect_branch(
         return after
 
     def pick(k: int, label: str) -> int | None:
-        """Point k's clear candidate on ``label`` nearest its original choice."""
+        """Point k's clear candidate on ``label`` at the spin nearest its original choice's,
+        then nearest it in joint space."""
         a, b = after[k], before[k]
         on = np.array([x == label for x in a.branch], dtype=bool)
         if not on.any():
             return None
         d = np.where(on, np.max(np.abs(a.q - b.q[b.fixed]), axis=1), np.inf)
-        return int(np.argmin(d))
+        if a.spin_deg is None or b.spin_deg is None:
+            return int(np.argmin(d))
+        turn = (np.asarray(a.spin_deg, dtype=float) - float(b.spin_deg[b.fixed]) + 180.0) % 360.0
+        turn = np.where(on, np.round(np.abs(turn - 180.0), 6), np.inf)
+        return int(np.lexsort((d, turn))[0])
 
     votes: dict[str, int] = {}
     prior: dict[str, int] = {}
@@ -490,7 +500,7 @@ def _reelect_branch(
     out = list(after)
     for k, c in choice[best].items():
         a, b = after[k], before[k]
-        if a.branch[a.fixed] != best:
+        if a.branch[a.fixed] != best or b.branch[b.fixed] != best:  # moved to or onto it
             out[k] = replace(a, fixed=c, fallback=a.fallback or best != b.branch[b.fixed])
     return out
 

@@ -3,6 +3,8 @@ candidate on its own branch (another spin) first, and one branch elected for eve
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from planner.candidates import PointCandidates
@@ -50,8 +52,9 @@ def test_a_kept_choice_stays() -> None:
 
 def test_the_branch_clear_at_most_points_is_elected_for_all() -> None:
     """Branch A (the policy's) collides at two of three points, B is clear at all three and C
-    at two: every point's fixed choice moves to B, its candidate nearest the original choice;
-    the ones that changed branch are fallbacks."""
+    at two: every point's fixed choice moves to B, its candidate at the original choice's spin
+    (0 deg: the same tool pose, though the one at 120 deg is nearer in joint space); the ones
+    that changed branch are fallbacks."""
     from planner.collision import _reelect_branch
 
     labels = ("A", "B", "B", "C")
@@ -65,8 +68,23 @@ def test_the_branch_clear_at_most_points_is_elected_for_all() -> None:
     assert after[1].branch[after[1].fixed] == "C"  # the nearest clear one
     out = _reelect_branch(before, after, set(), POS[: len(after)], V_MAX)
     assert [o.branch[o.fixed] for o in out] == ["B", "B", "B"]
-    assert out[0].fixed == 1 and out[1].fixed == 0 and out[2].fixed == 0
+    assert out[0].fixed == 2 and out[1].fixed == 1 and out[2].fixed == 0
+    assert [o.spin_deg[o.fixed] for o in out] == [0.0, 0.0, 0.0]  # type: ignore[index]
     assert [o.fallback for o in out] == [True, True, True]
+
+
+def test_without_its_spin_the_elected_branch_gives_the_nearest_spin() -> None:
+    """On the elected branch the spin nearest the original one wins (350 deg is 10 deg from
+    0, across the wrap), before the joint distance."""
+    from planner.collision import _reelect_branch
+
+    labels = ("A", "B", "B", "B")
+    q = [[0, 0, 0], [0, 0.1, 0], [0, 2.0, 0], [0, 0.2, 0]]
+    spins = np.array([0.0, 90.0, 350.0, 180.0])
+    before = [replace(_cands(labels, q), spin_deg=spins) for _ in range(2)]
+    after = [subset_candidates(b, np.array([1, 2, 3])) for b in before]
+    out = _reelect_branch(before, after, set(), POS[: len(after)], V_MAX)
+    assert [o.spin_deg[o.fixed] for o in out] == [350.0, 350.0]  # type: ignore[index]
 
 
 def test_a_branch_clear_everywhere_keeps_the_policy_choices() -> None:
