@@ -264,3 +264,36 @@ def test_mesh_pairs_are_lower_bounds_exact_near_the_margin() -> None:
         else:
             seen_far = True
     assert seen_near and seen_far
+
+
+def test_distances_do_not_depend_on_the_queries_before() -> None:
+    """The vendor UR5 (hulls, refined self pairs) with a drill, a box, a mesh-free floor and an
+    STL jig: a configuration's distances are the same whatever was queried before (coal
+    would start each GJK from the previous query's guess), so that a worker's history cannot
+    change a transfer; and they equal a fresh world's."""
+    robot = load_robot(vendor_urdf(UR5))
+    tool = tool_geometry_from_dict(
+        [{"type": "cylinder", "radius": 0.025, "length": 0.15, "xyz": [0, 0, 0.075]}]
+    )
+    dirs = [vendor_urdf(UR5).parents[3]]
+    cell = [
+        {"name": "floor", "type": "halfspace", "normal": [0, 0, 1], "offset": -0.05},
+        {"name": "box", "type": "box", "size": [0.3, 0.6, 0.4], "xyz": [0.5, 0.0, 0.2]},
+    ]
+    jigs = sorted(DATA.glob("*.stl"))
+    if jigs:
+        cell.append({"name": "jig", "type": "mesh", "file": jigs[0].name, "scale": 0.001,
+                     "xyz": [0.4, -0.4, 0.1]})  # fmt: skip
+
+    def world() -> CollisionWorld:
+        geom = robot_geometry(robot, package_dirs=dirs, tool_geometry=tool)
+        return CollisionWorld(geom, cell_from_dict(cell, base_dir=DATA), margin=0.005)
+
+    rng = np.random.default_rng(4)
+    qa, qb = rng.uniform(-2.5, 2.5, (60, 6)), rng.uniform(-2.5, 2.5, (200, 6))
+    w = world()
+    first = w.distances(qa)
+    w.distances(qb)
+    assert np.array_equal(w.distances(qa), first)
+    assert np.array_equal(w.distances(qa[::-1])[::-1], first)
+    assert np.array_equal(world().distances(qa), first)
