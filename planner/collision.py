@@ -70,7 +70,14 @@ if TYPE_CHECKING:
     from planner.task import Task
     from planner.timing.timer import Trajectory
 
-__all__ = ["LegClearance", "TaskCollision", "builtin_srdf", "subset_candidates", "task_collision"]
+__all__ = [
+    "LegClearance",
+    "TaskCollision",
+    "builtin_srdf",
+    "margin_pairs",
+    "subset_candidates",
+    "task_collision",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -212,14 +219,7 @@ class TaskCollision:
     def collisions(self, q: FloatArray, k: int | None) -> list[list[tuple[str, str, float]]]:
         """For each of the (m, n_dof) configurations ``q`` of point ``k`` (``None``: not at a
         point), the pairs within the margin ``(body_a, body_b, distance_m)``, closest first."""
-        qs = np.atleast_2d(np.asarray(q, dtype=float))
-        c = self.world.clearance(qs, allow=self._at_point(k))
-        out = []
-        for row in c.distances:
-            bad = np.flatnonzero(row <= self.margin)
-            bad = bad[np.argsort(row[bad])]
-            out.append([(*self.world.pairs[p], float(row[p])) for p in bad.tolist()])
-        return out
+        return margin_pairs(self.world, self.margin, q, self._at_point(k))
 
     def check_start(self, q: FloatArray, field: str = "start.q") -> None:
         """Refuse a start configuration (not a point) that does not keep the margin."""
@@ -370,6 +370,21 @@ class TaskCollision:
         return LegClearance(
             res.clear, res.min_distance, res.closest_pair, collisions, res.reason, res.n_checks
         )
+
+
+def margin_pairs(
+    world: CollisionWorld, margin: float, q: FloatArray, allow: Sequence[Allowance] = ()
+) -> list[list[tuple[str, str, float]]]:
+    """For each of the (m, n_dof) configurations ``q`` the pairs of ``world`` within ``margin``
+    (m) ``(body_a, body_b, distance_m)``, closest first, except what ``allow`` lets touch."""
+    qs = np.atleast_2d(np.asarray(q, dtype=float))
+    c = world.clearance(qs, allow=tuple(allow))
+    out = []
+    for row in c.distances:
+        bad = np.flatnonzero(row <= margin)
+        bad = bad[np.argsort(row[bad])]
+        out.append([(*world.pairs[p], float(row[p])) for p in bad.tolist()])
+    return out
 
 
 def task_collision(task: Task, robot: Robot) -> TaskCollision | None:

@@ -7,6 +7,7 @@ clusters for a ``gtsp`` plan, with the start first when it is a configuration of
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -151,8 +152,10 @@ def resolve_nodes(
     start_q: FloatArray | None,
     given: Mapping[int, FloatArray],
     collision: TaskCollision | None = None,
+    executor: cf.Executor | None = None,
 ) -> Nodes:
-    """The ``ik`` stage: the candidate configurations of the points, then the nodes.
+    """The ``ik`` stage: the candidate configurations of the points, then the nodes (the
+    straight lines of axis points followed on ``executor`` when given).
 
     With the ``gtsp`` policy every candidate is a node and the nodes form one cluster per point
     (and one for a separate start); otherwise one configuration per point by the policy. With
@@ -188,7 +191,7 @@ def resolve_nodes(
     standoff = task.options.process.standoff(task.has_cell)
     lines: list[CandidateLines] | None = None
     if standoff > 0.0 and any(p.axis is not None for p in task.points):
-        cands, lines = process_candidates(task, robot, cands, collision, standoff)
+        cands, lines = process_candidates(task, robot, cands, collision, standoff, executor)
     total = sum(c.n for c in cands)
     if gtsp and total > MAX_CANDIDATE_NODES:
         raise TaskError(

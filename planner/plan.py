@@ -589,7 +589,7 @@ def plan(
     with stage("ik"):
         task, robot, start_q, given = prelude(task, robot)
         collision = collision_prelude(task, robot, start_q)
-        nodes = resolve_nodes(task, robot, start_q, given, collision)
+        nodes = resolve_nodes(task, robot, start_q, given, collision, executor)
     opts, closed = task.options, task.return_to_start
     # T_ij and the order, in rounds: every pair then one sequence (full), or sequence on
     # estimates and confirm the pairs the order needs until it needs no new one (lazy).

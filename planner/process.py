@@ -24,19 +24,23 @@ straight_duration`); the legs re-time the chosen ones with toppra and verify the
 
 from __future__ import annotations
 
+import concurrent.futures as cf
+import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from planner.exceptions import IKError
 from planner.timing.straight import follow_line, straight_duration
+from planner.timing.timer import TimingParams
 from planner.types import FloatArray
 
 if TYPE_CHECKING:
     from planner.candidates import PointCandidates
+    from planner.cell.pairs import CollisionSpec
     from planner.collision import TaskCollision
     from planner.kinematics.robot import Robot
     from planner.options import ProcessOptions
@@ -45,6 +49,8 @@ if TYPE_CHECKING:
 
 __all__ = ["STANDOFF_SUFFIX", "CandidateLines", "ProcessMoves", "candidate_line", "line_error",
            "line_failure", "process_candidates", "standoff_of"]  # fmt: skip
+
+logger = logging.getLogger(__name__)
 
 STANDOFF_SUFFIX = "@standoff"
 """A standoff's id in the legs: the point's id and this suffix."""
@@ -117,9 +123,15 @@ def process_candidates(
     cands: Sequence[PointCandidates],
     collision: TaskCollision | None,
     standoff_m: float,
+    executor: cf.Executor | None = None,
 ) -> tuple[list[PointCandidates], list[CandidateLines]]:
     """Follow every axis point candidate's tool line (see the module docstring); the
     candidates that can, and their lines.
+
+    With an ``executor`` (the plan's workers) the points' lines are followed there, in
+    :data:`LINE_CHUNKS_PER_WORKER` chunks of consecutive points per worker (the collision
+    world rebuilt once per worker from its spec, as the transfers' is); the lines are the same
+    as in this process (a chunk whose worker fails is followed here instead).
 
     Raises
     ------
@@ -130,6 +142,7 @@ def process_candidates(
     """
     from planner.collision import subset_candidates
 
+    lines = _all_lines(task, robot, cands, collision, standoff_m, executor)
     out_c: list[PointCandidates] = []
     out_l: list[CandidateLines] = []
     bad: list[tuple[int, str]] = []
@@ -145,7 +158,7 @@ def process_candidates(
         keep: list[int] = []
         why = _NOT_FOLLOWED
         for i in range(c.n):
-            got = candidate_line(task, robot, k, c.q[i], collision, standoff_m)
+            got = lines[k][i]
             if isinstance(got, str):
                 why = got if got != _NOT_FOLLOWED else why
                 continue
@@ -168,6 +181,54 @@ def process_candidates(
 
 _NOT_FOLLOWED = "the straight line cannot be followed (singular, joint limits or off the line)"
 
+LINE_CHUNKS_PER_WORKER = 4
+""":func:`process_candidates` on workers: chunks of consecutive points per worker."""
+
+Line = tuple["HermitePath", float, float] | str
+"""A candidate's straight moves (approach path, approach and retract times, s) or why none."""
+Collide = Callable[[FloatArray, bool], list[list[tuple[str, str, float]]]]
+"""``collide(q, at_point)``: the pairs within the margin of each configuration of ``q``
+(at the point: the tool may touch the point's object)."""
+
+
+@dataclass(frozen=True)
+class _LineSettings:
+    """What following a candidate's line needs besides the robot (picklable)."""
+
+    standoff_m: float
+    approach_axis: tuple[float, ...]
+    timing: TimingParams
+    approach_speed_m_s: float | None
+    retract_speed_m_s: float | None
+
+    @classmethod
+    def of(cls, task: Task, standoff_m: float) -> _LineSettings:
+        opts: ProcessOptions = task.options.process
+        return cls(float(standoff_m), tuple(float(x) for x in task.options.tool.approach_axis),
+                   task.options.transfer.timing, opts.approach_speed_m_s,
+                   opts.retract_speed_m_s)  # fmt: skip
+
+
+def _line(robot: Robot, q: FloatArray, settings: _LineSettings, collide: Collide | None) -> Line:
+    """:func:`candidate_line` from its settings and collision check."""
+    line = follow_line(robot, q, settings.standoff_m, settings.approach_axis)
+    if line is None:
+        return _NOT_FOLLOWED
+    if collide is not None:
+        (at_standoff,) = collide(line.q_standoff, False)
+        on_line = collide(line.waypoints, True)
+        if at_standoff or any(on_line):
+            hit = at_standoff or next(b for b in on_line if b)
+            return "collides on its straight line: " + ", ".join(
+                f"{a}/{b} at {d * 1e3:.1f} mm" for a, b, d in hit[:3]
+            )
+    timing = settings.timing
+    a = straight_duration(robot, line.path, timing, settings.approach_speed_m_s)
+    r = straight_duration(robot, line.path.reversed(), timing, settings.retract_speed_m_s)
+    if not (math.isfinite(a) and math.isfinite(r)):
+        return "its straight moves cannot be timed within the limits"
+    return line.path, a, r
+
 
 def candidate_line(
     task: Task,
@@ -176,28 +237,83 @@ def candidate_line(
     q: FloatArray,
     collision: TaskCollision | None,
     standoff_m: float,
-) -> tuple[HermitePath, float, float] | str:
+) -> Line:
     """The straight moves of axis point ``k`` from its configuration ``q`` (n_dof,) rad: the
     approach path (standoff to point) and the approach and retract times, s; or why there are
     none (the line cannot be followed, collides, or cannot be timed)."""
-    opts: ProcessOptions = task.options.process
-    timing = task.options.transfer.timing
-    line = follow_line(robot, q, standoff_m, task.options.tool.approach_axis)
-    if line is None:
-        return _NOT_FOLLOWED
+    collide: Collide | None = None
     if collision is not None:
-        (at_standoff,) = collision.collisions(line.q_standoff, None)
-        on_line = collision.collisions(line.waypoints, k)
-        if at_standoff or any(on_line):
-            hit = at_standoff or next(b for b in on_line if b)
-            return "collides on its straight line: " + ", ".join(
-                f"{a}/{b} at {d * 1e3:.1f} mm" for a, b, d in hit[:3]
-            )
-    a = straight_duration(robot, line.path, timing, opts.approach_speed_m_s)
-    r = straight_duration(robot, line.path.reversed(), timing, opts.retract_speed_m_s)
-    if not (math.isfinite(a) and math.isfinite(r)):
-        return "its straight moves cannot be timed within the limits"
-    return line.path, a, r
+        tc = collision
+
+        def collide(qs: FloatArray, at_point: bool) -> list[list[tuple[str, str, float]]]:
+            return tc.collisions(qs, k if at_point else None)
+
+    return _line(robot, q, _LineSettings.of(task, standoff_m), collide)
+
+
+def lines_on_worker(
+    robot: Robot,
+    spec: CollisionSpec | None,
+    settings: _LineSettings,
+    points: Sequence[tuple[str | None, FloatArray]],
+) -> list[list[Line]]:
+    """The lines of a chunk of points, each ``(its object's name, (c, n_dof) candidates)``, in
+    a worker: the world is this process's of ``spec`` (built on first use). Top-level and
+    picklable, so that any executor runs it."""
+    from planner.cell.clearance import Allowance
+    from planner.collision import margin_pairs
+
+    out: list[list[Line]] = []
+    for on, q in points:
+        collide: Collide | None = None
+        if spec is not None:
+            world, tool = spec.world()
+            near = (Allowance(tool, on),) if on is not None else ()
+
+            def collide(
+                qs: FloatArray, at_point: bool, w: Any = world, allow: Any = near
+            ) -> list[list[tuple[str, str, float]]]:
+                return margin_pairs(w, spec.margin, qs, allow if at_point else ())
+
+        out.append([_line(robot, qi, settings, collide) for qi in np.atleast_2d(q)])
+    return out
+
+
+def _all_lines(
+    task: Task,
+    robot: Robot,
+    cands: Sequence[PointCandidates],
+    collision: TaskCollision | None,
+    standoff_m: float,
+    executor: cf.Executor | None,
+) -> dict[int, list[Line]]:
+    """Every axis point's candidates' lines, by point index (on ``executor`` when given)."""
+    axis = [k for k in range(len(cands)) if task.points[k].axis is not None]
+    if executor is None or len(axis) < 2:
+        return {k: [candidate_line(task, robot, k, q, collision, standoff_m) for q in cands[k].q]
+                for k in axis}  # fmt: skip
+    settings = _LineSettings.of(task, standoff_m)
+    spec = None if collision is None else collision.spec
+    workers = getattr(executor, "_max_workers", None)
+    workers = workers if isinstance(workers, int) and workers > 0 else 2
+    n_chunks = min(len(axis), LINE_CHUNKS_PER_WORKER * workers)
+    chunks = [c.tolist() for c in np.array_split(np.asarray(axis), n_chunks) if c.size]
+    futures = [
+        executor.submit(lines_on_worker, robot, spec, settings,
+                        [(None if collision is None else collision.on[k], cands[k].q) for k in ch])
+        for ch in chunks
+    ]  # fmt: skip
+    out: dict[int, list[Line]] = {}
+    for ch, fut in zip(chunks, futures, strict=True):
+        try:
+            got = fut.result()
+        except Exception as exc:  # a broken worker: follow the chunk's lines here
+            logger.warning("straight lines of points %d-%d on a worker failed (%s): followed "
+                           "here", ch[0], ch[-1], exc)  # fmt: skip
+            got = [[candidate_line(task, robot, k, q, collision, standoff_m) for q in cands[k].q]
+                   for k in ch]  # fmt: skip
+        out.update(zip(ch, got, strict=True))
+    return out
 
 
 def line_error(task: Task, bad: Sequence[tuple[int, str]], standoff_m: float) -> IKError:

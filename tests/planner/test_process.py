@@ -400,3 +400,49 @@ def test_export_covers_every_leg_kind(cell_plan) -> None:  # type: ignore[no-unt
     sp = cycle_setpoints(ur5, result, ExportParams(period_s=0.008))
     assert sp.cycle_time_s == pytest.approx(result.cycle_time_s, abs=1e-6)
     assert np.allclose(np.asarray(sp.q)[-1], result.legs[-1].q_to, atol=1e-6)
+
+
+def test_lines_on_workers_are_the_lines_here() -> None:
+    """The candidates' straight lines followed on 2 worker processes (the collision world
+    rebuilt there from its spec) are exactly those followed in this process, candidates and
+    refusals included; a chunk whose worker fails is followed here instead."""
+    import concurrent.futures as cf
+
+    from planner.candidates import point_candidates
+    from planner.check import collision_prelude, position_policy, prelude
+    from planner.collision import TaskCollision
+    from planner.process import process_candidates
+    from planner.task import Task
+
+    doc = _small_cell(6)
+    doc["options"]["ik"] = {"spin_step_deg": 90.0}
+    task, robot, start_q, given = prelude(Task.from_dict(doc), None)
+    collision = collision_prelude(task, robot, start_q)
+    assert isinstance(collision, TaskCollision)
+    cands = collision.filter_candidates(
+        point_candidates(
+            task, robot, start_q, given, all_solutions=True, ik_policy=position_policy(task)
+        )
+    )
+    here_c, here_l = process_candidates(task, robot, cands, collision, 0.02)
+
+    class Broken(cf.Executor):
+        def submit(self, fn: Any, /, *args: Any, **kwargs: Any) -> cf.Future[Any]:
+            f: cf.Future[Any] = cf.Future()
+            f.set_exception(RuntimeError("worker died"))
+            return f
+
+    with planner.make_executor(2) as ex:
+        runs = [process_candidates(task, robot, cands, collision, 0.02, ex)]
+    runs.append(process_candidates(task, robot, cands, collision, 0.02, Broken()))
+    for got_c, got_l in runs:
+        assert [c.n for c in got_c] == [c.n for c in here_c]
+        for a, b in zip(got_c, here_c, strict=True):
+            assert np.array_equal(a.q, b.q) and a.fixed == b.fixed
+        for a, b in zip(got_l, here_l, strict=True):
+            assert np.array_equal(a.approach_s, b.approach_s)
+            assert np.array_equal(a.retract_s, b.retract_s)
+            for pa, pb in zip(a.paths, b.paths, strict=True):
+                assert (pa is None) == (pb is None)
+                if pa is not None and pb is not None:
+                    assert np.array_equal(pa(np.linspace(0, 1, 7)), pb(np.linspace(0, 1, 7)))
