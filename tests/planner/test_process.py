@@ -446,3 +446,16 @@ def test_lines_on_workers_are_the_lines_here() -> None:
                 assert (pa is None) == (pb is None)
                 if pa is not None and pb is not None:
                     assert np.array_equal(pa(np.linspace(0, 1, 7)), pb(np.linspace(0, 1, 7)))
+
+
+def test_a_cell_plan_is_the_same_serially_and_on_workers() -> None:
+    """The same cell task planned in this process and on 2 worker processes gives the same
+    plan to the last digit: the workers' lines and collision world are the plan process's
+    (the history-free distances themselves: tests/planner/cell/test_clearance.py)."""
+    doc = _small_cell(5)
+    serial = plan(doc)
+    with planner.make_executor(2) as ex:
+        pooled = plan(doc, executor=ex)
+    assert pooled.order == serial.order
+    assert pooled.cycle_time_s == serial.cycle_time_s
+    assert [leg.duration_s for leg in pooled.legs] == [leg.duration_s for leg in serial.legs]
