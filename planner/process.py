@@ -7,8 +7,8 @@ the dwell, then the retract back to the standoff (the same line in the other dir
 on its own: under gravity it is not the approach's time). The transfers run between standoffs.
 Position-only points (3-axis arms) and a separate start configuration get no straight moves.
 
-:func:`process_candidates` (in the ``ik`` stage) follows the line of every candidate
-configuration of every axis point and drops those that cannot follow it (singular, joint
+:func:`process_candidates` (in the ``ik`` stage, on the plan's workers when it has them)
+follows the line of every candidate configuration of every axis point and drops those that cannot follow it (singular, joint
 limits, off the line) or that collide on it (with a cell: the standoff configuration keeps the
 margin against everything, the line's waypoints too except the tool against the point's own
 ``on`` object); a point with no candidate left is refused (:class:`~planner.exceptions.IKError`
