@@ -8,14 +8,14 @@ on its own: under gravity it is not the approach's time). The transfers run betw
 Position-only points (3-axis arms) and a separate start configuration get no straight moves.
 
 :func:`process_candidates` (in the ``ik`` stage, on the plan's workers when it has them)
-follows the line of every candidate configuration of every axis point and drops those that cannot follow it (singular, joint
-limits, off the line) or that collide on it (with a cell: the standoff configuration keeps the
-margin against everything, the line's waypoints too except the tool against the point's own
-``on`` object); a point with no candidate left is refused (:class:`~planner.exceptions.IKError`
-naming it). :class:`ProcessMoves` holds every node's point configuration, approach path and
-times; :meth:`ProcessMoves.pair_cost` is the node cost the sequencer sees beside the transfers
-(``retract_i + approach_j`` on every pair i -> j): a candidate whose straight moves are slow
-loses.
+follows the line of every candidate configuration of every axis point and drops those that
+cannot follow it (singular, joint limits, off the line) or that collide on it (with a cell: the
+standoff configuration keeps the margin against everything, the line's waypoints too except the
+tool against the point's own ``on`` object); a point with no candidate left is refused
+(:class:`~planner.exceptions.IKError` naming it). :class:`ProcessMoves` holds every node's
+point configuration, approach path and times; :meth:`ProcessMoves.pair_cost` is the node cost
+the sequencer sees beside the transfers (``retract_i + approach_j`` on every pair i -> j): a
+candidate whose straight moves are slow loses.
 
 The node times are the compiled TOPP-RA pass's (:func:`~planner.timing.straight.
 straight_duration`); the legs re-time the chosen ones with toppra and verify them

@@ -209,12 +209,11 @@ class CollisionWorld:
         # request, and coal starts the next query from it: distances then depend on the
         # queries before (by up to ~1e-6 m, GJK's tolerance), and so would a plan on which
         # pairs a worker computed first. Every configuration starts from a fresh request's
-        # guess instead.
+        # guess instead (~13 us per configuration at 47 pairs; resetting the support hint
+        # too was not needed on hulls, primitives or meshes and cost as much again).
         self._requests = [self._gdata.distanceRequests[int(c)] for c in self._exact_cols]
         self._requests += [self._gbound.collisionRequests[int(c)] for c in self._mesh_cols]
-        fresh = coal.DistanceRequest()
-        self._guess = np.asarray(fresh.cached_gjk_guess, dtype=float).copy()
-        self._support = np.asarray(fresh.cached_support_func_guess).copy()
+        self._guess = np.asarray(coal.DistanceRequest().cached_gjk_guess, dtype=float).copy()
         # Self pairs of hulled link meshes: the hulls' distance is refined on the meshes where
         # it breaks the margin (links that wrap around a joint: their hulls overlap where the
         # links do not). (column, geometry i, geometry j, exact i, exact j).
@@ -270,11 +269,10 @@ class CollisionWorld:
         objs = gm.geometryObjects
         band = self.margin + REFINE_BAND_M
         margin = self.margin
-        requests, guess, support = self._requests, self._guess, self._support
+        requests, guess = self._requests, self._guess
         for k in range(len(qs)):
             for r in requests:  # the same start for every configuration (see __init__)
                 r.cached_gjk_guess = guess
-                r.cached_support_func_guess = support
             if len(exact_cols):
                 pin.computeDistances(model, data, gm, gd, qp[k])
                 out[k, exact_cols] = [dist_results[int(c)].min_distance for c in exact_cols]
