@@ -462,52 +462,51 @@ def nearest_by_bound(
     for start in range(0, n, NEAREST_CHUNK):
         rows = np.arange(start, min(n, start + NEAREST_CHUNK))
         dist, idx = tree.query(x[rows], k=kq, p=np.inf, workers=workers)
-        dist, idx = dist.reshape(rows.size, kq), idx.reshape(rows.size, kq).astype(np.int64)
-        reach = dist[:, -1] if kq < n else np.full(rows.size, np.inf)
-        d = q[idx] - q[rows][:, None, :]
-        same = clusters[idx] == clusters[rows][:, None]
-        for dst, t, bad in (
-            (out_idx, _bounds_of(d, inv_up, inv_lo), same | (clusters[idx] == barred)),
-            (in_idx, _bounds_of(-d, inv_up, inv_lo), same | (clusters[rows] == barred)[:, None]),
-        ):
-            t = np.where(bad, np.inf, t)
-            rank = np.lexsort((idx, t), axis=-1)[:, :k]
-            best_t = np.take_along_axis(t, rank, axis=-1)
-            best_i = np.where(np.isfinite(best_t), np.take_along_axis(idx, rank, axis=-1), -1)
-            dst[rows, : best_i.shape[1]] = best_i
-            kth = best_t[:, -1] if best_t.shape[1] == k else np.full(rows.size, np.inf)
+        idx = idx.reshape(rows.size, kq).astype(np.int64)
+        reach = dist.reshape(rows.size, kq)[:, -1] if kq < n else np.full(rows.size, np.inf)
+        for dst, incoming in ((out_idx, False), (in_idx, True)):
+            dst[rows], kth = _nearest_among(q, rows, idx, clusters, barred, k, inv_up, inv_lo,
+                                            incoming)  # fmt: skip
             for r in np.flatnonzero(~(kth * slack < reach)).tolist():
-                dst[rows[r]] = _nearest_exhaustive(
-                    q, int(rows[r]), clusters, barred, k, inv_up, inv_lo, dst is in_idx,
-                    tree.query_ball_point(x[rows[r]], kth[r] * slack + 1e-300, p=np.inf)
-                    if math.isfinite(kth[r]) else None,
+                among = (
+                    np.asarray(tree.query_ball_point(x[rows[r]], kth[r] * slack + 1e-300,
+                                                     p=np.inf), dtype=np.int64)
+                    if math.isfinite(kth[r]) else np.arange(n, dtype=np.int64)
                 )  # fmt: skip
+                one, _ = _nearest_among(q, rows[r : r + 1], among[None, :], clusters, barred,
+                                        k, inv_up, inv_lo, incoming)  # fmt: skip
+                dst[rows[r]] = one[0]
     return out_idx, in_idx
 
 
-def _nearest_exhaustive(
+def _nearest_among(
     q: FloatArray,
-    a: int,
+    rows: IntArray,
+    cand: IntArray,
     clusters: IntArray,
     barred: int,
     k: int,
     inv_up: FloatArray,
     inv_lo: FloatArray,
     incoming: bool,
-    among: list[int] | None,
-) -> IntArray:
-    """(k,) node a's nearest usable nodes (``incoming``: into a) among ``among`` (None: all)."""
-    cand = np.arange(q.shape[0], dtype=np.int64) if among is None else np.asarray(among, np.int64)
-    d = q[cand] - q[a]
+) -> tuple[IntArray, FloatArray]:
+    """(r, k) each node of ``rows`` (r,)'s ``k`` nearest usable nodes among its candidates
+    ``cand`` (r, c) by the velocity bound (``incoming``: the moves into it), nearest first,
+    ties by the lower index, -1 where fewer; and (r,) the k-th bound, s (``inf`` where fewer)."""
+    d = q[cand] - q[rows][:, None, :]
+    same = clusters[cand] == clusters[rows][:, None]
     if incoming:
         t = _bounds_of(-d, inv_up, inv_lo)
-        bad = (clusters[cand] == clusters[a]) | (clusters[a] == barred)
+        bad = same | (clusters[rows] == barred)[:, None]
     else:
         t = _bounds_of(d, inv_up, inv_lo)
-        bad = (clusters[cand] == clusters[a]) | (clusters[cand] == barred)
+        bad = same | (clusters[cand] == barred)
     t = np.where(bad, np.inf, t)
-    rank = np.lexsort((cand, t))[:k]
-    out = np.full(k, -1, dtype=np.int64)
-    ok = np.isfinite(t[rank])
-    out[: rank.size] = np.where(ok, cand[rank], -1)
-    return out
+    rank = np.lexsort((cand, t), axis=-1)[:, :k]
+    best_t = np.take_along_axis(t, rank, axis=-1)
+    out = np.full((rows.size, k), -1, dtype=np.int64)
+    out[:, : rank.shape[1]] = np.where(
+        np.isfinite(best_t), np.take_along_axis(cand, rank, axis=-1), -1
+    )
+    kth = best_t[:, -1] if rank.shape[1] == k else np.full(rows.size, np.inf)
+    return out, kth
