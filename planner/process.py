@@ -264,10 +264,10 @@ def lines_on_worker(
     from planner.collision import margin_pairs
 
     out: list[list[Line]] = []
+    world, tool = spec.world() if spec is not None else (None, ())
     for on, q in points:
         collide: Collide | None = None
         if spec is not None:
-            world, tool = spec.world()
             near = (Allowance(tool, on),) if on is not None else ()
 
             def collide(
@@ -289,9 +289,13 @@ def _all_lines(
 ) -> dict[int, list[Line]]:
     """Every axis point's candidates' lines, by point index (on ``executor`` when given)."""
     axis = [k for k in range(len(cands)) if task.points[k].axis is not None]
+
+    def here(ks: Sequence[int]) -> list[list[Line]]:
+        return [[candidate_line(task, robot, k, q, collision, standoff_m) for q in cands[k].q]
+                for k in ks]  # fmt: skip
+
     if executor is None or len(axis) < 2:
-        return {k: [candidate_line(task, robot, k, q, collision, standoff_m) for q in cands[k].q]
-                for k in axis}  # fmt: skip
+        return dict(zip(axis, here(axis), strict=True))
     settings = _LineSettings.of(task, standoff_m)
     spec = None if collision is None else collision.spec
     workers = getattr(executor, "_max_workers", None)
@@ -310,8 +314,7 @@ def _all_lines(
         except Exception as exc:  # a broken worker: follow the chunk's lines here
             logger.warning("straight lines of points %d-%d on a worker failed (%s): followed "
                            "here", ch[0], ch[-1], exc)  # fmt: skip
-            got = [[candidate_line(task, robot, k, q, collision, standoff_m) for q in cands[k].q]
-                   for k in ch]  # fmt: skip
+            got = here(ch)
         out.update(zip(ch, got, strict=True))
     return out
 
