@@ -21,6 +21,7 @@ piece.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import logging
 import math
 from typing import TYPE_CHECKING, Any
@@ -51,11 +52,12 @@ from planner.timing.timer import (
 from planner.types import FloatArray
 
 if TYPE_CHECKING:
+    import concurrent.futures as cf
     from collections.abc import Callable, Sequence
 
     from planner.collision import LegClearance, TaskCollision
     from planner.kinematics.robot import Robot
-    from planner.matrix.fill import TransferMatrix
+    from planner.matrix.fill import PairOutcome, TransferMatrix
     from planner.nodes import Nodes
     from planner.options import PlanOptions
     from planner.task import Task
@@ -72,6 +74,10 @@ __all__ = [
     "saving_pct",
 ]
 
+LEG_CHUNKS_PER_WORKER = 4
+"""The ``legs`` stage on workers: chunks of consecutive legs per worker."""
+PARALLEL_LEGS_MIN = 64
+"""Fewest transfers that the ``legs`` stage times on the plan's workers (fewer: here)."""
 JOIN_STRETCHES = (0.125, 0.25, 0.5, 1.0)
 """The lengths (times the transfer's own) tried for a joined transfer's end tangents turned
 along the straight moves (:func:`planner.timing.joined.join_paths`); the fastest by the
@@ -101,9 +107,18 @@ def build_leg(
     TransferError
         The stored path cannot be re-timed (it was timed when stored: a bug if it happens).
     """
+    return _timed_leg(robot, _leg_cell(matrix, nodes, i, j), opts, collision, ends)
+
+
+_LegCell = tuple["Leg", "PairOutcome", bool, FloatArray, FloatArray]
+"""A leg to time, as :func:`_leg_cell` reads it from the matrix: (the leg described without its
+trajectory, the stored outcome, whether it is the reverse direction's, the outcome's start and
+end configurations). Picklable: the ``legs`` stage sends these to its workers."""
+
+
+def _leg_cell(matrix: TransferMatrix, nodes: Sequence[str], i: int, j: int) -> _LegCell:
     out, rev = matrix.outcome(i, j)
     (a, b) = (j, i) if rev else (i, j)
-    qa, qb = matrix.configurations[a], matrix.configurations[b]
     duration = float(matrix.duration_s[i, j])
     leg = Leg(
         from_id=nodes[i],
@@ -120,13 +135,26 @@ def build_leg(
         verification=None,
         usage=LegUsage((), (), ()),
     )
+    return leg, out, rev, matrix.configurations[a], matrix.configurations[b]
+
+
+def _timed_leg(
+    robot: Robot,
+    cell: _LegCell,
+    opts: PlanOptions,
+    collision: TaskCollision | None,
+    ends: tuple[int | None, int | None],
+) -> Leg:
+    """:func:`build_leg` of a leg read from the matrix (:func:`_leg_cell`)."""
+    leg, out, rev, qa, qb = cell
+    duration = leg.duration_s
     if duration == 0.0:
         return leg
     path = out.path(qa, qb)
     timing = time_path(robot, path, opts.transfer.timing)
     if not timing.ok or timing.trajectory is None:  # cannot happen for a stored ok outcome
         raise TransferError(
-            f"leg {nodes[i]} -> {nodes[j]} could not be re-timed: {timing.message}",
+            f"leg {leg.from_id} -> {leg.to_id} could not be re-timed: {timing.message}",
             field="legs",
         )
     traj = timing.trajectory
@@ -138,8 +166,8 @@ def build_leg(
     if not math.isclose(traj.duration_s, duration, rel_tol=1e-9, abs_tol=1e-12):
         logger.warning(
             "leg %s -> %s re-timed to %.9f s, matrix has %.9f s",
-            nodes[i],
-            nodes[j],
+            leg.from_id,
+            leg.to_id,
             traj.duration_s,
             duration,
         )
@@ -156,6 +184,36 @@ def build_leg(
         trajectory=trajectory,
         **extra,
     )
+
+
+def legs_on_worker(robot: Robot, cells: Sequence[_LegCell], opts: PlanOptions) -> list[Leg]:
+    """The ``legs`` stage's work on one of its workers: :func:`_timed_leg` of every leg of a
+    chunk (no cell; top-level and picklable, the robot rebuilt once per worker process)."""
+    return [_timed_leg(robot, cell, opts, None, (None, None)) for cell in cells]
+
+
+def _legs_on(
+    executor: cf.Executor, robot: Robot, cells: Sequence[_LegCell], opts: PlanOptions
+) -> tuple[Leg, ...]:
+    """Every leg of ``cells`` timed and verified on ``executor``, in chunks of consecutive legs
+    (:data:`LEG_CHUNKS_PER_WORKER` per worker); a chunk whose worker fails is timed here."""
+    workers = getattr(executor, "_max_workers", None)
+    workers = workers if isinstance(workers, int) and workers > 0 else 2
+    n_chunks = min(len(cells), LEG_CHUNKS_PER_WORKER * workers)
+    bounds = np.linspace(0, len(cells), n_chunks + 1).astype(int)
+    chunks = [cells[a:b] for a, b in itertools.pairwise(bounds.tolist()) if b > a]
+    futures = [executor.submit(legs_on_worker, robot, ch, opts) for ch in chunks]
+    out: list[Leg] = []
+    for ch, fut in zip(chunks, futures, strict=True):
+        try:
+            out += fut.result()
+        except TransferError:
+            raise
+        except Exception as exc:  # a broken worker: time the chunk's legs here
+            logger.warning("legs %s -> %s on a worker failed (%s): timed here",
+                           ch[0][0].from_id, ch[-1][0].to_id, exc)  # fmt: skip
+            out += legs_on_worker(robot, ch, opts)
+    return tuple(out)
 
 
 def build_straight_leg(
@@ -488,6 +546,7 @@ def plan_legs(
     point_of: Callable[[int], int | None],
     collision: TaskCollision | None,
     stops: list[float],
+    executor: cf.Executor | None = None,
 ) -> tuple[Leg, ...]:
     """The plan's legs: every motion of the order in time order, re-timed and verified: each
     transfer (``legs_ij``, node pairs of ``matrix``; ``point_of`` a node's task index), and
@@ -496,8 +555,18 @@ def plan_legs(
     straight move may touch its point's object with the tool within the standoff. Unless
     ``options.process.stop_at_standoff``, each retract-transfer-approach is joined into one
     motion where that is faster and verified (:func:`planner.legs.join_legs`); ``stops``
-    receives every motion's rest-to-rest time."""
+    receives every motion's rest-to-rest time. ``executor`` (the plan's): the transfers of a
+    task without a cell or process moves, from :data:`PARALLEL_LEGS_MIN` of them, are timed
+    and verified there (the same legs: each is a function of its stored outcome)."""
     opts, proc = task.options, nodes.process
+    if (
+        proc is None
+        and collision is None
+        and executor is not None
+        and len(legs_ij) >= PARALLEL_LEGS_MIN
+    ):  # the legs timed on the plan's workers (a cell's clearance is verified here)
+        cells = [_leg_cell(matrix, point_ids, i, j) for i, j in legs_ij]
+        return _legs_on(executor, robot, cells, opts)
     if proc is None:
         return tuple(
             build_leg(robot, matrix, point_ids, i, j, opts, collision, (point_of(i), point_of(j)))

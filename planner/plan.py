@@ -214,19 +214,19 @@ def _matrix_source(
 ) -> MatrixSource:
     """The full matrix, or the lazy one (``options.matrix``); ``collision`` (a task with a
     cell) makes its exact pairs collision-free."""
-    n = nodes.n
-    opts = task.options
+    n, opts = nodes.n, task.options
+    transfer = opts.transfer.for_plan(task.n_points)  # a smaller search in a very large plan
     if nodes.clusters is not None and n > DENSE_MAX_NODES and opts.matrix.lazy_for(n):
         barred = -1 if task.return_to_start else nodes.cluster_of(nodes.start)
-        return LazyMatrix(robot, nodes.q, opts.transfer, opts.matrix,
+        return LazyMatrix(robot, nodes.q, transfer, opts.matrix,
                           ClusterMask(nodes.clusters, barred), True, collision=collision,
                           sparse=True)  # fmt: skip
     needed = _needed(task, nodes)
     if opts.matrix.lazy_for(n):
         return LazyMatrix(
-            robot, nodes.q, opts.transfer, opts.matrix, needed, nodes.gtsp, collision=collision
+            robot, nodes.q, transfer, opts.matrix, needed, nodes.gtsp, collision=collision
         )
-    return FullMatrix(robot, nodes.q, opts.transfer, needed, collision=collision)
+    return FullMatrix(robot, nodes.q, transfer, needed, collision=collision)
 
 
 def _point_of(task: Task, nodes: Nodes, v: int) -> int | None:
@@ -293,8 +293,8 @@ def _compute(
         raise cf.CancelledError("the plan was cancelled during the T_ij fill")
 
 
-def _known(matrix: TransferMatrix, p: tuple[int, int]) -> bool:
-    return not math.isnan(matrix.duration_s[p])
+def _known(source: MatrixSource, p: tuple[int, int]) -> bool:
+    return not isinstance(source, LazyMatrix) or source.exact(*p)  # no (n, n) matrix built
 
 
 def _exact_pairs(source: MatrixSource) -> set[tuple[int, int]]:
@@ -665,8 +665,7 @@ def plan(
         detours = 0
         for _ in range(_BASELINE_DETOURS):
             euclid = euclidean_order(task, nodes, base, forbidden)
-            exact = source.matrix()
-            missing = [p for p in leg_pairs(euclid.order, closed) if not _known(exact, p)]
+            missing = [p for p in leg_pairs(euclid.order, closed) if not _known(source, p)]
             if missing:  # a lazy matrix: the conventional order's legs, exact too (this stage)
                 run.compute(missing, None)
             matrix = source.matrix()
@@ -738,9 +737,8 @@ def plan(
             return k if k >= 0 else None
 
         stops: list[float] = []
-        legs = plan_legs(
-            task, robot, nodes, legs_matrix, legs_ij, point_ids, point_of, collision, stops
-        )
+        legs = plan_legs(task, robot, nodes, legs_matrix, legs_ij, point_ids, point_of,
+                         collision, stops, executor)  # fmt: skip
         moving = float(sum(legs_matrix.duration_s[i, j] for i, j in legs_ij))
         minimum = moving + task.dwell_total_s
         if nodes.process is not None:  # the straight moves, joined where faster: its legs

@@ -285,6 +285,7 @@ def polish_pair(
             replace(params, max_evaluations=budget),
             initial=np.asarray(base.params, dtype=float),
             collision=collision,
+            retime=False,
         )
     except PlannerError:
         return base
@@ -319,7 +320,9 @@ def _search(
             params, max_evaluations=max(1, params.max_evaluations // WARM_REVERSE_BUDGET_DIVISOR)
         )
     try:
-        res = optimize_transfer(robot, q_start, q_end, params, initial=initial, collision=collision)
+        res = optimize_transfer(
+            robot, q_start, q_end, params, initial=initial, collision=collision, retime=False
+        )
     except PlannerError as exc:
         return PairOutcome(
             PairStatus.FAILED,
@@ -350,7 +353,9 @@ def pair_key(
     directions). Without it the key is what it was before cells existed.
 
     Equal keys give equal outcomes (the computation is deterministic), so an outcome stored under
-    its key can be reused across jobs. ``polish_legs`` is never part of it (it chooses which legs
+    its key can be reused across jobs. ``search_points`` is not part of it (a large plan's
+    pairs carry their scaled budget and ``step_scale``: :meth:`TransferParams.for_plan`), and
+    ``step_scale`` only when set. ``polish_legs`` is never part of it (it chooses which legs
     are polished, not how), nor is ``polish_evaluations`` (it changes no
     pair, only the final legs, which :func:`polish_pair` computes under ``rule`` ``"polish"``,
     keyed by the effective budget: a ``null`` default that changes between versions must not
@@ -358,6 +363,9 @@ def pair_key(
     """
     options = params.as_dict()
     options.pop("polish_legs", None)  # which legs are polished, never how: no pair's content
+    options.pop("search_points", None)  # resolved into the budget and steps (for_plan)
+    if options.get("step_scale") is None:  # the fixed steps: keys as before step_scale
+        options.pop("step_scale", None)
     if rule != "polish":
         options.pop("polish_evaluations", None)
     else:

@@ -81,6 +81,16 @@ POLISH_LEGS = 48
 """``polish_legs``' default: a plan polishes up to this many legs' worth (``polish_evaluations``
 each) in all."""
 
+SEARCH_POINTS = 1500
+"""``search_points``' default: plans of up to this many points search every pair with the full
+``max_evaluations``."""
+MIN_SEARCH_EVALUATIONS = 150
+"""The least search budget of a pair in a plan larger than ``search_points`` (see
+:meth:`TransferParams.for_plan`)."""
+LEG_STEP_SCALE = 0.5
+"""The initial simplex of a scaled-down search: steps of this share of the leg's largest joint
+move (capped at ``offset_step_rad`` and ``tangent_step``)."""
+
 COARSE_BUDGET_FACTOR = 2
 """``coarse-nelder-mead``: evaluations of the coarse phase per evaluation of ``max_evaluations``."""
 COARSE_INTERVAL_DIVISOR = 4
@@ -150,6 +160,20 @@ class TransferParams:
         the 60 longest legs alone gained 3.9 ms: the scaled budget (47 legs) keeps about
         that for a fifth of the time. Each leg's polish is a function of the leg and its
         budget alone: the plan stays a deterministic function of the request.
+    search_points
+        Plans of up to this many points search every pair with ``max_evaluations``; a plan of
+        n larger points with ``max_evaluations * search_points / n`` each, at least
+        :data:`MIN_SEARCH_EVALUATIONS` (:meth:`for_plan`), from a simplex on the leg's scale
+        (``step_scale`` :data:`LEG_STEP_SCALE` unless set). Measured on 60 neighbour pairs of a
+        5000-hole arm3 panel (legs of 0.013 rad, 1 cm): with the fixed 0.3 rad steps 300
+        evaluations found nothing over the straight line (600: 0.40 % under it), while the
+        leg-scaled simplex gave 0.40 % at 150 evaluations and 0.45 % at 240, at a third of the
+        cost. Orders of thousands of points need several exact pairs per point.
+    step_scale
+        ``None`` (the default): the initial simplex has the fixed steps ``offset_step_rad``
+        and ``tangent_step``. A number s: steps of s times the leg's largest joint move
+        max |q_end - q_start|, capped at those two (a short leg's optimum is on its own scale:
+        fixed steps spend hundreds of evaluations shrinking the simplex first).
     timing
         Final timing and verification settings (its ``n_intervals`` is the final grid).
     """
@@ -163,7 +187,33 @@ class TransferParams:
     search_intervals: int = 120
     polish_evaluations: int | None = None
     polish_legs: int = POLISH_LEGS
+    search_points: int = SEARCH_POINTS
+    step_scale: float | None = None
     timing: TimingParams = field(default_factory=lambda: TimingParams(n_intervals=480))
+
+    def for_plan(self, n_points: int) -> TransferParams:
+        """The settings of every exact pair of a plan of ``n_points`` points: these, or for a
+        plan of more than ``search_points`` points a search budget scaled down by
+        ``search_points / n_points`` (at least :data:`MIN_SEARCH_EVALUATIONS`, never more than
+        ``max_evaluations``) from a leg-scaled simplex (``step_scale``)."""
+        if n_points <= self.search_points or self.optimizer == "none":
+            return self
+        each = max(
+            min(MIN_SEARCH_EVALUATIONS, self.max_evaluations),
+            self.max_evaluations * self.search_points // n_points,
+        )
+        scale = LEG_STEP_SCALE if self.step_scale is None else self.step_scale
+        return replace(self, max_evaluations=each, step_scale=scale)
+
+    def initial_steps(self, chord: FloatArray) -> tuple[float, float]:
+        """(offset step, tangent step) of the initial simplex of a leg of joint move ``chord``
+        (n,) rad (see ``step_scale``)."""
+        if self.step_scale is None:
+            return self.offset_step_rad, self.tangent_step
+        size = float(np.max(np.abs(chord))) * self.step_scale
+        if not size > 0.0:
+            return self.offset_step_rad, self.tangent_step
+        return min(self.offset_step_rad, size), min(self.tangent_step, size)
 
     def method(self, dof: int) -> str:
         """The search method for a robot of ``dof`` joints (``auto`` resolved)."""
@@ -228,6 +278,15 @@ class TransferParams:
         legs = self.polish_legs
         if not isinstance(legs, int) or isinstance(legs, bool) or not 0 <= legs <= 100_000:
             raise bad("polish_legs", "must be an integer in [0, 100000]")
+        sp = self.search_points
+        if not isinstance(sp, int) or isinstance(sp, bool) or not 1 <= sp <= 10_000_000:
+            raise bad("search_points", "must be an integer in [1, 10000000]")
+        sc = self.step_scale
+        if sc is not None and not (
+            isinstance(sc, int | float) and not isinstance(sc, bool) and math.isfinite(sc)
+            and 0 < sc <= 10
+        ):  # fmt: skip
+            raise bad("step_scale", "must be null or in (0, 10]")
         if not isinstance(self.timing, TimingParams):
             raise bad("timing", "must be a TimingParams")
 
@@ -274,7 +333,8 @@ class TransferResult:
     wall_time_s
         Wall-clock time of the whole transfer computation, s.
     timing
-        toppra timing of ``path``: trajectory and verification.
+        toppra timing of ``path``: trajectory and verification (with ``retime=False`` only its
+        time, from the compiled pass: no trajectory).
     message
         Why it failed (empty when ok).
     reversed_from
@@ -353,6 +413,7 @@ def optimize_transfer(
     *,
     initial: FloatArray | None = None,
     collision: PairCollision | None = None,
+    retime: bool = True,
 ) -> TransferResult:
     """Find the fastest rest-to-rest Hermite transfer from ``q_start`` to ``q_end``.
 
@@ -383,6 +444,15 @@ def optimize_transfer(
         that a cheap proxy finds within the margin, starts from lifted candidates too, and
         returns only a path that :meth:`~planner.cell.pairs.PairCollision.check` proves clear
         (see :func:`_clear_transfer`); ``None`` (the default) searches exactly as without a cell.
+    retime
+        True (the default): the answer is timed by toppra and verified (``timing`` has its
+        trajectory and verification). False (the plan's matrix, which keeps only the time and
+        the parameters; the plan's legs are timed by toppra and verified in its ``legs``
+        stage): the answer's time is the compiled pass's on the final grid, equal to toppra's
+        on the same rows (measured within 4e-14 relative on 120 arm3 pairs), and ``timing``
+        has no trajectory; toppra still runs where the compiled pass cannot time the line
+        (the conditioned problem of a short leg). Measured on 1 cm legs of a 5000-hole panel,
+        the toppra timing was ~40 % of a pair's cost at 150 evaluations.
 
     Returns
     -------
@@ -434,7 +504,16 @@ def optimize_transfer(
         )
     if collision is not None:
         return _clear_transfer(
-            robot, line, line_fast, line_timing, final_timer, params, initial, collision, t0
+            robot,
+            line,
+            line_fast,
+            line_timing,
+            final_timer,
+            params,
+            initial,
+            collision,
+            t0,
+            retime,
         )
     if line_timing is not None and method == "none":
         return TransferResult(
@@ -479,9 +558,8 @@ def optimize_transfer(
     x0 = np.zeros(dim)
     if initial is not None:
         x0 = _initial_vector(initial, k, n, free_t)
-    steps = np.concatenate(
-        [np.full(n_off, params.offset_step_rad), np.full(dim - n_off, params.tangent_step)]
-    )
+    off_step, tan_step = params.initial_steps(chord)
+    steps = np.concatenate([np.full(n_off, off_step), np.full(dim - n_off, tan_step)])
     budget = params.max_evaluations - 1
     coarse_evals = 0
     if dim > 0 and method == "coarse-nelder-mead":
@@ -500,7 +578,18 @@ def optimize_transfer(
     chosen: HermitePath | None = None
     chosen_timing: TimingResult | None = None
     line_s = line_fast
-    if candidate.to_vector().any():
+    if candidate.to_vector().any() and not retime:
+        # The compiled pass on the final grid (toppra's value on the same rows to ~1e-14),
+        # the path within the position limits (the search grid does not check them).
+        line_ref = line_fast if line_timing is None else line_timing.duration_s
+        out = final_timer.check_positions(candidate) > 0.0
+        cand_s = math.inf if out else final_timer.time(candidate)
+        if cand_s < line_ref * (1.0 - 1e-9):
+            chosen = candidate
+            chosen_timing = TimingResult(
+                TimingStatus.OK, cand_s, n_intervals=final_timer.n_intervals
+            )
+    elif candidate.to_vector().any():
         cand_timing = time_path(robot, candidate, params.timing, timer=final_timer)
         if cand_timing.ok:
             if line_timing is None and cand_timing.duration_s < line_fast * (1.0 - 1e-9):
@@ -512,6 +601,11 @@ def optimize_transfer(
                 line_s = line_timing.duration_s
                 if line_timing.ok and cand_timing.duration_s < line_s:
                     chosen, chosen_timing = candidate, cand_timing
+    if (chosen is None or chosen_timing is None) and not retime and line_timing is None:
+        chosen = line
+        chosen_timing = TimingResult(
+            TimingStatus.OK, line_fast, n_intervals=final_timer.n_intervals
+        )
     if chosen is None or chosen_timing is None:
         line_timing = line_timing or time_path(robot, line, params.timing, timer=final_timer)
         line_s = line_timing.duration_s
@@ -726,6 +820,7 @@ def _clear_transfer(
     initial: FloatArray | None,
     collision: PairCollision,
     t0: float,
+    retime: bool = True,
 ) -> TransferResult:
     """The search of :func:`optimize_transfer` with collision as a constraint.
 
@@ -748,7 +843,7 @@ def _clear_transfer(
     """
     qa, qb = line.q_start, line.q_end
     # Phase 1: the search without the cell; its answer, proved clear, is the answer.
-    free = optimize_transfer(robot, qa, qb, params, initial=initial)
+    free = optimize_transfer(robot, qa, qb, params, initial=initial, retime=retime)
     if free.ok and _exact_check(collision, free.path)[0]:
         return replace(free, wall_time_s=time.perf_counter() - t0)
     method = params.method(robot.dof)

@@ -155,3 +155,33 @@ def test_the_service_bounds_a_given_polish_legs() -> None:
     assert "CYCLETIME_MAX_POINTS" in str(info.value)
     check_document_limits(_doc(10), settings)
     check_task_limits(Task.from_dict(_doc(None)), settings)  # the default is not refused
+
+
+def test_search_points_is_no_part_of_a_pair_key_and_a_large_plan_searches_less() -> None:
+    """A plan over ``search_points`` points searches each pair with a scaled budget from a
+    leg-scaled simplex, and its pairs are keyed by those (not by ``search_points``); up to it
+    the settings and the keys are the plain ones."""
+    ur5 = load_builtin_robot("ur5")
+    qa, qb = np.zeros(6), np.full(6, 0.3)
+    p = TransferParams()
+    assert p.for_plan(p.search_points) is p
+    assert pair_key(ur5, qa, qb, p) == pair_key(ur5, qa, qb, TransferParams(search_points=7))
+    big = p.for_plan(5000)
+    assert big.max_evaluations == max(150, 600 * p.search_points // 5000)
+    assert big.step_scale == 0.5
+    assert pair_key(ur5, qa, qb, big) != pair_key(ur5, qa, qb, p)
+    assert p.for_plan(10**6).max_evaluations == 150  # the floor
+    assert TransferParams(max_evaluations=40).for_plan(10**6).max_evaluations == 40
+    chord = np.array([0.01, -0.02, 0.0])
+    assert big.initial_steps(chord) == (0.01, 0.01)
+    assert p.initial_steps(chord) == (0.3, 1.0)
+    assert big.initial_steps(np.full(3, 4.0)) == (0.3, 1.0)  # capped at the fixed steps
+
+
+@pytest.mark.parametrize(
+    "bad", [{"search_points": 0}, {"search_points": 2.5}, {"step_scale": 0}, {"step_scale": 11}]
+)
+def test_search_points_and_step_scale_are_checked(bad: dict[str, Any]) -> None:
+    with pytest.raises(TransferError) as err:
+        TransferParams(**bad)
+    assert err.value.field == next(iter(bad))
