@@ -97,6 +97,10 @@ def process_s(nodes: Nodes, legs: Sequence[tuple[int, int]]) -> float:
     return 0.0 if nodes.process is None else nodes.process.legs_cost(legs)
 
 
+DIST_ROWS = 256
+"""Rows of the tool-path distance matrix computed at once by :func:`euclidean_order`."""
+
+
 def euclidean_order(
     task: Task,
     nodes: Nodes,
@@ -110,7 +114,9 @@ def euclidean_order(
     opts = task.options
     idx = np.arange(nodes.n) if base is None else base
     pos = nodes.positions[idx]
-    dist = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
+    dist = np.empty((len(idx), len(idx)))
+    for a in range(0, len(idx), DIST_ROWS):  # by rows: no (n, n, 3) temporary (0.6 GB at 5000)
+        dist[a : a + DIST_ROWS] = np.linalg.norm(pos[a : a + DIST_ROWS, None] - pos[None], axis=-1)
     if forbidden:
         local = {int(v): k for k, v in enumerate(idx)}
         for i, j in forbidden:

@@ -217,6 +217,7 @@ def lkh_reference(
     closed: bool,
     runs: int = 1,
     initial_period: int | None = None,
+    extra: str = "",
 ) -> tuple[tuple[int, ...], float, float]:
     """LKH-3 (elkai): (order from start, its cost on cost_s, wall time s).
 
@@ -227,7 +228,8 @@ def lkh_reference(
     the float matrix. ``initial_period`` sets LKH's ``INITIAL_PERIOD`` (the length of its
     subgradient ascent; default n / 2 on the 2n-node form, which takes hours at n = 5000): a
     shorter ascent makes LKH-3 weaker (``tests/benchmarks/bench_thousands.py`` uses it above
-    1500 nodes and says so).
+    1500 nodes and says so). ``extra``: more LKH parameter lines (e.g. ``SUBGRADIENT = NO``,
+    ``MAX_TRIALS = 1000``, ``TIME_LIMIT = 900``), which also weaken it.
     """
     import elkai
 
@@ -240,14 +242,17 @@ def lkh_reference(
     scale = min(SCALE, LKH_MAX_WEIGHT / max(float(work.max()), 1e-12))
     ints = np.rint(work * scale).astype(np.int64)
     t0 = time.perf_counter()
-    if initial_period is None:
+    if initial_period is None and not extra:
         tour = elkai.DistanceMatrix(ints.tolist()).solve_tsp(runs=runs)
         cyc = tour[:-1]  # elkai repeats the first city at the end
     else:  # elkai's own problem text, one more parameter
         from elkai import _elkai
 
         n = ints.shape[0]
-        params = f"RUNS = {runs}\nPROBLEM_FILE = :stdin:\nINITIAL_PERIOD = {initial_period}\n"
+        params = f"RUNS = {runs}\nPROBLEM_FILE = :stdin:\n"
+        if initial_period is not None:
+            params += f"INITIAL_PERIOD = {initial_period}\n"
+        params += "".join(f"{line.strip()}\n" for line in extra.split(";") if line.strip())
         problem = (
             f"TYPE : ATSP\nDIMENSION : {n}\nEDGE_WEIGHT_TYPE : EXPLICIT\n"
             "EDGE_WEIGHT_FORMAT : FULL_MATRIX\nEDGE_WEIGHT_SECTION\n"

@@ -130,18 +130,27 @@ def run(n: int, seed: int, workers: int) -> tuple[dict[str, Any], dict[str, Any]
     return row, kept
 
 
-def gap_to_lkh(kept: dict[str, Any], row: dict[str, Any], full_max: int, period: int) -> None:
-    """Add the LKH-3 columns to ``row`` (the final round's matrix, read after the plan)."""
+def gap_to_lkh(
+    kept: dict[str, Any],
+    row: dict[str, Any],
+    full_max: int,
+    period: int,
+    extra: str = "",
+) -> None:
+    """Add the LKH-3 columns to ``row`` (the final round's matrix, read after the plan); above
+    ``full_max`` nodes LKH-3 runs with ``INITIAL_PERIOD`` ``period`` (0: LKH's default) and the
+    parameter lines ``extra`` (``;``-separated)."""
     cost = np.asarray(kept["source"].cost_matrix(), dtype=np.float64)
     start, closed = int(kept["start"]), bool(kept["closed"])
     n = cost.shape[0]
     ours = tour_cost(cost, kept["order"], closed=closed)
-    per = None if n <= full_max else period
-    _, ref, wall = lkh_reference(cost, start=start, closed=closed, initial_period=per)
+    per = None if n <= full_max or period <= 0 else period
+    more = "" if n <= full_max else extra
+    _, ref, wall = lkh_reference(cost, start=start, closed=closed, initial_period=per, extra=more)
     row["ours_final_s"] = ours
     row["lkh_s"] = ref
     row["lkh_wall_s"] = wall
-    row["lkh_period"] = "default" if per is None else per
+    row["lkh_period"] = ("default" if per is None else str(per)) + (f"; {more}" if more else "")
     row["gap_pct"] = 100.0 * (ours - ref) / ref if math.isfinite(ref) and ref > 0 else math.nan
 
 
@@ -155,7 +164,7 @@ def table(rows: list[dict[str, Any]]) -> str:
     lines = [head, "|" + "---|" * 18]
     for r in rows:
         gap = r.get("gap_pct")
-        gap_s = "–" if gap is None else f"{gap:+.3f} % (INITIAL_PERIOD {r['lkh_period']})"
+        gap_s = "–" if gap is None else f"{gap:+.3f} % (LKH-3 INITIAL_PERIOD {r['lkh_period']})"
         lines.append(
             f"| {r['holes']} | {r['seed']} | {r['cycle_s']:.4f} s | {r['rounds']} | "
             f"{r['exact_pairs']} | {r['wall_s']:.0f} s | {r['cpu_s']:.0f} s | "
@@ -176,15 +185,35 @@ def main() -> None:
                     help="largest n for LKH-3's default ascent")  # fmt: skip
     ap.add_argument("--lkh-period", type=int, default=100,
                     help="LKH-3's INITIAL_PERIOD above --lkh-full-max")  # fmt: skip
+    ap.add_argument("--lkh-extra", default="",
+                    help="more LKH-3 parameters above --lkh-full-max, ';'-separated "
+                         "(e.g. 'SUBGRADIENT = NO; MAX_TRIALS = 1000')")  # fmt: skip
+    ap.add_argument("--dump", default=None,
+                    help="save each final matrix and order to DUMP-<holes>-<seed>.npz")  # fmt: skip
+    ap.add_argument("--lkh-from", default=None,
+                    help="only the LKH-3 gap on a matrix saved by --dump (.npz)")  # fmt: skip
     ap.add_argument("--json", default=None, help="also write the rows here")
     args = ap.parse_args()
+    if args.lkh_from:
+        saved = np.load(args.lkh_from)
+        source = type("Saved", (), {"cost_matrix": lambda _: saved["cost"]})()
+        kept = {"start": int(saved["start"]), "closed": bool(saved["closed"]),
+                "order": tuple(int(v) for v in saved["order"]), "source": source}  # fmt: skip
+        row: dict[str, Any] = {}
+        gap_to_lkh(kept, row, args.lkh_full_max, args.lkh_period, args.lkh_extra)
+        print(json.dumps(row), flush=True)
+        return
     rows = []
     for n in args.sizes:
         for seed in args.seeds:
             row, kept = run(n, seed, args.workers)
             print(json.dumps({k: v for k, v in row.items() if k != "rounds_detail"}), flush=True)
+            if args.dump:  # the final matrix and order, to run LKH-3 on them again
+                np.savez(f"{args.dump}-{n}-{seed}.npz", start=kept["start"],
+                         cost=np.asarray(kept["source"].cost_matrix(), dtype=np.float64),
+                         closed=kept["closed"], order=np.asarray(kept["order"]))  # fmt: skip
             if not args.no_lkh:
-                gap_to_lkh(kept, row, args.lkh_full_max, args.lkh_period)
+                gap_to_lkh(kept, row, args.lkh_full_max, args.lkh_period, args.lkh_extra)
                 print(
                     f"  LKH-3: {row['lkh_s']:.6f} s in {row['lkh_wall_s']:.0f} s, ours "
                     f"{row['ours_final_s']:.6f} s, gap {row['gap_pct']:+.3f} %",
