@@ -186,6 +186,23 @@ def _timed_leg(
     )
 
 
+def legs_on_workers(
+    process: object | None,
+    collision: TaskCollision | None,
+    executor: cf.Executor | None,
+    n_legs: int,
+) -> bool:
+    """Whether :func:`plan_legs` times ``n_legs`` transfers on ``executor``: from
+    :data:`PARALLEL_LEGS_MIN` of them, for a task without process moves (``process``, the
+    nodes') or a cell (``collision``; their clearance is verified in the plan's process)."""
+    return (
+        executor is not None
+        and process is None
+        and collision is None
+        and n_legs >= PARALLEL_LEGS_MIN
+    )
+
+
 def legs_on_worker(robot: Robot, cells: Sequence[_LegCell], opts: PlanOptions) -> list[Leg]:
     """The ``legs`` stage's work on one of its workers: :func:`_timed_leg` of every leg of a
     chunk (no cell; top-level and picklable, the robot rebuilt once per worker process)."""
@@ -559,12 +576,7 @@ def plan_legs(
     task without a cell or process moves, from :data:`PARALLEL_LEGS_MIN` of them, are timed
     and verified there (the same legs: each is a function of its stored outcome)."""
     opts, proc = task.options, nodes.process
-    if (
-        proc is None
-        and collision is None
-        and executor is not None
-        and len(legs_ij) >= PARALLEL_LEGS_MIN
-    ):  # the legs timed on the plan's workers (a cell's clearance is verified here)
+    if executor is not None and legs_on_workers(proc, collision, executor, len(legs_ij)):
         cells = [_leg_cell(matrix, point_ids, i, j) for i, j in legs_ij]
         return _legs_on(executor, robot, cells, opts)
     if proc is None:

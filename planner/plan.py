@@ -66,7 +66,7 @@ from planner.check import (
     prelude,
 )
 from planner.exceptions import TransferError
-from planner.legs import collision_info, plan_legs, process_info
+from planner.legs import collision_info, legs_on_workers, plan_legs, process_info
 from planner.matrix.fill import fill_transfer_matrix, lexicographic_ranks
 from planner.matrix.lazy import FullMatrix, LazyMatrix, MatrixSource, leg_pairs, velocity_bound
 from planner.matrix.sparse import (
@@ -605,18 +605,13 @@ def plan(
     )
     source = _matrix_source(task, robot, nodes, pairs_collision)
     lazy = isinstance(source, LazyMatrix)
-    model = ProgressModel(
-        StageCosts(
-            n_points=task.n_points,
-            n_nodes=nodes.n,
-            workers=_workers(executor),
-            lazy=lazy,
-            polish_share=opts.transfer.polish_budget(robot.dof)
-            / max(opts.transfer.max_evaluations, 1),
-        ),
-        cb.on_plan_progress,
-        started_at=t_start,
-    )
+    full = max(opts.transfer.max_evaluations, 1)  # a pair's budget; a very large plan's is less
+    costs = StageCosts(n_points=task.n_points, n_nodes=nodes.n, workers=_workers(executor),
+                       lazy=lazy, polish_share=opts.transfer.polish_budget(robot.dof) / full,
+                       search_share=opts.transfer.for_plan(task.n_points).max_evaluations / full,
+                       legs_on_workers=legs_on_workers(nodes.process, collision, executor,
+                                                       task.n_points))  # fmt: skip
+    model = ProgressModel(costs, cb.on_plan_progress, started_at=t_start)
     if isinstance(source, LazyMatrix):
         with stage("estimates"):
             source.estimate()

@@ -19,7 +19,8 @@ two measured rates, the wall seconds per pair and per sequencing round:
   :data:`_LATER_SEQ_SHARE` of it until one is measured; ``baselines``: the pairs the
   conventional (and fixed-spin) orders make exact and the shortest tool path's sequencing;
   ``polish``: its own measured rate, else the legs at the polish's share of a pair; ``legs``: a
-  share of a pair's CPU time per leg (:data:`_LEG_SHARE`); ``ik`` and ``estimates``: from the
+  share of a full-budget pair's CPU time per leg (:data:`_LEG_SHARE`), on the workers where
+  the stage runs there; ``ik`` and ``estimates``: from the
   sizes;
 * the fraction is ``done / (done + remaining)`` in those seconds, clamped so that it never
   decreases; the time left is the remaining estimate.
@@ -108,6 +109,11 @@ class StageCosts:
         Whether the matrix is computed in rounds.
     polish_share
         The polish's evaluations per leg over a pair's (0: no polish stage).
+    search_share
+        A pair's search budget over the full ``max_evaluations`` (below 1 in a plan over
+        ``options.transfer.search_points``: its pairs are cheaper, its legs are not).
+    legs_on_workers
+        Whether the ``legs`` stage runs on the ``workers`` (else in the plan's process).
     """
 
     n_points: int
@@ -116,6 +122,8 @@ class StageCosts:
     workers: int = 1
     lazy: bool = False
     polish_share: float = 0.0
+    search_share: float = 1.0
+    legs_on_workers: bool = False
 
 
 #: Prior seconds per point (IK), and of the estimates: once and per node².
@@ -130,8 +138,9 @@ _SEQ_POINT_S, _SEQ_NODE_S = 0.075, 0.0075
 _LATER_SEQ_SHARE = 0.15
 #: Share of the previous round's pairs a later lazy round is expected to need.
 _ROUND_SHARE = 0.3
-#: A leg's CPU time (re-timed, verified, its line baseline timed) over a pair's.
-_LEG_SHARE = 0.1
+#: A leg's CPU time (re-timed by toppra, verified) over a pair's at the full search budget
+#: (measured 0.29 on arm3's 245-hole panel: 23 ms against 80 ms; ~0.1 on the UR5's).
+_LEG_SHARE = 0.2
 #: A polished leg's time over ``polish_share`` pairs' (the polish starts from a good path).
 _POLISH_EFFORT = 0.5
 #: Pairs the baselines make exact per leg: a lazy matrix's conventional order (the share of
@@ -368,7 +377,9 @@ class ProgressModel:
                 return legs * polish
             return legs * per_pair * s.polish_share * _POLISH_EFFORT
         if name == "legs":
-            return _LEG_SHARE * legs * per_pair * max(s.workers, 1)
+            # per_pair is wall time over the workers; a leg costs the same at any search budget
+            cpu_leg = _LEG_SHARE * per_pair * max(s.workers, 1) / max(s.search_share, 1e-3)
+            return legs * cpu_leg / (max(s.workers, 1) if s.legs_on_workers else 1)
         return 0.0
 
     def _current(self, now: float) -> float:

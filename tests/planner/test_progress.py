@@ -78,3 +78,16 @@ def test_a_plan_reports_its_progress_to_the_end() -> None:
     assert {p.stage for p in log[:-1]} <= set(STAGES)
     assert max(p.pairs_total for p in log) > 0
     assert log[-1].elapsed_s == pytest.approx(max(p.elapsed_s for p in log))
+
+
+def test_the_legs_stage_is_priced_at_the_full_budget_and_on_its_workers() -> None:
+    """A leg costs the same whatever the pairs' search budget (a plan over search_points has
+    cheaper pairs, not cheaper legs), and legs timed on the workers take a share each."""
+
+    def legs_s(**kw: object) -> float:
+        model = ProgressModel(StageCosts(n_points=101, n_nodes=101, workers=2, **kw), print)
+        return model._estimate("legs")
+
+    serial = legs_s()
+    assert legs_s(search_share=0.25) == pytest.approx(4.0 * serial)
+    assert legs_s(legs_on_workers=True) == pytest.approx(serial / 2.0)
