@@ -28,6 +28,8 @@ from planner.kinematics.pose_target import PoseIKParams, PosesIK, PoseTarget
 from planner.types import FloatArray
 
 if TYPE_CHECKING:
+    import concurrent.futures as cf
+
     from planner.kinematics.robot import Robot
     from planner.task import Task
 
@@ -124,6 +126,7 @@ def point_candidates(
     *,
     all_solutions: bool,
     ik_policy: str,
+    executor: cf.Executor | None = None,
 ) -> list[PointCandidates]:
     """The candidates of every task point (input order).
 
@@ -135,6 +138,8 @@ def point_candidates(
     ik_policy
         The one-per-point rule of position points (``consistent``, ``nearest``,
         ``branch:<label>``).
+    executor
+        The plan's: a large task's position points are solved there (the same results).
 
     Raises
     ------
@@ -159,6 +164,7 @@ def point_candidates(
                 start_q=start_q,
                 policy=ik_policy,
                 index_offsets=by_pos,
+                executor=executor,
             )
         except IKError as exc:
             if not exc.unreachable:

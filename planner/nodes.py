@@ -171,9 +171,8 @@ def resolve_nodes(
     """
     gtsp = uses_gtsp(task)
     try:
-        cands = point_candidates(
-            task, robot, start_q, given, all_solutions=gtsp, ik_policy=position_policy(task)
-        )
+        cands = point_candidates(task, robot, start_q, given, all_solutions=gtsp,
+                                 ik_policy=position_policy(task), executor=executor)  # fmt: skip
     except IKError as exc:
         if exc.unreachable:
             bad = [(int(u["index"]), float(u["gap_m"])) for u in exc.unreachable]

@@ -32,6 +32,8 @@ from planner.kinematics.solver import format_length
 from planner.types import FloatArray
 
 if TYPE_CHECKING:
+    import concurrent.futures as cf
+
     from planner.kinematics.robot import Robot
 
 __all__ = ["IKChoice", "PointsIK", "choose_configurations", "solve_points"]
@@ -320,6 +322,7 @@ def solve_points(
     start_q: npt.ArrayLike | None = None,
     policy: str = "consistent",
     index_offsets: Sequence[int] | None = None,
+    executor: cf.Executor | None = None,
 ) -> PointsIK:
     """Solve the IK of every task point and choose one configuration per point.
 
@@ -340,6 +343,9 @@ def solve_points(
     index_offsets
         m indices to report for the points in errors (e.g. their indices in a larger task),
         default ``0 .. m-1``.
+    executor
+        Where to solve a large task's points (:func:`~planner.kinematics.ik.solve_positions`:
+        the same results).
 
     Returns
     -------
@@ -386,7 +392,8 @@ def solve_points(
         if start_q is None
         else robot.check_configuration(np.asarray(start_q, dtype=float), field="start_q")
     )
-    results = solve_positions(robot, pts, params, seeds=None if start is None else start[None, :])
+    seeds = None if start is None else start[None, :]
+    results = solve_positions(robot, pts, params, seeds=seeds, executor=executor)
     bad = [i for i, res in enumerate(results) if not res.solutions]
     if bad:
         unreachable = [

@@ -49,6 +49,7 @@ step here, one configuration at a time.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -73,6 +74,8 @@ from planner.params import params_as_dict, params_from_dict
 from planner.types import FloatArray
 
 if TYPE_CHECKING:
+    import concurrent.futures as cf
+
     from planner.kinematics.robot import Robot
 
 __all__ = [
@@ -84,7 +87,13 @@ __all__ = [
     "solve_positions",
 ]
 
+logger = logging.getLogger(__name__)
+
 _MAX_SOLUTIONS_3DOF = 4
+PARALLEL_IK_MIN = 500
+"""Fewest points that :func:`solve_positions` solves on a given executor (fewer: here)."""
+IK_CHUNKS_PER_WORKER = 4
+"""Chunks of points per worker of :func:`solve_positions` on an executor."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -387,6 +396,7 @@ def solve_positions(
     params: IKParams | None = None,
     *,
     seeds: npt.ArrayLike | None = None,
+    executor: cf.Executor | None = None,
 ) -> tuple[IKResult, ...]:
     """:func:`solve_position_ik` of many points, with one kinematics object and one seed draw.
 
@@ -400,6 +410,11 @@ def solve_positions(
         Solver parameters, default :class:`IKParams()`.
     seeds
         (k, n_dof) preferred start configurations, tried first at every point.
+    executor
+        From :data:`PARALLEL_IK_MIN` points, solve chunks of them there
+        (:data:`IK_CHUNKS_PER_WORKER` per worker; a chunk whose worker fails is solved here).
+        The results are the same: every point's solve is a function of the point, the
+        parameters and the seeds alone.
 
     Returns
     -------
@@ -419,9 +434,36 @@ def solve_positions(
             f"positions: expected (m, 3) finite numbers (m), got shape {pts.shape}",
             field="positions",
         )
+    if executor is not None and pts.shape[0] >= PARALLEL_IK_MIN:
+        return _solve_on(executor, robot, pts, params, seeds)
     kin = Kinematics(robot)
     starts = _seed_matrix(kin, params, check_seeds(robot, seeds))
     return tuple(_solve(kin, pts[i], starts, params) for i in range(pts.shape[0]))
+
+
+def _solve_on(
+    executor: cf.Executor,
+    robot: Robot,
+    pts: FloatArray,
+    params: IKParams,
+    seeds: npt.ArrayLike | None,
+) -> tuple[IKResult, ...]:
+    """:func:`solve_positions` of ``pts`` (m, 3) in chunks on ``executor``."""
+    workers = getattr(executor, "_max_workers", None)
+    workers = workers if isinstance(workers, int) and workers > 0 else 2
+    chunks = [c for c in np.array_split(pts, IK_CHUNKS_PER_WORKER * workers) if len(c)]
+    seed_rows = None if seeds is None else np.asarray(seeds, dtype=float)
+    futures = [executor.submit(solve_positions, robot, c, params, seeds=seed_rows) for c in chunks]
+    out: list[IKResult] = []
+    for chunk, fut in zip(chunks, futures, strict=True):
+        try:
+            out += fut.result()
+        except IKError:
+            raise
+        except Exception as exc:  # a broken worker: solve the chunk here
+            logger.warning("IK of %d points on a worker failed (%s): solved here", len(chunk), exc)
+            out += solve_positions(robot, chunk, params, seeds=seed_rows)
+    return tuple(out)
 
 
 def check_params(params: IKParams | None) -> IKParams:
