@@ -581,7 +581,7 @@ def optimize_transfer(
     if candidate.to_vector().any() and not retime:
         # The compiled pass on the final grid (toppra's value on the same rows to ~1e-14),
         # the path within the position limits (the search grid does not check them).
-        line_ref = line_fast if line_timing is None else line_timing.duration_s
+        line_ref = line_s = line_fast if line_timing is None else line_timing.duration_s
         out = final_timer.check_positions(candidate) > 0.0
         cand_s = math.inf if out else final_timer.time(candidate)
         if cand_s < line_ref * (1.0 - 1e-9):
