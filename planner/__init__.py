@@ -7,7 +7,7 @@ public name is re-exported here: callers (the service included) import from ``pl
 The package, from the bottom up (a layer imports only the layers below it; a test enforces it):
 
 * foundation: :mod:`planner.exceptions`, :mod:`planner.params`, :mod:`planner.types`,
-  :mod:`planner.document`;
+  :mod:`planner.document`, :mod:`planner.chunks`;
 * :mod:`planner.kinematics`: the robot model (URDF, pinocchio), tool forward kinematics,
   position and pose IK;
 * :mod:`planner.timing`: Hermite paths, TOPP-RA timing and its compiled kernels, transfers;

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from planner.chunks import executor_workers, map_chunks
 from planner.exceptions import PlannerError, TransferError
 from planner.process import standoff_of
 from planner.result import (
@@ -203,7 +204,7 @@ def legs_on_workers(
     )
 
 
-def legs_on_worker(robot: Robot, cells: Sequence[_LegCell], opts: PlanOptions) -> list[Leg]:
+def legs_on_worker(robot: Robot, opts: PlanOptions, cells: Sequence[_LegCell]) -> list[Leg]:
     """The ``legs`` stage's work on one of its workers: :func:`_timed_leg` of every leg of a
     chunk (no cell; top-level and picklable, the robot rebuilt once per worker process)."""
     return [_timed_leg(robot, cell, opts, None, (None, None)) for cell in cells]
@@ -214,23 +215,12 @@ def _legs_on(
 ) -> tuple[Leg, ...]:
     """Every leg of ``cells`` timed and verified on ``executor``, in chunks of consecutive legs
     (:data:`LEG_CHUNKS_PER_WORKER` per worker); a chunk whose worker fails is timed here."""
-    workers = getattr(executor, "_max_workers", None)
-    workers = workers if isinstance(workers, int) and workers > 0 else 2
-    n_chunks = min(len(cells), LEG_CHUNKS_PER_WORKER * workers)
+    n_chunks = min(len(cells), LEG_CHUNKS_PER_WORKER * executor_workers(executor))
     bounds = np.linspace(0, len(cells), n_chunks + 1).astype(int)
     chunks = [cells[a:b] for a, b in itertools.pairwise(bounds.tolist()) if b > a]
-    futures = [executor.submit(legs_on_worker, robot, ch, opts) for ch in chunks]
-    out: list[Leg] = []
-    for ch, fut in zip(chunks, futures, strict=True):
-        try:
-            out += fut.result()
-        except TransferError:
-            raise
-        except Exception as exc:  # a broken worker: time the chunk's legs here
-            logger.warning("legs %s -> %s on a worker failed (%s): timed here",
-                           ch[0][0].from_id, ch[-1][0].to_id, exc)  # fmt: skip
-            out += legs_on_worker(robot, ch, opts)
-    return tuple(out)
+    done = map_chunks(executor, legs_on_worker, chunks, robot, opts, keep=(TransferError,),
+                      what=lambda ch: f"legs {ch[0][0].from_id} -> {ch[-1][0].to_id}")  # fmt: skip
+    return tuple(leg for part in done for leg in part)
 
 
 def build_straight_leg(

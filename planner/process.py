@@ -25,7 +25,6 @@ straight_duration`); the legs re-time the chosen ones with toppra and verify the
 from __future__ import annotations
 
 import concurrent.futures as cf
-import logging
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -33,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from planner.chunks import executor_workers, map_chunks
 from planner.exceptions import IKError
 from planner.timing.straight import follow_line, straight_duration
 from planner.timing.timer import TimingParams
@@ -50,7 +50,6 @@ if TYPE_CHECKING:
 __all__ = ["STANDOFF_SUFFIX", "CandidateLines", "ProcessMoves", "candidate_line", "line_error",
            "line_failure", "process_candidates", "standoff_of"]  # fmt: skip
 
-logger = logging.getLogger(__name__)
 
 STANDOFF_SUFFIX = "@standoff"
 """A standoff's id in the legs: the point's id and this suffix."""
@@ -298,25 +297,16 @@ def _all_lines(
         return dict(zip(axis, here(axis), strict=True))
     settings = _LineSettings.of(task, standoff_m)
     spec = None if collision is None else collision.spec
-    workers = getattr(executor, "_max_workers", None)
-    workers = workers if isinstance(workers, int) and workers > 0 else 2
-    n_chunks = min(len(axis), LINE_CHUNKS_PER_WORKER * workers)
+    n_chunks = min(len(axis), LINE_CHUNKS_PER_WORKER * executor_workers(executor))
     chunks = [c.tolist() for c in np.array_split(np.asarray(axis), n_chunks) if c.size]
-    futures = [
-        executor.submit(lines_on_worker, robot, spec, settings,
-                        [(None if collision is None else collision.on[k], cands[k].q) for k in ch])
-        for ch in chunks
-    ]  # fmt: skip
-    out: dict[int, list[Line]] = {}
-    for ch, fut in zip(chunks, futures, strict=True):
-        try:
-            got = fut.result()
-        except Exception as exc:  # a broken worker: follow the chunk's lines here
-            logger.warning("straight lines of points %d-%d on a worker failed (%s): followed "
-                           "here", ch[0], ch[-1], exc)  # fmt: skip
-            got = here(ch)
-        out.update(zip(ch, got, strict=True))
-    return out
+    done = map_chunks(
+        executor, lines_on_worker, chunks, robot, spec, settings, local=here,
+        payload=lambda ch: [(None if collision is None else collision.on[k], cands[k].q)
+                            for k in ch],
+        what=lambda ch: f"straight lines of points {ch[0]}-{ch[-1]}",
+    )  # fmt: skip
+    return {k: lines for ch, got in zip(chunks, done, strict=True)
+            for k, lines in zip(ch, got, strict=True)}  # fmt: skip
 
 
 def line_error(task: Task, bad: Sequence[tuple[int, str]], standoff_m: float) -> IKError:

@@ -49,7 +49,6 @@ step here, one configuration at a time.
 
 from __future__ import annotations
 
-import logging
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -58,6 +57,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from planner.chunks import executor_workers, map_chunks
 from planner.exceptions import IKError
 from planner.kinematics.branches import BRANCH_LABELS, SHOULDER_LABELS, position_label
 from planner.kinematics.chain import Kinematics
@@ -86,8 +86,6 @@ __all__ = [
     "solve_position_ik",
     "solve_positions",
 ]
-
-logger = logging.getLogger(__name__)
 
 _MAX_SOLUTIONS_3DOF = 4
 PARALLEL_IK_MIN = 500
@@ -449,21 +447,19 @@ def _solve_on(
     seeds: npt.ArrayLike | None,
 ) -> tuple[IKResult, ...]:
     """:func:`solve_positions` of ``pts`` (m, 3) in chunks on ``executor``."""
-    workers = getattr(executor, "_max_workers", None)
-    workers = workers if isinstance(workers, int) and workers > 0 else 2
-    chunks = [c for c in np.array_split(pts, IK_CHUNKS_PER_WORKER * workers) if len(c)]
+    n_chunks = IK_CHUNKS_PER_WORKER * executor_workers(executor)
+    chunks = [c for c in np.array_split(pts, n_chunks) if len(c)]
     seed_rows = None if seeds is None else np.asarray(seeds, dtype=float)
-    futures = [executor.submit(solve_positions, robot, c, params, seeds=seed_rows) for c in chunks]
-    out: list[IKResult] = []
-    for chunk, fut in zip(chunks, futures, strict=True):
-        try:
-            out += fut.result()
-        except IKError:
-            raise
-        except Exception as exc:  # a broken worker: solve the chunk here
-            logger.warning("IK of %d points on a worker failed (%s): solved here", len(chunk), exc)
-            out += solve_positions(robot, chunk, params, seeds=seed_rows)
-    return tuple(out)
+    done = map_chunks(executor, _solve_chunk, chunks, robot, params, seed_rows, keep=(IKError,),
+                      what=lambda c: f"the IK of {len(c)} points")  # fmt: skip
+    return tuple(r for part in done for r in part)
+
+
+def _solve_chunk(
+    robot: Robot, params: IKParams, seeds: FloatArray | None, pts: FloatArray
+) -> tuple[IKResult, ...]:
+    """One chunk of :func:`_solve_on` (top-level: picklable)."""
+    return solve_positions(robot, pts, params, seeds=seeds)
 
 
 def check_params(params: IKParams | None) -> IKParams:

@@ -45,6 +45,7 @@ LAYERS: dict[str, int] = {
     "params": 0,
     "types": 0,
     "document": 0,
+    "chunks": 0,
     "kinematics": 1,
     "cell": 2,
     "timing": 3,
@@ -68,7 +69,7 @@ LAYERS: dict[str, int] = {
 #: The foundation's and the pipeline's modules sit at the top of the package side by side: each
 #: group is one part.
 GROUPS = {
-    **dict.fromkeys(("exceptions", "params", "types", "document"), "foundation"),
+    **dict.fromkeys(("exceptions", "params", "types", "document", "chunks"), "foundation"),
     **dict.fromkeys(
         (
             "task",
